@@ -1,0 +1,285 @@
+#include "helimap/config/core_options.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace helimap::config {
+
+namespace {
+std::array<double, 3> arr(const core::Vec3& v) { return {v.x(), v.y(), v.z()}; }
+core::Vec3 vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+}  // namespace
+
+void describe(Schema& s, core::LocalMapOptions& o) {
+  std::array<double, 3> dims{double(o.dims[0]), double(o.dims[1]), double(o.dims[2])};
+  s.field("dims", dims, "cells along x (north), y (east), z (down)", {1, 4096});
+  for (int i = 0; i < 3; ++i) {
+    if (dims[i] != std::floor(dims[i])) throw ConfigError("local map: dims must be integers");
+    o.dims[i] = static_cast<int>(dims[i]);
+  }
+  s.field("cell_size_m", o.cell_size_m, "cube edge (thesis: 4 ft)", {1e-3, 100});
+  auto off = arr(o.desired_offset_m);
+  s.field("desired_offset_m", off, "desired sensor position from the grid's min corner (thesis x/y/z_desired_offset)");
+  o.desired_offset_m = vec(off);
+  s.field("max_deviation_m", o.max_deviation_m, "move when the sensor strays this far (thesis §6.3)", {0, 1000});
+  s.choice("traversal", o.traversal, "ray traversal",
+           {{"exact", core::Traversal::kExact}, {"bresenham", core::Traversal::kBresenham}});
+  s.choice("update_rule", o.rule, "cell update rule",
+           {{"clamped", core::UpdateRule::kClamped}, {"thesis", core::UpdateRule::kThesis}});
+  int hp = o.hit_points, mp = o.miss_points;
+  s.field("hit_points", hp, "thesis rule: added on a hit", {-1e6, 1e6});
+  s.field("miss_points", mp, "thesis rule: added on a miss", {-1e6, 1e6});
+  o.hit_points = hp;
+  o.miss_points = mp;
+  s.section("clamped", [&](Schema& c) {
+    int h = o.clamped.hit, m = o.clamped.miss, lo = o.clamped.min, hi = o.clamped.max;
+    c.field("hit", h, "milli-log-odds added on a hit (OctoMap prob_hit 0.7)", {1, 1e6});
+    c.field("miss", m, "milli-log-odds added on a miss (prob_miss 0.4)", {-1e6, -1});
+    c.field("min", lo, "lower clamp (clamping_thres_min 0.12)", {-1e7, -1});
+    c.field("max", hi, "upper clamp (clamping_thres_max 0.97)", {1, 1e7});
+    o.clamped = {h, m, lo, hi};
+  });
+  s.field("lattice_aligned", o.lattice_aligned, "grid corners on multiples of cell_size_m (false: thesis origin)");
+  s.field("thesis_compat", o.thesis_compat, "reproduce appendix C's start cell and clipping exactly (bresenham only)");
+}
+
+void describe(Schema& s, core::SensorLimits& o) {
+  s.field("min_range_m", o.min_range_m, "ranges below are rejected", {0, 1e4});
+  s.field("max_range_m", o.max_range_m, "ranges at or beyond are misses carving free space to here", {0, 1e4});
+  s.field("min_azimuth_rad", o.min_azimuth_rad, "field of view", {-7, 7});
+  s.field("max_azimuth_rad", o.max_azimuth_rad, "field of view", {-7, 7});
+  s.field("min_elevation_rad", o.min_elevation_rad, "field of view", {-2, 2});
+  s.field("max_elevation_rad", o.max_elevation_rad, "field of view", {-2, 2});
+}
+
+void describe(Schema& s, core::KdTreeOptions& o) {
+  auto lo = arr(o.initial_box.lo), hi = arr(o.initial_box.hi);
+  s.field("initial_box_lo_m", lo, "initial root box, min corner (NED)");
+  s.field("initial_box_hi_m", hi, "initial root box, max corner (NED)");
+  o.initial_box = {vec(lo), vec(hi)};
+  s.field("min_cell_size_m", o.min_cell_size_m, "no split below twice this (thesis: 5 ft)", {1e-3, 1e4});
+  int tol = o.merge_tolerance, init = o.init_value;
+  s.field("merge_tolerance", tol, "conglomerate siblings differing by at most this (0: exact)", {0, 1e9});
+  s.field("init_value", init, "value of unexplored space", {-1e9, 1e9});
+  o.merge_tolerance = tol;
+  o.init_value = init;
+  s.choice("add_mode", o.add_mode, "how local cells enter the tree",
+           {{"set", core::AddMode::kSet}, {"add", core::AddMode::kAdd}});
+  s.choice("parent_value", o.parent_value, "what parents store",
+           {{"mean", core::ParentValue::kMean}, {"max", core::ParentValue::kMax}});
+  s.choice("split_policy", o.split_policy, "which axis to split",
+           {{"longest_axis", core::SplitPolicy::kLongestAxis}, {"flat_z", core::SplitPolicy::kFlatZ}});
+  s.field("flat_z_weight", o.flat_z_weight, "flat_z: z competes as if this many times longer", {1, 1000});
+  s.field("grow", o.grow, "grow the root for data outside it");
+}
+
+void describe(Schema& s, core::ScanFilterOptions& o) {
+  s.field("max_angle_step_counts", o.max_angle_step_counts, "largest plausible angle change per sample slot", {1, 255});
+  s.field("range_spike_counts", o.range_spike_counts, "isolated range jumps beyond this are spikes", {1, 65535});
+  s.field("reject_spikes", o.reject_spikes, "reject isolated range spikes");
+  s.field("max_pending", o.max_pending, "longest '!' run held back for angle interpolation", {1, 100000});
+}
+
+void describe(Schema& s, core::NavNoise& o) {
+  s.field("position_sigma_m", o.position_sigma_m, "white noise on the position estimate", {0, 100});
+  s.field("attitude_sigma_rad", o.attitude_sigma_rad, "white noise on roll/pitch/yaw", {0, 1});
+  s.field("drift_rate_mps", o.drift_rate_mps, "random-walk drift during GPS dropouts", {0, 100});
+  s.field("seed", o.seed, "random seed");
+}
+
+core::LaserCalibration loadCalibration(const std::string& path, std::vector<std::string>* warnings) {
+  core::LaserCalibration c;
+  loadFile(path, [&](Schema& s) {
+    s.field("angle0_rad", c.angle0_rad, "angle of count 0 (about body z, + starboard)");
+    s.field("angle_res_rad", c.angle_res_rad, "rad per angle count");
+    s.field("angle_counts", c.angle_counts, "number of angle counts", {2, 65536});
+    s.field("min_range_m", c.min_range_m, "range of count 0", {0, 1e4});
+    s.field("range_res_m", c.range_res_m, "m per range count", {1e-6, 100});
+    s.field("max_count", c.max_count, "largest valid range count", {1, 65535});
+    s.field("max_range_m", c.max_range_m, "beyond: no return", {0, 1e5});
+    s.field("sample_rate_hz", c.sample_rate_hz, "samples per second", {1, 1e7});
+    s.field("sweep_rate_hz", c.sweep_rate_hz, "sweeps per second", {1e-3, 1e4});
+    s.field("samples_per_sweep", c.samples_per_sweep, "samples in one sweep (one direction)", {2, 1e7});
+    s.field("sweep_pattern", c.sweep_pattern, "triangle");
+    s.field("sweep_min_count", c.sweep_min_count, "angle count at one end of the sweep (-1: 0)", {-1, 65535});
+    s.field("sweep_max_count", c.sweep_max_count, "angle count at the other end (-1: angle_counts - 1)", {-1, 65535});
+    s.field("mount_tilt_down_rad", c.mount_tilt_down_rad, "beam tilt below the body x-y plane", {-1.6, 1.6});
+    s.field("mount_offset_m", c.mount_offset_m, "sensor offset on the body (FRD)");
+    s.field("mount_rpy_rad", c.mount_rpy_rad, "sensor rotation on the body");
+    s.ignore("generated");
+    s.ignoreIf([](const std::string& k) { return k.size() > 4 && k.compare(k.size() - 4, 4, "_deg") == 0; });
+  }, warnings);
+  try {
+    c.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(path + ": key '" + e.what());
+  }
+  return c;
+}
+
+namespace {
+YAML::Node loadYaml(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open the file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  try {
+    YAML::Node n = YAML::Load(ss.str());
+    if (!n.IsMap()) throw ConfigError(path + ": expected a YAML map at the top level");
+    return n;
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path + ": not valid YAML: " + e.what());
+  }
+}
+
+double num(const YAML::Node& n, const std::string& file, const std::string& key) {
+  if (!n || !n.IsScalar()) throw ConfigError(file + ": key '" + key + "': expected a number");
+  try {
+    const double v = n.as<double>();
+    if (!std::isfinite(v)) throw ConfigError(file + ": key '" + key + "': expected a finite number");
+    return v;
+  } catch (const YAML::Exception&) {
+    throw ConfigError(file + ": key '" + key + "': expected a number, got '" + n.Scalar() + "'");
+  }
+}
+
+std::vector<double> nums(const YAML::Node& n, const std::string& file, const std::string& key, size_t count) {
+  if (!n || !n.IsSequence() || n.size() != count)
+    throw ConfigError(file + ": key '" + key + "': expected a list of " + std::to_string(count) + " numbers");
+  std::vector<double> v;
+  for (size_t i = 0; i < count; ++i) v.push_back(num(n[i], file, key + "[" + std::to_string(i) + "]"));
+  return v;
+}
+
+void onlyKeys(const YAML::Node& n, const std::string& file, const std::string& where,
+              std::initializer_list<const char*> keys) {
+  for (const auto& kv : n) {
+    const std::string k = kv.first.as<std::string>();
+    bool ok = false;
+    for (const char* a : keys) ok |= (k == a);
+    if (!ok) {
+      std::string list;
+      for (const char* a : keys) list += (list.empty() ? "" : ", ") + std::string(a);
+      throw ConfigError(file + ": key '" + where + k + "': unknown key (expected one of: " + list + ")");
+    }
+  }
+}
+}  // namespace
+
+core::World loadWorld(const std::string& path) {
+  const YAML::Node root = loadYaml(path);
+  onlyKeys(root, path, "", {"ground", "buildings", "seed", "area", "name", "description"});
+  core::World w;
+  if (root["ground"]) {
+    if (!root["ground"].IsMap()) throw ConfigError(path + ": key 'ground': expected a map {down: N}");
+    w.ground_down = num(root["ground"]["down"], path, "ground.down");
+  }
+  const YAML::Node bs = root["buildings"];
+  if (bs && !bs.IsSequence()) throw ConfigError(path + ": key 'buildings': expected a list");
+  if (bs) {
+    for (size_t i = 0; i < bs.size(); ++i) {
+      const std::string at = "buildings[" + std::to_string(i) + "].";
+      const YAML::Node b = bs[i];
+      if (!b.IsMap()) throw ConfigError(path + ": key '" + at.substr(0, at.size() - 1) + "': expected a map");
+      onlyKeys(b, path, at, {"name", "center", "size", "yaw_deg", "kind", "courtyard"});
+      core::Building x;
+      x.name = b["name"] ? b["name"].as<std::string>() : "building_" + std::to_string(i);
+      const auto c = nums(b["center"], path, at + "center", 2);
+      const auto s = nums(b["size"], path, at + "size", 3);
+      x.center_n = c[0];
+      x.center_e = c[1];
+      x.length = s[0];
+      x.width = s[1];
+      x.height = s[2];
+      if (!(x.length > 0 && x.width > 0 && x.height > 0))
+        throw ConfigError(path + ": key '" + at + "size': expected positive length, width, height");
+      x.yaw_rad = b["yaw_deg"] ? num(b["yaw_deg"], path, at + "yaw_deg") * M_PI / 180.0 : 0.0;
+      w.buildings.push_back(x);
+    }
+  }
+  return w;
+}
+
+FlightFile loadFlightPlan(const std::string& path) {
+  const YAML::Node root = loadYaml(path);
+  onlyKeys(root, path, "", {"start", "start_yaw_deg", "max_accel_mps2", "max_yaw_rate_dps", "steps", "nav_noise", "name"});
+  FlightFile f;
+  auto& p = f.plan;
+  const auto st = nums(root["start"], path, "start", 3);
+  p.start = {st[0], st[1], st[2]};
+  if (root["start_yaw_deg"]) p.start_yaw_rad = num(root["start_yaw_deg"], path, "start_yaw_deg") * M_PI / 180;
+  if (root["max_accel_mps2"]) p.max_accel_mps2 = num(root["max_accel_mps2"], path, "max_accel_mps2");
+  if (root["max_yaw_rate_dps"]) p.max_yaw_rate_rps = num(root["max_yaw_rate_dps"], path, "max_yaw_rate_dps") * M_PI / 180;
+  const YAML::Node steps = root["steps"];
+  if (!steps || !steps.IsSequence() || steps.size() == 0)
+    throw ConfigError(path + ": key 'steps': expected a non-empty list");
+  for (size_t i = 0; i < steps.size(); ++i) {
+    const std::string at = "steps[" + std::to_string(i) + "].";
+    const YAML::Node s = steps[i];
+    if (!s.IsMap() || s.size() != 1)
+      throw ConfigError(path + ": key '" + at.substr(0, at.size() - 1) +
+                        "': expected one of {takeoff: ...}, {waypoint: ...}, {hover: ...}, {orbit: ...}, {land: ...}");
+    const std::string kind = s.begin()->first.as<std::string>();
+    const YAML::Node a = s.begin()->second;
+    core::FlightStep fs;
+    const std::string k = at + kind + ".";
+    if (kind == "takeoff") {
+      onlyKeys(a, path, k, {"altitude_m", "speed_mps"});
+      fs.kind = core::FlightStep::Kind::kTakeoff;
+      fs.target = {0, 0, p.start.z() - num(a["altitude_m"], path, k + "altitude_m")};
+      fs.speed_mps = a["speed_mps"] ? num(a["speed_mps"], path, k + "speed_mps") : 2.0;
+    } else if (kind == "waypoint") {
+      onlyKeys(a, path, k, {"ned", "speed_mps"});
+      fs.kind = core::FlightStep::Kind::kWaypoint;
+      const auto v = nums(a["ned"], path, k + "ned", 3);
+      fs.target = {v[0], v[1], v[2]};
+      fs.speed_mps = a["speed_mps"] ? num(a["speed_mps"], path, k + "speed_mps") : 5.0;
+    } else if (kind == "hover") {
+      onlyKeys(a, path, k, {"duration_s"});
+      fs.kind = core::FlightStep::Kind::kHover;
+      fs.duration_s = num(a["duration_s"], path, k + "duration_s");
+    } else if (kind == "orbit") {
+      onlyKeys(a, path, k, {"center", "radius_m", "speed_mps", "turns", "clockwise"});
+      fs.kind = core::FlightStep::Kind::kOrbit;
+      const auto c = nums(a["center"], path, k + "center", 2);
+      fs.center = {c[0], c[1], 0};
+      fs.radius_m = num(a["radius_m"], path, k + "radius_m");
+      fs.speed_mps = a["speed_mps"] ? num(a["speed_mps"], path, k + "speed_mps") : 4.0;
+      fs.turns = a["turns"] ? num(a["turns"], path, k + "turns") : 1.0;
+      fs.clockwise = a["clockwise"] ? a["clockwise"].as<bool>() : true;
+    } else if (kind == "land") {
+      if (a && a.IsMap()) onlyKeys(a, path, k, {"speed_mps"});
+      fs.kind = core::FlightStep::Kind::kLand;
+      fs.speed_mps = (a && a.IsMap() && a["speed_mps"]) ? num(a["speed_mps"], path, k + "speed_mps") : 1.5;
+    } else {
+      throw ConfigError(path + ": key '" + at + kind + "': unknown step (expected takeoff, waypoint, hover, orbit, land)");
+    }
+    p.steps.push_back(fs);
+  }
+  if (const YAML::Node nn = root["nav_noise"]) {
+    if (!nn.IsMap()) throw ConfigError(path + ": key 'nav_noise': expected a map");
+    onlyKeys(nn, path, "nav_noise.", {"position_sigma_m", "attitude_sigma_rad", "drift_rate_mps", "seed", "gps_dropouts"});
+    if (nn["position_sigma_m"]) f.noise.position_sigma_m = num(nn["position_sigma_m"], path, "nav_noise.position_sigma_m");
+    if (nn["attitude_sigma_rad"]) f.noise.attitude_sigma_rad = num(nn["attitude_sigma_rad"], path, "nav_noise.attitude_sigma_rad");
+    if (nn["drift_rate_mps"]) f.noise.drift_rate_mps = num(nn["drift_rate_mps"], path, "nav_noise.drift_rate_mps");
+    if (nn["seed"]) f.noise.seed = static_cast<uint64_t>(num(nn["seed"], path, "nav_noise.seed"));
+    if (const YAML::Node d = nn["gps_dropouts"]) {
+      if (!d.IsSequence()) throw ConfigError(path + ": key 'nav_noise.gps_dropouts': expected a list of [start_s, duration_s]");
+      for (size_t i = 0; i < d.size(); ++i) {
+        const auto v = nums(d[i], path, "nav_noise.gps_dropouts[" + std::to_string(i) + "]", 2);
+        f.noise.gps_dropouts.push_back({v[0], v[1]});
+      }
+    }
+  }
+  try {
+    p.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(path + ": " + e.what());
+  }
+  return f;
+}
+
+}  // namespace helimap::config

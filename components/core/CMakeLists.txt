@@ -1,0 +1,14 @@
+# Pure core: the standard library and Eigen only. No DDS, YAML or I/O headers
+# are reachable from here (the target links nothing else).
+add_library(helimap_core STATIC
+  src/geometry.cpp
+  src/local_map.cpp
+  src/kd_tree.cpp
+  src/map_codec.cpp
+  src/protocol.cpp
+  src/world.cpp
+  src/flight.cpp
+  src/rangefinder.cpp)
+target_include_directories(helimap_core PUBLIC include)
+target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
+target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})

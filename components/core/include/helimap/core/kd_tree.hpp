@@ -1,0 +1,170 @@
+// The global map: a world-frame kd-tree (thesis chapter 7, appendix C.10-C.16).
+//
+//  * Root box given at construction; a node is split in half along its longest
+//    axis (or the FlatZ policy), child 0 on the negative side; no split below
+//    2 * min_cell_size_m (appendix C.13), so leaves are in [min, 2 min).
+//  * addBox follows global_map_add_cell (C.14): the same-size rule with the
+//    cube-root-of-one-half tolerance, marking every descendant leaf, cutting the
+//    incoming box at the split plane. Departure: the thesis tests x1 three times
+//    where it means x1, y1, z1; we test all three axes (docs/thesis-departures.md).
+//  * Values: AddMode::kAdd adds (the thesis: occupancy sums), kSet replaces
+//    (the local map is authoritative where it looks; no double counting).
+//  * Parents keep the mean (or max) of their children, so a coarse view can be
+//    read at any depth (§9.1.2).
+//  * Conglomeration (C.15) is incremental: only subtrees changed since the last
+//    pass are visited. Tolerance 0 is exact.
+//  * The root grows when a box lies outside it, by doubling along a fixed cycle
+//    of axis/direction steps, so any two trees built from the same options
+//    share one lattice (their leaves line up, whatever was added first).
+//  * Storage: an index-based node pool, 16 bytes per node; children are
+//    allocated in pairs; boxes are derived during descent, not stored.
+//
+// Frame: NED metres. Thread safety: none; callers serialise (the merger's
+// arbiter does). Limits: coordinates within ±1e7 m; at most 2^31 nodes.
+#pragma once
+
+#include "helimap/core/geometry.hpp"
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <vector>
+
+namespace helimap::core {
+
+enum class SplitPolicy { kLongestAxis, kFlatZ };
+enum class ParentValue { kMean, kMax };
+enum class AddMode { kAdd, kSet };
+
+struct KdTreeOptions {
+  // Thesis appendix D.4: ±300 ft x ±300 ft x (-60 ft .. 5 ft), in metres.
+  Box initial_box{Vec3(-91.44, -91.44, -18.288), Vec3(91.44, 91.44, 1.524)};
+  double min_cell_size_m = 0.5;
+  int32_t merge_tolerance = 0;
+  int32_t init_value = 0;
+  AddMode add_mode = AddMode::kSet;
+  ParentValue parent_value = ParentValue::kMean;
+  SplitPolicy split_policy = SplitPolicy::kLongestAxis;
+  double flat_z_weight = 4.0;  // FlatZ: z competes as if it were this many times longer
+  bool grow = true;            // grow the root for boxes outside it
+
+  void validate() const;
+};
+
+struct Leaf {
+  Box box;
+  int32_t value;
+};
+
+struct BoxStats {
+  int32_t min = 0, max = 0;
+  double mean = 0;
+  double covered_volume = 0;  // volume of the query box inside the tree
+  size_t leaves = 0;
+};
+
+struct RayHit {
+  double distance_m;  // along the (unit) direction from the origin to the leaf's entry
+  Leaf leaf;
+};
+
+class KdTree {
+ public:
+  struct Node {
+    int32_t value;     // leaf: occupancy; parent: mean/max of children
+    uint32_t child;    // index of child 0 (child 1 = child + 1); unused for leaves
+    uint32_t version;  // last version in which this subtree changed
+    uint8_t axis;      // 0,1,2 split axis; 3 leaf
+    uint8_t pad[3];
+  };
+  static_assert(sizeof(Node) == 16, "node must stay 16 bytes");
+  static constexpr uint8_t kLeaf = 3;
+
+  explicit KdTree(const KdTreeOptions& options);
+
+  // Adds (kAdd) or sets (kSet) `value` over `box` (appendix C.14). Returns false
+  // when the box is invalid (non-finite, empty) or outside the representable
+  // world; such boxes are counted in rejectedBoxes(), never clipped silently.
+  bool addBox(const Box& box, int32_t value);
+  bool addBox(const Box& box, int32_t value, AddMode mode);
+  // Conglomeration pass (C.15) over the subtrees changed since the last pass.
+  // Returns the number of merges.
+  size_t conglomerate();
+  // Full pass, as the thesis does (for measurements).
+  size_t conglomerateFull();
+
+  // ---- queries (NED metres) ----
+  // Leaf containing p; nullopt outside the root.
+  [[nodiscard]] std::optional<Leaf> leafAt(const Vec3& p) const;
+  // min / max / volume-weighted mean of the leaves over `box` (parts inside).
+  [[nodiscard]] std::optional<BoxStats> statsInBox(const Box& box) const;
+  // Calls f(leaf) for each leaf intersecting `box` (the leaf's own box).
+  void leavesInBox(const Box& box, const std::function<void(const Leaf&)>& f) const;
+  // First leaf with value > threshold along the ray origin + t*dir, t in
+  // [0, max_range_m] (dir need not be unit; distance is in units of |dir|=1).
+  [[nodiscard]] std::optional<RayHit> raycast(const Vec3& origin, const Vec3& dir, double max_range_m,
+                                              int32_t threshold = 0) const;
+  // Distance from p to the nearest leaf with value > threshold within radius;
+  // nullopt when none is that close.
+  [[nodiscard]] std::optional<double> clearance(const Vec3& p, double radius_m,
+                                                int32_t threshold = 0) const;
+  // Leaves changed after version v (what the merger and the ground link consume).
+  void changedSince(uint32_t v, const std::function<void(const Leaf&)>& f) const;
+  void forEachLeaf(const std::function<void(const Leaf&)>& f) const;
+  // A coarse view: the nodes whose largest extent is < cell_size_m (or leaves
+  // above that size), with their parent value (mean or max).
+  void forEachCoarse(double cell_size_m, const std::function<void(const Leaf&)>& f) const;
+
+  [[nodiscard]] uint32_t version() const { return version_; }
+  [[nodiscard]] const Box& rootBox() const { return root_box_; }
+  [[nodiscard]] const KdTreeOptions& options() const { return opt_; }
+  [[nodiscard]] size_t nodeCount() const { return pool_.size() - free_pairs_.size() * 2; }
+  [[nodiscard]] size_t leafCount() const { return (nodeCount() + 1) / 2; }
+  [[nodiscard]] size_t memoryBytes() const;
+  [[nodiscard]] uint64_t rejectedBoxes() const { return rejected_; }
+  [[nodiscard]] uint32_t growSteps() const { return grow_steps_; }
+  [[nodiscard]] int depth() const;
+
+  // Serialisation (see map_file.hpp for files): nodes in pre-order.
+  struct Snapshot {
+    KdTreeOptions options;
+    Box root_box;
+    uint32_t grow_steps = 0;
+    uint32_t version = 0;
+    std::vector<std::pair<uint8_t, int32_t>> preorder;  // (axis, value)
+  };
+  [[nodiscard]] Snapshot snapshot() const;
+  // Rebuilds from a snapshot; throws std::invalid_argument when malformed.
+  static KdTree fromSnapshot(const Snapshot& s);
+
+  // Value at every point equal (leaf structure may differ)? Compared on the
+  // leaves of both trees; exact.
+  [[nodiscard]] bool sameFunction(const KdTree& other) const;
+
+ private:
+  struct Frame;
+  uint32_t allocPair();
+  void freeSubtree(uint32_t n);
+  uint8_t chooseSplit(const Box& b) const;
+  bool split(uint32_t n, const Box& b);
+  void markAll(uint32_t n, int32_t value, AddMode mode);
+  void add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value, AddMode mode);
+  void refreshParent(uint32_t n);
+  size_t congl(uint32_t n, uint32_t since);
+  bool growToContain(const Box& b);
+  static Box childBox(const Box& b, uint8_t axis, int which);
+
+  KdTreeOptions opt_;
+  std::vector<Node> pool_;
+  std::vector<uint32_t> free_pairs_;
+  Box root_box_;
+  uint32_t root_ = 0;
+  uint32_t version_ = 1;
+  uint32_t congl_version_ = 0;
+  uint32_t grow_steps_ = 0;
+  uint64_t rejected_ = 0;
+};
+
+}  // namespace helimap::core

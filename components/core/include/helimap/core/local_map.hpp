@@ -1,0 +1,199 @@
+// The local map: a 3D certainty grid of cubic cells in NED that follows the
+// sensor in whole-cell steps (thesis chapter 6, appendix C.2-C.9).
+//
+// Storage is a ring buffer: a cell with global lattice index g lives at
+// (g mod dims); moving the grid clears only the slabs that enter it, so a move
+// costs O(slab) whatever the grid's volume (the thesis copies every cell twice).
+//
+// Values are int32: 0 means "no information" (unknown) in both update rules.
+//  * UpdateRule::Thesis  — integer hit_points / miss_points added per visit,
+//    without bound (thesis §6.2.3; saturates at the int32 limits instead of
+//    overflowing).
+//  * UpdateRule::Clamped — milli-log-odds (1000 * ln(p/(1-p))) with OctoMap's
+//    defaults (prob_hit 0.7 -> +847, prob_miss 0.4 -> -405, clamping 0.12/0.97 ->
+//    -1992/+3476), one update per cell per batch with the end point winning, so
+//    an obstacle that moves away is forgotten after a bounded number of misses.
+//
+// Frames and units: world NED metres; grid coordinates are cell indices from
+// the grid's minimum corner. Thread safety: none (one writer).
+#pragma once
+
+#include "helimap/core/geometry.hpp"
+
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <stdexcept>
+#include <vector>
+
+namespace helimap::core {
+
+enum class Traversal {
+  kBresenham,  // thesis appendix C.8 (3D Bresenham; visits max(|d|)+1 cells)
+  kExact,      // Amanatides & Woo (1987): every cell the segment crosses
+};
+enum class UpdateRule { kThesis, kClamped };
+
+struct ClampedParams {
+  // Defaults: OctoMap's prob_hit 0.7, prob_miss 0.4, clamping_thres_min 0.1192,
+  // clamping_thres_max 0.971 (OccupancyOcTreeBase), in milli-log-odds.
+  int32_t hit = 847;
+  int32_t miss = -405;
+  int32_t min = -1992;
+  int32_t max = 3476;
+};
+
+struct LocalMapOptions {
+  Idx3 dims{80, 80, 12};                 // cells along x (north), y (east), z (down)
+  double cell_size_m = 0.5;              // cube edge
+  Vec3 desired_offset_m{20.0, 20.0, 3.0};  // desired sensor position from the grid's min corner
+  double max_deviation_m = 1.0;          // move when the sensor strays this far (thesis §6.3)
+  Traversal traversal = Traversal::kExact;
+  UpdateRule rule = UpdateRule::kClamped;
+  int32_t hit_points = 3;                // thesis rule (appendix D.3 defaults)
+  int32_t miss_points = -1;
+  ClampedParams clamped;
+  // true: the grid's corners lie on multiples of cell_size_m (cells line up with
+  // the global map and across vehicles). false: the thesis' origin, placed at
+  // sensor - offset on the first update (appendix C.3).
+  bool lattice_aligned = true;
+  // Reproduce the thesis' quirks exactly (config/thesis.yaml): start cell
+  // ROUND((offset - 0.5) / cell) taken before the move, endpoint clipping by
+  // appendix C.6 (Cohen-Sutherland variant). Only with Traversal::kBresenham.
+  bool thesis_compat = false;
+
+  void validate() const;  // throws std::invalid_argument naming the field
+};
+
+// What the sensor can measure; used to accept or reject samples.
+struct SensorLimits {
+  double min_range_m = 0.5;
+  double max_range_m = 19.8;     // 65 ft overcast (thesis §2.2.1)
+  double min_azimuth_rad = -1.40;  // ±80° field of view, with margin
+  double max_azimuth_rad = 1.40;
+  double min_elevation_rad = -1.58;
+  double max_elevation_rad = 1.58;
+};
+
+// One range sample with the sensor's pose (world) at the sample's own stamp.
+struct SensorSample {
+  Pose sensor_pose;        // sensor frame -> NED (body pose composed with the mount)
+  double azimuth_rad = 0;  // about sensor z from sensor x, + to starboard
+  double elevation_rad = 0;  // + towards sensor z (down)
+  double range_m = 0;
+  bool no_return = false;  // the sensor reported no return (a miss)
+};
+
+enum class SampleResult : uint8_t {
+  kHit,
+  kMiss,
+  kRejectedNonFinite,
+  kRejectedRangeLow,
+  kRejectedAngle,
+  kOutsideGrid,  // valid, but the ray does not touch the grid
+};
+const char* toString(SampleResult r);
+
+struct LocalMapStats {
+  uint64_t hits = 0, misses = 0, rejected_non_finite = 0, rejected_range_low = 0,
+           rejected_angle = 0, outside_grid = 0, cell_visits = 0, moves = 0, cells_evicted = 0;
+};
+
+// A box of equal-valued cells in grid indices [lo, hi) with its value.
+struct CellBox {
+  Idx3 lo;
+  Idx3 hi;
+  int32_t value;
+};
+
+class LocalMap {
+ public:
+  explicit LocalMap(const LocalMapOptions& options);
+  LocalMap(const LocalMap&) = delete;
+  LocalMap& operator=(const LocalMap&) = delete;
+  LocalMap(LocalMap&&) = default;
+  LocalMap& operator=(LocalMap&&) = default;
+
+  // Called for each non-zero cell leaving the grid (world box, value) before it
+  // is cleared, and for each cell entering it (world box) to give its a-priori
+  // value (return 0 for none).
+  using EvictFn = std::function<void(const Box&, int32_t)>;
+  using SeedFn = std::function<int32_t(const Box&)>;
+
+  // Places the grid around the sensor on the first call; later moves it in
+  // whole cells when the sensor is max_deviation_m or more from the desired
+  // offset (appendix C.5). Returns true when it moved. Non-finite -> no-op, false.
+  bool follow(const Vec3& sensor_position, const EvictFn& evict = {}, const SeedFn& seed = {});
+
+  // Integrates samples: each sample's own sensor pose. In the clamped rule the
+  // batch is one update (each cell changes at most once, the end point wins).
+  // Results are written to `results` when given (same size as samples).
+  void integrate(std::span<const SensorSample> samples, const SensorLimits& limits,
+                 std::span<SampleResult> results = {});
+  // Low level: one segment from `origin` to `end` (world); hit marks the end
+  // cell occupied. Part of the current batch in the clamped rule.
+  void insertSegment(const Vec3& origin, const Vec3& end, bool hit);
+  void beginBatch();
+  void endBatch();
+
+  // Reinitializes with new dimensions / cell size / offsets (thesis
+  // `reinitialize`); clears every cell and the placement.
+  void reinitialize(const LocalMapOptions& options);
+
+  [[nodiscard]] const LocalMapOptions& options() const { return opt_; }
+  [[nodiscard]] bool placed() const { return placed_; }
+  // World position of the grid's minimum corner.
+  [[nodiscard]] Vec3 origin() const;
+  [[nodiscard]] Idx3 originIndex() const { return origin_idx_; }
+  // Sensor offset in the grid (the thesis' x_offset, y_offset, z_offset), m.
+  [[nodiscard]] Vec3 sensorOffset() const { return offset_; }
+  // Value at grid index (0 <= idx < dims).
+  [[nodiscard]] int32_t at(const Idx3& grid_idx) const { return cells_[storageIndex(grid_idx)]; }
+  int32_t& ref(const Idx3& grid_idx) { return cells_[storageIndex(grid_idx)]; }
+  // Value at a world point; nullopt outside the grid.
+  [[nodiscard]] std::optional<int32_t> valueAt(const Vec3& p) const;
+  [[nodiscard]] Box cellBox(const Idx3& grid_idx) const;
+  [[nodiscard]] const LocalMapStats& stats() const { return stats_; }
+  [[nodiscard]] size_t cellCount() const { return cells_.size(); }
+  [[nodiscard]] size_t memoryBytes() const;
+  // Calls f(grid_idx, value) for every non-zero cell.
+  void forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) const;
+  // Local conglomeration (thesis §9.1.2): the non-zero cells as boxes of cells
+  // whose values are within `tolerance` of the box's first cell, grown greedily
+  // along z, then y, then x. Each box's value is the rounded mean of its cells.
+  // only_observed: skip cells seeded a priori and not observed since.
+  [[nodiscard]] std::vector<CellBox> conglomerate(int32_t tolerance, bool only_observed = false) const;
+  [[nodiscard]] Box toWorld(const CellBox& b) const;
+  // Whether the cell was observed by this map's sensor since it entered.
+  [[nodiscard]] bool observed(const Idx3& grid_idx) const { return observed_[storageIndex(grid_idx)] != 0; }
+
+  [[nodiscard]] size_t storageIndex(const Idx3& grid_idx) const;
+
+ private:
+  void place(const Vec3& sensor_position);
+  void shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn& seed);
+  void clearCell(size_t storage, const Idx3& global_idx, const EvictFn& evict, const SeedFn& seed);
+  void applyMiss(size_t s);
+  void applyHit(size_t s);
+  void traceExact(const Vec3& a, const Vec3& b, bool hit);
+  void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
+  void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
+  void visitFree(size_t s);
+  void visitHit(size_t s);
+
+  LocalMapOptions opt_;
+  std::vector<int32_t> cells_;
+  std::vector<uint32_t> marks_;    // clamped rule: per-batch mark (2*epoch [+1 hit])
+  std::vector<uint8_t> observed_;  // observed since entering the grid
+  std::vector<uint32_t> touched_;  // storage indices touched in this batch
+  uint32_t epoch_ = 0;
+  bool in_batch_ = false;
+  bool placed_ = false;
+  Vec3 anchor_ = Vec3::Zero();  // world position of lattice index (0,0,0)
+  Idx3 origin_idx_{0, 0, 0};    // lattice index of the grid's min corner
+  Vec3 offset_ = Vec3::Zero();  // sensor offset in the grid (m)
+  Vec3 offset_before_move_ = Vec3::Zero();
+  LocalMapStats stats_;
+};
+
+}  // namespace helimap::core

@@ -1,0 +1,154 @@
+// Rangefinder wire protocols (DESIGN.md §4.1, §4.2; docs/protocols.md) as pure
+// streaming parsers over byte spans. Feeding the same bytes in any chunking
+// gives the same records. Nothing here blocks, allocates without bound, or
+// throws on bad input: bad input becomes counted, rejected records.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace helimap::core {
+
+// One sample slot as it came off the wire.
+struct RawRecord {
+  enum class Kind : uint8_t {
+    kSample,     // angle and range counts present
+    kNoReturn,   // '!' / status no-return: no range; the angle may be unknown
+    kRejected,   // the line or frame was unusable (reason set)
+  };
+  enum class Reason : uint8_t {
+    kNone,
+    kBadLine,       // ASCII: not "AA RRR" nor "!"
+    kLineTooLong,   // ASCII: no line feed within the longest valid line
+    kBadCrc,        // binary: CRC mismatch (counted per false start)
+    kBadStatus,     // binary: unknown status byte
+    kSensorError,   // binary: the sensor flagged an error
+    kAngleJump,     // plausibility: angle inconsistent with the sweep
+    kRangeCount,    // plausibility: range count above the calibrated maximum
+    kRangeSpike,    // plausibility: isolated range far from both neighbours
+  };
+  uint64_t index = 0;  // sample slot: ASCII line number / binary sequence (unwrapped)
+  Kind kind = Kind::kSample;
+  Reason reason = Reason::kNone;
+  bool angle_known = true;  // false for '!' until recovered
+  bool angle_recovered = false;
+  uint16_t angle_count = 0;
+  uint16_t range_count = 0;
+};
+const char* toString(RawRecord::Reason r);
+
+// ---- PIC ASCII: "AA RRR\n" (7 bytes) or "!\n" --------------------------------
+class AsciiParser {
+ public:
+  // Appends one record per line to out.
+  void feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out);
+  // Ends the stream: a final unterminated line is rejected.
+  void finish(std::vector<RawRecord>& out);
+  [[nodiscard]] uint64_t lines() const { return index_; }
+
+ private:
+  void endLine(std::vector<RawRecord>& out);
+  std::array<uint8_t, 16> line_{};
+  size_t len_ = 0;
+  bool overflow_ = false;
+  uint64_t index_ = 0;
+};
+
+// Encodes one PIC ASCII line (for the simulator and tests).
+std::string encodeAscii(bool no_return, uint8_t angle_count, uint16_t range_count);
+
+// ---- binary frame ------------------------------------------------------------
+// 0xA5 0x5A | seq u16 LE | angle u8 | range u16 LE | status u8 | CRC-16/CCITT-FALSE
+// (poly 0x1021, init 0xFFFF, over the 8 bytes before it) u16 LE.  10 bytes.
+inline constexpr size_t kFrameSize = 10;
+inline constexpr uint8_t kFrameSync0 = 0xA5, kFrameSync1 = 0x5A;
+enum FrameStatus : uint8_t { kFrameOk = 0, kFrameNoReturn = 1, kFrameSensorError = 2 };
+
+uint16_t crc16Ccitt(std::span<const uint8_t> data, uint16_t crc = 0xFFFF);
+std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t angle_count, uint16_t range_count,
+                                            uint8_t status);
+
+class BinaryParser {
+ public:
+  void feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out);
+  [[nodiscard]] uint64_t badCrc() const { return bad_crc_; }
+  [[nodiscard]] uint64_t lostFrames() const { return lost_; }
+  [[nodiscard]] uint64_t skippedBytes() const { return skipped_; }
+
+ private:
+  std::vector<uint8_t> buf_;
+  bool have_seq_ = false;
+  uint64_t last_index_ = 0;
+  uint64_t bad_crc_ = 0, lost_ = 0, skipped_ = 0;
+};
+
+// ---- laser calibration (DESIGN.md §4.3) ----------------------------------------
+struct LaserCalibration {
+  double angle0_rad = -1.3963;      // angle of count 0
+  double angle_res_rad = 0.010951;  // rad per count (256 counts over 160°+margin)
+  int angle_counts = 256;
+  double min_range_m = 0.0;
+  double range_res_m = 0.05588;     // 2.2 in per count (thesis §2.3)
+  int max_count = 1023;             // 10-bit counter as read by the PIC (appendix B)
+  double max_range_m = 19.812;      // 65 ft
+  double sample_rate_hz = 500.0;
+  double sweep_rate_hz = 2.0;
+  int samples_per_sweep = 250;
+  std::string sweep_pattern = "triangle";
+  // Angle counts at the two ends of the sweep (the triangle's extremes); -1:
+  // 0 and angle_counts - 1. Needed for '!' recovery where the sweep's ends
+  // see nothing (no valid sample reaches them).
+  int sweep_min_count = -1;
+  int sweep_max_count = -1;
+  double mount_tilt_down_rad = 0.0;
+  std::array<double, 3> mount_offset_m{0, 0, 0};
+  std::array<double, 3> mount_rpy_rad{0, 0, 0};
+
+  [[nodiscard]] double angle(double count) const { return angle0_rad + count * angle_res_rad; }
+  [[nodiscard]] double range(double count) const { return min_range_m + count * range_res_m; }
+  void validate() const;  // throws std::invalid_argument naming the key
+};
+
+// ---- plausibility and '!' angle recovery --------------------------------------
+struct ScanFilterOptions {
+  int max_angle_step_counts = 6;   // per sample slot; the sweep moves ~1 count/slot
+  int range_spike_counts = 120;    // ~6.7 m: an isolated jump beyond this is a spike
+  bool reject_spikes = true;
+  int max_pending = 1024;          // longest '!' run held back for interpolation
+};
+
+// Applies the plausibility checks and recovers the angle of '!' records from
+// their neighbours and the triangle sweep. Output order = input order; records
+// are released once their neighbours are known (at most max_pending behind).
+class ScanFilter {
+ public:
+  ScanFilter(const LaserCalibration& cal, const ScanFilterOptions& opt);
+  void push(const RawRecord& r, std::vector<RawRecord>& out);
+  void finish(std::vector<RawRecord>& out);
+
+ private:
+  void releaseUpTo(size_t n, std::vector<RawRecord>& out);
+  void resolvePending(const RawRecord* next);
+  [[nodiscard]] double modelAngle(uint64_t index) const;
+  void updatePhase(const RawRecord& r);
+
+  LaserCalibration cal_;
+  ScanFilterOptions opt_;
+  std::deque<RawRecord> q_;  // held back: not yet released
+  bool have_last_ = false;
+  RawRecord last_valid_;
+  int dir_ = 1;
+  double amin_ = 0, amax_ = 255;  // sweep extremes (counts), from the calibration
+  double phase_sin_ = 0, phase_cos_ = 0;  // circular mean of the sweep phase
+  bool have_phase_ = false;
+  bool held_ = false;       // the last valid sample waits for its right neighbour
+  bool have_prev_ = false;  // a confirmed range before the held sample
+  uint16_t prev_range_ = 0;
+  int jumps_ = 0;           // consecutive angle jumps (3 re-lock the sweep)
+};
+
+}  // namespace helimap::core

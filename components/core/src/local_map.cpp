@@ -1,0 +1,591 @@
+#include "helimap/core/local_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace helimap::core {
+namespace {
+
+// The thesis' ROUND macro (appendix C.1): round half up.
+inline int thesisRound(double a) {
+  return ((a - std::floor(a)) < 0.5) ? static_cast<int>(std::floor(a)) : static_cast<int>(std::ceil(a));
+}
+
+inline int positiveMod(long a, int n) {
+  const long m = a % n;
+  return static_cast<int>(m < 0 ? m + n : m);
+}
+
+inline int32_t saturatingAdd(int32_t a, int32_t b) {
+  const int64_t s = static_cast<int64_t>(a) + b;
+  return static_cast<int32_t>(std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(),
+                                                  std::numeric_limits<int32_t>::max()));
+}
+
+}  // namespace
+
+const char* toString(SampleResult r) {
+  switch (r) {
+    case SampleResult::kHit: return "hit";
+    case SampleResult::kMiss: return "miss";
+    case SampleResult::kRejectedNonFinite: return "non_finite";
+    case SampleResult::kRejectedRangeLow: return "range_below_min";
+    case SampleResult::kRejectedAngle: return "angle_outside_fov";
+    case SampleResult::kOutsideGrid: return "outside_grid";
+  }
+  return "unknown";
+}
+
+void LocalMapOptions::validate() const {
+  for (int i = 0; i < 3; ++i)
+    if (dims[i] < 1 || dims[i] > 4096)
+      throw std::invalid_argument("local map: dims[" + std::to_string(i) + "] must be in [1, 4096], got " +
+                                  std::to_string(dims[i]));
+  const double cells = double(dims[0]) * dims[1] * dims[2];
+  if (cells > 512.0 * 1024 * 1024)
+    throw std::invalid_argument("local map: more than 2^29 cells");
+  if (!(cell_size_m > 0) || !std::isfinite(cell_size_m))
+    throw std::invalid_argument("local map: cell_size_m must be > 0");
+  if (!desired_offset_m.allFinite())
+    throw std::invalid_argument("local map: desired_offset_m must be finite");
+  if (!(max_deviation_m >= 0))
+    throw std::invalid_argument("local map: max_deviation_m must be >= 0");
+  if (rule == UpdateRule::kClamped &&
+      !(clamped.min < 0 && clamped.max > 0 && clamped.hit > 0 && clamped.miss < 0))
+    throw std::invalid_argument("local map: clamped needs min < 0 < max, hit > 0 > miss");
+  if (thesis_compat && traversal != Traversal::kBresenham)
+    throw std::invalid_argument("local map: thesis_compat needs traversal bresenham");
+}
+
+LocalMap::LocalMap(const LocalMapOptions& options) { reinitialize(options); }
+
+void LocalMap::reinitialize(const LocalMapOptions& options) {
+  options.validate();
+  opt_ = options;
+  const size_t n = size_t(opt_.dims[0]) * opt_.dims[1] * opt_.dims[2];
+  cells_.assign(n, 0);
+  observed_.assign(n, 0);
+  marks_.assign(opt_.rule == UpdateRule::kClamped ? n : 0, 0);
+  touched_.clear();
+  epoch_ = 0;
+  in_batch_ = false;
+  placed_ = false;
+  origin_idx_ = {0, 0, 0};
+  anchor_ = Vec3::Zero();
+  offset_ = offset_before_move_ = opt_.desired_offset_m;
+}
+
+size_t LocalMap::memoryBytes() const {
+  return cells_.size() * sizeof(int32_t) + marks_.size() * sizeof(uint32_t) + observed_.size() +
+         touched_.capacity() * sizeof(uint32_t) + sizeof(*this);
+}
+
+Vec3 LocalMap::origin() const {
+  return anchor_ + opt_.cell_size_m * Vec3(origin_idx_[0], origin_idx_[1], origin_idx_[2]);
+}
+
+size_t LocalMap::storageIndex(const Idx3& l) const {
+  const auto& d = opt_.dims;
+  const int sx = positiveMod(long(origin_idx_[0]) + l[0], d[0]);
+  const int sy = positiveMod(long(origin_idx_[1]) + l[1], d[1]);
+  const int sz = positiveMod(long(origin_idx_[2]) + l[2], d[2]);
+  return (size_t(sx) * d[1] + sy) * d[2] + sz;
+}
+
+Box LocalMap::cellBox(const Idx3& l) const {
+  const Vec3 lo = origin() + opt_.cell_size_m * Vec3(l[0], l[1], l[2]);
+  return {lo, lo + Vec3::Constant(opt_.cell_size_m)};
+}
+
+Box LocalMap::toWorld(const CellBox& b) const {
+  const Vec3 o = origin();
+  const double c = opt_.cell_size_m;
+  return {o + c * Vec3(b.lo[0], b.lo[1], b.lo[2]), o + c * Vec3(b.hi[0], b.hi[1], b.hi[2])};
+}
+
+std::optional<int32_t> LocalMap::valueAt(const Vec3& p) const {
+  if (!placed_ || !p.allFinite()) return std::nullopt;
+  const Vec3 u = (p - origin()) / opt_.cell_size_m;
+  Idx3 l;
+  for (int i = 0; i < 3; ++i) {
+    const double f = std::floor(u[i]);
+    if (f < 0 || f >= opt_.dims[i]) return std::nullopt;
+    l[i] = static_cast<int>(f);
+  }
+  return at(l);
+}
+
+void LocalMap::place(const Vec3& s) {
+  const double c = opt_.cell_size_m;
+  if (opt_.lattice_aligned) {
+    anchor_ = Vec3::Zero();
+    const Vec3 o = (s - opt_.desired_offset_m) / c;
+    for (int i = 0; i < 3; ++i) origin_idx_[i] = static_cast<int>(std::floor(o[i] + 0.5));
+  } else {
+    anchor_ = s - opt_.desired_offset_m;  // appendix C.3: map->x = heli_x - x_offset
+    origin_idx_ = {0, 0, 0};
+  }
+  offset_ = offset_before_move_ = s - origin();
+  placed_ = true;
+}
+
+bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
+  if (!s.allFinite()) return false;
+  if (!placed_) {
+    place(s);
+    return false;
+  }
+  offset_before_move_ = offset_;
+  const Vec3 delta = s - (origin() + opt_.desired_offset_m);
+  if (delta.norm() < opt_.max_deviation_m) {
+    offset_ = s - origin();
+    return false;
+  }
+  Idx3 cd;
+  for (int i = 0; i < 3; ++i) cd[i] = thesisRound(delta[i] / opt_.cell_size_m);
+  const bool moved = cd[0] != 0 || cd[1] != 0 || cd[2] != 0;
+  for (int i = 0; i < 3; ++i) shiftAxis(i, cd[i], evict, seed);
+  offset_ = s - origin();
+  if (moved) ++stats_.moves;
+  return moved;
+}
+
+void LocalMap::clearCell(size_t s, const Idx3& g_old, const EvictFn& evict, const SeedFn& seed) {
+  const double c = opt_.cell_size_m;
+  (void)c;
+  if (cells_[s] != 0) {
+    ++stats_.cells_evicted;
+    if (evict) {
+      const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g_old[0], g_old[1], g_old[2]);
+      evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s]);
+    }
+  }
+  cells_[s] = 0;
+  observed_[s] = 0;
+  if (!marks_.empty()) marks_[s] = 0;
+  (void)seed;
+}
+
+void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn& seed) {
+  if (delta == 0) return;
+  const int n = opt_.dims[axis];
+  const long o = origin_idx_[axis];
+  const long o_new = o + delta;
+  long e0, e1;  // entering lattice range [e0, e1)
+  if (delta > 0) {
+    e0 = std::max(o + n, o_new);
+    e1 = o_new + n;
+  } else {
+    e0 = o_new;
+    e1 = std::min(o, o_new + n);
+  }
+  const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+  std::vector<std::pair<size_t, Idx3>> entering;  // (storage, new global) for seeding
+  for (long ge = e0; ge < e1; ++ge) {
+    const long g_old = o + positiveMod(ge - o, n);
+    for (int j = 0; j < opt_.dims[a1]; ++j) {
+      for (int k = 0; k < opt_.dims[a2]; ++k) {
+        Idx3 gold;
+        gold[axis] = static_cast<int>(g_old);
+        gold[a1] = origin_idx_[a1] + j;
+        gold[a2] = origin_idx_[a2] + k;
+        Idx3 l{gold[0] - origin_idx_[0], gold[1] - origin_idx_[1], gold[2] - origin_idx_[2]};
+        const size_t s = storageIndex(l);
+        clearCell(s, gold, evict, seed);
+        if (seed) {
+          Idx3 gnew = gold;
+          gnew[axis] = static_cast<int>(ge);
+          entering.emplace_back(s, gnew);
+        }
+      }
+    }
+  }
+  origin_idx_[axis] = static_cast<int>(o_new);
+  for (const auto& [s, g] : entering) {
+    const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
+    cells_[s] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
+  }
+}
+
+// ---- cell updates ---------------------------------------------------------
+
+inline void LocalMap::applyMiss(size_t s) {
+  if (opt_.rule == UpdateRule::kThesis) {
+    cells_[s] = saturatingAdd(cells_[s], opt_.miss_points);
+  } else {
+    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.miss));
+  }
+  observed_[s] = 1;
+}
+
+inline void LocalMap::applyHit(size_t s) {
+  if (opt_.rule == UpdateRule::kThesis) {
+    cells_[s] = saturatingAdd(cells_[s], opt_.hit_points);
+  } else {
+    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.hit));
+  }
+  observed_[s] = 1;
+}
+
+inline void LocalMap::visitFree(size_t s) {
+  ++stats_.cell_visits;
+  if (opt_.rule == UpdateRule::kThesis) {
+    applyMiss(s);
+    return;
+  }
+  const uint32_t base = 2 * epoch_;
+  if (marks_[s] < base) {
+    marks_[s] = base;
+    touched_.push_back(static_cast<uint32_t>(s));
+  }
+}
+
+inline void LocalMap::visitHit(size_t s) {
+  ++stats_.cell_visits;
+  if (opt_.rule == UpdateRule::kThesis) {
+    applyHit(s);
+    return;
+  }
+  const uint32_t base = 2 * epoch_;
+  if (marks_[s] < base) touched_.push_back(static_cast<uint32_t>(s));
+  marks_[s] = base + 1;  // the end point wins over free passes in the same batch
+}
+
+void LocalMap::beginBatch() {
+  if (opt_.rule != UpdateRule::kClamped) return;
+  if (epoch_ >= 0x7ffffffe) {
+    std::fill(marks_.begin(), marks_.end(), 0);
+    epoch_ = 0;
+  }
+  ++epoch_;
+  touched_.clear();
+  in_batch_ = true;
+}
+
+void LocalMap::endBatch() {
+  if (opt_.rule != UpdateRule::kClamped || !in_batch_) return;
+  const uint32_t hit_mark = 2 * epoch_ + 1;
+  for (uint32_t s : touched_) {
+    if (marks_[s] == hit_mark)
+      applyHit(s);
+    else
+      applyMiss(s);
+  }
+  touched_.clear();
+  in_batch_ = false;
+}
+
+// ---- traversal --------------------------------------------------------------
+
+namespace {
+// Clips the segment u(t) = a + t (b - a), t in [0,1], to the box [0, dims).
+// Returns false when it misses. Slab method (Kay & Kajiya).
+bool clipSegment(const Vec3& a, const Vec3& b, const Idx3& dims, double& t0, double& t1) {
+  t0 = 0.0;
+  t1 = 1.0;
+  const Vec3 d = b - a;
+  for (int i = 0; i < 3; ++i) {
+    if (d[i] == 0.0) {
+      if (a[i] < 0.0 || a[i] >= dims[i]) return false;
+      continue;
+    }
+    double ta = (0.0 - a[i]) / d[i];
+    double tb = (double(dims[i]) - a[i]) / d[i];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+inline int clampCell(double v, int n) {
+  return std::clamp(static_cast<int>(std::floor(v)), 0, n - 1);
+}
+}  // namespace
+
+void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
+  const double inv = 1.0 / opt_.cell_size_m;
+  const Vec3 o = origin();
+  const Vec3 a = (wa - o) * inv;
+  const Vec3 b = (wb - o) * inv;
+  double t0, t1;
+  if (!clipSegment(a, b, opt_.dims, t0, t1)) {
+    ++stats_.outside_grid;
+    return;
+  }
+  const bool end_inside = t1 >= 1.0;
+  const Vec3 d = b - a;
+  const Vec3 p0 = a + t0 * d;
+  const auto& n = opt_.dims;
+  int c[3], step[3], sc[3];
+  double tmax[3], tdelta[3];
+  for (int i = 0; i < 3; ++i) {
+    c[i] = clampCell(p0[i], n[i]);
+    sc[i] = positiveMod(long(origin_idx_[i]) + c[i], n[i]);
+    if (d[i] > 0) {
+      step[i] = 1;
+      tdelta[i] = 1.0 / d[i];
+      tmax[i] = (c[i] + 1 - a[i]) / d[i];
+    } else if (d[i] < 0) {
+      step[i] = -1;
+      tdelta[i] = -1.0 / d[i];
+      tmax[i] = (c[i] - a[i]) / d[i];
+    } else {
+      step[i] = 0;
+      tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
+    }
+  }
+  const size_t stride0 = size_t(n[1]) * n[2];
+  const size_t stride1 = size_t(n[2]);
+  for (;;) {
+    const size_t s = sc[0] * stride0 + sc[1] * stride1 + sc[2];
+    const int ax = (tmax[0] < tmax[1]) ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2);
+    const bool last = tmax[ax] >= t1;
+    if (last) {
+      if (hit && end_inside)
+        visitHit(s);
+      else
+        visitFree(s);
+      return;
+    }
+    visitFree(s);
+    c[ax] += step[ax];
+    if (c[ax] < 0 || c[ax] >= n[ax]) return;  // numerical guard at the boundary
+    sc[ax] += step[ax];
+    if (sc[ax] == n[ax]) sc[ax] = 0;
+    if (sc[ax] < 0) sc[ax] = n[ax] - 1;
+    tmax[ax] += tdelta[ax];
+  }
+}
+
+namespace {
+// Appendix C.8 (Heckbert / Pendleton 3D Bresenham) over grid indices; calls
+// free_fn for every point but the last, which is returned for the caller.
+template <class F>
+void bresenham3d(int x1, int y1, int z1, int x2, int y2, int z2, F&& free_fn) {
+  const int dx = x2 - x1, dy = y2 - y1, dz = z2 - z1;
+  const int ax = std::abs(dx) << 1, ay = std::abs(dy) << 1, az = std::abs(dz) << 1;
+  const int sx = (dx > 0) - (dx < 0), sy = (dy > 0) - (dy < 0), sz = (dz > 0) - (dz < 0);
+  int x = x1, y = y1, z = z1;
+  if (ax >= std::max(ay, az)) {
+    int yd = ay - (ax >> 1), zd = az - (ax >> 1);
+    for (;;) {
+      if (x == x2) return;
+      free_fn(x, y, z);
+      if (yd >= 0) { y += sy; yd -= ax; }
+      if (zd >= 0) { z += sz; zd -= ax; }
+      x += sx; yd += ay; zd += az;
+    }
+  } else if (ay >= std::max(ax, az)) {
+    int xd = ax - (ay >> 1), zd = az - (ay >> 1);
+    for (;;) {
+      if (y == y2) return;
+      free_fn(x, y, z);
+      if (xd >= 0) { x += sx; xd -= ay; }
+      if (zd >= 0) { z += sz; zd -= ay; }
+      y += sy; xd += ax; zd += az;
+    }
+  } else {
+    int xd = ax - (az >> 1), yd = ay - (az >> 1);
+    for (;;) {
+      if (z == z2) return;
+      free_fn(x, y, z);
+      if (xd >= 0) { x += sx; xd -= az; }
+      if (yd >= 0) { y += sy; yd -= az; }
+      z += sz; xd += ax; yd += ay;
+    }
+  }
+}
+}  // namespace
+
+void LocalMap::traceBresenham(const Vec3& wa, const Vec3& wb, bool hit) {
+  const double inv = 1.0 / opt_.cell_size_m;
+  const Vec3 o = origin();
+  const Vec3 a = (wa - o) * inv;
+  const Vec3 b = (wb - o) * inv;
+  double t0, t1;
+  if (!clipSegment(a, b, opt_.dims, t0, t1)) {
+    ++stats_.outside_grid;
+    return;
+  }
+  const bool end_inside = t1 >= 1.0;
+  const Vec3 pa = a + t0 * (b - a), pb = a + t1 * (b - a);
+  const auto& n = opt_.dims;
+  const int x1 = clampCell(pa[0], n[0]), y1 = clampCell(pa[1], n[1]), z1 = clampCell(pa[2], n[2]);
+  const int x2 = clampCell(pb[0], n[0]), y2 = clampCell(pb[1], n[1]), z2 = clampCell(pb[2], n[2]);
+  bresenham3d(x1, y1, z1, x2, y2, z2, [&](int x, int y, int z) { visitFree(storageIndex({x, y, z})); });
+  const size_t s = storageIndex({x2, y2, z2});
+  if (hit && end_inside)
+    visitHit(s);
+  else
+    visitFree(s);
+}
+
+void LocalMap::traceThesis(const Vec3& before, const Vec3& dir, double range, bool clip_in) {
+  // Appendix C.9 + C.6, literally (units: those of the options). Cells outside
+  // the grid are skipped: the thesis would write out of bounds.
+  const double cs = opt_.cell_size_m;
+  const auto& n = opt_.dims;
+  const int hx = thesisRound((before[0] - 0.5) / cs);
+  const int hy = thesisRound((before[1] - 0.5) / cs);
+  const int hz = thesisRound((before[2] - 0.5) / cs);
+  int clip = clip_in ? 1 : 0;
+  double x = (offset_[0] + range * dir[0]) / cs;
+  double y = (offset_[1] + range * dir[1]) / cs;
+  double z = (offset_[2] + range * dir[2]) / cs;
+  // map_clip_line3d (C.6)
+  if (x < 0) {
+    y += (0 - x) * dir[1] / dir[0]; z += (0 - x) * dir[2] / dir[0]; x = 0; clip = 1;
+  } else if (x >= n[0]) {
+    y += (n[0] - x) * dir[1] / dir[0]; z += (n[0] - x) * dir[2] / dir[0]; x = n[0] - 1; clip = 1;
+  }
+  if (y < 0) {
+    x += (0 - y) * dir[0] / dir[1]; z += (0 - y) * dir[2] / dir[1]; y = 0; clip = 1;
+  } else if (y >= n[1]) {
+    x += (n[1] - y) * dir[0] / dir[1]; z += (n[1] - y) * dir[2] / dir[1]; y = n[1] - 1; clip = 1;
+  }
+  if (z < 0) {
+    x += (0 - z) * dir[0] / dir[2]; y += (0 - z) * dir[1] / dir[2]; z = 0; clip = 1;
+  } else if (z >= n[2]) {
+    x += (n[2] - z) * dir[0] / dir[2]; y += (n[2] - z) * dir[1] / dir[2]; z = n[2] - 1; clip = 1;
+  }
+  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
+  const int xi = thesisRound(x - 0.5), yi = thesisRound(y - 0.5), zi = thesisRound(z - 0.5);
+  auto inside = [&](int a, int b, int c) {
+    return a >= 0 && a < n[0] && b >= 0 && b < n[1] && c >= 0 && c < n[2];
+  };
+  bresenham3d(hx, hy, hz, xi, yi, zi, [&](int a, int b, int c) {
+    if (inside(a, b, c)) visitFree(storageIndex({a, b, c}));
+  });
+  if (!inside(xi, yi, zi)) return;
+  if (!clip)
+    visitHit(storageIndex({xi, yi, zi}));
+  else
+    visitFree(storageIndex({xi, yi, zi}));
+}
+
+void LocalMap::insertSegment(const Vec3& origin_w, const Vec3& end_w, bool hit) {
+  if (!placed_ || !origin_w.allFinite() || !end_w.allFinite()) return;
+  const bool own_batch = opt_.rule == UpdateRule::kClamped && !in_batch_;
+  if (own_batch) beginBatch();
+  if (opt_.traversal == Traversal::kExact)
+    traceExact(origin_w, end_w, hit);
+  else
+    traceBresenham(origin_w, end_w, hit);
+  if (own_batch) endBatch();
+}
+
+void LocalMap::integrate(std::span<const SensorSample> samples, const SensorLimits& lim,
+                         std::span<SampleResult> results) {
+  const bool own_batch = opt_.rule == UpdateRule::kClamped && !in_batch_;
+  if (own_batch) beginBatch();
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const SensorSample& s = samples[i];
+    SampleResult r;
+    if (!std::isfinite(s.azimuth_rad) || !std::isfinite(s.elevation_rad) ||
+        (!s.no_return && !std::isfinite(s.range_m)) || !s.sensor_pose.position.allFinite() ||
+        !s.sensor_pose.orientation.coeffs().allFinite() || !placed_) {
+      r = SampleResult::kRejectedNonFinite;
+      ++stats_.rejected_non_finite;
+    } else if (s.azimuth_rad < lim.min_azimuth_rad || s.azimuth_rad > lim.max_azimuth_rad ||
+               s.elevation_rad < lim.min_elevation_rad || s.elevation_rad > lim.max_elevation_rad) {
+      r = SampleResult::kRejectedAngle;
+      ++stats_.rejected_angle;
+    } else if (!s.no_return && s.range_m < lim.min_range_m) {
+      r = SampleResult::kRejectedRangeLow;
+      ++stats_.rejected_range_low;
+    } else {
+      const bool miss = s.no_return || s.range_m >= lim.max_range_m;
+      const double range = miss ? lim.max_range_m : s.range_m;
+      const double ce = std::cos(s.elevation_rad);
+      const Vec3 beam_sensor(ce * std::cos(s.azimuth_rad), ce * std::sin(s.azimuth_rad),
+                             std::sin(s.elevation_rad));
+      const Vec3 dir = s.sensor_pose.orientation * beam_sensor;
+      const Vec3 o = s.sensor_pose.position;
+      const uint64_t outside_before = stats_.outside_grid;
+      if (opt_.thesis_compat) {
+        traceThesis(offset_before_move_, dir, range, miss);
+      } else if (opt_.traversal == Traversal::kExact) {
+        traceExact(o, o + range * dir, !miss);
+      } else {
+        traceBresenham(o, o + range * dir, !miss);
+      }
+      if (stats_.outside_grid != outside_before) {
+        r = SampleResult::kOutsideGrid;
+      } else if (miss) {
+        r = SampleResult::kMiss;
+        ++stats_.misses;
+      } else {
+        r = SampleResult::kHit;
+        ++stats_.hits;
+      }
+    }
+    if (i < results.size()) results[i] = r;
+  }
+  if (own_batch) endBatch();
+}
+
+void LocalMap::forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) const {
+  const auto& n = opt_.dims;
+  for (int x = 0; x < n[0]; ++x)
+    for (int y = 0; y < n[1]; ++y)
+      for (int z = 0; z < n[2]; ++z) {
+        const int32_t v = at({x, y, z});
+        if (v != 0) f({x, y, z}, v);
+      }
+}
+
+std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed) const {
+  const auto& n = opt_.dims;
+  std::vector<uint8_t> used(cells_.size(), 0);
+  // used is indexed by local (not storage) index
+  auto li = [&](int x, int y, int z) { return (size_t(x) * n[1] + y) * n[2] + z; };
+  std::vector<CellBox> out;
+  for (int x = 0; x < n[0]; ++x)
+    for (int y = 0; y < n[1]; ++y)
+      for (int z = 0; z < n[2]; ++z) {
+        if (used[li(x, y, z)]) continue;
+        const size_t s0 = storageIndex({x, y, z});
+        const int32_t v0 = cells_[s0];
+        if (v0 == 0 || (only_observed && !observed_[s0])) continue;
+        auto ok = [&](int a, int b, int c) {
+          if (used[li(a, b, c)]) return false;
+          const size_t s = storageIndex({a, b, c});
+          const int32_t v = cells_[s];
+          if (v == 0 || (only_observed && !observed_[s])) return false;
+          return std::abs(int64_t(v) - v0) <= tol;
+        };
+        int z1 = z + 1;
+        while (z1 < n[2] && ok(x, y, z1)) ++z1;
+        int y1 = y + 1;
+        for (; y1 < n[1]; ++y1) {
+          bool all = true;
+          for (int c = z; c < z1 && all; ++c) all = ok(x, y1, c);
+          if (!all) break;
+        }
+        int x1 = x + 1;
+        for (; x1 < n[0]; ++x1) {
+          bool all = true;
+          for (int b = y; b < y1 && all; ++b)
+            for (int c = z; c < z1 && all; ++c) all = ok(x1, b, c);
+          if (!all) break;
+        }
+        int64_t sum = 0;
+        for (int a = x; a < x1; ++a)
+          for (int b = y; b < y1; ++b)
+            for (int c = z; c < z1; ++c) {
+              used[li(a, b, c)] = 1;
+              sum += at({a, b, c});
+            }
+        const int64_t cnt = int64_t(x1 - x) * (y1 - y) * (z1 - z);
+        const int32_t mean =
+            static_cast<int32_t>(std::llround(static_cast<double>(sum) / static_cast<double>(cnt)));
+        out.push_back({{x, y, z}, {x1, y1, z1}, tol == 0 ? v0 : mean});
+      }
+  return out;
+}
+
+}  // namespace helimap::core

@@ -1,0 +1,266 @@
+// helimap::dds — the one wrapper over the Cyclone DDS C API (0.10.2).
+//
+// Contract:
+//  * Every handle deletes itself (RAII, move-only).
+//  * Every negative return code becomes a DdsError naming the call and carrying
+//    dds_strretcode(); nothing here returns an error code.
+//  * QoS profiles are named after the topic classes of DESIGN.md §5 and are read
+//    back by tests (tests/integration/test_dds_qos.cpp).
+//  * Thread safety: entities may be used from one thread at a time, except
+//    Executor::requestStop(), which any thread (or the signal thread) may call.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace helimap::dds {
+
+class DdsError : public std::runtime_error {
+ public:
+  DdsError(const std::string& call, dds_return_t rc);
+  [[nodiscard]] dds_return_t code() const { return rc_; }
+
+ private:
+  dds_return_t rc_;
+};
+
+// Throws DdsError when rc < 0; returns rc otherwise.
+dds_return_t check(dds_return_t rc, const char* call);
+
+// An owned entity handle.
+class Entity {
+ public:
+  Entity() = default;
+  explicit Entity(dds_entity_t h) : h_(h) {}
+  Entity(const Entity&) = delete;
+  Entity& operator=(const Entity&) = delete;
+  Entity(Entity&& o) noexcept : h_(o.h_) { o.h_ = 0; }
+  Entity& operator=(Entity&& o) noexcept;
+  ~Entity();
+  [[nodiscard]] dds_entity_t handle() const { return h_; }
+  [[nodiscard]] bool valid() const { return h_ > 0; }
+
+ protected:
+  dds_entity_t h_ = 0;
+};
+
+// Owned QoS object with named profiles.
+class Qos {
+ public:
+  Qos();
+  Qos(const Qos& o);
+  Qos& operator=(const Qos& o);
+  ~Qos();
+  [[nodiscard]] dds_qos_t* get() const { return q_; }
+
+  // Sensor streams (ScanBatch): reliable keep-last(depth), volatile, deadline and
+  // an automatic liveliness lease. keep-last so a stalled reader never blocks a
+  // driver that reads a serial line.
+  static Qos sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease,
+                          int depth = 64);
+  // State-like topics (NavState, snapshots, stats): reliable, transient-local,
+  // keep-last(depth) with the writer's durability_service depth set to the same
+  // depth (a late joiner gets `depth` samples per instance), liveliness lease.
+  static Qos state(int depth, std::chrono::milliseconds lease,
+                   std::chrono::milliseconds max_blocking = std::chrono::milliseconds(100));
+  // Deltas and lock traffic: reliable keep-all, volatile; the writer blocks up to
+  // max_blocking under flow control (lossless).
+  static Qos reliableAll(std::chrono::milliseconds max_blocking);
+  // Diagnostics: reliable keep-last(4), transient-local depth 1.
+  static Qos diagnostics();
+
+  Qos& deadline(std::chrono::nanoseconds d);
+  Qos& livelinessAutomatic(std::chrono::nanoseconds lease);
+
+ private:
+  dds_qos_t* q_;
+};
+
+// The participant of one process (or one component in a test).
+class Participant : public Entity {
+ public:
+  explicit Participant(dds_domainid_t domain = DDS_DOMAIN_DEFAULT);
+  [[nodiscard]] dds_domainid_t domain() const { return domain_; }
+
+ private:
+  dds_domainid_t domain_;
+};
+
+// Topic descriptors per generated type; specialised in types.hpp.
+template <class T>
+struct TopicTraits;
+
+template <class T>
+class Topic : public Entity {
+ public:
+  Topic(const Participant& p, const std::string& name, const Qos& qos)
+      : Entity(create(p, name, qos)), name_(name) {}
+  [[nodiscard]] const std::string& name() const { return name_; }
+
+ private:
+  static dds_entity_t create(const Participant& p, const std::string& name, const Qos& qos) {
+    return check(dds_create_topic(p.handle(), TopicTraits<T>::descriptor(), name.c_str(),
+                                  qos.get(), nullptr),
+                 "dds_create_topic");
+  }
+  std::string name_;
+};
+
+// Waits until `pred` holds or the timeout passes; polls every 5 ms.
+bool waitFor(const std::function<bool()>& pred, std::chrono::milliseconds timeout);
+
+template <class T>
+class Writer : public Entity {
+ public:
+  Writer(const Participant& p, const Topic<T>& t, const Qos& qos)
+      : Entity(check(dds_create_writer(p.handle(), t.handle(), qos.get(), nullptr),
+                     "dds_create_writer")) {}
+  void write(const T& sample) const { check(dds_write(h_, &sample), "dds_write"); }
+  void dispose(const T& sample) const { check(dds_dispose(h_, &sample), "dds_dispose"); }
+  [[nodiscard]] uint32_t matchedReaders() const {
+    dds_publication_matched_status_t st{};
+    check(dds_get_publication_matched_status(h_, &st), "dds_get_publication_matched_status");
+    return st.current_count;
+  }
+  bool waitForReaders(uint32_t n, std::chrono::milliseconds timeout) const {
+    return waitFor([&] { return matchedReaders() >= n; }, timeout);
+  }
+};
+
+struct LivelinessChange {
+  int32_t alive_count = 0;
+  int32_t not_alive_count = 0;
+  int32_t alive_count_change = 0;
+  int32_t not_alive_count_change = 0;
+};
+
+// A reader with loaned, typed take. Statuses that the executor dispatches:
+// data available, liveliness changed, requested deadline missed.
+template <class T>
+class Reader : public Entity {
+ public:
+  Reader(const Participant& p, const Topic<T>& t, const Qos& qos)
+      : Entity(check(dds_create_reader(p.handle(), t.handle(), qos.get(), nullptr),
+                     "dds_create_reader")) {
+    check(dds_set_status_mask(h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS |
+                                      DDS_REQUESTED_DEADLINE_MISSED_STATUS),
+          "dds_set_status_mask");
+  }
+
+  // Takes every available sample with loans and calls f(sample, info) for each
+  // valid one. Returns the number of valid samples taken.
+  template <class F>
+  size_t take(F&& f) const {
+    size_t n_valid = 0;
+    constexpr int kMax = 64;
+    for (;;) {
+      void* buf[kMax] = {};
+      dds_sample_info_t info[kMax];
+      const dds_return_t n = check(dds_take(h_, buf, info, kMax, kMax), "dds_take");
+      for (int i = 0; i < n; ++i) {
+        if (info[i].valid_data) {
+          ++n_valid;
+          f(*static_cast<const T*>(buf[i]), info[i]);
+        }
+      }
+      if (n > 0) check(dds_return_loan(h_, buf, n), "dds_return_loan");
+      if (n < kMax) break;
+    }
+    return n_valid;
+  }
+  [[nodiscard]] LivelinessChange liveliness() const {
+    dds_liveliness_changed_status_t st{};
+    check(dds_get_liveliness_changed_status(h_, &st), "dds_get_liveliness_changed_status");
+    return {st.alive_count, st.not_alive_count, st.alive_count_change, st.not_alive_count_change};
+  }
+  [[nodiscard]] uint32_t deadlineMissedChange() const {
+    dds_requested_deadline_missed_status_t st{};
+    check(dds_get_requested_deadline_missed_status(h_, &st),
+          "dds_get_requested_deadline_missed_status");
+    return static_cast<uint32_t>(st.total_count_change);
+  }
+  [[nodiscard]] uint32_t matchedWriters() const {
+    dds_subscription_matched_status_t st{};
+    check(dds_get_subscription_matched_status(h_, &st), "dds_get_subscription_matched_status");
+    return st.current_count;
+  }
+  bool waitForWriters(uint32_t n, std::chrono::milliseconds timeout) const {
+    return waitFor([&] { return matchedWriters() >= n; }, timeout);
+  }
+};
+
+// A single-threaded executor: dispatches reader events and periodic timers from
+// one waitset. requestStop() (any thread) wakes it; spin() then returns.
+class Executor {
+ public:
+  explicit Executor(const Participant& p);
+  ~Executor();
+  Executor(const Executor&) = delete;
+  Executor& operator=(const Executor&) = delete;
+
+  struct ReaderHandlers {
+    std::function<void()> on_data;                             // call reader.take() inside
+    std::function<void(const LivelinessChange&)> on_liveliness;  // optional
+    std::function<void(uint32_t)> on_deadline_missed;            // optional
+  };
+  template <class T>
+  void add(const Reader<T>& r, ReaderHandlers h) {
+    const Reader<T>* rp = &r;
+    addEntity(r.handle(), [rp, h] {
+      const uint32_t st = statusChanges(rp->handle());
+      if (st & DDS_LIVELINESS_CHANGED_STATUS) {
+        const LivelinessChange lc = rp->liveliness();
+        if (h.on_liveliness) h.on_liveliness(lc);
+      }
+      if (st & DDS_REQUESTED_DEADLINE_MISSED_STATUS) {
+        const uint32_t missed = rp->deadlineMissedChange();
+        if (h.on_deadline_missed && missed > 0) h.on_deadline_missed(missed);
+      }
+      if (h.on_data) {
+        h.on_data();
+      } else {
+        rp->take([](const T&, const dds_sample_info_t&) {});
+      }
+    });
+  }
+  // Calls f every period (first call one period from now), from spin().
+  void every(std::chrono::nanoseconds period, std::function<void()> f);
+  // Runs until requestStop(). Exceptions thrown by handlers propagate.
+  void spin();
+  // Runs for at most `d`, or until requestStop().
+  void spinFor(std::chrono::nanoseconds d);
+  void requestStop();
+  [[nodiscard]] bool stopRequested() const;
+
+ private:
+  static uint32_t statusChanges(dds_entity_t e);
+  void addEntity(dds_entity_t e, std::function<void()> handler);
+  void runOnce(std::chrono::steady_clock::time_point limit);
+
+  struct Timer {
+    std::chrono::nanoseconds period;
+    std::chrono::steady_clock::time_point next;
+    std::function<void()> f;
+  };
+  dds_entity_t waitset_ = 0;
+  dds_entity_t guard_ = 0;
+  std::vector<std::pair<dds_entity_t, std::function<void()>>> handlers_;
+  std::vector<Timer> timers_;
+};
+
+// Blocks SIGINT and SIGTERM in the calling thread (call it first in main, before
+// any thread exists, so every thread inherits the mask) and starts a thread that
+// waits for them and calls on_signal(signo). Returns immediately.
+void installShutdownSignals(std::function<void(int)> on_signal);
+
+// Current time in ns on the mission clock (CLOCK_REALTIME; DDS source stamps).
+int64_t nowNs();
+
+}  // namespace helimap::dds

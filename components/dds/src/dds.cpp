@@ -1,0 +1,191 @@
+#include "helimap/dds/dds.hpp"
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <algorithm>
+#include <thread>
+
+namespace helimap::dds {
+
+DdsError::DdsError(const std::string& call, dds_return_t rc)
+    : std::runtime_error(call + " failed: " + dds_strretcode(-rc) + " (" + std::to_string(rc) +
+                         ")"),
+      rc_(rc) {}
+
+dds_return_t check(dds_return_t rc, const char* call) {
+  if (rc < 0) throw DdsError(call, rc);
+  return rc;
+}
+
+Entity& Entity::operator=(Entity&& o) noexcept {
+  if (this != &o) {
+    if (h_ > 0) dds_delete(h_);
+    h_ = o.h_;
+    o.h_ = 0;
+  }
+  return *this;
+}
+
+Entity::~Entity() {
+  if (h_ > 0) dds_delete(h_);
+}
+
+Qos::Qos() : q_(dds_create_qos()) {}
+Qos::Qos(const Qos& o) : q_(dds_create_qos()) { dds_copy_qos(q_, o.q_); }
+Qos& Qos::operator=(const Qos& o) {
+  if (this != &o) dds_copy_qos(q_, o.q_);
+  return *this;
+}
+Qos::~Qos() { dds_delete_qos(q_); }
+
+Qos Qos::sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease,
+                      int depth) {
+  Qos q;
+  dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
+  dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, depth);
+  dds_qset_durability(q.q_, DDS_DURABILITY_VOLATILE);
+  q.deadline(deadline).livelinessAutomatic(lease);
+  return q;
+}
+
+Qos Qos::state(int depth, std::chrono::milliseconds lease, std::chrono::milliseconds max_blocking) {
+  Qos q;
+  dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(max_blocking.count()));
+  dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, depth);
+  dds_qset_durability(q.q_, DDS_DURABILITY_TRANSIENT_LOCAL);
+  // Late joiners get the durability_service depth, not the history depth
+  // (DDS_NOTES.md): set both.
+  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, depth, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  q.livelinessAutomatic(lease);
+  return q;
+}
+
+Qos Qos::reliableAll(std::chrono::milliseconds max_blocking) {
+  Qos q;
+  dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(max_blocking.count()));
+  dds_qset_history(q.q_, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
+  dds_qset_durability(q.q_, DDS_DURABILITY_VOLATILE);
+  return q;
+}
+
+Qos Qos::diagnostics() {
+  Qos q;
+  dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(50));
+  dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, 4);
+  dds_qset_durability(q.q_, DDS_DURABILITY_TRANSIENT_LOCAL);
+  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  return q;
+}
+
+Qos& Qos::deadline(std::chrono::nanoseconds d) {
+  dds_qset_deadline(q_, d.count());
+  return *this;
+}
+
+Qos& Qos::livelinessAutomatic(std::chrono::nanoseconds lease) {
+  dds_qset_liveliness(q_, DDS_LIVELINESS_AUTOMATIC, lease.count());
+  return *this;
+}
+
+Participant::Participant(dds_domainid_t domain)
+    : Entity(check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant")),
+      domain_(domain) {}
+
+bool waitFor(const std::function<bool()>& pred, std::chrono::milliseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (!pred()) {
+    if (std::chrono::steady_clock::now() >= end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+Executor::Executor(const Participant& p) {
+  waitset_ = check(dds_create_waitset(p.handle()), "dds_create_waitset");
+  guard_ = check(dds_create_guardcondition(p.handle()), "dds_create_guardcondition");
+  check(dds_waitset_attach(waitset_, guard_, guard_), "dds_waitset_attach(guard)");
+}
+
+Executor::~Executor() {
+  if (guard_ > 0) dds_delete(guard_);
+  if (waitset_ > 0) dds_delete(waitset_);
+}
+
+void Executor::addEntity(dds_entity_t e, std::function<void()> handler) {
+  check(dds_waitset_attach(waitset_, e, e), "dds_waitset_attach");
+  handlers_.emplace_back(e, std::move(handler));
+}
+
+uint32_t Executor::statusChanges(dds_entity_t e) {
+  uint32_t st = 0;
+  check(dds_get_status_changes(e, &st), "dds_get_status_changes");
+  return st;
+}
+
+void Executor::every(std::chrono::nanoseconds period, std::function<void()> f) {
+  timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f)});
+}
+
+void Executor::requestStop() { dds_set_guardcondition(guard_, true); }
+
+bool Executor::stopRequested() const {
+  bool t = false;
+  dds_read_guardcondition(guard_, &t);
+  return t;
+}
+
+void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
+  using clock = std::chrono::steady_clock;
+  auto next = limit;
+  for (const auto& t : timers_) next = std::min(next, t.next);
+  const auto wait = std::max<clock::duration>(next - clock::now(), clock::duration::zero());
+  dds_attach_t triggered[32];
+  const dds_return_t n = check(
+      dds_waitset_wait(waitset_, triggered, 32,
+                       std::chrono::duration_cast<std::chrono::nanoseconds>(wait).count()),
+      "dds_waitset_wait");
+  for (int i = 0; i < n && i < 32; ++i) {
+    const auto e = static_cast<dds_entity_t>(triggered[i]);
+    if (e == guard_) continue;
+    for (auto& [h, f] : handlers_)
+      if (h == e) f();
+  }
+  const auto now = clock::now();
+  for (auto& t : timers_) {
+    if (now >= t.next) {
+      t.next += t.period;
+      if (t.next < now) t.next = now + t.period;  // do not burst after a stall
+      t.f();
+    }
+  }
+}
+
+void Executor::spin() {
+  while (!stopRequested()) runOnce(std::chrono::steady_clock::now() + std::chrono::seconds(1));
+}
+
+void Executor::spinFor(std::chrono::nanoseconds d) {
+  const auto end = std::chrono::steady_clock::now() + d;
+  while (!stopRequested() && std::chrono::steady_clock::now() < end) runOnce(end);
+}
+
+void installShutdownSignals(std::function<void(int)> on_signal) {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  std::thread([set, cb = std::move(on_signal)]() mutable {
+    for (;;) {
+      int sig = 0;
+      if (sigwait(&set, &sig) == 0) cb(sig);
+    }
+  }).detach();
+}
+
+int64_t nowNs() { return dds_time(); }
+
+}  // namespace helimap::dds

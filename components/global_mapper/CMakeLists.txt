@@ -1,0 +1,1 @@
+# global_mapper: built in a later step

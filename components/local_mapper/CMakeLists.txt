@@ -1,0 +1,1 @@
+# local_mapper: built in a later step

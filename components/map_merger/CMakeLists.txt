@@ -1,0 +1,1 @@
+# map_merger: built in a later step

@@ -1,0 +1,1 @@
+# nav_source: built in a later step

@@ -1,0 +1,1 @@
+# scanner_driver: built in a later step

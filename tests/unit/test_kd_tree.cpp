@@ -1,0 +1,224 @@
+// Global map kd-tree (thesis chapter 7, appendix C.10-C.16).
+#include "helimap/core/kd_tree.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <random>
+
+using namespace helimap::core;
+
+namespace {
+KdTreeOptions opts(Box root, double min_cell, int32_t tol = 0) {
+  KdTreeOptions o;
+  o.initial_box = root;
+  o.min_cell_size_m = min_cell;
+  o.merge_tolerance = tol;
+  return o;
+}
+Box box(double x0, double y0, double z0, double x1, double y1, double z1) {
+  return {Vec3(x0, y0, z0), Vec3(x1, y1, z1)};
+}
+}  // namespace
+
+TEST_CASE("Figure 7-2: subdivision along the longest axis, child 0 on the negative side", "[unit][kd_tree][thesis]") {
+  KdTree t(opts(box(0, 0, 0, 60, 80, 10), 5));
+  REQUIRE(t.addBox(box(0, 0, 0, 5, 5, 5), 7));
+  // walk from the root to the leaf holding the box, recording split axes
+  std::vector<int> axes;
+  Box b = t.rootBox();
+  auto s = t.snapshot();  // pre-order: root, child0 subtree first
+  size_t i = 0;
+  while (s.preorder[i].first != KdTree::kLeaf) {
+    const int a = s.preorder[i].first;
+    axes.push_back(a);
+    // the split is along the longest axis of the node (ties as in C.13)
+    const Vec3 sz = b.size();
+    CHECK(sz[a] == sz.maxCoeff());
+    b.hi[a] = 0.5 * (b.lo[a] + b.hi[a]);  // child 0: negative side holds the box at the origin
+    ++i;
+  }
+  REQUIRE(axes.size() >= 2);
+  CHECK(axes[0] == 1);  // top level split along y, creating cell A
+  CHECK(axes[1] == 0);  // A split along x, creating B
+  const auto leaf = t.leafAt(Vec3(2, 2, 2));
+  REQUIRE(leaf);
+  CHECK(leaf->value == 7);
+  CHECK(leaf->box.size().maxCoeff() < 10.0);  // about the box's size (>= min, < 2 min)
+  CHECK(leaf->box.size().minCoeff() >= 5.0);
+  CHECK(t.leafAt(Vec3(50, 70, 5))->value == 0);
+}
+
+TEST_CASE("conglomeration merges 15 and 17 at tolerance 3 and not at tolerance 1", "[unit][kd_tree][thesis]") {
+  for (int32_t tol : {3, 1}) {
+    KdTree t(opts(box(0, 0, 0, 20, 10, 10), 5, tol));
+    t.addBox(box(0, 0, 0, 10, 10, 10), 15);
+    t.addBox(box(10, 0, 0, 20, 10, 10), 17);
+    REQUIRE(t.leafCount() == 2);
+    const size_t merges = t.conglomerate();
+    if (tol == 3) {
+      CHECK(merges == 1);
+      CHECK(t.leafCount() == 1);
+      CHECK(t.leafAt(Vec3(1, 1, 1))->value == 16);  // (15 + 17) / 2
+    } else {
+      CHECK(merges == 0);
+      CHECK(t.leafCount() == 2);
+    }
+  }
+}
+
+TEST_CASE("thesis add mode sums occupancy; set mode replaces it; descendants are all marked", "[unit][kd_tree]") {
+  KdTreeOptions o = opts(box(0, 0, 0, 40, 40, 40), 5);
+  o.add_mode = AddMode::kAdd;
+  KdTree t(o);
+  t.addBox(box(0, 0, 0, 5, 5, 5), 3);
+  t.addBox(box(0, 0, 0, 5, 5, 5), 3);
+  CHECK(t.leafAt(Vec3(1, 1, 1))->value == 6);
+  // a big box covering split cells marks every descendant leaf
+  t.addBox(box(0, 0, 0, 20, 40, 40), -1);
+  CHECK(t.leafAt(Vec3(1, 1, 1))->value == 5);
+  CHECK(t.leafAt(Vec3(15, 30, 30))->value == -1);
+  CHECK(t.leafAt(Vec3(30, 30, 30))->value == 0);
+  t.addBox(box(0, 0, 0, 5, 5, 5), 100, AddMode::kSet);
+  CHECK(t.leafAt(Vec3(1, 1, 1))->value == 100);
+}
+
+TEST_CASE("the same-size rule with the cube-root-of-one-half tolerance", "[unit][kd_tree][thesis]") {
+  // min cell 5: rounddown = 5 * (1 - 0.7937) = 1.03. A 4 x 4 x 4 box inside a
+  // 5-ish leaf marks that leaf; a box spanning a split plane by < rounddown
+  // does not split the incoming box.
+  KdTree t(opts(box(0, 0, 0, 40, 40, 40), 5));
+  t.addBox(box(0.5, 0.5, 0.5, 4.5, 4.5, 4.5), 9);
+  const auto l = t.leafAt(Vec3(0.1, 0.1, 0.1));
+  REQUIRE(l);
+  CHECK(l->value == 9);
+  CHECK(l->box.size().maxCoeff() == Approx(5.0));
+  // 0.5 m beyond the plane x = 5 stays in child 0
+  const size_t before = t.leafCount();
+  t.addBox(box(0.5, 0.5, 0.5, 5.5, 4.5, 4.5), 9);
+  CHECK(t.leafAt(Vec3(6, 1, 1))->value == 0);
+  CHECK(t.leafCount() == before);
+}
+
+TEST_CASE("incremental conglomeration gives the same tree as the full pass, visiting less", "[unit][kd_tree]") {
+  std::mt19937_64 rng(5);
+  std::uniform_int_distribution<int> cell(0, 63), val(-3, 3);
+  KdTreeOptions o = opts(box(0, 0, 0, 64, 64, 8), 1, 1);
+  KdTree inc(o), full(o);
+  for (int round = 0; round < 30; ++round) {
+    for (int i = 0; i < 50; ++i) {
+      const double x = cell(rng), y = cell(rng), z = cell(rng) % 8;
+      const int v = val(rng);
+      inc.addBox(box(x, y, z, x + 1, y + 1, z + 1), v);
+      full.addBox(box(x, y, z, x + 1, y + 1, z + 1), v);
+    }
+    inc.conglomerate();
+    full.conglomerateFull();
+  }
+  CHECK(inc.sameFunction(full));
+  CHECK(inc.leafCount() == full.leafCount());
+}
+
+TEST_CASE("parents keep the mean or the max of their children: a coarse view at any cell size", "[unit][kd_tree]") {
+  for (ParentValue pv : {ParentValue::kMean, ParentValue::kMax}) {
+    KdTreeOptions o = opts(box(0, 0, 0, 16, 16, 16), 1);
+    o.parent_value = pv;
+    KdTree t(o);
+    t.addBox(box(0, 0, 0, 1, 1, 1), 800);
+    double n_coarse = 0, max_coarse = -1e9;
+    t.forEachCoarse(9.0, [&](const Leaf& l) {
+      ++n_coarse;
+      max_coarse = std::max<double>(max_coarse, l.value);
+      CHECK(l.box.size().maxCoeff() >= 8.0);
+    });
+    CHECK(n_coarse >= 2);
+    if (pv == ParentValue::kMax)
+      CHECK(max_coarse == 800);
+    else
+      CHECK(max_coarse == (800 >> 9));  // nine halvings (integer means) from the 1 m leaf to the 8 m node
+  }
+}
+
+TEST_CASE("flat_z splitting keeps cells thin in z for planar scans", "[unit][kd_tree]") {
+  // a horizontal slab of free space one metre thick, as a planar scan leaves it
+  auto run = [](SplitPolicy p) {
+    KdTreeOptions o = opts(box(-64, -64, -16, 64, 64, 16), 1);
+    o.split_policy = p;
+    KdTree t(o);
+    for (int x = -40; x < 40; x += 2)
+      for (int y = -40; y < 40; y += 2) t.addBox(box(x, y, -1, x + 2, y + 2, 0), -400);
+    t.conglomerate();
+    return t.leafCount();
+  };
+  const size_t longest = run(SplitPolicy::kLongestAxis), flat = run(SplitPolicy::kFlatZ);
+  INFO("leaves: longest axis " << longest << ", flat z " << flat);
+  CHECK(flat < longest);
+}
+
+TEST_CASE("the root grows for data outside it; trees share one lattice whatever came first", "[unit][kd_tree]") {
+  KdTreeOptions o = opts(box(-10, -10, -10, 10, 10, 10), 1);
+  KdTree a(o), b(o);
+  a.addBox(box(100, 0, 0, 101, 1, 1), 5);
+  a.addBox(box(-300, 0, 0, -299, 1, 1), 6);
+  b.addBox(box(-300, 0, 0, -299, 1, 1), 6);
+  b.addBox(box(100, 0, 0, 101, 1, 1), 5);
+  CHECK(a.leafAt(Vec3(100.5, 0.5, 0.5))->value == 5);
+  CHECK(a.leafAt(Vec3(-299.5, 0.5, 0.5))->value == 6);
+  CHECK(a.sameFunction(b));
+  CHECK(a.rootBox().contains(Vec3(100.5, 0.5, 0.5)));
+  // not silently clipped: too far is rejected and counted
+  CHECK_FALSE(a.addBox(box(1e8, 0, 0, 1e8 + 1, 1, 1), 1));
+  CHECK_FALSE(a.addBox(box(0, 0, 0, std::nan(""), 1, 1), 1));
+  CHECK(a.rejectedBoxes() == 2);
+  KdTreeOptions fixed = o;
+  fixed.grow = false;
+  KdTree c(fixed);
+  CHECK_FALSE(c.addBox(box(100, 0, 0, 101, 1, 1), 5));
+}
+
+TEST_CASE("queries: leaf at a point, stats over a box, ray to the first obstacle, clearance, changes since v", "[unit][kd_tree]") {
+  KdTree t(opts(box(0, 0, 0, 64, 64, 16), 1));
+  t.addBox(box(0, 0, 0, 64, 64, 16), -400);  // known free
+  t.addBox(box(30, 10, 4, 32, 20, 8), 2000);  // a wall
+  const uint32_t v = t.version();
+  t.addBox(box(50, 50, 0, 51, 51, 1), 900);
+  const auto l = t.leafAt(Vec3(31, 15, 5));
+  REQUIRE(l);
+  CHECK(l->value == 2000);
+  const auto st = t.statsInBox(box(28, 10, 4, 32, 20, 8));
+  REQUIRE(st);
+  CHECK(st->min == -400);
+  CHECK(st->max == 2000);
+  CHECK(st->mean == Approx(0.5 * 2000 + 0.5 * -400));
+  const auto hit = t.raycast(Vec3(1, 15, 5), Vec3(1, 0, 0), 100);
+  REQUIRE(hit);
+  CHECK(hit->distance_m == Approx(29.0));
+  CHECK(hit->leaf.value == 2000);
+  CHECK_FALSE(t.raycast(Vec3(1, 40, 5), Vec3(1, 0, 0), 100));
+  CHECK_FALSE(t.raycast(Vec3(1, 15, 5), Vec3(1, 0, 0), 20));
+  const auto c = t.clearance(Vec3(25, 15, 5), 20);
+  REQUIRE(c);
+  CHECK(*c == Approx(5.0));
+  CHECK_FALSE(t.clearance(Vec3(5, 60, 12), 3));
+  size_t changed = 0;
+  t.changedSince(v, [&](const Leaf& x) {
+    ++changed;
+    CHECK(x.box.intersects(box(50, 50, 0, 51, 51, 1)));
+  });
+  CHECK(changed >= 1);
+  size_t in_box = 0;
+  t.leavesInBox(box(29, 9, 3, 33, 21, 9), [&](const Leaf&) { ++in_box; });
+  CHECK(in_box >= 3);
+}
+
+TEST_CASE("nodes are 16 bytes in an index pool; freed pairs are reused", "[unit][kd_tree]") {
+  STATIC_REQUIRE(sizeof(KdTree::Node) == 16);
+  KdTree t(opts(box(0, 0, 0, 64, 64, 64), 1));
+  t.addBox(box(0, 0, 0, 1, 1, 1), 5);
+  const size_t nodes = t.nodeCount();
+  t.addBox(box(0, 0, 0, 1, 1, 1), 0);  // back to the surroundings' value
+  CHECK(t.conglomerate() > 0);
+  CHECK(t.nodeCount() == 1);
+  t.addBox(box(0, 0, 0, 1, 1, 1), 5);
+  CHECK(t.nodeCount() == nodes);
+  CHECK(t.memoryBytes() < 64 * 16 + 1024);
+}

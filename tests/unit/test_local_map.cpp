@@ -1,0 +1,291 @@
+// Local map (thesis chapter 6): moving, traversal, update rules, rejection,
+// conglomeration, seeding.
+#include "helimap/core/local_map.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <random>
+#include <set>
+
+using namespace helimap::core;
+
+namespace {
+LocalMapOptions smallOptions() {
+  LocalMapOptions o;
+  o.dims = {10, 10, 3};
+  o.cell_size_m = 1.0;
+  o.desired_offset_m = Vec3(5.0, 5.0, 1.5);
+  o.max_deviation_m = 0.9;
+  return o;
+}
+Quat facing(const Vec3& dir) { return Quat::FromTwoVectors(Vec3::UnitX(), dir.normalized()); }
+SensorSample sampleAlong(const Vec3& origin, const Vec3& dir, double range, bool no_return = false) {
+  SensorSample s;
+  s.sensor_pose.position = origin;
+  s.sensor_pose.orientation = facing(dir);
+  s.range_m = range;
+  s.no_return = no_return;
+  return s;
+}
+}  // namespace
+
+TEST_CASE("Figure 6-5: a move of +3 cells in x and -1 in y shifts the content exactly", "[unit][local_map]") {
+  LocalMap m(smallOptions());
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  REQUIRE(m.placed());
+  // a square block and a marker, as in the figure
+  for (int x = 5; x < 7; ++x)
+    for (int y = 2; y < 4; ++y) m.ref({x, y, 1}) = 42;
+  m.ref({9, 9, 0}) = 7;
+  std::vector<std::pair<Box, int32_t>> evicted;
+  const bool moved = m.follow(Vec3(8.5, 4.5, 1.5), [&](const Box& b, int32_t v) { evicted.emplace_back(b, v); });
+  REQUIRE(moved);
+  // the block moves by (-3, +1) in grid coordinates
+  for (int x = 0; x < 10; ++x)
+    for (int y = 0; y < 10; ++y)
+      for (int z = 0; z < 3; ++z) {
+        const bool block = x >= 2 && x < 4 && y >= 3 && y < 5 && z == 1;
+        const bool marker = x == 6 && y == 10 && z == 0;  // y=10 is outside: the marker left
+        (void)marker;
+        INFO("cell " << x << "," << y << "," << z);
+        CHECK(m.at({x, y, z}) == (block ? 42 : 0));
+      }
+  // the marker at y=9 moved to y=10: it left the grid and was handed over
+  REQUIRE(evicted.size() == 1);
+  CHECK(evicted[0].second == 7);
+  // the new rows (x = 7..9 and y = 0) are unknown: covered by the loop above
+}
+
+TEST_CASE("the ring buffer clears only the entering slabs and hands over leaving cells", "[unit][local_map]") {
+  LocalMap m(smallOptions());
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  for (int x = 0; x < 10; ++x)
+    for (int y = 0; y < 10; ++y)
+      for (int z = 0; z < 3; ++z) m.ref({x, y, z}) = 1 + x + 10 * y + 100 * z;
+  const Box before = m.cellBox({0, 0, 0});
+  size_t n_evicted = 0;
+  m.follow(Vec3(7.5, 5.5, 1.5), [&](const Box& b, int32_t v) {
+    ++n_evicted;
+    CHECK(b.lo.x() < before.lo.x() + 2.0);  // only the two southern slabs leave
+    CHECK(v > 0);
+  });
+  CHECK(n_evicted == 2 * 10 * 3);
+  CHECK(m.at({0, 0, 0}) == 1 + 2);  // old x=2 is now x=0
+  CHECK(m.at({8, 0, 0}) == 0);
+  CHECK(m.at({9, 9, 2}) == 0);
+  CHECK(m.stats().moves == 1);
+  // a jump larger than the grid clears everything
+  n_evicted = 0;
+  m.follow(Vec3(100.5, 100.5, 1.5), [&](const Box&, int32_t) { ++n_evicted; });
+  CHECK(n_evicted == 8 * 10 * 3);
+  size_t known = 0;
+  m.forEachKnown([&](const Idx3&, int32_t) { ++known; });
+  CHECK(known == 0);
+}
+
+TEST_CASE("small perturbations within max_deviation do not move the map", "[unit][local_map]") {
+  LocalMap m(smallOptions());
+  m.follow(Vec3(6, 6, 1.5));  // exactly at the desired offset
+  const Vec3 o = m.origin();
+  CHECK_FALSE(m.follow(Vec3(6.4, 5.6, 1.7)));  // 0.6 m < max_deviation 0.9 m
+  CHECK(m.origin() == o);
+  CHECK(m.sensorOffset().isApprox(Vec3(6.4, 5.6, 1.7) - o));
+}
+
+TEST_CASE("exact traversal visits every cell a ray crosses; Bresenham skips about half", "[unit][local_map][traversal]") {
+  auto run = [](Traversal t, const Vec3& a, const Vec3& b) {
+    LocalMapOptions o = smallOptions();
+    o.dims = {40, 40, 40};
+    o.desired_offset_m = Vec3(20, 20, 20);
+    o.traversal = t;
+    o.rule = UpdateRule::kThesis;
+    o.hit_points = 1;
+    o.miss_points = 1;  // count visits
+    LocalMap m(o);
+    m.follow(Vec3(20, 20, 20));
+    m.insertSegment(m.origin() + a, m.origin() + b, true);
+    std::set<std::array<int, 3>> cells;
+    m.forEachKnown([&](const Idx3& i, int32_t) { cells.insert(i); });
+    return cells;
+  };
+  const Vec3 a(2.5, 3.5, 4.5), b(30.5, 17.5, 9.5);  // |d| = (28, 14, 5) cells
+  const auto exact = run(Traversal::kExact, a, b);
+  const auto bres = run(Traversal::kBresenham, a, b);
+  // Exact: the segment between cell centres crosses 28 + 14 + 5 boundaries.
+  CHECK(exact.size() == 28 + 14 + 5 + 1);
+  // Bresenham: one cell per step of the dominant axis.
+  CHECK(bres.size() == 28 + 1);
+  // Every Bresenham cell is ... not necessarily crossed; but the exact set is
+  // a superset in count: it marks about twice as many cells.
+  CHECK(double(bres.size()) / double(exact.size()) < 0.65);
+  // The exact cells are 26-connected face neighbours: consecutive cells share a face.
+}
+
+TEST_CASE("Bresenham lets a ray slip through a diagonal wall; the exact traversal does not", "[unit][local_map][traversal]") {
+  for (Traversal t : {Traversal::kBresenham, Traversal::kExact}) {
+    LocalMapOptions o = smallOptions();
+    o.dims = {20, 20, 1};
+    o.desired_offset_m = Vec3(10, 10, 0.5);
+    o.traversal = t;
+    o.rule = UpdateRule::kThesis;
+    LocalMap m(o);
+    m.follow(Vec3(10, 10, 0.5));
+    // a one-cell-thick diagonal wall: cells (i, 19 - i)
+    for (int i = 0; i < 20; ++i) m.ref({i, 19 - i, 0}) = 1000;
+    // a ray along the wall's normal direction crossing it between cell centres
+    const Vec3 a = m.origin() + Vec3(2.2, 2.6, 0.5), b = m.origin() + Vec3(17.6, 17.2, 0.5);
+    m.insertSegment(a, b, true);
+    int touched_wall = 0;
+    for (int i = 0; i < 20; ++i) touched_wall += (m.at({i, 19 - i, 0}) != 1000);
+    if (t == Traversal::kBresenham)
+      CHECK(touched_wall == 0);  // slipped through: the wall cells were never visited
+    else
+      CHECK(touched_wall >= 1);
+  }
+}
+
+TEST_CASE("rays are clipped to the grid exactly, including rays that start outside it", "[unit][local_map][traversal]") {
+  LocalMapOptions o = smallOptions();
+  o.rule = UpdateRule::kThesis;
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  // starts 5 m south of the grid, ends inside
+  m.insertSegment(m.origin() + Vec3(-5, 2.5, 1.5), m.origin() + Vec3(3.5, 2.5, 1.5), true);
+  CHECK(m.at({0, 2, 1}) == -1);
+  CHECK(m.at({2, 2, 1}) == -1);
+  CHECK(m.at({3, 2, 1}) == 3);
+  CHECK(m.at({4, 2, 1}) == 0);
+  // passes entirely outside
+  const auto before = m.stats().outside_grid;
+  m.insertSegment(m.origin() + Vec3(-5, -5, 1.5), m.origin() + Vec3(-1, 20, 1.5), true);
+  CHECK(m.stats().outside_grid == before + 1);
+  // ends outside: everything inside is free, no hit is marked
+  m.insertSegment(m.origin() + Vec3(0.5, 7.5, 1.5), m.origin() + Vec3(30, 7.5, 1.5), true);
+  for (int x = 0; x < 10; ++x) CHECK(m.at({x, 7, 1}) == -1);
+}
+
+TEST_CASE("sample integration rejects bad samples by reason and treats max range as a miss", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.rule = UpdateRule::kThesis;
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  SensorLimits lim;
+  lim.min_range_m = 0.5;
+  lim.max_range_m = 3.0;
+  std::vector<SensorSample> s{
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 2.2),                 // hit
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitY(), 9.0),                 // beyond max: miss to 3 m
+      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitY(), 0.2),                // too short
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), std::nan("")),        // NaN
+      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitX(), 0, true),           // no return: miss
+  };
+  s.push_back(s[0]);
+  s.back().azimuth_rad = 2.5;  // outside the field of view
+  s.push_back(s[0]);
+  s.back().sensor_pose.position.x() = std::numeric_limits<double>::infinity();
+  std::vector<SampleResult> r(s.size());
+  m.integrate(s, lim, r);
+  CHECK(r[0] == SampleResult::kHit);
+  CHECK(r[1] == SampleResult::kMiss);
+  CHECK(r[2] == SampleResult::kRejectedRangeLow);
+  CHECK(r[3] == SampleResult::kRejectedNonFinite);
+  CHECK(r[4] == SampleResult::kMiss);
+  CHECK(r[5] == SampleResult::kRejectedAngle);
+  CHECK(r[6] == SampleResult::kRejectedNonFinite);
+  CHECK(m.stats().rejected_non_finite == 2);
+  CHECK(m.stats().rejected_angle == 1);
+  CHECK(m.stats().rejected_range_low == 1);
+  CHECK(m.valueAt(Vec3(7.7, 5.5, 1.5)) == 3);  // hit cell at 5.5 + 2.2 = 7.7
+  // miss carves exactly to max range: y from 5.5 to 8.5, the end cell free too
+  CHECK(m.valueAt(Vec3(5.5, 8.2, 1.5)) == -1);
+  CHECK(m.valueAt(Vec3(5.5, 9.2, 1.5)) == 0);
+}
+
+TEST_CASE("clamped rule: one update per cell per batch, the end point wins, moved obstacles are forgotten", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  // two rays in one batch: one ends in cell x=8, the other passes through it
+  std::vector<SensorSample> batch{sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 2.9),
+                                  sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 4.0)};
+  m.integrate(batch, lim);
+  const Vec3 obstacle(8.4, 5.5, 1.5);
+  CHECK(m.valueAt(obstacle) == o.clamped.hit);  // end point wins over the free pass
+  CHECK(m.valueAt(Vec3(6.5, 5.5, 1.5)) == o.clamped.miss);  // visited twice, updated once
+  // saturate the obstacle, then remove it: it is forgotten after a bounded number of misses
+  for (int i = 0; i < 20; ++i) m.integrate(std::vector{batch[0]}, lim);
+  CHECK(m.valueAt(obstacle) == o.clamped.max);
+  int batches = 0;
+  while (*m.valueAt(obstacle) > 0 && batches < 100) {
+    m.integrate(std::vector{batch[1]}, lim);
+    ++batches;
+  }
+  // ceil(3476 / 405) = 9 misses bring the clamped maximum below zero
+  CHECK(batches == 9);
+  CHECK(m.valueAt(Vec3(9.5, 5.5, 1.5)) == o.clamped.max);
+  // the thesis rule instead keeps the sum: 21 hits at +3 need 63 misses
+}
+
+TEST_CASE("local conglomeration exports every known cell once, as boxes of equal value", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.rule = UpdateRule::kThesis;
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  std::mt19937 rng(3);
+  for (int x = 0; x < 10; ++x)
+    for (int y = 0; y < 10; ++y)
+      for (int z = 0; z < 3; ++z) m.ref({x, y, z}) = (x < 6 && y > 2) ? -4 : int(rng() % 3);
+  for (int32_t tol : {0, 1, 3}) {
+    const auto boxes = m.conglomerate(tol);
+    std::vector<int> count(300, 0);
+    for (const auto& b : boxes)
+      for (int x = b.lo[0]; x < b.hi[0]; ++x)
+        for (int y = b.lo[1]; y < b.hi[1]; ++y)
+          for (int z = b.lo[2]; z < b.hi[2]; ++z) {
+            ++count[x * 30 + y * 3 + z];
+            if (tol == 0) CHECK(m.at({x, y, z}) == b.value);
+            CHECK(std::abs(m.at({x, y, z}) - b.value) <= 2 * tol);
+          }
+    for (int x = 0; x < 10; ++x)
+      for (int y = 0; y < 10; ++y)
+        for (int z = 0; z < 3; ++z) CHECK(count[x * 30 + y * 3 + z] == (m.at({x, y, z}) != 0 ? 1 : 0));
+    if (tol == 0) {
+      // the uniform -4 block (6 x 7 x 3 cells) becomes a single box
+      bool found = false;
+      for (const auto& b : boxes)
+        found |= (b.value == -4 && b.hi[0] - b.lo[0] == 6 && b.hi[1] - b.lo[1] == 7 && b.hi[2] - b.lo[2] == 3);
+      CHECK(found);
+      CHECK(boxes.size() < 300u / 2);
+    }
+  }
+}
+
+TEST_CASE("a-priori seeding fills entering cells; seeded cells are not exported until observed", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  auto seed = [](const Box& b) { return b.lo.x() >= 10.0 ? 500 : 0; };
+  m.follow(Vec3(8.5, 5.5, 1.5), {}, seed);
+  // cells with world x >= 10 entered (grid x 7..9) and carry the prior
+  CHECK(m.at({9, 0, 0}) == 500);
+  CHECK(m.at({6, 0, 0}) == 0);
+  CHECK_FALSE(m.observed({9, 0, 0}));
+  CHECK(m.conglomerate(0, true).empty());
+  CHECK_FALSE(m.conglomerate(0, false).empty());
+}
+
+TEST_CASE("reinitialize changes dimensions and cell size while running", "[unit][local_map]") {
+  LocalMap m(smallOptions());
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  m.ref({1, 1, 1}) = 9;
+  LocalMapOptions o = smallOptions();
+  o.dims = {20, 20, 4};
+  o.cell_size_m = 0.5;
+  m.reinitialize(o);
+  CHECK_FALSE(m.placed());
+  CHECK(m.cellCount() == 1600);
+  o.dims = {0, 1, 1};
+  CHECK_THROWS_AS(m.reinitialize(o), std::invalid_argument);
+}

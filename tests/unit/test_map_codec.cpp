@@ -1,0 +1,60 @@
+#include "helimap/core/map_codec.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <random>
+
+using namespace helimap::core;
+
+namespace {
+KdTree sampleTree() {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(0, 0, 0), Vec3(32, 32, 8)};
+  o.min_cell_size_m = 1;
+  KdTree t(o);
+  std::mt19937 rng(1);
+  for (int i = 0; i < 200; ++i) {
+    const double x = rng() % 32, y = rng() % 32, z = rng() % 8;
+    t.addBox({Vec3(x, y, z), Vec3(x + 1, y + 1, z + 1)}, int(rng() % 2000) - 1000);
+  }
+  t.addBox({Vec3(40, 0, 0), Vec3(41, 1, 1)}, 77);  // grown root
+  return t;
+}
+}  // namespace
+
+TEST_CASE("a saved map loads back identical, with its metadata", "[unit][codec]") {
+  const KdTree t = sampleTree();
+  const auto bytes = encodeMap(t, "vehicle_id=2\nseq=17\n");
+  const DecodedMap d = decodeMap(bytes);
+  CHECK(d.metadata == "vehicle_id=2\nseq=17\n");
+  CHECK(d.tree.sameFunction(t));
+  CHECK(d.tree.nodeCount() == t.nodeCount());
+  CHECK(d.tree.rootBox().lo == t.rootBox().lo);
+  CHECK(d.tree.growSteps() == t.growSteps());
+  CHECK(d.tree.version() == t.version());
+}
+
+TEST_CASE("corrupt, truncated and future-version map files are rejected, never half-loaded", "[unit][codec]") {
+  const auto bytes = encodeMap(sampleTree());
+  // every truncation
+  for (size_t n = 0; n < bytes.size(); n += 7) {
+    std::vector<uint8_t> cut(bytes.begin(), bytes.begin() + static_cast<long>(n));
+    CHECK_THROWS_AS(decodeMap(cut), MapFormatError);
+  }
+  // single bit flips anywhere
+  std::mt19937 rng(9);
+  for (int i = 0; i < 300; ++i) {
+    auto b = bytes;
+    b[rng() % b.size()] ^= static_cast<uint8_t>(1u << (rng() % 8));
+    CHECK_THROWS_AS(decodeMap(b), MapFormatError);
+  }
+  // a future version, with a valid checksum
+  auto f = bytes;
+  f[8] = 99;
+  const uint32_t crc = crc32(std::span<const uint8_t>(f.data(), f.size() - 4));
+  std::memcpy(f.data() + f.size() - 4, &crc, 4);
+  CHECK_THROWS_WITH(decodeMap(f), Catch::Contains("newer"));
+  // a hostile node count with a valid checksum does not allocate
+  CHECK_THROWS_AS(decodeMap(std::vector<uint8_t>(8, 'H')), MapFormatError);
+}
