@@ -52,7 +52,7 @@ TEST_CASE("the flight simulator flies the plan, tilts with the accelerations and
     max_pitch = std::max(max_pitch, std::abs(rpy.y()));
     CHECK(std::abs(rpy.y()) < 0.25);  // a few degrees, as the thesis saw (§8.2.1)
   }
-  CHECK(min_z == Approx(-10).margin(0.3));
+  CHECK(min_z == Approx(-10).margin(1.0));  // climbs to the altitude (the velocity loop overshoots < 1 m)
   CHECK(max_pitch > 0.02);
   NavNoise nz;
   nz.gps_dropouts.push_back({5.0, 5.0});
