@@ -1,1 +1,10 @@
+foreach(app scanner_driver nav_source local_mapper global_mapper map_merger)
+  string(REPLACE "_" "-" exe "helimap-${app}")
+  add_executable(${exe} ${app}_main.cpp)
+  target_link_libraries(${exe} PRIVATE helimap_${app})
+  target_compile_options(${exe} PRIVATE ${HELIMAP_WARNINGS})
+endforeach()
 
+add_executable(helimap-launch launch_main.cpp launcher.cpp)
+target_link_libraries(helimap-launch PRIVATE yaml-cpp helimap_runtime helimap_tools)
+target_compile_options(helimap-launch PRIVATE ${HELIMAP_WARNINGS})

@@ -8,7 +8,9 @@ add_library(helimap_core STATIC
   src/protocol.cpp
   src/world.cpp
   src/flight.cpp
-  src/rangefinder.cpp)
+  src/rangefinder.cpp
+  src/lock_arbiter.cpp
+  src/shared_map.cpp)
 target_include_directories(helimap_core PUBLIC include)
 target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
 target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})

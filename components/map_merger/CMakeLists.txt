@@ -1,1 +1,4 @@
-# map_merger: built in a later step
+add_library(helimap_map_merger STATIC src/map_merger.cpp)
+target_include_directories(helimap_map_merger PUBLIC include)
+target_link_libraries(helimap_map_merger PUBLIC helimap_runtime helimap_core)
+target_compile_options(helimap_map_merger PRIVATE ${HELIMAP_WARNINGS})

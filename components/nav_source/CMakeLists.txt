@@ -1,1 +1,4 @@
-# nav_source: built in a later step
+add_library(helimap_nav_source STATIC src/nav_source.cpp)
+target_include_directories(helimap_nav_source PUBLIC include)
+target_link_libraries(helimap_nav_source PUBLIC helimap_runtime helimap_core)
+target_compile_options(helimap_nav_source PRIVATE ${HELIMAP_WARNINGS})

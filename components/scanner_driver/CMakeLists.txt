@@ -1,1 +1,4 @@
-# scanner_driver: built in a later step
+add_library(helimap_scanner_driver STATIC src/scanner_driver.cpp)
+target_include_directories(helimap_scanner_driver PUBLIC include)
+target_link_libraries(helimap_scanner_driver PUBLIC helimap_runtime helimap_core)
+target_compile_options(helimap_scanner_driver PRIVATE ${HELIMAP_WARNINGS})

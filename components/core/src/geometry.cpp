@@ -26,7 +26,7 @@ bool PoseBuffer::push(const StampedPose& p) {
   return true;
 }
 
-std::optional<Pose> PoseBuffer::at(int64_t t_ns, int64_t max_extrapolation_ns) const {
+std::optional<Pose> PoseBuffer::at(int64_t t_ns, int64_t max_extrapolation_ns, int64_t max_gap_ns) const {
   if (poses_.empty()) return std::nullopt;
   if (poses_.size() == 1) {
     if (std::llabs(t_ns - poses_[0].stamp_ns) <= max_extrapolation_ns) return poses_[0].pose;
@@ -38,6 +38,7 @@ std::optional<Pose> PoseBuffer::at(int64_t t_ns, int64_t max_extrapolation_ns) c
   }
   auto it = std::upper_bound(poses_.begin(), poses_.end(), t_ns,
                              [](int64_t t, const StampedPose& p) { return t < p.stamp_ns; });
+  if (it->stamp_ns - (it - 1)->stamp_ns > max_gap_ns) return std::nullopt;
   return interpolate(*(it - 1), *it, t_ns, 0);
 }
 

@@ -242,6 +242,7 @@ size_t KdTree::congl(uint32_t n, uint32_t since) {
 size_t KdTree::conglomerate() {
   ++version_;
   const size_t m = congl(root_, congl_version_);
+  if (m == 0) --version_;  // nothing changed: no node carries the new version
   congl_version_ = version_;
   return m;
 }

@@ -172,6 +172,15 @@ void Executor::spinFor(std::chrono::nanoseconds d) {
   while (!stopRequested() && std::chrono::steady_clock::now() < end) runOnce(end);
 }
 
+bool Executor::spinUntil(const std::function<bool()>& pred, std::chrono::nanoseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  dds_set_guardcondition(guard_, false);
+  while (!pred() && std::chrono::steady_clock::now() < end)
+    runOnce(std::min(end, std::chrono::steady_clock::now() + std::chrono::milliseconds(20)));
+  dds_set_guardcondition(guard_, true);
+  return pred();
+}
+
 void installShutdownSignals(std::function<void(int)> on_signal) {
   sigset_t set;
   sigemptyset(&set);

@@ -90,7 +90,9 @@ class PoseBuffer {
   bool push(const StampedPose& p);
   // The pose at t_ns; nullopt when t is older than the buffer or newer than the
   // last pose by more than max_extrapolation_ns.
-  [[nodiscard]] std::optional<Pose> at(int64_t t_ns, int64_t max_extrapolation_ns) const;
+  // Bracketing poses more than max_gap_ns apart are not interpolated.
+  [[nodiscard]] std::optional<Pose> at(int64_t t_ns, int64_t max_extrapolation_ns,
+                                       int64_t max_gap_ns = INT64_MAX) const;
   [[nodiscard]] bool empty() const { return poses_.empty(); }
   [[nodiscard]] int64_t newestStamp() const { return poses_.empty() ? 0 : poses_.back().stamp_ns; }
   [[nodiscard]] size_t size() const { return poses_.size(); }

@@ -139,6 +139,7 @@ struct LivelinessChange {
   int32_t not_alive_count = 0;
   int32_t alive_count_change = 0;
   int32_t not_alive_count_change = 0;
+  dds_instance_handle_t last_publication_handle = 0;  // the writer whose liveliness changed
 };
 
 // A reader with loaned, typed take. Statuses that the executor dispatches:
@@ -178,7 +179,8 @@ class Reader : public Entity {
   [[nodiscard]] LivelinessChange liveliness() const {
     dds_liveliness_changed_status_t st{};
     check(dds_get_liveliness_changed_status(h_, &st), "dds_get_liveliness_changed_status");
-    return {st.alive_count, st.not_alive_count, st.alive_count_change, st.not_alive_count_change};
+    return {static_cast<int32_t>(st.alive_count), static_cast<int32_t>(st.not_alive_count), st.alive_count_change,
+            st.not_alive_count_change, st.last_publication_handle};
   }
   [[nodiscard]] uint32_t deadlineMissedChange() const {
     dds_requested_deadline_missed_status_t st{};
@@ -238,6 +240,9 @@ class Executor {
   void spinFor(std::chrono::nanoseconds d);
   void requestStop();
   [[nodiscard]] bool stopRequested() const;
+  // Dispatches (ignoring a stop request) until pred() holds or the timeout
+  // passes; for a component's final flush in deactivate(). Returns pred().
+  bool spinUntil(const std::function<bool()>& pred, std::chrono::nanoseconds timeout);
 
  private:
   static uint32_t statusChanges(dds_entity_t e);

@@ -1,0 +1,44 @@
+// global_mapper (one per vehicle): applies its vehicle's LocalMapSnapshot
+// boxes to the world-frame kd-tree (thesis §7.2), conglomerates at its own
+// rate, saves the map atomically at an interval and at shutdown, reloads it
+// at start, and sends MapDelta samples of the changed leaves to the merger
+// under a lease from the locking arbiter (request -> grant -> delta -> ack ->
+// release). Versions are (incarnation << 32 | tree version); the incarnation
+// is bumped and saved at every start, so a restarted mapper resyncs fully.
+#pragma once
+
+#include "helimap/config/core_options.hpp"
+#include "helimap/core/kd_tree.hpp"
+#include "helimap/runtime/component.hpp"
+
+namespace helimap::global_mapper {
+
+struct Options {
+  core::KdTreeOptions tree;
+  int conglomerate_every = 1;       // conglomerate every N snapshots (thesis §9.1.2: a multiple of the update rate)
+  bool apply_evicted = true;        // Set mode: apply the cells leaving the local grid
+  std::string map_file;             // empty: "<state_dir>/vehicle<N>.hmap"
+  std::string state_dir = "out/state";
+  double save_interval_s = 5.0;
+  double delta_period_s = 1.0;      // how often to offer changes to the merger
+  double lease_s = 3.0;             // requested lease
+  double lock_timeout_s = 5.0;      // give up a request not granted in this time, retry later
+  bool send_deltas = true;          // false: no merger (a single vehicle)
+  double final_flush_s = 5.0;       // at shutdown: wait this long for the last delta to be acknowledged
+};
+
+void describe(config::Schema& s, Options& o);
+
+class GlobalMapper : public runtime::Component {
+ public:
+  GlobalMapper(runtime::Context ctx, Options o);
+  ~GlobalMapper() override;
+  void configure(dds::Executor& exec) override;
+  void deactivate() override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace helimap::global_mapper

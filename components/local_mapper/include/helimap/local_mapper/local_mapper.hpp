@@ -1,0 +1,73 @@
+// local_mapper: integrates its vehicle's ScanBatch samples into the local map
+// (thesis chapter 6), each with the pose interpolated at the sample's own
+// stamp; publishes LocalMapSnapshot (conglomerated boxes) every update_rate
+// updates, and the cells about to leave the grid when it moves.
+// When the nav source's deadline or liveliness is lost it stops integrating
+// and says so (diagnostics level 1, a warning), and resumes when poses return.
+#pragma once
+
+#include "helimap/config/core_options.hpp"
+#include "helimap/core/local_map.hpp"
+#include "helimap/runtime/component.hpp"
+
+#include <deque>
+
+namespace helimap::local_mapper {
+
+struct Options {
+  core::LocalMapOptions local_map;
+  int update_rate = 4;                 // publish a snapshot every N integrated batches
+  int32_t conglomerate_tolerance = 0;  // local conglomeration before sending (§9.1.2)
+  bool publish_evicted = true;         // hand cells leaving the grid to the global map
+  double max_extrapolation_ms = 50;    // never extrapolate a pose further
+  double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
+  double nav_deadline_ms = 250;        // a missed deadline stops integration
+  double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
+  bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
+  core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
+};
+
+void describe(config::Schema& s, Options& o);
+
+class LocalMapper : public runtime::Component {
+ public:
+  LocalMapper(runtime::Context ctx, Options o);
+  void configure(dds::Executor& exec) override;
+  [[nodiscard]] const core::LocalMap& map() const { return map_; }
+
+ private:
+  struct Pending {
+    int64_t first_stamp_ns, period_ns, last_stamp_ns;
+    float min_range_m, max_range_m;
+    core::Pose mount;
+    std::vector<helimap_msg_ScanSample> samples;
+    int64_t received_ns;
+  };
+  void onScan();
+  void onNav();
+  void processPending();
+  bool integrate(const Pending& p);
+  void publishSnapshot(uint8_t kind, const std::vector<helimap_msg_MapBox>& boxes);
+  void setNavLost(bool lost, const std::string& why);
+
+  Options opt_;
+  core::LocalMap map_;
+  core::PoseBuffer poses_;
+  std::deque<Pending> pending_;
+  bool nav_lost_ = false;
+  dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
+  std::chrono::steady_clock::time_point last_nav_{};
+  uint64_t updates_ = 0, snap_seq_ = 0;
+  std::vector<helimap_msg_MapBox> evicted_;
+  std::unique_ptr<dds::Topic<helimap_msg_ScanBatch>> scan_topic_;
+  std::unique_ptr<dds::Reader<helimap_msg_ScanBatch>> scan_reader_;
+  std::unique_ptr<dds::Topic<helimap_msg_NavState>> nav_topic_;
+  std::unique_ptr<dds::Reader<helimap_msg_NavState>> nav_reader_;
+  std::unique_ptr<dds::Topic<helimap_msg_LocalMapSnapshot>> snap_topic_;
+  std::unique_ptr<dds::Writer<helimap_msg_LocalMapSnapshot>> snap_writer_;
+};
+
+// QoS of the snapshot topic (shared with global_mapper).
+dds::Qos snapshotQos();
+
+}  // namespace helimap::local_mapper

@@ -1,0 +1,57 @@
+// map_merger (once per site): the shared global map of all vehicles and the
+// locking arbiter that guards it (thesis §9.1.2).
+//  * LockRequest -> LockGrant with a strictly increasing fencing token, first
+//    come first served, lease expiry, renewal, LockRelease; the token sequence
+//    is persisted (<state_dir>/lock_token) before a grant is sent.
+//  * MapDelta is applied only under the current token and idempotently by
+//    (vehicle, version); every delta is answered with a DeltaAck.
+//  * Conglomeration and snapshots run in the same single thread as deltas, so
+//    they are mutually exclusive with writes; readers see whole versions.
+//  * Saves and reloads the shared tree and the per-vehicle mirrors atomically.
+//  * Publishes SharedMapDelta and MapStats; appends every lock and delta event
+//    to <state_dir>/lock_log.csv.
+#pragma once
+
+#include "helimap/config/core_options.hpp"
+#include "helimap/core/lock_arbiter.hpp"
+#include "helimap/core/shared_map.hpp"
+#include "helimap/runtime/component.hpp"
+
+#include <cstdio>
+
+namespace helimap::map_merger {
+
+struct Options {
+  core::KdTreeOptions tree;        // the shared tree (and the mirrors' lattice)
+  std::string state_dir = "out/state";
+  double save_interval_s = 5.0;
+  double max_lease_s = 10.0;
+  double conglomerate_period_s = 1.0;
+  double publish_period_s = 1.0;   // SharedMapDelta and MapStats
+  bool lock_log = true;
+};
+
+void describe(config::Schema& s, Options& o);
+
+// The merger's durable state file (<state_dir>/shared.hmap): the shared tree,
+// each vehicle's mirror with its version and counts. Throws MapFormatError.
+std::vector<uint8_t> encodeShared(const core::SharedMap& m, uint64_t next_token);
+struct DecodedShared {
+  core::SharedMap map;
+  uint64_t next_token;
+};
+DecodedShared decodeShared(std::span<const uint8_t> bytes, const core::KdTreeOptions& opt);
+
+class MapMerger : public runtime::Component {
+ public:
+  MapMerger(runtime::Context ctx, Options o);
+  ~MapMerger() override;
+  void configure(dds::Executor& exec) override;
+  void deactivate() override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace helimap::map_merger

@@ -1,0 +1,399 @@
+#include "helimap/map_merger/map_merger.hpp"
+
+#include "helimap/core/map_codec.hpp"
+#include "helimap/runtime/files.hpp"
+#include "helimap/runtime/mission_clock.hpp"
+
+#include <cstring>
+#include <filesystem>
+
+namespace helimap::map_merger {
+
+void describe(config::Schema& s, Options& o) {
+  s.section("tree", [&](config::Schema& t) { config::describe(t, o.tree); });
+  s.field("state_dir", o.state_dir, "directory of durable state (shared map, token, lock log)");
+  s.field("save_interval_s", o.save_interval_s, "save the shared map this often", {0.1, 1e6});
+  s.field("max_lease_s", o.max_lease_s, "longest lease granted", {0.01, 3600});
+  s.field("conglomerate_period_s", o.conglomerate_period_s, "conglomerate the shared tree this often", {0.01, 1e6});
+  s.field("publish_period_s", o.publish_period_s, "publish SharedMapDelta and MapStats this often", {0.01, 1e6});
+  s.field("lock_log", o.lock_log, "append lock and delta events to <state_dir>/lock_log.csv");
+}
+
+namespace {
+constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'S'};
+template <class T>
+void put(std::vector<uint8_t>& b, T v) {
+  uint8_t t[sizeof(T)];
+  std::memcpy(t, &v, sizeof(T));
+  b.insert(b.end(), t, t + sizeof(T));
+}
+template <class T>
+T get(std::span<const uint8_t> b, size_t& pos) {
+  if (b.size() - pos < sizeof(T)) throw core::MapFormatError("shared map file truncated");
+  T v;
+  std::memcpy(&v, b.data() + pos, sizeof(T));
+  pos += sizeof(T);
+  return v;
+}
+}  // namespace
+
+std::vector<uint8_t> encodeShared(const core::SharedMap& m, uint64_t next_token) {
+  std::vector<uint8_t> b(kMagic, kMagic + 8);
+  put<uint32_t>(b, 1);
+  put<uint64_t>(b, next_token);
+  const auto shared = core::encodeMap(m.shared());
+  put<uint64_t>(b, shared.size());
+  b.insert(b.end(), shared.begin(), shared.end());
+  put<uint32_t>(b, static_cast<uint32_t>(m.mirrors().size()));
+  for (const auto& [v, t] : m.mirrors()) {
+    const auto& c = m.contributions().at(v);
+    put<uint32_t>(b, v);
+    put<uint64_t>(b, c.version);
+    put<uint64_t>(b, c.deltas);
+    put<uint64_t>(b, c.leaves);
+    const auto e = core::encodeMap(t);
+    put<uint64_t>(b, e.size());
+    b.insert(b.end(), e.begin(), e.end());
+  }
+  put<uint32_t>(b, core::crc32(b));
+  return b;
+}
+
+DecodedShared decodeShared(std::span<const uint8_t> bytes, const core::KdTreeOptions& opt) {
+  if (bytes.size() < 12 + 4 || std::memcmp(bytes.data(), kMagic, 8) != 0)
+    throw core::MapFormatError("not a helimap shared map file");
+  uint32_t crc;
+  std::memcpy(&crc, bytes.data() + bytes.size() - 4, 4);
+  if (core::crc32(bytes.first(bytes.size() - 4)) != crc) throw core::MapFormatError("shared map file checksum mismatch");
+  const auto body = bytes.first(bytes.size() - 4);
+  size_t pos = 8;
+  const auto ver = get<uint32_t>(body, pos);
+  if (ver != 1) throw core::MapFormatError("shared map file version " + std::to_string(ver) + " not supported");
+  const auto token = get<uint64_t>(body, pos);
+  const auto slen = get<uint64_t>(body, pos);
+  if (slen > body.size() - pos) throw core::MapFormatError("shared map file truncated");
+  auto shared = core::decodeMap(body.subspan(pos, slen));
+  pos += slen;
+  core::SharedMap m(opt, opt);
+  m.sharedMutable() = std::move(shared.tree);
+  const auto n = get<uint32_t>(body, pos);
+  if (n > 100000) throw core::MapFormatError("shared map file: implausible vehicle count");
+  for (uint32_t i = 0; i < n; ++i) {
+    const auto v = get<uint32_t>(body, pos);
+    core::SharedMap::Contribution c;
+    c.version = get<uint64_t>(body, pos);
+    c.deltas = get<uint64_t>(body, pos);
+    c.leaves = get<uint64_t>(body, pos);
+    const auto len = get<uint64_t>(body, pos);
+    if (len > body.size() - pos) throw core::MapFormatError("shared map file truncated");
+    auto t = core::decodeMap(body.subspan(pos, len));
+    pos += len;
+    m.restore(v, std::move(t.tree), c.version, c);
+  }
+  if (pos != body.size()) throw core::MapFormatError("shared map file has trailing bytes");
+  return {std::move(m), token};
+}
+
+struct MapMerger::Impl {
+  runtime::Context& ctx;
+  runtime::Health& health;
+  Options opt;
+  core::SharedMap shared;
+  core::LockArbiter arbiter;
+  std::string state_path, token_path, log_path;
+  FILE* log = nullptr;
+  bool dirty = false;
+  uint32_t published_version = 0;
+  uint64_t lock_waits = 0, rejected = 0;
+  std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
+
+  std::unique_ptr<dds::Topic<helimap_msg_MapDelta>> delta_topic;
+  std::unique_ptr<dds::Reader<helimap_msg_MapDelta>> delta_reader;
+  std::unique_ptr<dds::Topic<helimap_msg_DeltaAck>> ack_topic;
+  std::unique_ptr<dds::Writer<helimap_msg_DeltaAck>> ack_writer;
+  std::unique_ptr<dds::Topic<helimap_msg_LockRequest>> req_topic;
+  std::unique_ptr<dds::Reader<helimap_msg_LockRequest>> req_reader;
+  std::unique_ptr<dds::Topic<helimap_msg_LockGrant>> grant_topic;
+  std::unique_ptr<dds::Writer<helimap_msg_LockGrant>> grant_writer;
+  std::unique_ptr<dds::Topic<helimap_msg_LockRelease>> rel_topic;
+  std::unique_ptr<dds::Reader<helimap_msg_LockRelease>> rel_reader;
+  std::unique_ptr<dds::Topic<helimap_msg_SharedMapDelta>> sd_topic;
+  std::unique_ptr<dds::Writer<helimap_msg_SharedMapDelta>> sd_writer;
+  std::unique_ptr<dds::Topic<helimap_msg_MapStats>> stats_topic;
+  std::unique_ptr<dds::Writer<helimap_msg_MapStats>> stats_writer;
+
+  Impl(runtime::Context& c, runtime::Health& h, Options o)
+      : ctx(c), health(h), opt(std::move(o)), shared(opt.tree, opt.tree),
+        arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9)) {}
+
+  ~Impl() {
+    if (log) std::fclose(log);
+  }
+
+  static int64_t now() { return runtime::missionNowNs(); }
+
+  void logLine(const char* event, uint32_t vehicle, uint64_t token, int64_t expiry, const std::string& extra = {}) {
+    if (!log) return;
+    std::fprintf(log, "%lld,%s,%u,%llu,%lld,%s\n", static_cast<long long>(now()), event, vehicle,
+                 static_cast<unsigned long long>(token), static_cast<long long>(expiry), extra.c_str());
+    std::fflush(log);
+  }
+
+  void persistToken(uint64_t token) {
+    runtime::atomicWriteFile(token_path, std::to_string(token) + "\n");
+  }
+
+  void emit(const std::vector<core::LockEvent>& events) {
+    for (const auto& e : events) {
+      helimap_msg_LockGrant g{};
+      g.requester_id = e.requester;
+      g.request_id = e.request_id;
+      g.token = e.token;
+      g.expiry_ns = e.expiry_ns;
+      g.lease_ns = e.expiry_ns > 0 ? e.expiry_ns - now() : 0;
+      g.queue_position = e.queue_position;
+      switch (e.kind) {
+        case core::LockEvent::Kind::kGranted:
+          persistToken(e.token);  // durable before anyone can use it
+          g.status = helimap_msg_LOCK_GRANTED;
+          logLine("grant", e.requester, e.token, e.expiry_ns);
+          health.count("grants");
+          break;
+        case core::LockEvent::Kind::kQueued:
+          g.status = helimap_msg_LOCK_QUEUED;
+          ++lock_waits;
+          break;
+        case core::LockEvent::Kind::kExpired:
+          g.status = helimap_msg_LOCK_EXPIRED;
+          logLine("expire", e.requester, e.token, e.expiry_ns);
+          health.count("expirations");
+          break;
+        case core::LockEvent::Kind::kReleased:
+          g.status = helimap_msg_LOCK_RELEASED;
+          logLine("release", e.requester, e.token, e.expiry_ns);
+          break;
+        case core::LockEvent::Kind::kDenied:
+          g.status = helimap_msg_LOCK_DENIED;
+          logLine("deny", e.requester, e.token, 0);
+          break;
+      }
+      grant_writer->write(g);
+    }
+  }
+
+  void onRequest() {
+    req_reader->take([&](const helimap_msg_LockRequest& r, const dds_sample_info_t&) {
+      health.count("lock_requests");
+      emit(arbiter.request(r.requester_id, r.request_id, r.lease_ns, r.renew, r.token, now()));
+    });
+  }
+
+  void onRelease() {
+    rel_reader->take([&](const helimap_msg_LockRelease& r, const dds_sample_info_t&) {
+      emit(arbiter.release(r.requester_id, r.token, now()));
+    });
+  }
+
+  void ack(const helimap_msg_MapDelta& d, uint8_t result) {
+    helimap_msg_DeltaAck a{};
+    a.vehicle_id = d.vehicle_id;
+    a.seq = d.seq;
+    a.fencing_token = d.fencing_token;
+    a.result = result;
+    a.applied_version = shared.vehicleVersion(d.vehicle_id);
+    a.shared_version = shared.shared().version();
+    ack_writer->write(a);
+  }
+
+  void onDelta() {
+    delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t&) {
+      emit(arbiter.tick(now()));
+      health.in();
+      const auto t0 = std::chrono::steady_clock::now();
+      if (!arbiter.validate(d.vehicle_id, d.fencing_token, now())) {
+        ++rejected;
+        health.reject("stale_token");
+        logLine("reject_token", d.vehicle_id, d.fencing_token, 0, "seq=" + std::to_string(d.seq));
+        ctx.log.warn("delta from vehicle " + std::to_string(d.vehicle_id) + " rejected: token " +
+                     std::to_string(d.fencing_token) + " is not the current lease");
+        ack(d, helimap_msg_DELTA_STALE_TOKEN);
+        return;
+      }
+      std::vector<core::DeltaLeaf> leaves;
+      const auto v = dds::view<helimap_msg_MapBox>(d.leaves);
+      leaves.reserve(v.size());
+      for (const auto& b : v)
+        leaves.push_back({core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])}, b.value});
+      const auto r = shared.apply(d.vehicle_id, d.base_version, d.version, leaves);
+      uint8_t result = helimap_msg_DELTA_INVALID;
+      switch (r) {
+        case core::DeltaResult::kApplied:
+          result = helimap_msg_DELTA_APPLIED;
+          dirty = true;
+          health.out();
+          health.count("leaves_applied", leaves.size());
+          logLine("apply", d.vehicle_id, d.fencing_token, 0,
+                  "seq=" + std::to_string(d.seq) + " leaves=" + std::to_string(leaves.size()));
+          break;
+        case core::DeltaResult::kDuplicate:
+          result = helimap_msg_DELTA_DUPLICATE;
+          health.reject("duplicate");
+          logLine("duplicate", d.vehicle_id, d.fencing_token, 0, "seq=" + std::to_string(d.seq));
+          break;
+        case core::DeltaResult::kGap:
+          result = helimap_msg_DELTA_GAP;
+          health.reject("gap");
+          break;
+        case core::DeltaResult::kInvalid:
+          health.reject("invalid_delta");
+          break;
+      }
+      ack(d, result);
+      health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    });
+  }
+
+  void save() {
+    runtime::atomicWriteFile(state_path, encodeShared(shared, arbiter.nextToken()));
+    dirty = false;
+    last_save = std::chrono::steady_clock::now();
+    health.count("saves");
+  }
+
+  void load() {
+    uint64_t next = 1;
+    try {
+      if (auto t = runtime::readFile(token_path, 64)) next = std::strtoull(std::string(t->begin(), t->end()).c_str(), nullptr, 10) + 1;
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot read the token file: ") + e.what());
+    }
+    std::optional<std::vector<uint8_t>> bytes;
+    try {
+      bytes = runtime::readFile(state_path);
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot read the shared map: ") + e.what());
+    }
+    if (bytes) {
+      try {
+        auto d = decodeShared(*bytes, opt.tree);
+        shared = std::move(d.map);
+        next = std::max(next, d.next_token);
+        ctx.log.info("reloaded " + state_path + ": " + std::to_string(shared.shared().leafCount()) + " leaves, " +
+                     std::to_string(shared.mirrors().size()) + " vehicles");
+        health.count("reloads");
+      } catch (const core::MapFormatError& e) {
+        const std::string q = runtime::quarantine(state_path);
+        ctx.log.error("shared map " + state_path + " rejected (" + e.what() + "); moved to " + q + ", starting empty");
+      }
+    }
+    arbiter = core::LockArbiter(next, static_cast<int64_t>(opt.max_lease_s * 1e9));
+  }
+
+  void publish() {
+    const core::KdTree& t = shared.shared();
+    std::vector<helimap_msg_MapBox> leaves;
+    t.changedSince(published_version, [&](const core::Leaf& l) {
+      helimap_msg_MapBox b{};
+      for (int i = 0; i < 3; ++i) {
+        b.lo_m[i] = static_cast<float>(l.box.lo[i]);
+        b.hi_m[i] = static_cast<float>(l.box.hi[i]);
+      }
+      b.value = l.value;
+      leaves.push_back(b);
+    });
+    if (!leaves.empty()) {
+      helimap_msg_SharedMapDelta d{};
+      d.version = t.version();
+      d.stamp_ns = now();
+      dds::borrow(d.leaves, leaves);
+      sd_writer->write(d);
+      published_version = t.version();
+    }
+    std::vector<helimap_msg_VehicleContribution> vc;
+    for (const auto& [v, c] : shared.contributions()) vc.push_back({v, c.deltas, c.leaves, c.version});
+    helimap_msg_MapStats s{};
+    s.map_id = 0;
+    s.version = t.version();
+    s.stamp_ns = now();
+    s.leaves = t.leafCount();
+    s.nodes = t.nodeCount();
+    s.memory_bytes = shared.memoryBytes();
+    s.lock_waits = lock_waits;
+    s.deltas_rejected = rejected;
+    dds::borrow(s.contributions, vc);
+    stats_writer->write(s);
+    health.set("shared_leaves", t.leafCount());
+    health.set("lock_waits", lock_waits);
+  }
+};
+
+MapMerger::MapMerger(runtime::Context ctx, Options o)
+    : Component(std::move(ctx)), impl_(std::make_unique<Impl>(ctx_, health_, std::move(o))) {}
+MapMerger::~MapMerger() = default;
+
+void MapMerger::configure(dds::Executor& exec) {
+  auto& im = *impl_;
+  auto& p = ctx_.participant;
+  std::filesystem::create_directories(im.opt.state_dir);
+  im.state_path = im.opt.state_dir + "/shared.hmap";
+  im.token_path = im.opt.state_dir + "/lock_token";
+  im.log_path = im.opt.state_dir + "/lock_log.csv";
+  im.load();
+  if (im.opt.lock_log) {
+    const bool fresh = !std::filesystem::exists(im.log_path);
+    im.log = std::fopen(im.log_path.c_str(), "a");
+    if (im.log && fresh) std::fprintf(im.log, "t_ns,event,vehicle,token,expiry_ns,detail\n");
+    im.logLine("start", 0, im.arbiter.nextToken(), 0);
+  }
+  const auto all = dds::Qos::reliableAll(std::chrono::milliseconds(5000));
+  im.delta_topic = std::make_unique<dds::Topic<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
+  im.delta_reader = std::make_unique<dds::Reader<helimap_msg_MapDelta>>(p, *im.delta_topic, all);
+  im.ack_topic = std::make_unique<dds::Topic<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
+  im.ack_writer = std::make_unique<dds::Writer<helimap_msg_DeltaAck>>(p, *im.ack_topic, all);
+  const auto lockq = dds::Qos::reliableAll(std::chrono::milliseconds(200));
+  im.req_topic = std::make_unique<dds::Topic<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
+  im.req_reader = std::make_unique<dds::Reader<helimap_msg_LockRequest>>(p, *im.req_topic, lockq);
+  im.grant_topic = std::make_unique<dds::Topic<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
+  im.grant_writer = std::make_unique<dds::Writer<helimap_msg_LockGrant>>(p, *im.grant_topic, lockq);
+  im.rel_topic = std::make_unique<dds::Topic<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
+  im.rel_reader = std::make_unique<dds::Reader<helimap_msg_LockRelease>>(p, *im.rel_topic, lockq);
+  const auto sdq = dds::Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000));
+  im.sd_topic = std::make_unique<dds::Topic<helimap_msg_SharedMapDelta>>(p, dds::topics::kSharedMapDelta, sdq);
+  im.sd_writer = std::make_unique<dds::Writer<helimap_msg_SharedMapDelta>>(p, *im.sd_topic, sdq);
+  const auto statq = dds::Qos::state(1, std::chrono::milliseconds(5000));
+  im.stats_topic = std::make_unique<dds::Topic<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
+  im.stats_writer = std::make_unique<dds::Writer<helimap_msg_MapStats>>(p, *im.stats_topic, statq);
+
+  exec.add(*im.req_reader, {[this] { impl_->onRequest(); }, nullptr, nullptr});
+  exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});
+  exec.add(*im.delta_reader, {[this] { impl_->onDelta(); }, nullptr, nullptr});
+  exec.every(std::chrono::milliseconds(20), [this] { impl_->emit(impl_->arbiter.tick(Impl::now())); });
+  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.conglomerate_period_s * 1000)),
+             [this] { health_.count("merges", impl_->shared.conglomerate()); });
+  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.publish_period_s * 1000)), [this] { impl_->publish(); });
+  exec.every(std::chrono::milliseconds(200), [this] {
+    auto& i = *impl_;
+    if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
+                       std::chrono::milliseconds(static_cast<int64_t>(i.opt.save_interval_s * 1000))) {
+      try {
+        i.save();
+      } catch (const std::exception& e) {
+        ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("save failed: ") + e.what());
+      }
+    }
+  });
+}
+
+void MapMerger::deactivate() {
+  auto& i = *impl_;
+  i.shared.conglomerate();
+  try {
+    i.save();
+    ctx_.log.info("saved " + i.state_path + ": " + std::to_string(i.shared.shared().leafCount()) + " leaves");
+  } catch (const std::exception& e) {
+    ctx_.log.error(std::string("final save failed: ") + e.what());
+  }
+  i.logLine("stop", 0, i.arbiter.nextToken(), 0);
+}
+
+}  // namespace helimap::map_merger

@@ -1,0 +1,60 @@
+// nav_source: publishes the vehicle's NavState from a simulated flight (with
+// the estimate's noise and GPS-dropout drift) or from a recorded nav log
+// (DESIGN.md §4.4), paced on the mission clock or as fast as possible.
+// Non-finite or discontinuous poses are rejected (counted) and never published.
+#pragma once
+
+#include "helimap/config/core_options.hpp"
+#include "helimap/runtime/component.hpp"
+
+#include <string>
+#include <vector>
+
+namespace helimap::nav_source {
+
+struct Options {
+  enum class Source { kSim, kLog };
+  Source source = Source::kSim;
+  std::string flight_plan;       // source: sim
+  std::string nav_log;           // source: log (nav.csv)
+  double log_t0_s = 0.0;         // mission time of t = 0 in the log
+  double rate_hz = 100.0;        // sim: publish rate
+  bool paced = true;             // false: as fast as possible
+  double start_delay_s = 0.0;    // flight t=0 at this mission time (sim)
+  double max_jump_m = 5.0;       // a position step larger than this between samples is a discontinuity
+  double max_speed_mps = 60.0;   // ... or faster than this
+  double linger_s = 1.0;         // after the last pose: stay alive (late joiners), then exit
+  bool exit_at_end = true;
+};
+
+void describe(config::Schema& s, Options& o);
+
+// A parsed nav log. Bad rows are reported (line and reason), not loaded.
+struct NavLog {
+  struct Row {
+    double t, n, e, d, roll, pitch, yaw;
+  };
+  std::vector<Row> rows;
+  std::vector<std::string> errors;  // "nav.csv:17: ..." per rejected line
+};
+NavLog parseNavLog(const std::string& text, const std::string& name);
+
+class NavSource : public runtime::Component {
+ public:
+  NavSource(runtime::Context ctx, Options o);
+  void configure(dds::Executor& exec) override;
+  void activate() override;
+
+ private:
+  void tick();
+  Options opt_;
+  std::vector<core::NavSample> samples_;  // the estimate to publish, in time order
+  size_t next_ = 0;
+  bool have_last_ = false;
+  core::NavSample last_{};
+  int64_t end_seen_ns_ = -1;
+  std::unique_ptr<dds::Topic<helimap_msg_NavState>> topic_;
+  std::unique_ptr<dds::Writer<helimap_msg_NavState>> writer_;
+};
+
+}  // namespace helimap::nav_source

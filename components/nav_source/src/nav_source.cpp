@@ -1,0 +1,170 @@
+#include "helimap/nav_source/nav_source.hpp"
+
+#include "helimap/runtime/mission_clock.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace helimap::nav_source {
+
+void describe(config::Schema& s, Options& o) {
+  s.choice("source", o.source, "where the poses come from", {{"sim", Options::Source::kSim}, {"log", Options::Source::kLog}});
+  s.field("flight_plan", o.flight_plan, "flight plan YAML (source: sim)");
+  s.field("nav_log", o.nav_log, "nav.csv t,north,east,down,roll,pitch,yaw (source: log)");
+  s.field("log_t0_s", o.log_t0_s, "mission time of t = 0 in the log", {-1e9, 1e9});
+  s.field("rate_hz", o.rate_hz, "simulated nav rate", {1, 10000});
+  s.field("paced", o.paced, "publish on the mission clock (false: as fast as possible)");
+  s.field("start_delay_s", o.start_delay_s, "flight t=0 at this mission time", {0, 1e6});
+  s.field("max_jump_m", o.max_jump_m, "reject a position step larger than this", {0.001, 1e6});
+  s.field("max_speed_mps", o.max_speed_mps, "reject a step implying more than this speed", {0.1, 1e6});
+  s.field("linger_s", o.linger_s, "stay alive this long after the last pose", {0, 3600});
+  s.field("exit_at_end", o.exit_at_end, "exit 0 after the last pose (and the linger)");
+}
+
+NavLog parseNavLog(const std::string& text, const std::string& name) {
+  NavLog log;
+  std::istringstream in(text);
+  std::string line;
+  size_t ln = 0;
+  bool header = false;
+  while (std::getline(in, line)) {
+    ++ln;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    if (!header) {
+      if (line != "t,north,east,down,roll,pitch,yaw") {
+        log.errors.push_back(name + ":" + std::to_string(ln) + ": expected the header t,north,east,down,roll,pitch,yaw");
+        return log;
+      }
+      header = true;
+      continue;
+    }
+    std::array<double, 7> v{};
+    std::istringstream ls(line);
+    std::string cell;
+    size_t k = 0;
+    bool ok = true;
+    while (std::getline(ls, cell, ',')) {
+      if (k >= 7) {
+        ok = false;
+        break;
+      }
+      char* end = nullptr;
+      v[k] = std::strtod(cell.c_str(), &end);
+      if (cell.empty() || *end != '\0') ok = false;
+      ++k;
+    }
+    if (!ok || k != 7) {
+      log.errors.push_back(name + ":" + std::to_string(ln) + ": expected 7 numbers");
+      continue;
+    }
+    bool finite = true;
+    for (double x : v) finite = finite && std::isfinite(x);
+    if (!finite) {
+      log.errors.push_back(name + ":" + std::to_string(ln) + ": non-finite value");
+      continue;
+    }
+    if (!log.rows.empty() && v[0] <= log.rows.back().t) {
+      log.errors.push_back(name + ":" + std::to_string(ln) + ": time does not increase");
+      continue;
+    }
+    log.rows.push_back({v[0], v[1], v[2], v[3], v[4], v[5], v[6]});
+  }
+  if (!header) log.errors.push_back(name + ": empty (no header)");
+  return log;
+}
+
+NavSource::NavSource(runtime::Context ctx, Options o) : Component(std::move(ctx)), opt_(std::move(o)) {}
+
+void NavSource::configure(dds::Executor& exec) {
+  if (opt_.source == Options::Source::kSim) {
+    if (opt_.flight_plan.empty()) throw config::ConfigError("nav_source: flight_plan is required with source: sim");
+    const auto f = config::loadFlightPlan(opt_.flight_plan);
+    const auto truth = core::simulateFlight(f.plan, opt_.rate_hz);
+    samples_ = core::addNavError(truth, f.noise);
+    const int64_t delay = static_cast<int64_t>(opt_.start_delay_s * 1e9);
+    for (auto& s : samples_) s.stamp_ns += delay;
+  } else {
+    std::ifstream in(opt_.nav_log);
+    if (!in) throw config::ConfigError("nav_source: cannot open nav_log '" + opt_.nav_log + "'");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const NavLog log = parseNavLog(ss.str(), opt_.nav_log);
+    for (const auto& e : log.errors) {
+      ctx_.log.warn(e);
+      health_.reject("bad_row");
+    }
+    if (log.rows.empty()) throw config::ConfigError("nav_source: " + opt_.nav_log + " holds no valid pose");
+    for (const auto& r : log.rows) {
+      core::NavSample s{};
+      s.stamp_ns = static_cast<int64_t>(std::llround((r.t + opt_.log_t0_s) * 1e9));
+      s.pose.position = core::Vec3(r.n, r.e, r.d);
+      s.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
+      s.velocity = core::Vec3::Zero();
+      samples_.push_back(s);
+    }
+  }
+  const auto qos = dds::Qos::state(1, std::chrono::milliseconds(300));
+  dds::Qos wq = qos;
+  wq.deadline(std::chrono::milliseconds(200));
+  topic_ = std::make_unique<dds::Topic<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos);
+  writer_ = std::make_unique<dds::Writer<helimap_msg_NavState>>(ctx_.participant, *topic_, wq);
+  exec.every(std::chrono::milliseconds(opt_.paced ? 5 : 1), [this] { tick(); });
+}
+
+void NavSource::activate() {
+  if (opt_.paced) {
+    // skip what lies in the past (a late start) so we never burst stale poses
+    const int64_t now = runtime::missionNowNs();
+    while (next_ + 1 < samples_.size() && samples_[next_ + 1].stamp_ns < now - 100'000'000) ++next_;
+  }
+}
+
+void NavSource::tick() {
+  const int64_t now = runtime::missionNowNs();
+  size_t published = 0;
+  while (next_ < samples_.size() && (!opt_.paced || samples_[next_].stamp_ns <= now)) {
+    const core::NavSample& s = samples_[next_++];
+    health_.in();
+    if (!s.pose.position.allFinite() || !s.pose.orientation.coeffs().allFinite()) {
+      health_.reject("non_finite");
+      continue;
+    }
+    if (have_last_) {
+      const double step = (s.pose.position - last_.pose.position).norm();
+      const double dt = (s.stamp_ns - last_.stamp_ns) * 1e-9;
+      if (step > opt_.max_jump_m || (dt > 0 && step / dt > opt_.max_speed_mps)) {
+        health_.reject("discontinuous");
+        ctx_.log.throttled(runtime::LogLevel::kWarn, "jump",
+                           "rejected a discontinuous pose: " + std::to_string(step) + " m in " + std::to_string(dt) + " s");
+        continue;
+      }
+    }
+    helimap_msg_NavState m{};
+    m.vehicle_id = ctx_.vehicle_id;
+    m.stamp_ns = s.stamp_ns;
+    for (int i = 0; i < 3; ++i) {
+      m.position_ned_m[i] = s.pose.position[i];
+      m.velocity_ned_mps[i] = static_cast<float>(s.velocity[i]);
+    }
+    const core::Vec3 rpy = core::rpyFromRotation(s.pose.orientation.toRotationMatrix());
+    for (int i = 0; i < 3; ++i) m.rpy_rad[i] = rpy[i];
+    m.position_sigma_m = s.degraded ? 5.0f : 0.05f;
+    m.quality = s.degraded ? helimap_msg_NAV_QUALITY_DEGRADED : helimap_msg_NAV_QUALITY_GOOD;
+    writer_->write(m);
+    health_.out();
+    last_ = s;
+    have_last_ = true;
+    if (!opt_.paced && ++published >= 200) break;  // let the executor breathe
+  }
+  if (next_ >= samples_.size()) {
+    if (end_seen_ns_ < 0) {
+      end_seen_ns_ = now;
+      ctx_.log.info("last pose published (" + std::to_string(health_.samplesOut()) + " poses)");
+    }
+    if (opt_.exit_at_end && now - end_seen_ns_ >= static_cast<int64_t>(opt_.linger_s * 1e9)) ctx_.request_exit(0);
+  }
+}
+
+}  // namespace helimap::nav_source

@@ -1,0 +1,439 @@
+#include "helimap/scanner_driver/scanner_driver.hpp"
+
+#include "helimap/runtime/mission_clock.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+
+namespace helimap::scanner_driver {
+
+void describe(config::Schema& s, Options& o) {
+  s.choice("source", o.source, "where the bytes come from",
+           {{"sim", Options::Source::kSim}, {"serial", Options::Source::kSerial}, {"capture", Options::Source::kCapture}});
+  s.choice("protocol", o.protocol, "wire protocol",
+           {{"ascii", Options::Protocol::kAscii}, {"binary", Options::Protocol::kBinary}});
+  s.field("device", o.device, "serial device or pty path (source: serial)");
+  s.field("baud", o.baud, "line rate", {300, 4000000});
+  s.field("reopen_interval_s", o.reopen_interval_s, "retry a vanished device this often", {0.01, 60});
+  s.field("capture_file", o.capture_file, "capture of the stream (source: capture)");
+  s.field("paced", o.paced, "capture: replay at the sample rate (false: as fast as possible)");
+  s.field("capture_t0_s", o.capture_t0_s, "mission time of the capture's line 0", {-1e9, 1e9});
+  s.field("exit_at_end", o.exit_at_end, "exit 0 when the capture or the simulated flight ends");
+  s.field("calibration", o.calibration, "laser calibration YAML (DESIGN.md §4.3)");
+  s.field("batch_rate_hz", o.batch_rate_hz, "ScanBatch rate", {0.1, 10000});
+  s.field("sensor_id", o.sensor_id, "sensor id on the vehicle");
+  s.section("filter", [&](config::Schema& f) { config::describe(f, o.filter); });
+  s.section("sim", [&](config::Schema& m) {
+    m.field("world", o.world, "world YAML (DESIGN.md §4.5)");
+    m.field("flight_plan", o.flight_plan, "flight plan YAML giving the true poses");
+    m.field("max_range_m", o.sim_max_range_m, "physical reach (65 ft overcast, 45 ft sun)", {0.1, 1000});
+    m.field("range_sigma_m", o.sim_range_sigma_m, "Gaussian range noise", {0, 100});
+    m.field("spurious_prob", o.sim_spurious_prob, "probability of a spurious short return", {0, 1});
+    m.field("dropout_prob", o.sim_dropout_prob, "probability of no return although in range", {0, 1});
+    m.field("seed", o.sim_seed, "random seed");
+    m.field("start_delay_s", o.sim_start_delay_s, "flight t=0 at this mission time", {0, 1e6});
+  });
+}
+
+namespace {
+speed_t baudConstant(int baud) {
+  switch (baud) {
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    case 115200: return B115200;
+    case 230400: return B230400;
+    case 460800: return B460800;
+    case 921600: return B921600;
+    default: return B38400;
+  }
+}
+
+// Opens a tty raw, non-blocking, 8N1 at the baud rate. -1 on failure (errno).
+int openTty(const std::string& path, int baud) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NOCTTY | O_NONBLOCK);
+  if (fd < 0) return -1;
+  termios t{};
+  if (tcgetattr(fd, &t) == 0) {
+    cfmakeraw(&t);
+    t.c_cflag |= CLOCAL | CREAD;
+    t.c_cflag &= ~(CSTOPB | PARENB);
+    t.c_cflag = (t.c_cflag & ~CSIZE) | CS8;
+    cfsetispeed(&t, baudConstant(baud));
+    cfsetospeed(&t, baudConstant(baud));
+    t.c_cc[VMIN] = 0;
+    t.c_cc[VTIME] = 0;
+    tcsetattr(fd, TCSANOW, &t);
+  }
+  return fd;
+}
+}  // namespace
+
+struct ScannerDriver::Impl {
+  runtime::Context& ctx;
+  runtime::Health& health;
+  Options opt;
+  core::LaserCalibration cal;
+  std::unique_ptr<dds::Topic<helimap_msg_ScanBatch>> topic;
+  std::unique_ptr<dds::Writer<helimap_msg_ScanBatch>> writer;
+  core::AsciiParser ascii;
+  core::BinaryParser binary;
+  std::unique_ptr<core::ScanFilter> filter;
+  std::vector<core::RawRecord> raw, filtered;
+  int fd = -1;
+  std::ifstream capture;
+  bool capture_eof = false;
+  bool source_done = false;
+  std::chrono::steady_clock::time_point next_open{};
+  int64_t period_ns = 2'000'000;
+  uint64_t slots_per_batch = 25;
+  uint64_t seq = 0;
+  // live clock model: stamp(i) = offset + i * period, offset = min(recv - i*period)
+  bool have_offset = false;
+  int64_t offset_ns = 0;
+  uint64_t last_bad_report = 0;
+  // pending records of the current batch
+  uint64_t batch_index = std::numeric_limits<uint64_t>::max();
+  std::vector<helimap_msg_ScanSample> batch;
+  uint32_t batch_rejected = 0;
+  std::vector<std::pair<uint64_t, helimap_msg_ScanSample>> paced_queue;  // capture: waiting for their time
+  // simulation through a pty
+  std::thread sim_thread;
+  std::atomic<bool> sim_stop{false};
+  int sim_master = -1;
+  std::string sim_slave;
+  core::World world;
+  std::vector<core::NavSample> truth;
+
+  Impl(runtime::Context& c, runtime::Health& h, Options o) : ctx(c), health(h), opt(std::move(o)) {}
+
+  int64_t stampOf(uint64_t index) const {
+    if (opt.source == Options::Source::kCapture)
+      return static_cast<int64_t>(std::llround(opt.capture_t0_s * 1e9)) + static_cast<int64_t>(index) * period_ns;
+    return offset_ns + static_cast<int64_t>(index) * period_ns;
+  }
+
+  void observeReceive(uint64_t index, int64_t recv_ns) {
+    const int64_t o = recv_ns - static_cast<int64_t>(index) * period_ns;
+    if (!have_offset || o < offset_ns) {
+      offset_ns = o;
+      have_offset = true;
+    } else {
+      offset_ns += 1000;  // let the model follow a slow clock drift (1 us per read)
+      if (offset_ns > o) offset_ns = o;
+    }
+  }
+
+  void flushBatch() {
+    if (batch.empty() && batch_rejected == 0) return;
+    helimap_msg_ScanBatch b{};
+    b.vehicle_id = ctx.vehicle_id;
+    b.sensor_id = opt.sensor_id;
+    b.seq = ++seq;
+    b.first_stamp_ns = stampOf(batch_index * slots_per_batch);
+    b.sample_period_ns = period_ns;
+    b.rejected = batch_rejected;
+    for (int i = 0; i < 3; ++i) {
+      b.mount.offset_body_m[i] = static_cast<float>(cal.mount_offset_m[i]);
+      b.mount.rpy_rad[i] = static_cast<float>(cal.mount_rpy_rad[i]);
+    }
+    b.mount.rpy_rad[1] -= static_cast<float>(cal.mount_tilt_down_rad);
+    b.min_range_m = static_cast<float>(cal.min_range_m);
+    b.max_range_m = static_cast<float>(cal.max_range_m);
+    dds::borrow(b.samples, batch);
+    writer->write(b);
+    health.out(batch.size());
+    health.count("batches");
+    batch.clear();
+    batch_rejected = 0;
+  }
+
+  void addSample(uint64_t index, const helimap_msg_ScanSample* s) {
+    const uint64_t bi = index / slots_per_batch;
+    if (bi != batch_index) {
+      flushBatch();
+      batch_index = bi;
+    }
+    if (s) {
+      helimap_msg_ScanSample x = *s;
+      x.slot = static_cast<uint32_t>(index - bi * slots_per_batch);
+      batch.push_back(x);
+    } else {
+      ++batch_rejected;
+    }
+  }
+
+  void handle(const core::RawRecord& r) {
+    health.in();
+    if (r.kind == core::RawRecord::Kind::kRejected) {
+      health.reject(core::toString(r.reason));
+      addSample(r.index, nullptr);
+      return;
+    }
+    helimap_msg_ScanSample s{};
+    s.azimuth_rad = static_cast<float>(cal.angle(r.angle_count));
+    s.elevation_rad = 0.f;
+    s.angle_count = r.angle_count;
+    s.range_count = r.range_count;
+    if (r.kind == core::RawRecord::Kind::kNoReturn) {
+      s.status = helimap_msg_SAMPLE_MISS;
+      s.range_m = static_cast<float>(cal.max_range_m);
+      if (r.angle_recovered) health.count("angles_recovered");
+    } else {
+      const double range = cal.range(r.range_count);
+      s.range_m = static_cast<float>(range);
+      s.status = range >= cal.max_range_m ? helimap_msg_SAMPLE_MISS : helimap_msg_SAMPLE_HIT;
+    }
+    if (opt.source == Options::Source::kCapture && opt.paced) {
+      paced_queue.emplace_back(r.index, s);
+      return;
+    }
+    addSample(r.index, &s);
+  }
+
+  void process(std::span<const uint8_t> bytes, int64_t recv_ns) {
+    raw.clear();
+    if (opt.protocol == Options::Protocol::kAscii)
+      ascii.feed(bytes, raw);
+    else
+      binary.feed(bytes, raw);
+    pushRaw(recv_ns);
+  }
+
+  void pushRaw(int64_t recv_ns) {
+    filtered.clear();
+    for (const auto& r : raw) {
+      if (opt.source != Options::Source::kCapture) observeReceive(r.index, recv_ns);
+      filter->push(r, filtered);
+    }
+    for (const auto& r : filtered) handle(r);
+    const uint64_t rej = health.rejected("bad_line") + health.rejected("bad_crc");
+    if (rej > last_bad_report) {
+      ctx.log.throttled(runtime::LogLevel::kWarn, "bad", "corrupt input: " + std::to_string(rej) + " bad lines/frames so far");
+      last_bad_report = rej;
+    }
+  }
+
+  void finishStream() {
+    raw.clear();
+    if (opt.protocol == Options::Protocol::kAscii) ascii.finish(raw);
+    pushRaw(runtime::missionNowNs());
+    filtered.clear();
+    filter->finish(filtered);
+    for (const auto& r : filtered) handle(r);
+  }
+
+  // ---- sources ----
+  void pollDevice() {
+    if (fd < 0) {
+      if (source_done) return;
+      if (std::chrono::steady_clock::now() < next_open) return;
+      fd = openTty(opt.device, opt.baud);
+      if (fd < 0) {
+        ctx.log.throttled(runtime::LogLevel::kWarn, "open", "cannot open " + opt.device + ": " + std::strerror(errno) + "; retrying");
+        health.count("open_failures");
+        next_open = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
+        return;
+      }
+      ctx.log.info("reading " + opt.device);
+    }
+    uint8_t buf[4096];
+    for (;;) {
+      const ssize_t n = ::read(fd, buf, sizeof buf);
+      if (n > 0) {
+        process(std::span<const uint8_t>(buf, static_cast<size_t>(n)), runtime::missionNowNs());
+        continue;
+      }
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) break;
+      if (n == 0) {
+        // a tty in raw mode with VMIN=0 reads 0 when idle; only a hang-up is the end
+        pollfd pf{fd, POLLIN, 0};
+        if (::poll(&pf, 1, 0) <= 0 || !(pf.revents & (POLLHUP | POLLERR | POLLNVAL))) break;
+      }
+      // EOF or EIO: the device went away (a pty whose writer closed, a USB unplug)
+      ::close(fd);
+      fd = -1;
+      finishStream();
+      flushBatch();
+      if (opt.source == Options::Source::kSim && sim_done) {
+        source_done = true;
+        ctx.log.info("simulated flight over");
+        if (opt.exit_at_end) ctx.request_exit(0);
+      } else {
+        ctx.log.warn(opt.device + " closed; reopening");
+        health.count("reopens");
+        next_open = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
+      }
+      break;
+    }
+  }
+
+  void pollCapture() {
+    if (!capture_eof) {
+      // read ahead: as fast as possible, or enough to stay ahead of the clock
+      const size_t chunk = opt.paced ? 8192 : 65536;
+      const size_t limit = opt.paced ? 4 * 500 : std::numeric_limits<size_t>::max();
+      std::vector<uint8_t> buf(chunk);
+      if (!opt.paced || paced_queue.size() < limit) {
+        capture.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+        const auto n = capture.gcount();
+        if (n > 0) process(std::span<const uint8_t>(buf.data(), static_cast<size_t>(n)), 0);
+        if (!capture) {
+          capture_eof = true;
+          finishStream();
+        }
+      }
+    }
+    if (opt.paced) {
+      const int64_t now = runtime::missionNowNs();
+      size_t k = 0;
+      while (k < paced_queue.size() && stampOf(paced_queue[k].first) <= now) {
+        addSample(paced_queue[k].first, &paced_queue[k].second);
+        ++k;
+      }
+      paced_queue.erase(paced_queue.begin(), paced_queue.begin() + static_cast<long>(k));
+      // a batch is complete when the clock has passed its last slot
+      if (batch_index != std::numeric_limits<uint64_t>::max() &&
+          stampOf((batch_index + 1) * slots_per_batch) <= now)
+        flushBatch();
+    }
+    if (capture_eof && paced_queue.empty() && !source_done) {
+      flushBatch();
+      source_done = true;
+      ctx.log.info("capture replayed: " + std::to_string(health.samplesIn()) + " samples");
+      if (opt.exit_at_end) ctx.request_exit(0);
+    }
+  }
+
+  // ---- simulation thread: writes what the PIC would send into a pty ----
+  std::atomic<bool> sim_done{false};
+  void startSim() {
+    world = config::loadWorld(opt.world);
+    if (opt.flight_plan.empty()) throw config::ConfigError("scanner_driver: sim.flight_plan is required with source: sim");
+    const auto f = config::loadFlightPlan(opt.flight_plan);
+    truth = core::simulateFlight(f.plan, 100.0);
+    sim_master = posix_openpt(O_RDWR | O_NOCTTY);
+    if (sim_master < 0 || grantpt(sim_master) != 0 || unlockpt(sim_master) != 0)
+      throw std::runtime_error(std::string("cannot create a pseudo-terminal: ") + std::strerror(errno));
+    sim_slave = ptsname(sim_master);
+    {  // raw mode on the pty so bytes pass unchanged
+      termios t{};
+      tcgetattr(sim_master, &t);
+      cfmakeraw(&t);
+      tcsetattr(sim_master, TCSANOW, &t);
+    }
+    opt.device = sim_slave;
+    // open the slave first so no byte is lost
+    fd = openTty(opt.device, opt.baud);
+    ctx.log.info("simulated laser on " + sim_slave);
+    core::RangefinderModel m;
+    m.cal = cal;
+    m.max_range_m = opt.sim_max_range_m;
+    m.range_sigma_m = opt.sim_range_sigma_m;
+    m.spurious_prob = opt.sim_spurious_prob;
+    m.dropout_prob = opt.sim_dropout_prob;
+    m.seed = opt.sim_seed + ctx.vehicle_id * 1000;
+    sim_thread = std::thread([this, m] {
+      core::RangefinderSim sim(m, world);
+      const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
+      const int64_t t_end = t_start + truth.back().stamp_ns;
+      uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowNs()) / period_ns);
+      std::string out;
+      while (!sim_stop) {
+        const int64_t now = runtime::missionNowNs();
+        out.clear();
+        while (static_cast<int64_t>(i) * period_ns <= now) {
+          const int64_t t = static_cast<int64_t>(i) * period_ns - t_start;
+          if (static_cast<int64_t>(i) * period_ns > t_end) break;
+          core::Pose body = truth.front().pose;
+          if (t > 0) {
+            const double k = t * 1e-9 * 100.0;
+            const size_t a = std::min(truth.size() - 1, static_cast<size_t>(k));
+            const size_t b = std::min(truth.size() - 1, a + 1);
+            const auto p = core::interpolate({truth[a].stamp_ns, truth[a].pose}, {truth[b].stamp_ns, truth[b].pose},
+                                             std::clamp<int64_t>(t, truth[a].stamp_ns, truth[b].stamp_ns));
+            if (p) body = *p;
+          }
+          const auto s = sim.sample(i, body);
+          if (opt.protocol == Options::Protocol::kAscii) {
+            out += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
+          } else {
+            const auto f = core::encodeFrame(static_cast<uint16_t>(i), s.angle_count, s.range_count,
+                                             s.no_return ? core::kFrameNoReturn : core::kFrameOk);
+            out.append(reinterpret_cast<const char*>(f.data()), f.size());
+          }
+          ++i;
+        }
+        size_t off = 0;
+        while (off < out.size() && !sim_stop) {
+          const ssize_t n = ::write(sim_master, out.data() + off, out.size() - off);
+          if (n > 0) off += static_cast<size_t>(n);
+          else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
+        if (static_cast<int64_t>(i) * period_ns > t_end) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(4));
+      }
+      // let the reader drain, then hang up: the driver sees EOF
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      sim_done = true;
+      ::close(sim_master);
+      sim_master = -1;
+    });
+  }
+};
+
+ScannerDriver::ScannerDriver(runtime::Context ctx, Options o)
+    : Component(std::move(ctx)), impl_(std::make_unique<Impl>(ctx_, health_, std::move(o))) {}
+
+ScannerDriver::~ScannerDriver() {
+  if (impl_->sim_thread.joinable()) {
+    impl_->sim_stop = true;
+    impl_->sim_thread.join();
+  }
+  if (impl_->fd >= 0) ::close(impl_->fd);
+}
+
+void ScannerDriver::configure(dds::Executor& exec) {
+  auto& im = *impl_;
+  im.cal = config::loadCalibration(im.opt.calibration);
+  im.period_ns = static_cast<int64_t>(std::llround(1e9 / im.cal.sample_rate_hz));
+  im.slots_per_batch = std::max<uint64_t>(1, static_cast<uint64_t>(std::llround(im.cal.sample_rate_hz / im.opt.batch_rate_hz)));
+  im.filter = std::make_unique<core::ScanFilter>(im.cal, im.opt.filter);
+  const auto qos = dds::Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000));
+  im.topic = std::make_unique<dds::Topic<helimap_msg_ScanBatch>>(ctx_.participant, dds::topics::kScanBatch, qos);
+  im.writer = std::make_unique<dds::Writer<helimap_msg_ScanBatch>>(ctx_.participant, *im.topic, qos);
+  if (im.opt.source == Options::Source::kCapture) {
+    im.capture.open(im.opt.capture_file, std::ios::binary);
+    if (!im.capture) throw config::ConfigError("scanner_driver: cannot open capture_file '" + im.opt.capture_file + "'");
+  }
+  exec.every(std::chrono::milliseconds(5), [this] {
+    auto& i = *impl_;
+    const auto t0 = std::chrono::steady_clock::now();
+    if (i.opt.source == Options::Source::kCapture)
+      i.pollCapture();
+    else
+      i.pollDevice();
+    health_.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  });
+}
+
+void ScannerDriver::activate() {
+  if (impl_->opt.source == Options::Source::kSim) impl_->startSim();
+}
+
+void ScannerDriver::deactivate() {
+  impl_->sim_stop = true;
+  impl_->flushBatch();
+}
+
+}  // namespace helimap::scanner_driver

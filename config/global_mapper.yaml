@@ -1,0 +1,11 @@
+# global_mapper options; every key is documented by: build/bin/helimap-global-mapper --print-config
+tree:
+  initial_box_lo_m: [-128.0, -128.0, -32.0]   # 2^k * min cell on every axis: leaves line up with local cells
+  initial_box_hi_m: [128.0, 128.0, 32.0]
+  min_cell_size_m: 0.5
+  merge_tolerance: 0
+  add_mode: set
+conglomerate_every: 1
+save_interval_s: 5.0
+delta_period_s: 1.0
+lease_s: 3.0

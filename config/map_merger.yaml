@@ -1,0 +1,8 @@
+# map_merger options; every key is documented by: build/bin/helimap-map-merger --print-config
+tree:
+  initial_box_lo_m: [-128.0, -128.0, -32.0]
+  initial_box_hi_m: [128.0, 128.0, 32.0]
+  min_cell_size_m: 0.5
+  merge_tolerance: 0
+save_interval_s: 5.0
+max_lease_s: 10.0

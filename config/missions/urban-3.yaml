@@ -1,0 +1,35 @@
+# Three helicopters over the urban block (thesis §9.1.3: "a test scenario that
+# includes three autonomous helicopters"), each with its own scanner driver
+# (the simulated laser through a pty), nav source (simulated flight), local
+# mapper and global mapper, plus one map merger for the site.
+name: urban-3
+vehicles: [1, 2, 3]
+dds: config/dds/loopback.xml
+out_dir: out
+restart: {max_restarts: 3, backoff_s: 0.5, backoff_max_s: 4.0}
+drain_s: 3.0
+stop_timeout_s: 15
+max_duration_s: 600
+site:
+  - name: map_merger
+    exe: helimap-map-merger
+    config: config/map_merger.yaml
+    set: ["state_dir={out}/state"]
+per_vehicle:
+  - name: global_mapper
+    exe: helimap-global-mapper
+    config: config/global_mapper.yaml
+    set: ["state_dir={out}/state"]
+  - name: local_mapper
+    exe: helimap-local-mapper
+    config: config/local_mapper.yaml
+  - name: nav_source
+    exe: helimap-nav-source
+    config: config/nav_source.yaml
+    set: ["flight_plan=config/flights/heli{vehicle}.yaml", "start_delay_s=2.0"]
+    ends_mission: true
+  - name: scanner_driver
+    exe: helimap-scanner-driver
+    config: config/scanner_driver.yaml
+    set: ["sim.flight_plan=config/flights/heli{vehicle}.yaml", "sim.start_delay_s=2.0"]
+    ends_mission: true
