@@ -1,0 +1,261 @@
+// Whole missions through the launcher, and the locking arbiter under faults.
+#include "helpers.hpp"
+
+#include "helimap/core/shared_map.hpp"
+#include "helimap/dds/types.hpp"
+#include "helimap/tools/tools.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <regex>
+#include <set>
+
+using namespace helimap;
+using namespace std::chrono_literals;
+using testing::Child;
+namespace fs = std::filesystem;
+
+namespace {
+std::string missionText(const std::string& vehicles, const std::string& extra = {}) {
+  std::ifstream in(testing::srcDir() + "/tests/data/mission-test.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string s = ss.str();
+  s = std::regex_replace(s, std::regex("vehicles: \\[1, 2\\]"), "vehicles: " + vehicles);
+  return s + extra;
+}
+
+struct LockLogRow {
+  int64_t t;
+  std::string event;
+  uint32_t vehicle;
+  uint64_t token;
+  int64_t expiry;
+  std::string detail;
+};
+std::vector<LockLogRow> readLockLog(const std::string& path) {
+  std::vector<LockLogRow> rows;
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    LockLogRow r;
+    std::string f;
+    std::getline(ls, f, ',');
+    r.t = std::stoll(f);
+    std::getline(ls, r.event, ',');
+    std::getline(ls, f, ',');
+    r.vehicle = static_cast<uint32_t>(std::stoul(f));
+    std::getline(ls, f, ',');
+    r.token = std::stoull(f);
+    std::getline(ls, f, ',');
+    r.expiry = std::stoll(f);
+    std::getline(ls, r.detail);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// No two live leases; every applied delta under the lease that was live.
+void checkLockLog(const std::vector<LockLogRow>& rows, size_t expect_vehicles) {
+  struct Lease {
+    uint32_t vehicle;
+    uint64_t token;
+    int64_t start, end;
+  };
+  std::map<uint64_t, Lease> leases;
+  for (const auto& r : rows) {
+    if (r.event == "grant") leases[r.token] = {r.vehicle, r.token, r.t, r.expiry};
+    if ((r.event == "release" || r.event == "expire") && leases.count(r.token))
+      leases[r.token].end = std::min(leases[r.token].end, r.event == "release" ? r.t : r.expiry);
+  }
+  REQUIRE(leases.size() >= expect_vehicles);
+  std::vector<Lease> v;
+  for (auto& [k, l] : leases) v.push_back(l);
+  std::sort(v.begin(), v.end(), [](const Lease& a, const Lease& b) { return a.start < b.start; });
+  for (size_t i = 1; i < v.size(); ++i) {
+    INFO("lease " << v[i - 1].token << " [" << v[i - 1].start << ", " << v[i - 1].end << ") and " << v[i].token);
+    CHECK(v[i - 1].end <= v[i].start);  // no two live leases
+    CHECK(v[i].token > v[i - 1].token);  // tokens strictly increase in grant order
+  }
+  size_t applied = 0;
+  std::set<uint32_t> vehicles;
+  for (const auto& r : rows) {
+    if (r.event != "apply") continue;
+    ++applied;
+    vehicles.insert(r.vehicle);
+    REQUIRE(leases.count(r.token));
+    const Lease& l = leases[r.token];
+    CHECK(l.vehicle == r.vehicle);
+    CHECK(r.t >= l.start);
+    CHECK(r.t <= l.end);
+  }
+  CHECK(applied >= expect_vehicles);
+  CHECK(vehicles.size() == expect_vehicles);
+}
+
+void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehicles) {
+  std::vector<core::KdTree> maps;
+  for (int v : vehicles) maps.push_back(tools::loadAnyMap(out + "/state/vehicle" + std::to_string(v) + ".hmap"));
+  const core::KdTree shared = tools::loadAnyMap(out + "/state/shared.hmap");
+  std::vector<const core::KdTree*> ptrs;
+  size_t occupied_total = 0;
+  for (auto& m : maps) {
+    ptrs.push_back(&m);
+    size_t occ = 0;
+    m.forEachLeaf([&](const core::Leaf& l) { occ += l.value > 0; });
+    CHECK(occ > 10);  // every vehicle saw something
+    occupied_total += occ;
+  }
+  const core::KdTree merged = core::mergeOf(ptrs, shared.options());
+  CHECK(shared.sameFunction(merged));
+  size_t shared_occ = 0;
+  shared.forEachLeaf([&](const core::Leaf& l) { shared_occ += l.value > 0; });
+  std::cout << out << ": shared " << shared.leafCount() << " leaves, " << shared_occ << " occupied (vehicles "
+            << occupied_total << ")" << std::endl;
+}
+}  // namespace
+
+TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-vehicle maps", "[integration][mission][slow]") {
+  const std::string out = "/tmp/helimap_it_m2_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  const std::string m = testing::writeFile("m2.yaml", missionText("[1, 2]"));
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  const int st = l.wait(240s);
+  INFO(l.output().substr(l.output().size() > 4000 ? l.output().size() - 4000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  checkSharedEqualsMerge(out, {1, 2});
+  CHECK(fs::exists(out + "/shared.csv"));
+  CHECK(fs::exists(out + "/summary.json"));
+}
+
+TEST_CASE("three vehicles contend for the lock: no two live leases, no delta applied without one", "[integration][mission][slow]") {
+  const std::string out = "/tmp/helimap_it_m3_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  const std::string m = testing::writeFile("m3.yaml", missionText("[1, 2, 3]"));
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  const int st = l.wait(240s);
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  const auto rows = readLockLog(out + "/state/lock_log.csv");
+  checkLockLog(rows, 3);
+  checkSharedEqualsMerge(out, {1, 2, 3});
+}
+
+TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, maps intact, no delta applied twice", "[integration][mission][slow]") {
+  const std::string out = "/tmp/helimap_it_kill_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  const std::string m = testing::writeFile("mk.yaml", missionText("[1, 2]"));
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  auto pidOf = [&](const std::string& label) {
+    const std::regex re("started " + label + " \\(pid ([0-9]+)\\)");
+    std::smatch mm;
+    const std::string log = l.output();
+    int pid = -1;
+    for (auto it = std::sregex_iterator(log.begin(), log.end(), re); it != std::sregex_iterator(); ++it) pid = std::stoi((*it)[1]);
+    return pid;
+  };
+  REQUIRE(l.waitFor("started scanner_driver.2", 20s));
+  REQUIRE(l.waitFor("[global_mapper.1] info global_mapper.1: reloaded", 1ms) == false);
+  std::this_thread::sleep_for(7s);
+  ::kill(pidOf("global_mapper.1"), SIGKILL);
+  REQUIRE(l.waitFor("global_mapper.1 killed by signal 9", 5s));
+  REQUIRE(l.waitFor("reloaded " + out + "/state/vehicle1.hmap", 10s));
+  std::this_thread::sleep_for(3s);
+  ::kill(pidOf("map_merger"), SIGKILL);
+  REQUIRE(l.waitFor("map_merger killed by signal 9", 5s));
+  REQUIRE(l.waitFor("reloaded " + out + "/state/shared.hmap", 10s));
+  const int st = l.wait(240s);
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  // no (vehicle, seq) applied twice, across the merger's restart
+  const auto rows = readLockLog(out + "/state/lock_log.csv");
+  std::set<std::string> applied;
+  size_t n = 0;
+  for (const auto& r : rows)
+    if (r.event == "apply") {
+      ++n;
+      const std::string key = std::to_string(r.vehicle) + ":" + r.detail.substr(0, r.detail.find(' '));
+      CHECK(applied.insert(key).second);
+    }
+  CHECK(n > 4);
+  // tokens keep increasing across the merger's restart
+  uint64_t last = 0;
+  for (const auto& r : rows)
+    if (r.event == "grant") {
+      CHECK(r.token > last);
+      last = r.token;
+    }
+  checkSharedEqualsMerge(out, {1, 2});
+}
+
+TEST_CASE("arbiter: a holder SIGKILLed while holding -> the next requester gets the lease within lease + 1 s with token + 1", "[integration][arbiter]") {
+  const std::string state = "/tmp/helimap_it_arb_" + std::to_string(::getpid());
+  fs::remove_all(state);
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
+  Child holder({testing::binDir() + "/helimap-test-probe", "lock-holder", "7", "1500"});
+  REQUIRE(holder.waitFor("granted token=", 15s));
+  const std::smatch m;
+  const std::string out = holder.output();
+  const uint64_t token = std::stoull(out.substr(out.find("granted token=") + 14));
+  REQUIRE(token > 0);
+  dds::Participant p(testing::testDomain());
+  const auto lq = dds::Qos::reliableAll(200ms);
+  dds::Topic<helimap_msg_LockRequest> rt(p, dds::topics::kLockRequest, lq);
+  dds::Writer<helimap_msg_LockRequest> rw(p, rt, lq);
+  dds::Topic<helimap_msg_LockGrant> gt(p, dds::topics::kLockGrant, lq);
+  dds::Reader<helimap_msg_LockGrant> gr(p, gt, lq);
+  REQUIRE(rw.waitForReaders(1, 10s));
+  REQUIRE(gr.waitForWriters(1, 10s));
+  helimap_msg_LockRequest r{};
+  r.requester_id = 8;
+  r.request_id = 1;
+  r.lease_ns = 1'000'000'000;
+  rw.write(r);
+  bool queued = false;
+  dds::waitFor([&] {
+    gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) { queued |= g.requester_id == 8 && g.status == helimap_msg_LOCK_QUEUED; });
+    return queued;
+  }, 5s);
+  CHECK(queued);
+  const auto killed = std::chrono::steady_clock::now();
+  holder.signal(SIGKILL);
+  uint64_t got = 0;
+  REQUIRE(dds::waitFor([&] {
+    gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+      if (g.requester_id == 8 && g.status == helimap_msg_LOCK_GRANTED) got = g.token;
+    });
+    return got != 0;
+  }, 5s));
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  std::cout << "next grant " << s << " s after SIGKILL of the holder (lease 1.5 s)" << std::endl;
+  CHECK(got == token + 1);
+  CHECK(s <= 1.5 + 1.0);
+}
+
+TEST_CASE("arbiter: a holder SIGSTOPped past its lease and resumed has its writes rejected by token", "[integration][arbiter]") {
+  const std::string state = "/tmp/helimap_it_stop_" + std::to_string(::getpid());
+  fs::remove_all(state);
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
+  Child holder({testing::binDir() + "/helimap-test-probe", "lock-holder", "6", "800"});
+  REQUIRE(holder.waitFor("granted token=", 15s));
+  holder.signal(SIGSTOP);
+  std::this_thread::sleep_for(1500ms);
+  holder.signal(SIGCONT);
+  REQUIRE(holder.waitFor("delta result=", 10s));
+  CHECK_THAT(holder.output(), Catch::Contains("delta result=2"));  // DELTA_STALE_TOKEN
+  merger.stop();
+  const auto rows = readLockLog(state + "/lock_log.csv");
+  size_t applied = 0, rejected = 0;
+  for (const auto& r : rows) {
+    applied += r.event == "apply" && r.vehicle == 6;
+    rejected += r.event == "reject_token" && r.vehicle == 6;
+  }
+  CHECK(applied == 0);
+  CHECK(rejected == 1);
+}
