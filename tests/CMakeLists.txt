@@ -9,13 +9,13 @@ add_executable(helimap_unit_tests
   unit/test_geometry.cpp)
 target_link_libraries(helimap_unit_tests PRIVATE helimap_core Catch2::Catch2WithMain)
 target_compile_options(helimap_unit_tests PRIVATE ${HELIMAP_WARNINGS})
-catch_discover_tests(helimap_unit_tests TEST_PREFIX "unit: " PROPERTIES LABELS unit)
+catch_discover_tests(helimap_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
 target_link_libraries(helimap_config_tests PRIVATE helimap_config Catch2::Catch2WithMain)
 target_compile_options(helimap_config_tests PRIVATE ${HELIMAP_WARNINGS})
 target_compile_definitions(helimap_config_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-catch_discover_tests(helimap_config_tests TEST_PREFIX "unit: " PROPERTIES LABELS unit)
+catch_discover_tests(helimap_config_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
 add_subdirectory(integration)

@@ -12,4 +12,4 @@ target_compile_definitions(helimap_integration_tests PRIVATE
 add_dependencies(helimap_integration_tests helimap-test-probe helimap-launch helimap-scanner-driver
   helimap-nav-source helimap-local-mapper helimap-global-mapper helimap-map-merger)
 catch_discover_tests(helimap_integration_tests TEST_PREFIX "integration: "
-  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} PROPERTIES LABELS integration TIMEOUT 400)
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests PROPERTIES LABELS integration TIMEOUT 400)

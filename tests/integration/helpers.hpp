@@ -28,6 +28,7 @@ class Child {
  public:
   Child(std::vector<std::string> argv, std::vector<std::pair<std::string, std::string>> env = {})
       : log_("/tmp/helimap_it_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++) + ".log") {
+    const std::string domain = std::to_string(testDomain());  // the parent's, before fork
     pid_ = ::fork();
     if (pid_ == 0) {
       FILE* f = std::fopen(log_.c_str(), "w");
@@ -35,7 +36,7 @@ class Child {
         ::dup2(fileno(f), 1);
         ::dup2(fileno(f), 2);
       }
-      ::setenv("HELIMAP_DOMAIN", std::to_string(testDomain()).c_str(), 1);
+      ::setenv("HELIMAP_DOMAIN", domain.c_str(), 1);
       for (auto& [k, v] : env) ::setenv(k.c_str(), v.c_str(), 1);
       std::vector<char*> a;
       for (auto& s : argv) a.push_back(s.data());

@@ -78,7 +78,7 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
   CHECK_THAT(bm.output(), Catch::Contains("per_vehicle[0].colour"));
 }
 
-TEST_CASE("the simulated laser feeds a pty at the real rate; scanner_driver publishes ScanBatch", "[integration][driver]") {
+TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publishes ScanBatch", "[integration][driver]") {
   Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "4",
            "--set", "sim.flight_plan=tests/data/hover.yaml"});
   dds::Participant p(testing::testDomain());
@@ -120,7 +120,7 @@ TEST_CASE("the simulated laser feeds a pty at the real rate; scanner_driver publ
   CHECK(d.stop() == 0);
 }
 
-TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the deadline + 50 ms; SIGCONT resumes it", "[integration][nav]") {
+TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the deadline + 50 ms, SIGCONT resumes it", "[integration][nav]") {
   const std::vector<std::string> common{"--vehicle-id", "5"};
   Child lm({testing::binDir() + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "5", "--set",
             "update_rate=1"});

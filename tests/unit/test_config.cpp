@@ -15,7 +15,7 @@ std::string writeTemp(const std::string& name, const std::string& text) {
 }
 }  // namespace
 
-TEST_CASE("config: a value is loaded; unknown key, wrong type and out-of-range name file and key", "[unit][config]") {
+TEST_CASE("config: a value is loaded, unknown key, wrong type and out-of-range name file and key", "[unit][config]") {
   core::LocalMapOptions o;
   auto d = [&](config::Schema& s) { s.section("local_map", [&](config::Schema& l) { config::describe(l, o); }); };
   config::loadString("local_map: {cell_size_m: 0.25, traversal: bresenham}", "a.yaml", d);

@@ -66,7 +66,7 @@ TEST_CASE("conglomeration merges 15 and 17 at tolerance 3 and not at tolerance 1
   }
 }
 
-TEST_CASE("thesis add mode sums occupancy; set mode replaces it; descendants are all marked", "[unit][kd_tree]") {
+TEST_CASE("thesis add mode sums occupancy, set mode replaces it, descendants are all marked", "[unit][kd_tree]") {
   KdTreeOptions o = opts(box(0, 0, 0, 40, 40, 40), 5);
   o.add_mode = AddMode::kAdd;
   KdTree t(o);
@@ -154,7 +154,7 @@ TEST_CASE("flat_z splitting keeps cells thin in z for planar scans", "[unit][kd_
   CHECK(flat < longest);
 }
 
-TEST_CASE("the root grows for data outside it; trees share one lattice whatever came first", "[unit][kd_tree]") {
+TEST_CASE("the root grows for data outside it, trees share one lattice whatever came first", "[unit][kd_tree]") {
   KdTreeOptions o = opts(box(-10, -10, -10, 10, 10, 10), 1);
   KdTree a(o), b(o);
   a.addBox(box(100, 0, 0, 101, 1, 1), 5);
@@ -210,7 +210,7 @@ TEST_CASE("queries: leaf at a point, stats over a box, ray to the first obstacle
   CHECK(in_box >= 3);
 }
 
-TEST_CASE("nodes are 16 bytes in an index pool; freed pairs are reused", "[unit][kd_tree]") {
+TEST_CASE("nodes are 16 bytes in an index pool, freed pairs are reused", "[unit][kd_tree]") {
   STATIC_REQUIRE(sizeof(KdTree::Node) == 16);
   KdTree t(opts(box(0, 0, 0, 64, 64, 64), 1));
   t.addBox(box(0, 0, 0, 1, 1, 1), 5);

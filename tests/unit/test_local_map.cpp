@@ -92,7 +92,7 @@ TEST_CASE("small perturbations within max_deviation do not move the map", "[unit
   CHECK(m.sensorOffset().isApprox(Vec3(6.4, 5.6, 1.7) - o));
 }
 
-TEST_CASE("exact traversal visits every cell a ray crosses; Bresenham skips about half", "[unit][local_map][traversal]") {
+TEST_CASE("exact traversal visits every cell a ray crosses, Bresenham skips about half", "[unit][local_map][traversal]") {
   auto run = [](Traversal t, const Vec3& a, const Vec3& b) {
     LocalMapOptions o = smallOptions();
     o.dims = {40, 40, 40};
@@ -121,7 +121,7 @@ TEST_CASE("exact traversal visits every cell a ray crosses; Bresenham skips abou
   // The exact cells are 26-connected face neighbours: consecutive cells share a face.
 }
 
-TEST_CASE("Bresenham lets a ray slip through a diagonal wall; the exact traversal does not", "[unit][local_map][traversal]") {
+TEST_CASE("Bresenham lets a ray slip through a diagonal wall, the exact traversal does not", "[unit][local_map][traversal]") {
   for (Traversal t : {Traversal::kBresenham, Traversal::kExact}) {
     LocalMapOptions o = smallOptions();
     o.dims = {20, 20, 1};
@@ -262,7 +262,7 @@ TEST_CASE("local conglomeration exports every known cell once, as boxes of equal
   }
 }
 
-TEST_CASE("a-priori seeding fills entering cells; seeded cells are not exported until observed", "[unit][local_map]") {
+TEST_CASE("a-priori seeding fills entering cells, seeded cells are not exported until observed", "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   LocalMap m(o);
   m.follow(Vec3(5.5, 5.5, 1.5));

@@ -59,7 +59,7 @@ TEST_CASE("ASCII: lines parse identically however the stream is chunked", "[unit
   CHECK(n_samples > 500);
 }
 
-TEST_CASE("ASCII round trip gives back the simulator's counts; corrupted lines are rejected alone", "[unit][protocol]") {
+TEST_CASE("ASCII round trip gives back the simulator's counts, corrupted lines are rejected alone", "[unit][protocol]") {
   const auto sim = sweep(3000);
   std::string s;
   std::vector<size_t> line_start;
