@@ -75,3 +75,39 @@ TEST_CASE("config: world and flight files report the bad entry", "[unit][config]
   const auto f = writeTemp("f.yaml", "start: [0, 0, 0]\nsteps:\n  - {takeoff: {altitude_m: 10}}\n  - {warp: {}}\n");
   CHECK_THROWS_WITH(config::loadFlightPlan(f), Catch::Contains("steps[1]") && Catch::Contains("unknown step"));
 }
+
+TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][config][thesis]") {
+  const std::string root = HELIMAP_SOURCE_DIR;
+  core::LocalMapOptions lm;
+  int update_rate = 0, tol = -1;
+  bool evicted = true;
+  config::loadFileWithOverrides(root + "/config/thesis.yaml", {}, [&](config::Schema& s) {
+    s.section("local_map", [&](config::Schema& l) { config::describe(l, lm); });
+    s.field("update_rate", update_rate, "");
+    s.field("conglomerate_tolerance", tol, "");
+    s.field("publish_evicted", evicted, "");
+  }, nullptr, "local_mapper");
+  const double ft = 0.3048;
+  CHECK(lm.dims == core::Idx3{30, 30, 3});
+  CHECK(lm.cell_size_m == Approx(4 * ft));
+  CHECK(lm.desired_offset_m.x() == Approx(58 * ft));
+  CHECK(lm.desired_offset_m.z() == Approx(6 * ft));
+  CHECK(lm.max_deviation_m == Approx(6 * ft));
+  CHECK(lm.traversal == core::Traversal::kBresenham);
+  CHECK(lm.rule == core::UpdateRule::kThesis);
+  CHECK(lm.hit_points == 3);
+  CHECK(lm.miss_points == -1);
+  CHECK(lm.thesis_compat);
+  CHECK(update_rate == 4);
+  core::KdTreeOptions kt;
+  config::loadFileWithOverrides(root + "/config/thesis.yaml", {}, [&](config::Schema& s) {
+    s.section("tree", [&](config::Schema& t) { config::describe(t, kt); });
+    s.ignore("conglomerate_every").ignore("apply_evicted");
+  }, nullptr, "global_mapper");
+  CHECK(kt.initial_box.lo.x() == Approx(-300 * ft));
+  CHECK(kt.initial_box.hi.z() == Approx(5 * ft));
+  CHECK(kt.initial_box.lo.z() == Approx(-60 * ft));
+  CHECK(kt.min_cell_size_m == Approx(5 * ft));
+  CHECK(kt.merge_tolerance == 3);
+  CHECK(kt.add_mode == core::AddMode::kAdd);
+}

@@ -276,7 +276,7 @@ void loadString(const std::string& text, const std::string& name,
 
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
                            const std::function<void(Schema&)>& describe,
-                           std::vector<std::string>* warnings) {
+                           std::vector<std::string>* warnings, const std::string& section) {
   YAML::Node root(YAML::NodeType::Map);
   std::string name = path.empty() ? std::string("<defaults>") : path;
   if (!path.empty()) {
@@ -291,6 +291,11 @@ void loadFileWithOverrides(const std::string& path, const std::vector<std::strin
     }
     if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
     if (!root.IsMap()) throw ConfigError(path + ": expected a YAML map at the top level");
+    if (!section.empty()) {
+      const YAML::Node sub = root[section];
+      if (!sub || !sub.IsMap()) throw ConfigError(path + ": no section '" + section + "' (a map) in the file");
+      root = YAML::Clone(sub);
+    }
   }
   for (const auto& o : overrides) {
     const auto eq = o.find('=');

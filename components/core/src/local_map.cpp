@@ -152,25 +152,10 @@ bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
   return moved;
 }
 
-void LocalMap::clearCell(size_t s, const Idx3& g_old, const EvictFn& evict, const SeedFn& seed) {
-  const double c = opt_.cell_size_m;
-  (void)c;
-  if (cells_[s] != 0) {
-    ++stats_.cells_evicted;
-    if (evict) {
-      const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g_old[0], g_old[1], g_old[2]);
-      evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s]);
-    }
-  }
-  cells_[s] = 0;
-  observed_[s] = 0;
-  if (!marks_.empty()) marks_[s] = 0;
-  (void)seed;
-}
-
 void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn& seed) {
   if (delta == 0) return;
-  const int n = opt_.dims[axis];
+  const auto& d = opt_.dims;
+  const int n = d[axis];
   const long o = origin_idx_[axis];
   const long o_new = o + delta;
   long e0, e1;  // entering lattice range [e0, e1)
@@ -182,30 +167,48 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
     e1 = std::min(o, o_new + n);
   }
   const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+  const size_t stride[3] = {size_t(d[1]) * d[2], size_t(d[2]), 1};
+  // storage coordinates of the other two axes, once per move
+  std::vector<size_t> off1(d[a1]), off2(d[a2]);
+  for (int j = 0; j < d[a1]; ++j) off1[j] = positiveMod(long(origin_idx_[a1]) + j, d[a1]) * stride[a1];
+  for (int k = 0; k < d[a2]; ++k) off2[k] = positiveMod(long(origin_idx_[a2]) + k, d[a2]) * stride[a2];
   std::vector<std::pair<size_t, Idx3>> entering;  // (storage, new global) for seeding
+  const bool clamped = !marks_.empty();
   for (long ge = e0; ge < e1; ++ge) {
     const long g_old = o + positiveMod(ge - o, n);
-    for (int j = 0; j < opt_.dims[a1]; ++j) {
-      for (int k = 0; k < opt_.dims[a2]; ++k) {
-        Idx3 gold;
-        gold[axis] = static_cast<int>(g_old);
-        gold[a1] = origin_idx_[a1] + j;
-        gold[a2] = origin_idx_[a2] + k;
-        Idx3 l{gold[0] - origin_idx_[0], gold[1] - origin_idx_[1], gold[2] - origin_idx_[2]};
-        const size_t s = storageIndex(l);
-        clearCell(s, gold, evict, seed);
+    const size_t base = positiveMod(g_old, n) * stride[axis];
+    for (int j = 0; j < d[a1]; ++j) {
+      const size_t bj = base + off1[j];
+      for (int k = 0; k < d[a2]; ++k) {
+        const size_t s = bj + off2[k];
+        if (cells_[s] != 0) {
+          ++stats_.cells_evicted;
+          if (evict) {
+            Idx3 g;
+            g[axis] = static_cast<int>(g_old);
+            g[a1] = origin_idx_[a1] + j;
+            g[a2] = origin_idx_[a2] + k;
+            const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
+            evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s]);
+          }
+          cells_[s] = 0;
+        }
+        observed_[s] = 0;
+        if (clamped) marks_[s] = 0;
         if (seed) {
-          Idx3 gnew = gold;
-          gnew[axis] = static_cast<int>(ge);
-          entering.emplace_back(s, gnew);
+          Idx3 g;
+          g[axis] = static_cast<int>(ge);
+          g[a1] = origin_idx_[a1] + j;
+          g[a2] = origin_idx_[a2] + k;
+          entering.emplace_back(s, g);
         }
       }
     }
   }
   origin_idx_[axis] = static_cast<int>(o_new);
-  for (const auto& [s, g] : entering) {
+  for (const auto& [st, g] : entering) {
     const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
-    cells_[s] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
+    cells_[st] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
   }
 }
 
@@ -306,25 +309,25 @@ inline int clampCell(double v, int n) {
 }
 }  // namespace
 
-void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
-  const double inv = 1.0 / opt_.cell_size_m;
-  const Vec3 o = origin();
-  const Vec3 a = (wa - o) * inv;
-  const Vec3 b = (wb - o) * inv;
+namespace {
+// Amanatides & Woo over the ring buffer: calls free_fn(storage) for every cell
+// the clipped segment crosses but the last, and last_fn(storage, end_inside)
+// for the last. Returns the number of cells visited (0: misses the grid).
+template <class FreeFn, class LastFn>
+size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const Idx3& origin_idx, FreeFn&& free_fn, LastFn&& last_fn) {
   double t0, t1;
-  if (!clipSegment(a, b, opt_.dims, t0, t1)) {
-    ++stats_.outside_grid;
-    return;
-  }
+  if (!clipSegment(a, b, n, t0, t1)) return 0;
   const bool end_inside = t1 >= 1.0;
   const Vec3 d = b - a;
   const Vec3 p0 = a + t0 * d;
-  const auto& n = opt_.dims;
+  const long stride[3] = {long(n[1]) * n[2], long(n[2]), 1};
   int c[3], step[3], sc[3];
   double tmax[3], tdelta[3];
+  long s = 0;
   for (int i = 0; i < 3; ++i) {
     c[i] = clampCell(p0[i], n[i]);
-    sc[i] = positiveMod(long(origin_idx_[i]) + c[i], n[i]);
+    sc[i] = positiveMod(long(origin_idx[i]) + c[i], n[i]);
+    s += sc[i] * stride[i];
     if (d[i] > 0) {
       step[i] = 1;
       tdelta[i] = 1.0 / d[i];
@@ -338,27 +341,75 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
       tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
     }
   }
-  const size_t stride0 = size_t(n[1]) * n[2];
-  const size_t stride1 = size_t(n[2]);
+  size_t visits = 1;
   for (;;) {
-    const size_t s = sc[0] * stride0 + sc[1] * stride1 + sc[2];
     const int ax = (tmax[0] < tmax[1]) ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2);
-    const bool last = tmax[ax] >= t1;
-    if (last) {
-      if (hit && end_inside)
-        visitHit(s);
-      else
-        visitFree(s);
-      return;
-    }
-    visitFree(s);
+    if (tmax[ax] >= t1) break;
     c[ax] += step[ax];
-    if (c[ax] < 0 || c[ax] >= n[ax]) return;  // numerical guard at the boundary
-    sc[ax] += step[ax];
-    if (sc[ax] == n[ax]) sc[ax] = 0;
-    if (sc[ax] < 0) sc[ax] = n[ax] - 1;
+    if (c[ax] < 0 || c[ax] >= n[ax]) break;  // numerical guard at the boundary
+    free_fn(static_cast<size_t>(s));
+    if (step[ax] > 0) {
+      if (++sc[ax] == n[ax]) {
+        sc[ax] = 0;
+        s -= (n[ax] - 1) * stride[ax];
+      } else {
+        s += stride[ax];
+      }
+    } else {
+      if (--sc[ax] < 0) {
+        sc[ax] = n[ax] - 1;
+        s += (n[ax] - 1) * stride[ax];
+      } else {
+        s -= stride[ax];
+      }
+    }
     tmax[ax] += tdelta[ax];
+    ++visits;
   }
+  last_fn(static_cast<size_t>(s), end_inside);
+  return visits;
+}
+}  // namespace
+
+void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
+  const double inv = 1.0 / opt_.cell_size_m;
+  const Vec3 o = origin();
+  const Vec3 a = (wa - o) * inv;
+  const Vec3 b = (wb - o) * inv;
+  size_t visits;
+  if (opt_.rule == UpdateRule::kThesis) {
+    const int32_t mp = opt_.miss_points, hp = opt_.hit_points;
+    visits = exactWalk(
+        a, b, opt_.dims, origin_idx_,
+        [&](size_t s) {
+          cells_[s] = saturatingAdd(cells_[s], mp);
+          observed_[s] = 1;
+        },
+        [&](size_t s, bool inside) {
+          cells_[s] = saturatingAdd(cells_[s], hit && inside ? hp : mp);
+          observed_[s] = 1;
+        });
+  } else {
+    const uint32_t base = 2 * epoch_;
+    uint32_t* marks = marks_.data();
+    visits = exactWalk(
+        a, b, opt_.dims, origin_idx_,
+        [&](size_t s) {
+          if (marks[s] < base) {
+            marks[s] = base;
+            touched_.push_back(static_cast<uint32_t>(s));
+          }
+        },
+        [&](size_t s, bool inside) {
+          if (marks[s] < base) touched_.push_back(static_cast<uint32_t>(s));
+          if (hit && inside)
+            marks[s] = base + 1;
+          else if (marks[s] < base)
+            marks[s] = base;
+        });
+  }
+  if (visits == 0) ++stats_.outside_grid;
+  stats_.cell_visits += visits;
 }
 
 namespace {

@@ -70,6 +70,7 @@ void usage(const ComponentSpec& s) {
             << "       " << s.executable << " --print-config | --help\n\n"
             << s.summary << "\n\n"
             << "  --config FILE     options (YAML); unknown keys and bad values stop startup\n"
+            << "  --config-section K  use the map under top-level key K of the file (e.g. config/thesis.yaml)\n"
             << "  --set KEY=VALUE   override one option, e.g. --set local_map.cell_size_m=0.25\n"
             << "  --vehicle-id N    the vehicle this instance serves (1..)\n"
             << "  --domain N        DDS domain id (default: $HELIMAP_DOMAIN or 0)\n"
@@ -82,7 +83,7 @@ void usage(const ComponentSpec& s) {
 }  // namespace
 
 int runMain(int argc, char** argv, const ComponentSpec& spec) {
-  std::string config_path;
+  std::string config_path, section;
   std::vector<std::string> sets;
   long vehicle = -1;
   long domain = -1;
@@ -113,6 +114,8 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
       return 0;
     } else if (a == "--config") {
       config_path = need(i, "--config");
+    } else if (a == "--config-section") {
+      section = need(i, "--config-section");
     } else if (a == "--set") {
       sets.push_back(need(i, "--set"));
     } else if (a == "--vehicle-id") {
@@ -146,7 +149,7 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
   }
   try {
     std::vector<std::string> warnings;
-    config::loadFileWithOverrides(config_path, sets, spec.describe, &warnings);
+    config::loadFileWithOverrides(config_path, sets, spec.describe, &warnings, section);
     for (const auto& w : warnings) std::cerr << "warn " << spec.name << ": " << w << "\n";
   } catch (const config::ConfigError& e) {
     std::cerr << "error " << spec.name << ": bad configuration: " << e.what() << "\n";

@@ -89,9 +89,11 @@ void loadString(const std::string& text, const std::string& name,
                 std::vector<std::string>* warnings = nullptr);
 // Loads `path` (empty: no file, defaults only), then applies overrides
 // "a.b.key=value" (value parsed as YAML), then fills through describe.
+// section: when not empty, the options are the map under that top-level key
+// (one file holding several components' options, e.g. config/thesis.yaml).
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
                            const std::function<void(Schema&)>& describe,
-                           std::vector<std::string>* warnings = nullptr);
+                           std::vector<std::string>* warnings = nullptr, const std::string& section = {});
 // Renders the current values (defaults) as commented YAML.
 std::string dump(const std::function<void(Schema&)>& describe);
 

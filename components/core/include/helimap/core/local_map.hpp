@@ -172,7 +172,6 @@ class LocalMap {
  private:
   void place(const Vec3& sensor_position);
   void shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn& seed);
-  void clearCell(size_t storage, const Idx3& global_idx, const EvictFn& evict, const SeedFn& seed);
   void applyMiss(size_t s);
   void applyHit(size_t s);
   void traceExact(const Vec3& a, const Vec3& b, bool hit);

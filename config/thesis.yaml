@@ -1,0 +1,33 @@
+# The thesis' parameters (appendix D.3 / D.4, §6, §7), in metres, so its results
+# can be reproduced: Bresenham traversal, integer hit/miss points without bound,
+# the thesis' origin and start-cell rounding, additive global updates.
+#   helimap-local-mapper  --config config/thesis.yaml --config-section local_mapper ...
+#   helimap-global-mapper --config config/thesis.yaml --config-section global_mapper ...
+# 1 ft = 0.3048 m.
+local_mapper:
+  local_map:
+    dims: [30, 30, 3]                          # x_cells, y_cells, z_cells
+    cell_size_m: 1.2192                        # 4 ft
+    desired_offset_m: [17.6784, 17.6784, 1.8288]  # 58 ft, 58 ft, 6 ft
+    max_deviation_m: 1.8288                    # 6 ft
+    traversal: bresenham
+    update_rule: thesis
+    hit_points: 3
+    miss_points: -1
+    lattice_aligned: false                     # map->x = heli_x - x_offset (appendix C.3)
+    thesis_compat: true                        # ROUND((offset - 0.5)/cell) before the move; C.6 clipping
+  update_rate: 4                               # global update every 4 local updates
+  conglomerate_tolerance: 0                    # the thesis sent every cell (no local conglomeration)
+  publish_evicted: false                       # the thesis did not hand over leaving cells
+global_mapper:
+  tree:
+    initial_box_lo_m: [-91.44, -91.44, -18.288]  # -300 ft, -300 ft, -60 ft
+    initial_box_hi_m: [91.44, 91.44, 1.524]      # 300 ft, 300 ft, 5 ft
+    min_cell_size_m: 1.524                       # 5 ft
+    merge_tolerance: 3
+    add_mode: add                                # occupancy sums (§7.2.2)
+    parent_value: mean
+    split_policy: longest_axis
+    grow: false                                  # the thesis' box is fixed
+  conglomerate_every: 1                          # after every update (§7.3)
+  apply_evicted: false
