@@ -222,7 +222,7 @@ void caseShift() {
     }
     const double ring = seconds(t0) / steps;
     // the thesis' shift: copy every cell into a temporary grid and back
-    std::vector<int32_t> cells(size_t(dims[0]) * dims[1] * dims[2], 1), tmp(cells.size());
+    std::vector<int32_t> cells(static_cast<size_t>(dims[0]) * dims[1] * dims[2], 1), tmp(cells.size());
     const auto t1 = Clock::now();
     for (int i = 0; i < 20; ++i) {
       std::fill(tmp.begin(), tmp.end(), 0);
@@ -262,7 +262,9 @@ void caseGlobal(const std::vector<Batch>& bs, double res) {
     std::vector<std::pair<Box, int32_t>> ev;
     for (size_t i = 0; i < bs.size(); ++i) {
       ev.clear();
-      m.follow(bs[i].rays.back().origin, [&](const Box& b, int32_t v) { ev.emplace_back(b, v); });
+      m.follow(bs[i].rays.back().origin, [&](const Box& b, int32_t v, bool changed) {
+        if (changed) ev.emplace_back(b, v);
+      });
       m.beginBatch();
       for (const auto& ray : bs[i].rays) m.insertSegment(ray.origin, ray.end, ray.hit);
       m.endBatch();
@@ -270,10 +272,11 @@ void caseGlobal(const std::vector<Batch>& bs, double res) {
       if (mode == AddMode::kSet)
         for (const auto& [b, v] : ev) t.addBox(b, v);
       if (i % 4 == 3) {
-        for (const auto& cb : m.conglomerate(0, true)) {
+        for (const auto& cb : m.conglomerate(0, true, mode == AddMode::kSet)) {
           t.addBox(m.toWorld(cb), cb.value);
           ++boxes;
         }
+        m.clearChanged();
         t.conglomerate();
         ++updates;
       }

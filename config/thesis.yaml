@@ -19,6 +19,7 @@ local_mapper:
   update_rate: 4                               # global update every 4 local updates
   conglomerate_tolerance: 0                    # the thesis sent every cell (no local conglomeration)
   publish_evicted: false                       # the thesis did not hand over leaving cells
+  snapshot_changed_only: false                 # the whole window every update (§7.2.1)
 global_mapper:
   tree:
     initial_box_lo_m: [-91.44, -91.44, -18.288]  # -300 ft, -300 ft, -60 ft

@@ -38,7 +38,7 @@ TEST_CASE("Figure 6-5: a move of +3 cells in x and -1 in y shifts the content ex
     for (int y = 2; y < 4; ++y) m.ref({x, y, 1}) = 42;
   m.ref({9, 9, 0}) = 7;
   std::vector<std::pair<Box, int32_t>> evicted;
-  const bool moved = m.follow(Vec3(8.5, 4.5, 1.5), [&](const Box& b, int32_t v) { evicted.emplace_back(b, v); });
+  const bool moved = m.follow(Vec3(8.5, 4.5, 1.5), [&](const Box& b, int32_t v, bool) { evicted.emplace_back(b, v); });
   REQUIRE(moved);
   // the block moves by (-3, +1) in grid coordinates
   for (int x = 0; x < 10; ++x)
@@ -64,7 +64,7 @@ TEST_CASE("the ring buffer clears only the entering slabs and hands over leaving
       for (int z = 0; z < 3; ++z) m.ref({x, y, z}) = 1 + x + 10 * y + 100 * z;
   const Box before = m.cellBox({0, 0, 0});
   size_t n_evicted = 0;
-  m.follow(Vec3(7.5, 5.5, 1.5), [&](const Box& b, int32_t v) {
+  m.follow(Vec3(7.5, 5.5, 1.5), [&](const Box& b, int32_t v, bool) {
     ++n_evicted;
     CHECK(b.lo.x() < before.lo.x() + 2.0);  // only the two southern slabs leave
     CHECK(v > 0);
@@ -76,7 +76,7 @@ TEST_CASE("the ring buffer clears only the entering slabs and hands over leaving
   CHECK(m.stats().moves == 1);
   // a jump larger than the grid clears everything
   n_evicted = 0;
-  m.follow(Vec3(100.5, 100.5, 1.5), [&](const Box&, int32_t) { ++n_evicted; });
+  m.follow(Vec3(100.5, 100.5, 1.5), [&](const Box&, int32_t, bool) { ++n_evicted; });
   CHECK(n_evicted == 8 * 10 * 3);
   size_t known = 0;
   m.forEachKnown([&](const Idx3&, int32_t) { ++known; });

@@ -189,7 +189,7 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
             g[a1] = origin_idx_[a1] + j;
             g[a2] = origin_idx_[a2] + k;
             const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
-            evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s]);
+            evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s], (observed_[s] & 2) != 0);
           }
           cells_[s] = 0;
         }
@@ -220,7 +220,7 @@ inline void LocalMap::applyMiss(size_t s) {
   } else {
     cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.miss));
   }
-  observed_[s] = 1;
+  markChanged(s);
 }
 
 inline void LocalMap::applyHit(size_t s) {
@@ -229,7 +229,7 @@ inline void LocalMap::applyHit(size_t s) {
   } else {
     cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.hit));
   }
-  observed_[s] = 1;
+  markChanged(s);
 }
 
 inline void LocalMap::visitFree(size_t s) {
@@ -383,11 +383,11 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
         a, b, opt_.dims, origin_idx_,
         [&](size_t s) {
           cells_[s] = saturatingAdd(cells_[s], mp);
-          observed_[s] = 1;
+          markChanged(s);
         },
         [&](size_t s, bool inside) {
           cells_[s] = saturatingAdd(cells_[s], hit && inside ? hp : mp);
-          observed_[s] = 1;
+          markChanged(s);
         });
   } else {
     const uint32_t base = 2 * epoch_;
@@ -589,53 +589,86 @@ void LocalMap::forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) 
       }
 }
 
-std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed) const {
+void LocalMap::clearChanged() {
+  for (uint32_t s : changed_list_) observed_[s] &= 1;
+  changed_list_.clear();
+}
+
+std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, bool only_changed) const {
+  const uint8_t need = only_changed ? 2 : (only_observed ? 1 : 0);
   const auto& n = opt_.dims;
-  std::vector<uint8_t> used(cells_.size(), 0);
-  // used is indexed by local (not storage) index
+  const size_t stride[3] = {size_t(n[1]) * n[2], size_t(n[2]), 1};
+  // storage offsets per axis: storage(x, y, z) = off[0][x] + off[1][y] + off[2][z]
+  std::vector<size_t> off[3];
+  for (int a = 0; a < 3; ++a) {
+    off[a].resize(n[a]);
+    for (int i = 0; i < n[a]; ++i) off[a][i] = positiveMod(long(origin_idx_[a]) + i, n[a]) * stride[a];
+  }
+  auto st = [&](int x, int y, int z) { return off[0][x] + off[1][y] + off[2][z]; };
   auto li = [&](int x, int y, int z) { return (size_t(x) * n[1] + y) * n[2] + z; };
+  // seeds in local order: every cell, or just the changed ones
+  std::vector<uint32_t> seeds;
+  if (only_changed) {
+    seeds.reserve(changed_list_.size());
+    for (uint32_t s : changed_list_) {
+      if (!(observed_[s] & 2)) continue;  // left the grid since
+      const int sx = static_cast<int>(s / stride[0]), sy = static_cast<int>((s / stride[1]) % n[1]), sz = static_cast<int>(s % n[2]);
+      const int x = positiveMod(long(sx) - origin_idx_[0], n[0]), y = positiveMod(long(sy) - origin_idx_[1], n[1]),
+                z = positiveMod(long(sz) - origin_idx_[2], n[2]);
+      seeds.push_back(static_cast<uint32_t>(li(x, y, z)));
+    }
+    std::sort(seeds.begin(), seeds.end());
+  }
+  std::vector<uint8_t> used(cells_.size(), 0);  // by local index
   std::vector<CellBox> out;
-  for (int x = 0; x < n[0]; ++x)
-    for (int y = 0; y < n[1]; ++y)
-      for (int z = 0; z < n[2]; ++z) {
-        if (used[li(x, y, z)]) continue;
-        const size_t s0 = storageIndex({x, y, z});
-        const int32_t v0 = cells_[s0];
-        if (v0 == 0 || (only_observed && !observed_[s0])) continue;
-        auto ok = [&](int a, int b, int c) {
-          if (used[li(a, b, c)]) return false;
-          const size_t s = storageIndex({a, b, c});
-          const int32_t v = cells_[s];
-          if (v == 0 || (only_observed && !observed_[s])) return false;
-          return std::abs(int64_t(v) - v0) <= tol;
-        };
-        int z1 = z + 1;
-        while (z1 < n[2] && ok(x, y, z1)) ++z1;
-        int y1 = y + 1;
-        for (; y1 < n[1]; ++y1) {
-          bool all = true;
-          for (int c = z; c < z1 && all; ++c) all = ok(x, y1, c);
-          if (!all) break;
+  auto grow = [&](int x, int y, int z) {
+    if (used[li(x, y, z)]) return;
+    const size_t s0 = st(x, y, z);
+    const int32_t v0 = cells_[s0];
+    if (v0 == 0 || (observed_[s0] & need) != need) return;
+    auto ok = [&](int a, int b, int c) {
+      if (used[li(a, b, c)]) return false;
+      const size_t s = st(a, b, c);
+      const int32_t v = cells_[s];
+      if (v == 0 || (observed_[s] & need) != need) return false;
+      return std::abs(int64_t(v) - v0) <= tol;
+    };
+    int z1 = z + 1;
+    while (z1 < n[2] && ok(x, y, z1)) ++z1;
+    int y1 = y + 1;
+    for (; y1 < n[1]; ++y1) {
+      bool all = true;
+      for (int c = z; c < z1 && all; ++c) all = ok(x, y1, c);
+      if (!all) break;
+    }
+    int x1 = x + 1;
+    for (; x1 < n[0]; ++x1) {
+      bool all = true;
+      for (int b = y; b < y1 && all; ++b)
+        for (int c = z; c < z1 && all; ++c) all = ok(x1, b, c);
+      if (!all) break;
+    }
+    int64_t sum = 0;
+    for (int a = x; a < x1; ++a)
+      for (int b = y; b < y1; ++b)
+        for (int c = z; c < z1; ++c) {
+          used[li(a, b, c)] = 1;
+          sum += cells_[st(a, b, c)];
         }
-        int x1 = x + 1;
-        for (; x1 < n[0]; ++x1) {
-          bool all = true;
-          for (int b = y; b < y1 && all; ++b)
-            for (int c = z; c < z1 && all; ++c) all = ok(x1, b, c);
-          if (!all) break;
-        }
-        int64_t sum = 0;
-        for (int a = x; a < x1; ++a)
-          for (int b = y; b < y1; ++b)
-            for (int c = z; c < z1; ++c) {
-              used[li(a, b, c)] = 1;
-              sum += at({a, b, c});
-            }
-        const int64_t cnt = int64_t(x1 - x) * (y1 - y) * (z1 - z);
-        const int32_t mean =
-            static_cast<int32_t>(std::llround(static_cast<double>(sum) / static_cast<double>(cnt)));
-        out.push_back({{x, y, z}, {x1, y1, z1}, tol == 0 ? v0 : mean});
-      }
+    const int64_t cnt = int64_t(x1 - x) * (y1 - y) * (z1 - z);
+    const int32_t mean = static_cast<int32_t>(std::llround(static_cast<double>(sum) / static_cast<double>(cnt)));
+    out.push_back({{x, y, z}, {x1, y1, z1}, tol == 0 ? v0 : mean});
+  };
+  if (only_changed) {
+    for (uint32_t l : seeds) {
+      const int z = static_cast<int>(l % n[2]), y = static_cast<int>((l / n[2]) % n[1]), x = static_cast<int>(l / (size_t(n[1]) * n[2]));
+      grow(x, y, z);
+    }
+  } else {
+    for (int x = 0; x < n[0]; ++x)
+      for (int y = 0; y < n[1]; ++y)
+        for (int z = 0; z < n[2]; ++z) grow(x, y, z);
+  }
   return out;
 }
 

@@ -11,6 +11,7 @@ void describe(config::Schema& s, Options& o) {
   s.field("update_rate", o.update_rate, "publish a snapshot every N integrated batches", {1, 100000});
   s.field("conglomerate_tolerance", o.conglomerate_tolerance, "local conglomeration tolerance", {0, 1e9});
   s.field("publish_evicted", o.publish_evicted, "publish the cells leaving the grid");
+  s.field("snapshot_changed_only", o.snapshot_changed_only, "snapshots carry only the cells changed since the last one");
   s.field("max_extrapolation_ms", o.max_extrapolation_ms, "never extrapolate a pose further", {0, 10000});
   s.field("max_pose_gap_ms", o.max_pose_gap_ms, "never interpolate across a larger nav gap", {1, 60000});
   s.field("nav_deadline_ms", o.nav_deadline_ms, "nav silence that stops integration", {10, 60000});
@@ -170,7 +171,8 @@ bool LocalMapper::integrate(const Pending& p) {
   evicted_.clear();
   const double cs = opt_.local_map.cell_size_m;
   (void)cs;
-  map_.follow(samples.back().sensor_pose.position, [&](const core::Box& b, int32_t v) {
+  map_.follow(samples.back().sensor_pose.position, [&](const core::Box& b, int32_t v, bool changed) {
+    if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
     helimap_msg_MapBox mb{};
     for (int i = 0; i < 3; ++i) {
       mb.lo_m[i] = static_cast<float>(b.lo[i]);
@@ -196,7 +198,8 @@ bool LocalMapper::integrate(const Pending& p) {
   }
   health_.out(samples.size());
   if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
-    const auto boxes = map_.conglomerate(opt_.conglomerate_tolerance, true);
+    const auto boxes = map_.conglomerate(opt_.conglomerate_tolerance, true, opt_.snapshot_changed_only);
+    map_.clearChanged();
     std::vector<helimap_msg_MapBox> mb;
     mb.reserve(boxes.size());
     for (const auto& b : boxes) {

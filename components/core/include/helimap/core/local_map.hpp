@@ -114,10 +114,10 @@ class LocalMap {
   LocalMap(LocalMap&&) = default;
   LocalMap& operator=(LocalMap&&) = default;
 
-  // Called for each non-zero cell leaving the grid (world box, value) before it
-  // is cleared, and for each cell entering it (world box) to give its a-priori
-  // value (return 0 for none).
-  using EvictFn = std::function<void(const Box&, int32_t)>;
+  // Called for each non-zero cell leaving the grid (world box, value, whether
+  // it changed since clearChanged()) before it is cleared, and for each cell
+  // entering it (world box) to give its a-priori value (return 0 for none).
+  using EvictFn = std::function<void(const Box&, int32_t, bool changed)>;
   using SeedFn = std::function<int32_t(const Box&)>;
 
   // Places the grid around the sensor on the first call; later moves it in
@@ -162,10 +162,14 @@ class LocalMap {
   // whose values are within `tolerance` of the box's first cell, grown greedily
   // along z, then y, then x. Each box's value is the rounded mean of its cells.
   // only_observed: skip cells seeded a priori and not observed since.
-  [[nodiscard]] std::vector<CellBox> conglomerate(int32_t tolerance, bool only_observed = false) const;
+  // only_changed: only the cells whose value changed since clearChanged()
+  // (what a Set-mode consumer needs; the thesis re-sent the whole window).
+  [[nodiscard]] std::vector<CellBox> conglomerate(int32_t tolerance, bool only_observed = false,
+                                                  bool only_changed = false) const;
+  void clearChanged();
   [[nodiscard]] Box toWorld(const CellBox& b) const;
   // Whether the cell was observed by this map's sensor since it entered.
-  [[nodiscard]] bool observed(const Idx3& grid_idx) const { return observed_[storageIndex(grid_idx)] != 0; }
+  [[nodiscard]] bool observed(const Idx3& grid_idx) const { return (observed_[storageIndex(grid_idx)] & 1) != 0; }
 
   [[nodiscard]] size_t storageIndex(const Idx3& grid_idx) const;
 
@@ -179,12 +183,17 @@ class LocalMap {
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
   void visitFree(size_t s);
   void visitHit(size_t s);
+  void markChanged(size_t s) {
+    if (!(observed_[s] & 2)) changed_list_.push_back(static_cast<uint32_t>(s));
+    observed_[s] = 3;
+  }
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;
   std::vector<uint32_t> marks_;    // clamped rule: per-batch mark (2*epoch [+1 hit])
-  std::vector<uint8_t> observed_;  // observed since entering the grid
+  std::vector<uint8_t> observed_;  // bit 0: observed since entering the grid; bit 1: changed since clearChanged()
   std::vector<uint32_t> touched_;  // storage indices touched in this batch
+  std::vector<uint32_t> changed_list_;  // storage indices whose changed bit is set
   uint32_t epoch_ = 0;
   bool in_batch_ = false;
   bool placed_ = false;

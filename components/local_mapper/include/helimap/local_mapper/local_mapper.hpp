@@ -19,6 +19,7 @@ struct Options {
   int update_rate = 4;                 // publish a snapshot every N integrated batches
   int32_t conglomerate_tolerance = 0;  // local conglomeration before sending (§9.1.2)
   bool publish_evicted = true;         // hand cells leaving the grid to the global map
+  bool snapshot_changed_only = true;   // snapshots carry the cells changed since the last one (false: the whole window, as the thesis)
   double max_extrapolation_ms = 50;    // never extrapolate a pose further
   double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
   double nav_deadline_ms = 250;        // a missed deadline stops integration

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "helimap/config/core_options.hpp"
+#include "helimap/core/nav_log.hpp"
 #include "helimap/runtime/component.hpp"
 
 #include <string>
@@ -29,15 +30,8 @@ struct Options {
 
 void describe(config::Schema& s, Options& o);
 
-// A parsed nav log. Bad rows are reported (line and reason), not loaded.
-struct NavLog {
-  struct Row {
-    double t, n, e, d, roll, pitch, yaw;
-  };
-  std::vector<Row> rows;
-  std::vector<std::string> errors;  // "nav.csv:17: ..." per rejected line
-};
-NavLog parseNavLog(const std::string& text, const std::string& name);
+using core::NavLog;
+using core::parseNavLog;
 
 class NavSource : public runtime::Component {
  public:

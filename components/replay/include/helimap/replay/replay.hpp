@@ -1,0 +1,45 @@
+// Offline replay: a recorded nav log and laser capture through the driver's
+// parsing and plausibility filter, per-sample pose interpolation, the local
+// map and the global map, in one process, as fast as it can (no DDS).
+// Used by helimap-replay and by the accuracy test.
+#pragma once
+
+#include "helimap/core/kd_tree.hpp"
+#include "helimap/core/local_map.hpp"
+#include "helimap/core/protocol.hpp"
+
+#include <functional>
+#include <map>
+#include <string>
+
+namespace helimap::replay {
+
+struct Options {
+  core::LocalMapOptions local_map;
+  core::KdTreeOptions tree;
+  core::ScanFilterOptions filter;
+  int update_rate = 4;                 // global update every N batches
+  int32_t conglomerate_tolerance = 0;  // local conglomeration
+  bool binary = false;                 // capture holds binary frames
+  double laser_t0_s = 0.0;             // nav time of the capture's first sample
+  double max_extrapolation_ms = 50;
+  double max_pose_gap_ms = 250;
+  size_t batch = 25;                   // samples per local update (thesis: 25 at 20 Hz)
+};
+
+struct Summary {
+  uint64_t lines = 0, hits = 0, misses = 0, recovered_angles = 0, no_pose = 0, outside_grid = 0;
+  std::map<std::string, uint64_t> rejected;  // by reason
+  uint64_t nav_rows = 0, nav_rejected = 0;
+  std::vector<std::string> nav_errors;       // first few, with line numbers
+  size_t leaves = 0, nodes = 0, memory_bytes = 0;
+  double seconds = 0, mission_s = 0;
+};
+
+// Throws std::runtime_error for a missing or unreadable file.
+// progress(fraction) is called now and then.
+Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
+            const core::LaserCalibration& cal, core::KdTree& out_tree,
+            const std::function<void(double)>& progress = {});
+
+}  // namespace helimap::replay
