@@ -19,3 +19,12 @@ target_compile_definitions(helimap_config_tests PRIVATE HELIMAP_SOURCE_DIR="${PR
 catch_discover_tests(helimap_config_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
 add_subdirectory(integration)
+
+# Accuracy against ground truth (links liboctomap for the comparison).
+find_package(octomap REQUIRED)
+add_executable(helimap_accuracy_tests accuracy/test_accuracy.cpp)
+target_include_directories(helimap_accuracy_tests SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(helimap_accuracy_tests PRIVATE helimap_replay helimap_config ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+target_compile_definitions(helimap_accuracy_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_options(helimap_accuracy_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_accuracy_tests TEST_PREFIX "accuracy: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS "accuracy;slow")
