@@ -237,7 +237,7 @@ void caseShift() {
   }
 }
 
-void caseGlobal(const std::vector<Batch>& bs, double res) {
+void caseGlobal(const std::vector<Batch>& bs, double res, int32_t set_tolerance) {
   // the local map at `res` feeding the kd-tree like the running system: a
   // conglomerated window every 4 batches plus the evicted cells.
   for (AddMode mode : {AddMode::kSet, AddMode::kAdd}) {
@@ -255,7 +255,8 @@ void caseGlobal(const std::vector<Batch>& bs, double res) {
     k.initial_box = {Vec3(-128, -128, -32), Vec3(128, 128, 32)};
     k.min_cell_size_m = res;
     k.add_mode = mode;
-    k.merge_tolerance = mode == AddMode::kAdd ? 3 : 0;
+    k.merge_tolerance = mode == AddMode::kAdd ? 3 : set_tolerance;
+    k.merge_across_sign = mode == AddMode::kAdd;
     KdTree t(k);
     double global_s = 0;
     size_t boxes = 0, updates = 0;
@@ -286,7 +287,7 @@ void caseGlobal(const std::vector<Batch>& bs, double res) {
     runOctoRays(bs, res, om_mem, om_nodes);
     const size_t n = countRays(bs);
     line(std::string("{\"case\":\"global\",\"mode\":\"") + (mode == AddMode::kSet ? "set (modern)" : "add (thesis)") +
-         "\",\"res_m\":" + num(res) + ",\"mission_s\":" + num(n / 500.0) + ",\"updates\":" + std::to_string(updates) +
+         "\",\"merge_tolerance\":" + std::to_string(k.merge_tolerance) + ",\"res_m\":" + num(res) + ",\"mission_s\":" + num(n / 500.0) + ",\"updates\":" + std::to_string(updates) +
          ",\"boxes_added\":" + std::to_string(boxes) + ",\"global_cpu_s\":" + num(global_s) + ",\"nodes\":" +
          std::to_string(t.nodeCount()) + ",\"leaves\":" + std::to_string(t.leafCount()) + ",\"bytes_per_node\":" +
          num(double(sizeof(KdTree::Node))) + ",\"memory_bytes\":" + std::to_string(t.memoryBytes()) +
@@ -345,7 +346,7 @@ int main(int argc, char** argv) {
     if (which == "all" || which == "shift") caseShift();
     if (which == "all" || which == "global") {
       const auto bs = scannerRays(src, mission_s);
-      caseGlobal(bs, 0.5);
+      for (int32_t tol : {0, 405, 1600}) caseGlobal(bs, 0.5, tol);
     }
   } catch (const std::exception& e) {
     std::cerr << "helimap-bench: " << e.what() << "\n";

@@ -3,7 +3,8 @@ tree:
   initial_box_lo_m: [-128.0, -128.0, -32.0]   # 2^k * min cell on every axis: leaves line up with local cells
   initial_box_hi_m: [128.0, 128.0, 32.0]
   min_cell_size_m: 0.5
-  merge_tolerance: 0
+  merge_tolerance: 1600      # free siblings merge (any two free values, -405..-1992) ...
+  merge_across_sign: false   # ... but never an occupied with a free one (docs/benchmarks.md)
   add_mode: set
 conglomerate_every: 1
 save_interval_s: 5.0

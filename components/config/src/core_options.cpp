@@ -74,6 +74,7 @@ void describe(Schema& s, core::KdTreeOptions& o) {
            {{"longest_axis", core::SplitPolicy::kLongestAxis}, {"flat_z", core::SplitPolicy::kFlatZ}});
   s.field("flat_z_weight", o.flat_z_weight, "flat_z: z competes as if this many times longer", {1, 1000});
   s.field("grow", o.grow, "grow the root for data outside it");
+  s.field("merge_across_sign", o.merge_across_sign, "conglomerate occupied with free siblings (the thesis' rule)");
 }
 
 void describe(Schema& s, core::ScanFilterOptions& o) {

@@ -53,6 +53,8 @@ uint32_t KdTree::allocPair() {
   }
   if (pool_.size() + 2 >= (size_t(1) << 31)) throw std::length_error("kd-tree: node pool full");
   const auto p = static_cast<uint32_t>(pool_.size());
+  // grow by 1/4 instead of doubling: the slack stays under a quarter of the tree
+  if (pool_.size() + 2 > pool_.capacity()) pool_.reserve(pool_.size() + 2 + pool_.size() / 4 + 64);
   pool_.resize(pool_.size() + 2);
   return p;
 }
@@ -225,8 +227,9 @@ size_t KdTree::congl(uint32_t n, uint32_t since) {
   size_t merges = congl(c, since) + congl(c + 1, since);
   const Node& a = pool_[c];
   const Node& b = pool_[c + 1];
-  if (a.axis == kLeaf && b.axis == kLeaf &&
-      std::llabs(int64_t(a.value) - b.value) <= opt_.merge_tolerance) {
+  const auto sign = [](int32_t v) { return (v > 0) - (v < 0); };
+  if (a.axis == kLeaf && b.axis == kLeaf && std::llabs(int64_t(a.value) - b.value) <= opt_.merge_tolerance &&
+      (opt_.merge_across_sign || sign(a.value) == sign(b.value))) {
     // C.15: parent = (child0 + child1) / 2, C integer division.
     const auto v = static_cast<int32_t>((int64_t(a.value) + b.value) / 2);
     freeSubtree(n);

@@ -70,7 +70,7 @@ std::vector<uint8_t> encodeMap(const KdTree& tree, const std::string& metadata) 
   h.put<uint8_t>(static_cast<uint8_t>(s.options.parent_value));
   h.put<uint8_t>(static_cast<uint8_t>(s.options.split_policy));
   h.put<double>(s.options.flat_z_weight);
-  h.put<uint8_t>(s.options.grow ? 1 : 0);
+  h.put<uint8_t>(static_cast<uint8_t>((s.options.grow ? 1 : 0) | (s.options.merge_across_sign ? 2 : 0)));
   h.put<uint32_t>(s.grow_steps);
   h.put<uint32_t>(s.version);
   h.put<uint32_t>(static_cast<uint32_t>(metadata.size()));
@@ -123,7 +123,9 @@ DecodedMap decodeMap(std::span<const uint8_t> bytes) {
   s.options.parent_value = static_cast<ParentValue>(pv);
   s.options.split_policy = static_cast<SplitPolicy>(sp);
   s.options.flat_z_weight = r.get<double>("header");
-  s.options.grow = r.get<uint8_t>("header") != 0;
+  const auto flags = r.get<uint8_t>("header");
+  s.options.grow = (flags & 1) != 0;
+  s.options.merge_across_sign = (flags & 2) != 0;
   s.grow_steps = r.get<uint32_t>("header");
   s.version = r.get<uint32_t>("header");
   const auto mlen = r.get<uint32_t>("metadata length");

@@ -43,6 +43,10 @@ struct KdTreeOptions {
   Box initial_box{Vec3(-91.44, -91.44, -18.288), Vec3(91.44, 91.44, 1.524)};
   double min_cell_size_m = 0.5;
   int32_t merge_tolerance = 0;
+  // false: never conglomerate an occupied (> 0) with a free (< 0) or unknown
+  // sibling, whatever the tolerance (a tolerance may not erase an obstacle).
+  // true: the thesis' rule (appendix C.15), tolerance only.
+  bool merge_across_sign = true;
   int32_t init_value = 0;
   AddMode add_mode = AddMode::kSet;
   ParentValue parent_value = ParentValue::kMean;

@@ -15,6 +15,11 @@
 namespace helimap::replay {
 
 struct Options {
+  Options() {
+    tree.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
+    tree.merge_tolerance = 1600;  // as config/global_mapper.yaml
+    tree.merge_across_sign = false;
+  }
   core::LocalMapOptions local_map;
   core::KdTreeOptions tree;
   core::ScanFilterOptions filter;
