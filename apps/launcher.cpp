@@ -108,7 +108,7 @@ Mission loadMission(const std::string& path) {
   }
   if (!root.IsMap()) throw std::runtime_error(path + ": expected a YAML map at the top level");
   onlyKeys(root, path, "", {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",
-                            "max_duration_s", "out_dir", "post_process", "per_vehicle", "site"});
+                            "max_duration_s", "out_dir", "post_process", "pictures", "per_vehicle", "site"});
   Mission m;
   m.file = path;
   m.name = root["name"] ? scalar<std::string>(root["name"], path, "name", "a string") : path;
@@ -141,6 +141,11 @@ Mission loadMission(const std::string& path) {
   if (root["max_duration_s"]) m.max_duration_s = scalar<double>(root["max_duration_s"], path, "max_duration_s", "a number");
   if (root["out_dir"]) m.out_dir = scalar<std::string>(root["out_dir"], path, "out_dir", "a path");
   if (root["post_process"]) m.post_process = scalar<bool>(root["post_process"], path, "post_process", "true or false");
+  if (const YAML::Node p = root["pictures"]) {
+    onlyKeys(p, path, "pictures.", {"world", "flights"});
+    if (p["world"]) m.picture_world = scalar<std::string>(p["world"], path, "pictures.world", "a path");
+    if (p["flights"]) m.picture_flights = scalar<std::string>(p["flights"], path, "pictures.flights", "a path pattern");
+  }
   auto procs = [&](const char* key, bool per_vehicle) {
     const YAML::Node list = root[key];
     if (!list) return;
@@ -447,7 +452,7 @@ int run(const Mission& m, const std::string& bin_dir) {
   std::string maps_json = "  \"maps\": []\n";
   if (m.post_process && failure.empty()) {
     try {
-      maps_json = tools::postProcessMission(out_abs, m.vehicles);
+      maps_json = tools::postProcessMission(out_abs, m.vehicles, m.picture_world, m.picture_flights);
     } catch (const std::exception& e) {
       say(std::string("post-processing failed: ") + e.what());
       if (exit_code == 0) exit_code = 1;

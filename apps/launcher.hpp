@@ -36,6 +36,8 @@ struct Mission {
   double max_duration_s = 0;           // 0: no limit
   std::string out_dir = "out";
   bool post_process = true;            // exports and summary into out/
+  std::string picture_world;           // outlines on the pictures
+  std::string picture_flights;         // flight plans drawn on the pictures ({vehicle} substituted)
 };
 
 // Parses a mission YAML; throws std::runtime_error naming the file and key.

@@ -11,7 +11,8 @@ add_library(helimap_core STATIC
   src/rangefinder.cpp
   src/lock_arbiter.cpp
   src/shared_map.cpp
-  src/nav_log.cpp)
+  src/nav_log.cpp
+  src/planner.cpp)
 target_include_directories(helimap_core PUBLIC include)
 target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
 target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})

@@ -1,6 +1,6 @@
 # Helicopter 1: takes off east of office_a, circles it at 9 m (30 ft), lands.
 name: heli1 office_a orbit
-start: [60, -60, 0]
+start: [60, -60, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 90
 max_accel_mps2: 2.0
 steps:

@@ -1,7 +1,7 @@
 # Helicopter 2: into the courtyard between the wings, hovers, then east and
 # south past office_b and warehouse_2. A GPS dropout on the way (thesis §3.4).
 name: heli2 courtyard
-start: [60, 8, 0]
+start: [60, 8, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 180
 max_accel_mps2: 2.0
 steps:

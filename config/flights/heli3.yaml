@@ -1,6 +1,6 @@
 # Helicopter 3: low (2.5 m) along the south and west, where the bunkers are.
 name: heli3 low sweep
-start: [-65, -65, 0]
+start: [-65, -65, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 0
 max_accel_mps2: 2.0
 steps:

@@ -1,7 +1,7 @@
 # A 150 s survey of the block at 9 m (the thesis' 2-3 minute missions, §8.2.2),
 # used for the replay benchmark (75 000 laser samples).
 name: survey 150 s
-start: [60, -60, 0]
+start: [60, -60, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 90
 max_accel_mps2: 2.0
 steps:

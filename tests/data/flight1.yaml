@@ -1,5 +1,5 @@
 # short test flight: east of office_a, a quarter orbit, land
-start: [60, -60, 0]
+start: [60, -60, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 90
 steps:
   - takeoff: {altitude_m: 9, speed_mps: 3}

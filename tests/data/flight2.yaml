@@ -1,5 +1,5 @@
 # short test flight: north of the courtyard, east towards office_b, land
-start: [40, 8, 0]
+start: [40, 8, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 180
 steps:
   - takeoff: {altitude_m: 9, speed_mps: 3}

@@ -1,5 +1,5 @@
 # short test flight: low along the south side
-start: [-60, -5, 0]
+start: [-60, -5, -1.0]   # body origin 1 m above the ground when landed
 start_yaw_deg: 90
 steps:
   - takeoff: {altitude_m: 2.5, speed_mps: 2}

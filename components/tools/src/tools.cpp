@@ -3,6 +3,10 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/map_merger/map_merger.hpp"
 #include "helimap/runtime/files.hpp"
+#include "helimap/tools/image.hpp"
+#include "helimap/tools/interchange.hpp"
+#include "helimap/config/core_options.hpp"
+#include "helimap/core/flight.hpp"
 
 #include <cstring>
 #include <filesystem>
@@ -48,8 +52,40 @@ core::KdTree loadAnyMap(const std::string& path) {
   }
 }
 
-std::string postProcessMission(const std::string& out_dir, const std::vector<int>& vehicles) {
+std::string postProcessMission(const std::string& out_dir, const std::vector<int>& vehicles, const std::string& world_path,
+                               const std::string& flight_pattern) {
   namespace fs = std::filesystem;
+  core::World world;
+  const bool have_world = !world_path.empty() && fs::exists(world_path);
+  if (have_world) world = config::loadWorld(world_path);
+  std::vector<Path> paths;
+  static const Rgb colors[] = {{230, 30, 120}, {255, 120, 0}, {0, 160, 160}, {120, 60, 200}};
+  if (!flight_pattern.empty())
+    for (int v : vehicles) {
+      std::string f = flight_pattern;
+      const auto p = f.find("{vehicle}");
+      if (p != std::string::npos) f.replace(p, 9, std::to_string(v));
+      if (!fs::exists(f)) continue;
+      Path path;
+      path.label = "HELI " + std::to_string(v);
+      path.color = colors[(v - 1) % 4];
+      for (const auto& s : core::simulateFlight(config::loadFlightPlan(f).plan, 10)) path.points.push_back(s.pose.position);
+      paths.push_back(path);
+    }
+  auto picture = [&](const core::KdTree& t, const std::string& name, const std::string& title, const std::vector<Path>& ps) {
+    RenderOptions o;
+    o.region = {core::Vec3(-75, -75, -1000), core::Vec3(75, 75, 1000)};
+    o.px_per_m = 5;
+    o.title = title;
+    o.world = have_world ? &world : nullptr;
+    o.paths = ps;
+    renderTopDown(t, o).writePng((fs::path(out_dir) / (name + ".png")).string());
+    // a horizontal slice at the flights' height (9-10 m above the ground)
+    o.region.lo.z() = -10.5;
+    o.region.hi.z() = -8.5;
+    o.title = title + " - SLICE 8.5-10.5 M";
+    renderTopDown(t, o).writePng((fs::path(out_dir) / (name + "_slice_9m.png")).string());
+  };
   std::ostringstream js;
   js << "  \"maps\": [\n";
   bool first = true;
@@ -57,6 +93,17 @@ std::string postProcessMission(const std::string& out_dir, const std::vector<int
     if (!fs::exists(file)) return;
     const core::KdTree t = loadAnyMap(file);
     writeMapCsvFile(t, (fs::path(out_dir) / (name + ".csv")).string(), false);
+    writePly(t, (fs::path(out_dir) / (name + ".ply")).string(), true);
+    writeBt(t, (fs::path(out_dir) / (name + ".bt")).string());
+    std::vector<Path> ps;
+    if (name == "shared") {
+      ps = paths;
+    } else {
+      for (const auto& p : paths)
+        if (p.label == "HELI " + name.substr(7)) ps.push_back(p);
+    }
+    std::string title = name == "shared" ? "SHARED MAP OF ALL HELICOPTERS" : "GLOBAL MAP OF HELICOPTER " + name.substr(7);
+    picture(t, name, title, ps);
     size_t occ = 0, freec = 0;
     t.forEachLeaf([&](const core::Leaf& l) { (l.value > 0 ? occ : (l.value < 0 ? freec : occ)) += (l.value != 0); });
     js << (first ? "" : ",\n") << "    {\"map\": \"" << name << "\", \"file\": \"" << file << "\", \"leaves\": " << t.leafCount()

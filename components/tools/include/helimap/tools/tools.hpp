@@ -22,6 +22,9 @@ core::KdTree loadAnyMap(const std::string& path);
 
 // After a mission: out/state/*.hmap -> out/*.csv (+ pictures); returns the
 // "maps" member of summary.json.
-std::string postProcessMission(const std::string& out_dir, const std::vector<int>& vehicles);
+// world / flight_pattern ("...heli{vehicle}.yaml") are optional: outlines and
+// flight paths on the pictures.
+std::string postProcessMission(const std::string& out_dir, const std::vector<int>& vehicles,
+                               const std::string& world = {}, const std::string& flight_pattern = {});
 
 }  // namespace helimap::tools
