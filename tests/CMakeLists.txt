@@ -6,7 +6,9 @@ add_executable(helimap_unit_tests
   unit/test_map_codec.cpp
   unit/test_protocol.cpp
   unit/test_simulation.cpp
-  unit/test_geometry.cpp)
+  unit/test_geometry.cpp
+  unit/test_planner.cpp
+  unit/test_lock_arbiter.cpp)
 target_link_libraries(helimap_unit_tests PRIVATE helimap_core Catch2::Catch2WithMain)
 target_compile_options(helimap_unit_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
@@ -28,3 +30,12 @@ target_link_libraries(helimap_accuracy_tests PRIVATE helimap_replay helimap_conf
 target_compile_definitions(helimap_accuracy_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(helimap_accuracy_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_accuracy_tests TEST_PREFIX "accuracy: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS "accuracy;slow")
+
+# Tools: helimap-mapctl and the interchange formats (liboctomap for .bt checks).
+add_executable(helimap_tools_tests tools/test_mapctl.cpp)
+target_include_directories(helimap_tools_tests SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(helimap_tools_tests PRIVATE helimap_tools ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+target_compile_definitions(helimap_tools_tests PRIVATE HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+target_compile_options(helimap_tools_tests PRIVATE ${HELIMAP_WARNINGS})
+add_dependencies(helimap_tools_tests helimap-mapctl)
+catch_discover_tests(helimap_tools_tests TEST_PREFIX "tools: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)

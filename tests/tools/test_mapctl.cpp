@@ -1,0 +1,187 @@
+// helimap-mapctl on saved maps with known content; the .bt interchange
+// checked with Debian's liboctomap; hostile .bt files.
+#include "helimap/core/map_codec.hpp"
+#include "helimap/runtime/files.hpp"
+#include "helimap/tools/interchange.hpp"
+
+#include <octomap/OcTree.h>
+
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sys/wait.h>
+
+using namespace helimap;
+using namespace helimap::core;
+
+namespace {
+const std::string kDir = "/tmp/helimap_mapctl_" + std::to_string(::getpid());
+
+KdTree sampleMap() {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(-32, -32, -16), Vec3(32, 32, 16)};
+  o.min_cell_size_m = 0.5;
+  KdTree t(o);
+  t.addBox({Vec3(-20, -20, -8), Vec3(20, 20, 0)}, -1992);
+  t.addBox({Vec3(5, -10, -6), Vec3(6, 10, 0)}, 3476);  // a wall east-west at x in [5, 6)
+  t.conglomerate();
+  return t;
+}
+
+std::string saveMap(const KdTree& t, const std::string& name) {
+  std::filesystem::create_directories(kDir);
+  const std::string p = kDir + "/" + name;
+  runtime::atomicWriteFile(p, encodeMap(t));
+  return p;
+}
+
+struct Run {
+  int code;
+  std::string out;
+};
+Run mapctl(const std::string& args) {
+  const std::string cmd = std::string(HELIMAP_BIN_DIR) + "/helimap-mapctl " + args + " 2>&1";
+  FILE* f = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, f)) out.append(buf, n);
+  const int st = pclose(f);
+  return {WEXITSTATUS(st), out};
+}
+}  // namespace
+
+TEST_CASE("mapctl info, at, ray, clearance answer from the saved map, as text and JSON", "[unit][mapctl]") {
+  const std::string m = saveMap(sampleMap(), "a.hmap");
+  auto r = mapctl("info " + m + " --json");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("\"occupied_leaves\":") && Catch::Contains("\"min_cell_m\":0.5"));
+  r = mapctl("at " + m + " 5.5 0 -3");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("occupied") && Catch::Contains("3476"));
+  r = mapctl("at " + m + " 0 0 -3 --json");
+  CHECK_THAT(r.out, Catch::Contains("\"class\":\"free\""));
+  r = mapctl("ray " + m + " 0 0 -3 1 0 0 --json");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("\"hit\":true") && Catch::Contains("\"distance_m\":5.0"));
+  r = mapctl("ray " + m + " 0 0 -3 -1 0 0 --max-range 10");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("no obstacle within 10"));
+  r = mapctl("clearance " + m + " 2 0 -3 --json");
+  CHECK_THAT(r.out, Catch::Contains("\"clearance_m\":3.0"));
+  // bad arguments and bad files
+  CHECK(mapctl("at " + m + " 1 two 3").code == 2);
+  CHECK_THAT(mapctl("at " + m + " 1 two 3").out, Catch::Contains("expects a number"));
+  CHECK(mapctl("frobnicate " + m).code == 2);
+  std::ofstream(kDir + "/junk.hmap") << "this is not a helimap map file, only text";
+  r = mapctl("info " + kDir + "/junk.hmap");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("junk.hmap") && Catch::Contains("magic"));
+  CHECK(mapctl("info /nonexistent.hmap").code == 1);
+  CHECK(mapctl("--help").code == 0);
+}
+
+TEST_CASE("mapctl export csv, ply, bt; the .bt loads in liboctomap with matching occupancy", "[unit][mapctl][bt]") {
+  const KdTree t = sampleMap();
+  const std::string m = saveMap(t, "b.hmap");
+  REQUIRE(mapctl("export " + m + " --csv " + kDir + "/b.csv").code == 0);
+  std::ifstream csv(kDir + "/b.csv");
+  std::string header;
+  std::getline(csv, header);
+  CHECK(header == "x0,y0,z0,x1,y1,z1,occupancy");
+  size_t rows = 0;
+  for (std::string l; std::getline(csv, l);) ++rows;
+  CHECK(rows >= 1);
+  REQUIRE(mapctl("export " + m + " --ply " + kDir + "/b.ply").code == 0);
+  std::ifstream ply(kDir + "/b.ply");
+  std::getline(ply, header);
+  CHECK(header == "ply");
+  REQUIRE(mapctl("export " + m + " --bt " + kDir + "/b.bt").code == 0);
+  octomap::OcTree ot(0.1);
+  REQUIRE(ot.readBinary(kDir + "/b.bt"));
+  CHECK(ot.getResolution() == Approx(0.5));
+  size_t checked = 0, agree = 0;
+  std::mt19937 rng(2);
+  for (int i = 0; i < 4000; ++i) {
+    const Vec3 p(-19.9 + (rng() % 3980) / 100.0, -19.9 + (rng() % 3980) / 100.0, -7.9 + (rng() % 790) / 100.0);
+    const auto l = t.leafAt(p);
+    REQUIRE(l);
+    const octomap::OcTreeNode* n = ot.search(p.x(), p.y(), p.z());
+    REQUIRE(n);
+    ++checked;
+    agree += (l->value > 0) == ot.isNodeOccupied(n);
+  }
+  CHECK(agree == checked);
+  // and back: our validating reader, then the import
+  const auto bt = tools::readBt(kDir + "/b.bt");
+  CHECK(bt.resolution == Approx(0.5));
+  KdTreeOptions o;
+  o.initial_box = {Vec3(-32, -32, -16), Vec3(32, 32, 16)};
+  o.min_cell_size_m = 0.5;
+  KdTree back(o);
+  tools::importBt(bt, back);
+  for (const Vec3& p : {Vec3(5.5, 0, -3), Vec3(0, 0, -3), Vec3(5.5, 9.7, -0.2)})
+    CHECK((back.leafAt(p)->value > 0) == (t.leafAt(p)->value > 0));
+  REQUIRE(mapctl("import-bt " + kDir + "/b.bt " + kDir + "/prior.hmap").code == 0);
+  CHECK_THAT(mapctl("at " + kDir + "/prior.hmap 5.5 0 -3").out, Catch::Contains("occupied"));
+}
+
+TEST_CASE("a corrupt or hostile .bt is rejected and never crashes the reader", "[unit][bt]") {
+  const std::string m = saveMap(sampleMap(), "c.hmap");
+  REQUIRE(mapctl("export " + m + " --bt " + kDir + "/c.bt").code == 0);
+  const auto good = *runtime::readFile(kDir + "/c.bt");
+  std::mt19937 rng(5);
+  size_t rejected = 0;
+  for (int i = 0; i < 400; ++i) {
+    auto b = good;
+    if (i % 2) {
+      b.resize(rng() % b.size());  // truncated
+    } else {
+      for (int k = 0; k < 3; ++k) b[rng() % b.size()] = static_cast<uint8_t>(rng());
+    }
+    runtime::atomicWriteFile(kDir + "/bad.bt", b);
+    try {
+      const auto bt = tools::readBt(kDir + "/bad.bt");
+      CHECK(bt.leaves.size() <= good.size() * 4);  // bounded by the file size
+    } catch (const tools::BtFormatError&) {
+      ++rejected;
+    }
+  }
+  CHECK(rejected > 150);
+  // a header that lies about its size, and a tree deeper than OctoMap allows
+  std::string deep = "# Octomap OcTree binary file\nid OcTree\nsize 99999999999\nres 0.1\ndata\n";
+  for (int d = 0; d < 20; ++d) deep += std::string("\x03\x00", 2);  // child 0 inner, again and again
+  runtime::atomicWriteFile(kDir + "/deep.bt", deep);
+  CHECK_THROWS_WITH(tools::readBt(kDir + "/deep.bt"), Catch::Contains("deeper than 16"));
+  runtime::atomicWriteFile(kDir + "/res.bt", std::string("# Octomap OcTree binary file\nid OcTree\nres -1\ndata\n"));
+  CHECK_THROWS_WITH(tools::readBt(kDir + "/res.bt"), Catch::Contains("resolution"));
+  CHECK(mapctl("import-bt " + kDir + "/deep.bt " + kDir + "/x.hmap").code == 1);
+}
+
+TEST_CASE("mapctl render, diff and plan write pictures and give known answers", "[unit][mapctl]") {
+  const KdTree a = sampleMap();
+  KdTree b = sampleMap();
+  b.addBox({Vec3(-10, -10, -6), Vec3(-9, -5, 0)}, 3476);  // a new obstacle in b
+  const std::string ma = saveMap(a, "d.hmap"), mb = saveMap(b, "e.hmap");
+  REQUIRE(mapctl("render " + ma + " " + kDir + "/d.png --title TEST").code == 0);
+  std::ifstream png(kDir + "/d.png", std::ios::binary);
+  char sig[8];
+  png.read(sig, 8);
+  CHECK(std::string(sig + 1, 3) == "PNG");
+  auto r = mapctl("diff " + ma + " " + mb + " --png " + kDir + "/diff.png --json");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("\"occupied_only_in_b\":") && !Catch::Contains("\"occupied_only_in_b\":0,"));
+  CHECK_THAT(r.out, Catch::Contains("\"occupied_only_in_a\":0"));
+  // plan around the wall (it spans y in [-10, 10]): the path goes past its end
+  r = mapctl("plan " + ma + " 0 0 -3 12 0 -3 --clearance 1 --json --png " + kDir + "/plan.png");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("\"found\":true"));
+  // unknown space blocked: a goal outside the known volume has no path
+  r = mapctl("plan " + ma + " 0 0 -3 0 0 -12");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("no path"));
+  CHECK(mapctl("plan " + ma + " 0 0 -3 0 0 -12 --unknown free").code == 0);
+  CHECK(mapctl("plan " + ma + " 0 0 -3 0 0 -12 --unknown maybe").code == 2);
+}

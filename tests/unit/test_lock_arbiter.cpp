@@ -1,0 +1,78 @@
+// The locking arbiter and the shared-map merge, as pure state machines.
+#include "helimap/core/lock_arbiter.hpp"
+#include "helimap/core/shared_map.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <random>
+
+using namespace helimap::core;
+
+TEST_CASE("arbiter: first come first served, strictly increasing tokens, expiry and renewal", "[unit][arbiter]") {
+  LockArbiter a(5, 10'000'000'000);
+  auto ev = a.request(1, 1, 1'000'000'000, false, 0, 0);
+  REQUIRE(ev.back().kind == LockEvent::Kind::kGranted);
+  CHECK(ev.back().token == 5);
+  ev = a.request(2, 1, 1'000'000'000, false, 0, 10);
+  CHECK(ev.back().kind == LockEvent::Kind::kQueued);
+  ev = a.request(3, 1, 1'000'000'000, false, 0, 20);
+  CHECK(ev.back().queue_position == 2);
+  CHECK(a.validate(1, 5, 500'000'000));
+  CHECK_FALSE(a.validate(2, 5, 500'000'000));
+  // renewal by the holder extends the lease
+  ev = a.request(1, 2, 1'000'000'000, true, 5, 900'000'000);
+  CHECK(ev.back().kind == LockEvent::Kind::kGranted);
+  CHECK(a.validate(1, 5, 1'500'000'000));
+  // a renewal with a wrong token is denied
+  CHECK(a.request(2, 2, 1, true, 5, 1'000'000'000).back().kind == LockEvent::Kind::kDenied);
+  // expiry: the next in line gets token 6
+  ev = a.tick(1'900'000'001);
+  REQUIRE(ev.size() >= 2);
+  CHECK(ev[0].kind == LockEvent::Kind::kExpired);
+  CHECK(ev[1].kind == LockEvent::Kind::kGranted);
+  CHECK(ev[1].requester == 2);
+  CHECK(ev[1].token == 6);
+  CHECK_FALSE(a.validate(1, 5, 1'900'000'002));
+  // release hands over to 3 with token 7; a stale release does nothing
+  a.release(1, 5, 2'000'000'000);
+  CHECK(a.current()->holder == 2);
+  ev = a.release(2, 6, 2'000'000'000);
+  CHECK(a.current()->holder == 3);
+  CHECK(a.current()->token == 7);
+  CHECK(a.nextToken() == 8);
+}
+
+TEST_CASE("shared map: applying per-vehicle deltas gives the merge of the vehicles' maps, once each", "[unit][shared_map]") {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(0, 0, 0), Vec3(16, 16, 4)};
+  o.min_cell_size_m = 1;
+  SharedMap shared(o, o);
+  KdTreeOptions vo = o;
+  vo.add_mode = AddMode::kSet;
+  vo.merge_tolerance = 500;  // vehicles may conglomerate lossily: the mirror copies their leaves
+  vo.merge_across_sign = false;
+  std::vector<KdTree> vehicles(3, KdTree(vo));
+  std::vector<uint32_t> acked(3, 0);
+  std::mt19937 rng(4);
+  for (int round = 0; round < 40; ++round) {
+    for (uint32_t v = 0; v < 3; ++v) {
+      for (int k = 0; k < 10; ++k) {
+        const double x = rng() % 16, y = rng() % 16, z = rng() % 4;
+        vehicles[v].addBox({Vec3(x, y, z), Vec3(x + 1, y + 1, z + 1)}, int(rng() % 4000) - 2000);
+      }
+      vehicles[v].conglomerate();
+      std::vector<DeltaLeaf> leaves;
+      vehicles[v].changedSince(acked[v], [&](const Leaf& l) { leaves.push_back({l.box, l.value}); });
+      const uint64_t version = (1ULL << 32) | vehicles[v].version();
+      const uint64_t base = acked[v] ? ((1ULL << 32) | acked[v]) : 0;
+      REQUIRE(shared.apply(v + 1, base, version, leaves) == DeltaResult::kApplied);
+      // a redelivered delta is a duplicate and changes nothing
+      CHECK(shared.apply(v + 1, base, version, leaves) == DeltaResult::kDuplicate);
+      acked[v] = vehicles[v].version();
+    }
+  }
+  std::vector<const KdTree*> ptrs{&vehicles[0], &vehicles[1], &vehicles[2]};
+  CHECK(shared.shared().sameFunction(mergeOf(ptrs, o)));
+  // a gap (base newer than what the merger holds) is refused
+  CHECK(shared.apply(1, (1ULL << 32) | 999999, (1ULL << 32) | 1000000, {}) == DeltaResult::kGap);
+}
