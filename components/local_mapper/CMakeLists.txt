@@ -1,4 +1,4 @@
 add_library(helimap_local_mapper STATIC src/local_mapper.cpp)
 target_include_directories(helimap_local_mapper PUBLIC include)
-target_link_libraries(helimap_local_mapper PUBLIC helimap_runtime helimap_core)
+target_link_libraries(helimap_local_mapper PUBLIC helimap_runtime helimap_core PRIVATE helimap_tools)
 target_compile_options(helimap_local_mapper PRIVATE ${HELIMAP_WARNINGS})

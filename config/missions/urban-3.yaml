@@ -10,7 +10,9 @@ restart: {max_restarts: 3, backoff_s: 0.5, backoff_max_s: 4.0}
 drain_s: 3.0
 stop_timeout_s: 15
 max_duration_s: 600
-pictures: {world: config/worlds/urban.yaml, flights: config/flights/heli{vehicle}.yaml}
+pictures:
+  world: config/worlds/urban.yaml
+  flights: "config/flights/heli{vehicle}.yaml"
 site:
   - name: map_merger
     exe: helimap-map-merger
@@ -24,6 +26,7 @@ per_vehicle:
   - name: local_mapper
     exe: helimap-local-mapper
     config: config/local_mapper.yaml
+    set: ["frames_dir={out}/local_frames/heli{vehicle}", "frame_period_s=3.0"]
   - name: nav_source
     exe: helimap-nav-source
     config: config/nav_source.yaml

@@ -5,7 +5,9 @@ restart: {max_restarts: 3, backoff_s: 0.3, backoff_max_s: 1.0}
 drain_s: 2.0
 stop_timeout_s: 15
 max_duration_s: 240
-pictures: {world: config/worlds/urban.yaml, flights: tests/data/flight{vehicle}.yaml}
+pictures:
+  world: config/worlds/urban.yaml
+  flights: "tests/data/flight{vehicle}.yaml"
 site:
   - name: map_merger
     exe: helimap-map-merger

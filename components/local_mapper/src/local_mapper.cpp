@@ -1,6 +1,10 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 
 #include "helimap/runtime/mission_clock.hpp"
+#include "helimap/tools/image.hpp"
+
+#include <filesystem>
+#include <fstream>
 
 #include <cmath>
 
@@ -18,6 +22,29 @@ void describe(config::Schema& s, Options& o) {
   s.field("pending_limit_s", o.pending_limit_s, "drop a batch that waited this long for poses", {0.01, 600});
   s.field("use_batch_range_limits", o.use_batch_range_limits, "take min/max range from each ScanBatch");
   s.section("limits", [&](config::Schema& l) { config::describe(l, o.limits); });
+  s.field("frames_dir", o.frames_dir, "write a PNG of the local window here every frame_period_s (empty: none)");
+  s.field("frame_period_s", o.frame_period_s, "period of the local-window pictures", {0.1, 3600});
+}
+
+void LocalMapper::writeFrame() {
+  if (!map_.placed()) return;
+  try {
+    std::filesystem::create_directories(opt_.frames_dir);
+    char name[64];
+    std::snprintf(name, sizeof name, "frame_%04d.png", frame_);
+    char title[96];
+    std::snprintf(title, sizeof title, "LOCAL MAP, HELI %u, T %.1f S", ctx_.vehicle_id, runtime::missionNowNs() * 1e-9);
+    tools::renderLocalWindow(map_, title, 6).writePng(opt_.frames_dir + "/" + name);
+    ++frame_;
+    // a page that plays the frames (an animation without a GIF encoder)
+    std::ofstream html(opt_.frames_dir + "/index.html");
+    html << "<!doctype html><title>local map, heli " << ctx_.vehicle_id << "</title><body style='background:#fff'>"
+         << "<img id=f src='frame_0000.png'><p id=n></p><script>let i=0;const n=" << frame_
+         << ";setInterval(()=>{i=(i+1)%n;const s=String(i).padStart(4,'0');document.getElementById('f').src='frame_'+s+'.png';"
+            "document.getElementById('n').textContent='frame '+i+' of '+n;},400);</script></body>\n";
+  } catch (const std::exception& e) {
+    ctx_.log.throttled(runtime::LogLevel::kWarn, "frame", std::string("cannot write a local-map frame: ") + e.what());
+  }
 }
 
 dds::Qos snapshotQos() {
@@ -54,6 +81,8 @@ void LocalMapper::configure(dds::Executor& exec) {
                           },
                           nullptr});
   exec.add(*scan_reader_, {[this] { onScan(); }, nullptr, nullptr});
+  if (!opt_.frames_dir.empty())
+    exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
   exec.every(std::chrono::milliseconds(10), [this] {
     if (!poses_.empty() && !nav_lost_ &&
         std::chrono::steady_clock::now() - last_nav_ > std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))

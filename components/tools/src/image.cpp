@@ -285,4 +285,53 @@ Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptio
   return img;
 }
 
+Image renderLocalWindow(const core::LocalMap& m, const std::string& title, int px) {
+  const auto& d = m.options().dims;
+  const int mw = d[1] * px, mh = d[0] * px;
+  Image img(mw + 2 * kMargin + kLegendW, mh + 2 * kMargin);
+  const core::Vec3 o = m.origin();
+  for (int x = 0; x < d[0]; ++x)
+    for (int y = 0; y < d[1]; ++y) {
+      int state = 0;
+      double top = 0;
+      for (int z = 0; z < d[2]; ++z) {
+        const int32_t v = m.at({x, y, z});
+        if (v > 0) {
+          const double h = -(o.z() + z * m.options().cell_size_m);
+          if (state != 2 || h > top) top = h;
+          state = 2;
+        } else if (v < 0 && state == 0) {
+          state = 1;
+        }
+      }
+      const Rgb c = state == 2 ? ramp(top / 30.0) : state == 1 ? kFree : kUnknown;
+      img.rect(kMargin + y * px, kMargin + (d[0] - 1 - x) * px, kMargin + (y + 1) * px, kMargin + (d[0] - x) * px, c);
+    }
+  // the sensor
+  const core::Vec3 s = m.sensorOffset() / m.options().cell_size_m;
+  const int sx = kMargin + static_cast<int>(s.y() * px), sy = kMargin + static_cast<int>((d[0] - s.x()) * px);
+  img.rect(sx - 4, sy - 4, sx + 5, sy + 5, {230, 30, 30});
+  img.text(kMargin, 12, title, kInk, 2);
+  const int lx = kMargin + mw + 16;
+  char lab[96];
+  std::snprintf(lab, sizeof lab, "ORIGIN N %.1f", o.x());
+  img.text(lx, kMargin, lab, kInk, 1);
+  std::snprintf(lab, sizeof lab, "       E %.1f", o.y());
+  img.text(lx, kMargin + 10, lab, kInk, 1);
+  std::snprintf(lab, sizeof lab, "CELL %.2f M", m.options().cell_size_m);
+  img.text(lx, kMargin + 24, lab, kInk, 1);
+  std::snprintf(lab, sizeof lab, "%dX%dX%d CELLS", d[0], d[1], d[2]);
+  img.text(lx, kMargin + 34, lab, kInk, 1);
+  img.rect(lx, kMargin + 52, lx + 9, kMargin + 61, {230, 30, 30});
+  img.text(lx + 14, kMargin + 53, "SENSOR", kInk, 1);
+  img.rect(lx, kMargin + 68, lx + 9, kMargin + 77, kFree);
+  img.text(lx + 14, kMargin + 69, "FREE", kInk, 1);
+  img.rect(lx, kMargin + 84, lx + 9, kMargin + 93, kUnknown);
+  img.text(lx + 14, kMargin + 85, "UNKNOWN", kInk, 1);
+  img.rect(lx, kMargin + 100, lx + 9, kMargin + 109, ramp(0.3));
+  img.text(lx + 14, kMargin + 101, "OCCUPIED", kInk, 1);
+  img.text(kMargin, kMargin + mh + 8, "NORTH UP, EAST RIGHT", kInk, 1);
+  return img;
+}
+
 }  // namespace helimap::tools

@@ -26,6 +26,8 @@ struct Options {
   double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
   core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
+  std::string frames_dir;              // when set: a PNG of the local window every frame_period_s (Figures 8-5..8-11)
+  double frame_period_s = 2.0;
 };
 
 void describe(config::Schema& s, Options& o);
@@ -56,6 +58,8 @@ class LocalMapper : public runtime::Component {
   core::PoseBuffer poses_;
   std::deque<Pending> pending_;
   bool nav_lost_ = false;
+  int frame_ = 0;
+  void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
   std::chrono::steady_clock::time_point last_nav_{};
   uint64_t updates_ = 0, snap_seq_ = 0;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "helimap/core/kd_tree.hpp"
+#include "helimap/core/local_map.hpp"
 #include "helimap/core/world.hpp"
 
 #include <array>
@@ -63,6 +64,10 @@ struct DiffCounts {
   size_t only_a_occupied = 0, only_b_occupied = 0, other = 0, same = 0;
 };
 Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptions& opt, DiffCounts& counts);
+
+// The local map's window (thesis Figures 8-5 to 8-11): the grid's columns,
+// occupied cells by height, free, unknown, and the sensor's position.
+Image renderLocalWindow(const core::LocalMap& map, const std::string& title, int px_per_cell = 6);
 
 // Colour map for 0..1 (a perceptual blue-green-yellow-red ramp).
 Rgb ramp(double t);
