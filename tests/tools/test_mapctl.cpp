@@ -83,7 +83,7 @@ TEST_CASE("mapctl info, at, ray, clearance answer from the saved map, as text an
   CHECK(mapctl("--help").code == 0);
 }
 
-TEST_CASE("mapctl export csv, ply, bt; the .bt loads in liboctomap with matching occupancy", "[unit][mapctl][bt]") {
+TEST_CASE("mapctl export csv, ply, bt, and the .bt loads in liboctomap with matching occupancy", "[unit][mapctl][bt]") {
   const KdTree t = sampleMap();
   const std::string m = saveMap(t, "b.hmap");
   REQUIRE(mapctl("export " + m + " --csv " + kDir + "/b.csv").code == 0);

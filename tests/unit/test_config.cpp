@@ -86,6 +86,7 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
     s.field("update_rate", update_rate, "");
     s.field("conglomerate_tolerance", tol, "");
     s.field("publish_evicted", evicted, "");
+    s.ignore("snapshot_changed_only");
   }, nullptr, "local_mapper");
   const double ft = 0.3048;
   CHECK(lm.dims == core::Idx3{30, 30, 3});
