@@ -39,3 +39,13 @@ target_compile_definitions(helimap_tools_tests PRIVATE HELIMAP_BIN_DIR="${CMAKE_
 target_compile_options(helimap_tools_tests PRIVATE ${HELIMAP_WARNINGS})
 add_dependencies(helimap_tools_tests helimap-mapctl)
 catch_discover_tests(helimap_tools_tests TEST_PREFIX "tools: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
+# catch_discover_tests splits a test name at ';' (a CMake list separator) and
+# the pieces match no test: refuse such names at configure time.
+file(GLOB_RECURSE _helimap_test_sources ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(_f ${_helimap_test_sources})
+  file(STRINGS ${_f} _bad REGEX "TEST_CASE\\(\"[^\"]*;[^\"]*\"")
+  if(_bad)
+    message(FATAL_ERROR "${_f}: a TEST_CASE name contains ';' (ctest would split it): ${_bad}")
+  endif()
+endforeach()

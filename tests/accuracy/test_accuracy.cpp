@@ -13,6 +13,7 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
+#include <sstream>
 #include <iostream>
 #include <unordered_set>
 
@@ -154,4 +155,38 @@ TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recal
   CHECK(ours.precision >= 0.95);
   CHECK(ours.recall >= theirs.recall);
   CHECK(ours.tp > 500);
+}
+
+TEST_CASE("replay: a corrupt line, a nav gap, a missing file are reported and never crash it", "[accuracy][replay]") {
+  const std::string src = HELIMAP_SOURCE_DIR;
+  const World world = config::loadWorld(src + "/config/worlds/urban.yaml");
+  const auto flight = config::loadFlightPlan(src + "/config/flights/heli1.yaml");
+  RangefinderModel model;
+  model.cal = config::loadCalibration(src + "/config/laser_calib.yaml");
+  auto cap = replay::simulateCapture(flight.plan, flight.noise, world, model, false);
+  // damage: garbage lines in the capture, a 2 s hole and a NaN row in the nav log
+  for (size_t at : {cap.laser.size() / 10, cap.laser.size() / 2, cap.laser.size() * 9 / 10}) cap.laser.replace(at, 5, "Zq#@!");
+  std::string nav;
+  std::istringstream in(cap.nav_csv);
+  size_t line = 0, dropped = 0;
+  for (std::string l; std::getline(in, l); ++line) {
+    if (line > 1000 && line <= 1200) {
+      ++dropped;
+      continue;  // t in (10 s, 12 s]: a nav gap
+    }
+    nav += (line == 2000 ? std::string("20.0,nan,0,0,0,0,0") : l) + "\n";
+  }
+  const std::string navp = "/tmp/helimap_acc_badnav.csv", laserp = "/tmp/helimap_acc_badlaser.txt";
+  std::ofstream(navp) << nav;
+  std::ofstream(laserp, std::ios::binary) << cap.laser;
+  replay::Options opt;
+  KdTree tree(opt.tree);
+  const auto s = replay::run(opt, navp, laserp, model.cal, tree);
+  CHECK(s.nav_rejected == 1);                        // the NaN row, with its line number
+  CHECK_THAT(s.nav_errors.at(0), Catch::Contains(":1801:"));  // input line 2000, after the 200 dropped rows, plus the header
+  CHECK(s.rejected.count("bad_line"));               // the garbage lines
+  CHECK(s.no_pose > 400);                            // ~2 s x 500 Hz minus the interpolable edges
+  CHECK(s.hits > 1000);
+  CHECK_THROWS_WITH(replay::run(opt, "/nonexistent/nav.csv", laserp, model.cal, tree), Catch::Contains("/nonexistent/nav.csv"));
+  CHECK_THROWS_WITH(replay::run(opt, navp, "/nonexistent/laser.txt", model.cal, tree), Catch::Contains("laser.txt"));
 }
