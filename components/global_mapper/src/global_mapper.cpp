@@ -50,6 +50,7 @@ struct GlobalMapper::Impl {
   uint64_t seq = 0;
   uint64_t acked_version = 0;  // (incarnation << 32 | tree version) the merger holds; 0: needs a full resync
   uint64_t snapshots = 0;
+  int64_t oldest_unsent_ns = -1;  // stamp of the oldest snapshot not yet in a delta
   bool dirty = false;
   // lock state machine
   enum class Lock { kIdle, kRequested, kHeld, kAwaitAck } lock = Lock::kIdle;
@@ -128,6 +129,7 @@ struct GlobalMapper::Impl {
         if (!tree.addBox(box, b.value)) health.reject("bad_box");
       }
       health.in(boxes.size());
+      if (oldest_unsent_ns < 0) oldest_unsent_ns = s.stamp_ns;
       dirty = true;
       if (++snapshots % static_cast<uint64_t>(opt.conglomerate_every) == 0) health.count("merges", tree.conglomerate());
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -183,7 +185,9 @@ struct GlobalMapper::Impl {
     d.fencing_token = token;
     d.base_version = full ? 0 : acked_version;
     d.version = inflight_version = fullVersion();
-    d.stamp_ns = runtime::missionNowNs();
+    // the age of the oldest change it carries: the merger measures snapshot -> shared map
+    d.stamp_ns = oldest_unsent_ns >= 0 ? oldest_unsent_ns : runtime::missionNowNs();
+    oldest_unsent_ns = -1;
     dds::borrow(d.leaves, leaves);
     delta_writer->write(d);
     health.count("deltas_sent");

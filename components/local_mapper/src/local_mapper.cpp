@@ -26,6 +26,13 @@ void describe(config::Schema& s, Options& o) {
   s.field("frame_period_s", o.frame_period_s, "period of the local-window pictures", {0.1, 3600});
 }
 
+void LocalMapper::deactivate() {
+  char b[160];
+  std::snprintf(b, sizeof b, "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches)",
+                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()));
+  ctx_.log.info(b);
+}
+
 void LocalMapper::writeFrame() {
   if (!map_.placed()) return;
   try {
@@ -226,6 +233,11 @@ bool LocalMapper::integrate(const Pending& p) {
     }
   }
   health_.out(samples.size());
+  latency_us_.add((runtime::missionNowNs() - p.last_stamp_ns) * 1e-3);
+  if (latency_us_.count() % 20 == 0) {
+    health_.set("latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
+    health_.set("latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
+  }
   if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
     const auto boxes = map_.conglomerate(opt_.conglomerate_tolerance, true, opt_.snapshot_changed_only);
     map_.clearChanged();

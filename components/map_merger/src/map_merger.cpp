@@ -105,6 +105,7 @@ struct MapMerger::Impl {
   bool dirty = false;
   uint32_t published_version = 0;
   uint64_t lock_waits = 0, rejected = 0;
+  runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
 
   std::unique_ptr<dds::Topic<helimap_msg_MapDelta>> delta_topic;
@@ -230,6 +231,9 @@ struct MapMerger::Impl {
         case core::DeltaResult::kApplied:
           result = helimap_msg_DELTA_APPLIED;
           dirty = true;
+          delta_age_us.add((now() - d.stamp_ns) * 1e-3);
+          health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
+          health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
           health.out();
           health.count("leaves_applied", leaves.size());
           logLine("apply", d.vehicle_id, d.fencing_token, 0,
@@ -394,6 +398,10 @@ void MapMerger::deactivate() {
     ctx_.log.error(std::string("final save failed: ") + e.what());
   }
   i.logLine("stop", 0, i.arbiter.nextToken(), 0);
+  char b[200];
+  std::snprintf(b, sizeof b, "age of the oldest change in an applied delta (snapshot -> shared map): p50 %.0f ms, p99 %.0f ms (%llu deltas)",
+                i.delta_age_us.at(0.5) / 1000, i.delta_age_us.at(0.99) / 1000, static_cast<unsigned long long>(i.delta_age_us.count()));
+  ctx_.log.info(b);
 }
 
 }  // namespace helimap::map_merger

@@ -59,6 +59,8 @@ class LocalMapper : public runtime::Component {
   std::deque<Pending> pending_;
   bool nav_lost_ = false;
   int frame_ = 0;
+  runtime::Percentiles latency_us_;  // last sample's stamp -> integrated
+  void deactivate() override;
   void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
   std::chrono::steady_clock::time_point last_nav_{};

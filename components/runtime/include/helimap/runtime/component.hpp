@@ -25,6 +25,8 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
+#include <algorithm>
 
 namespace helimap::config {
 class Schema;
@@ -95,6 +97,30 @@ class Health {
   uint32_t queue_depth_ = 0;
   uint8_t level_ = 0;
   std::string message_ = "ok";
+};
+
+// Percentiles of the last `capacity` observations (e.g. latencies in us).
+class Percentiles {
+ public:
+  explicit Percentiles(size_t capacity = 20000) : cap_(capacity) {}
+  void add(double v) {
+    if (v_.size() < cap_) v_.push_back(v);
+    else v_[next_++ % cap_] = v;
+    ++n_;
+  }
+  [[nodiscard]] double at(double q) const {
+    if (v_.empty()) return 0;
+    std::vector<double> s = v_;
+    const size_t k = std::min(s.size() - 1, static_cast<size_t>(q * (s.size() - 1) + 0.5));
+    std::nth_element(s.begin(), s.begin() + static_cast<long>(k), s.end());
+    return s[k];
+  }
+  [[nodiscard]] uint64_t count() const { return n_; }
+
+ private:
+  size_t cap_, next_ = 0;
+  uint64_t n_ = 0;
+  std::vector<double> v_;
 };
 
 struct Context {
