@@ -5,6 +5,7 @@
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
 #include "helimap/core/rangefinder.hpp"
+#include "helimap/core/shared_map.hpp"
 
 #include <octomap/OcTree.h>
 
@@ -296,6 +297,64 @@ void caseGlobal(const std::vector<Batch>& bs, double res, int32_t set_tolerance)
   }
 }
 
+// The merger's work for one vehicle at the thesis' rates: the vehicle's global
+// map is built as in caseGlobal, and every second (the global mapper's
+// delta_period_s) its changed leaves are applied to a SharedMap. Reports the
+// merger's CPU per second of mission per vehicle, hence how many vehicles one
+// merger core keeps up with.
+void caseMerger(const std::vector<Batch>& bs, double res) {
+  LocalMapOptions o;
+  o.dims = {80, 80, 12};
+  o.cell_size_m = res;
+  o.desired_offset_m = Vec3(20, 20, 3);
+  o.max_deviation_m = 1.0;
+  LocalMap m(o);
+  KdTreeOptions k;
+  k.initial_box = {Vec3(-128, -128, -32), Vec3(128, 128, 32)};
+  k.min_cell_size_m = res;
+  k.add_mode = AddMode::kSet;
+  k.merge_tolerance = 1600;
+  k.merge_across_sign = false;
+  KdTree t(k);
+  KdTreeOptions sk = k;
+  sk.merge_tolerance = 0;
+  sk.merge_across_sign = true;
+  SharedMap shared(sk, sk);
+  uint32_t acked = 0;
+  double merger_s = 0;
+  size_t deltas = 0, leaves = 0;
+  for (size_t i = 0; i < bs.size(); ++i) {
+    m.follow(bs[i].rays.back().origin, [&](const Box& b, int32_t v, bool changed) {
+      if (changed) t.addBox(b, v);
+    });
+    m.beginBatch();
+    for (const auto& ray : bs[i].rays) m.insertSegment(ray.origin, ray.end, ray.hit);
+    m.endBatch();
+    if (i % 4 == 3) {
+      for (const auto& cb : m.conglomerate(0, true, true)) t.addBox(m.toWorld(cb), cb.value);
+      m.clearChanged();
+      t.conglomerate();
+    }
+    if (i % 20 == 19) {  // one delta per second
+      std::vector<DeltaLeaf> d;
+      t.changedSince(acked, [&](const Leaf& l) { d.push_back({l.box, l.value}); });
+      const auto t0 = Clock::now();
+      shared.apply(1, acked ? ((1ULL << 32) | acked) : 0, (1ULL << 32) | t.version(), d);
+      shared.conglomerate();
+      merger_s += seconds(t0);
+      acked = t.version();
+      ++deltas;
+      leaves += d.size();
+    }
+  }
+  const double mission = countRays(bs) / 500.0;
+  const double per_vehicle = merger_s / mission;  // merger CPU seconds per mission second
+  line("{\"case\":\"merger\",\"res_m\":" + num(res) + ",\"mission_s\":" + num(mission) + ",\"deltas\":" + std::to_string(deltas) +
+       ",\"leaves\":" + std::to_string(leaves) + ",\"leaves_per_s_per_vehicle\":" + num(leaves / mission) +
+       ",\"merger_cpu_s\":" + num(merger_s) + ",\"merger_cpu_fraction_per_vehicle\":" + num(per_vehicle) +
+       ",\"vehicles_per_merger_core\":" + num(1.0 / per_vehicle) + ",\"apply_leaves_per_s\":" + num(leaves / merger_s) + "}");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -306,7 +365,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global] [--mission-s S] [--repeat N] [--source DIR]\n\n"
+      std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger] [--mission-s S] [--repeat N] [--source DIR]\n\n"
                    "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
                    "and prints one JSON line per case:\n"
                    "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
@@ -316,6 +375,8 @@ int main(int argc, char** argv) {
                    "  shift   cost of a one-cell move as the grid grows (ring buffer vs the thesis' copy)\n"
                    "  global  the global map over the mission: CPU of all kd-tree work, nodes and memory vs\n"
                    "          OctoMap's tree of the same rays at the same resolution\n"
+                   "  merger  the merger's CPU for one vehicle's deltas (1 per second) at the thesis' rates,\n"
+                   "          and how many such vehicles one merger core keeps up with\n"
                    "Each timed figure is the best of N runs (default 3).\n";
       return 0;
     } else if (a == "--case" && i + 1 < argc) {
@@ -344,6 +405,10 @@ int main(int argc, char** argv) {
       caseLocal("lidar", bs, {160, 160, 40}, 10.0, repeat);
     }
     if (which == "all" || which == "shift") caseShift();
+    if (which == "all" || which == "merger") {
+      const auto bs = scannerRays(src, mission_s);
+      caseMerger(bs, 0.5);
+    }
     if (which == "all" || which == "global") {
       const auto bs = scannerRays(src, mission_s);
       for (int32_t tol : {0, 405, 1600}) caseGlobal(bs, 0.5, tol);
