@@ -1,4 +1,4 @@
 add_library(helimap_global_mapper STATIC src/global_mapper.cpp)
 target_include_directories(helimap_global_mapper PUBLIC include)
-target_link_libraries(helimap_global_mapper PUBLIC helimap_runtime helimap_core helimap_local_mapper)
+target_link_libraries(helimap_global_mapper PUBLIC helimap_runtime helimap_core)
 target_compile_options(helimap_global_mapper PRIVATE ${HELIMAP_WARNINGS})

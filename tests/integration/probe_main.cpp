@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
   }
   if (mode == "nav" && argc >= 5) {
     const int n = std::atoi(argv[2]), count = std::atoi(argv[3]), lease = std::atoi(argv[4]);
-    const auto q = dds::Qos::state(1, std::chrono::milliseconds(lease));
+    const auto q = dds::Qos::state(1, std::chrono::milliseconds(lease));  // the lease under test
     dds::Topic<helimap_msg_NavState> t(p, dds::topics::kNavState, q);
     dds::Writer<helimap_msg_NavState> w(p, t, q);
     testing::SampleStore st;
@@ -96,11 +96,11 @@ int main(int argc, char** argv) {
   if (mode == "lock-holder" && argc >= 4) {
     const uint32_t v = static_cast<uint32_t>(std::atoi(argv[2]));
     const int lease = std::atoi(argv[3]);
-    const auto lq = dds::Qos::reliableAll(std::chrono::milliseconds(200));
+    const auto lq = dds::profiles::lock();
     Pub<helimap_msg_LockRequest> req(p, dds::topics::kLockRequest, lq);
     dds::Topic<helimap_msg_LockGrant> gt(p, dds::topics::kLockGrant, lq);
     dds::Reader<helimap_msg_LockGrant> gr(p, gt, lq);
-    const auto all = dds::Qos::reliableAll(std::chrono::milliseconds(5000));
+    const auto all = dds::profiles::delta();
     Pub<helimap_msg_MapDelta> delta(p, dds::topics::kMapDelta, all);
     dds::Topic<helimap_msg_DeltaAck> at(p, dds::topics::kDeltaAck, all);
     dds::Reader<helimap_msg_DeltaAck> ar(p, at, all);

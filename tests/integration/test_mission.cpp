@@ -205,7 +205,7 @@ TEST_CASE("arbiter: a holder SIGKILLed while holding -> the next requester gets 
   const uint64_t token = std::stoull(out.substr(out.find("granted token=") + 14));
   REQUIRE(token > 0);
   dds::Participant p(testing::testDomain());
-  const auto lq = dds::Qos::reliableAll(200ms);
+  const auto lq = dds::profiles::lock();
   dds::Topic<helimap_msg_LockRequest> rt(p, dds::topics::kLockRequest, lq);
   dds::Writer<helimap_msg_LockRequest> rw(p, rt, lq);
   dds::Topic<helimap_msg_LockGrant> gt(p, dds::topics::kLockGrant, lq);

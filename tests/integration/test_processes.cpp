@@ -82,7 +82,7 @@ TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publ
   Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "4",
            "--set", "sim.flight_plan=tests/data/hover.yaml"});
   dds::Participant p(testing::testDomain());
-  const auto q = dds::Qos::sensorStream(500ms, 1000ms);
+  const auto q = dds::profiles::scan();
   dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
   dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
   REQUIRE(r.waitForWriters(1, 10s));
@@ -129,8 +129,8 @@ TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the dead
   Child drv({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "5",
              "--set", "sim.flight_plan=tests/data/hover.yaml"});
   dds::Participant p(testing::testDomain());
-  dds::Topic<helimap_msg_LocalMapSnapshot> t(p, dds::topics::kLocalMap, dds::Qos::state(64, 1000ms, 2000ms));
-  dds::Reader<helimap_msg_LocalMapSnapshot> r(p, t, dds::Qos::state(64, 1000ms, 2000ms));
+  dds::Topic<helimap_msg_LocalMapSnapshot> t(p, dds::topics::kLocalMap, dds::profiles::snapshot());
+  dds::Reader<helimap_msg_LocalMapSnapshot> r(p, t, dds::profiles::snapshot());
   std::vector<std::chrono::steady_clock::time_point> arrivals;
   auto pump = [&](std::chrono::milliseconds d) {
     const auto end = std::chrono::steady_clock::now() + d;

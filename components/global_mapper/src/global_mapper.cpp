@@ -1,7 +1,6 @@
 #include "helimap/global_mapper/global_mapper.hpp"
 
 #include "helimap/core/map_codec.hpp"
-#include "helimap/local_mapper/local_mapper.hpp"
 #include "helimap/runtime/files.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
@@ -259,21 +258,21 @@ void GlobalMapper::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
   im.path = im.opt.map_file.empty() ? im.opt.state_dir + "/vehicle" + std::to_string(ctx_.vehicle_id) + ".hmap" : im.opt.map_file;
   im.load();
-  im.snap_topic = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, local_mapper::snapshotQos());
-  im.snap_reader = std::make_unique<dds::Reader<helimap_msg_LocalMapSnapshot>>(p, *im.snap_topic, local_mapper::snapshotQos());
-  const auto all = dds::Qos::reliableAll(std::chrono::milliseconds(5000));
+  im.snap_topic = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
+  im.snap_reader = std::make_unique<dds::Reader<helimap_msg_LocalMapSnapshot>>(p, *im.snap_topic, dds::profiles::snapshot());
+  const auto all = dds::profiles::delta();
   im.delta_topic = std::make_unique<dds::Topic<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
   im.delta_writer = std::make_unique<dds::Writer<helimap_msg_MapDelta>>(p, *im.delta_topic, all);
   im.ack_topic = std::make_unique<dds::Topic<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
   im.ack_reader = std::make_unique<dds::Reader<helimap_msg_DeltaAck>>(p, *im.ack_topic, all);
-  const auto lockq = dds::Qos::reliableAll(std::chrono::milliseconds(200));
+  const auto lockq = dds::profiles::lock();
   im.req_topic = std::make_unique<dds::Topic<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
   im.req_writer = std::make_unique<dds::Writer<helimap_msg_LockRequest>>(p, *im.req_topic, lockq);
   im.grant_topic = std::make_unique<dds::Topic<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
   im.grant_reader = std::make_unique<dds::Reader<helimap_msg_LockGrant>>(p, *im.grant_topic, lockq);
   im.rel_topic = std::make_unique<dds::Topic<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
   im.rel_writer = std::make_unique<dds::Writer<helimap_msg_LockRelease>>(p, *im.rel_topic, lockq);
-  const auto statq = dds::Qos::state(1, std::chrono::milliseconds(5000));
+  const auto statq = dds::profiles::stats();
   im.stats_topic = std::make_unique<dds::Topic<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
   im.stats_writer = std::make_unique<dds::Writer<helimap_msg_MapStats>>(p, *im.stats_topic, statq);
 

@@ -54,29 +54,23 @@ void LocalMapper::writeFrame() {
   }
 }
 
-dds::Qos snapshotQos() {
-  // state-like (transient-local) so a restarted global mapper gets the latest,
-  // deep enough that eviction snapshots are not overwritten under a short stall
-  return dds::Qos::state(64, std::chrono::milliseconds(1000), std::chrono::milliseconds(2000));
-}
-
 LocalMapper::LocalMapper(runtime::Context ctx, Options o)
     : Component(std::move(ctx)), opt_(std::move(o)), map_(opt_.local_map) {}
 
 void LocalMapper::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
-  const auto scan_qos = dds::Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000));
+  const auto scan_qos = dds::profiles::scan();
   scan_topic_ = std::make_unique<dds::Topic<helimap_msg_ScanBatch>>(p, dds::topics::kScanBatch, scan_qos);
   dds::Qos scan_rq = scan_qos;
   scan_rq.deadline(std::chrono::nanoseconds(DDS_INFINITY));
   scan_reader_ = std::make_unique<dds::Reader<helimap_msg_ScanBatch>>(p, *scan_topic_, scan_rq);
-  const auto nav_qos = dds::Qos::state(1, std::chrono::milliseconds(300));
+  const auto nav_qos = dds::profiles::nav();
   nav_topic_ = std::make_unique<dds::Topic<helimap_msg_NavState>>(p, dds::topics::kNavState, nav_qos);
-  dds::Qos nav_rq = dds::Qos::state(256, std::chrono::milliseconds(300));
+  dds::Qos nav_rq = dds::profiles::nav(256);
   nav_rq.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
   nav_reader_ = std::make_unique<dds::Reader<helimap_msg_NavState>>(p, *nav_topic_, nav_rq);
-  snap_topic_ = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, snapshotQos());
-  snap_writer_ = std::make_unique<dds::Writer<helimap_msg_LocalMapSnapshot>>(p, *snap_topic_, snapshotQos());
+  snap_topic_ = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
+  snap_writer_ = std::make_unique<dds::Writer<helimap_msg_LocalMapSnapshot>>(p, *snap_topic_, dds::profiles::snapshot());
 
   // Our own vehicle's nav source: a liveliness loss of its writer, or no pose
   // of ours for nav_deadline_ms (checked every 10 ms), stops integration. The

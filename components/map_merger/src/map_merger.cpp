@@ -349,22 +349,22 @@ void MapMerger::configure(dds::Executor& exec) {
     if (im.log && fresh) std::fprintf(im.log, "t_ns,event,vehicle,token,expiry_ns,detail\n");
     im.logLine("start", 0, im.arbiter.nextToken(), 0);
   }
-  const auto all = dds::Qos::reliableAll(std::chrono::milliseconds(5000));
+  const auto all = dds::profiles::delta();
   im.delta_topic = std::make_unique<dds::Topic<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
   im.delta_reader = std::make_unique<dds::Reader<helimap_msg_MapDelta>>(p, *im.delta_topic, all);
   im.ack_topic = std::make_unique<dds::Topic<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
   im.ack_writer = std::make_unique<dds::Writer<helimap_msg_DeltaAck>>(p, *im.ack_topic, all);
-  const auto lockq = dds::Qos::reliableAll(std::chrono::milliseconds(200));
+  const auto lockq = dds::profiles::lock();
   im.req_topic = std::make_unique<dds::Topic<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
   im.req_reader = std::make_unique<dds::Reader<helimap_msg_LockRequest>>(p, *im.req_topic, lockq);
   im.grant_topic = std::make_unique<dds::Topic<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
   im.grant_writer = std::make_unique<dds::Writer<helimap_msg_LockGrant>>(p, *im.grant_topic, lockq);
   im.rel_topic = std::make_unique<dds::Topic<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
   im.rel_reader = std::make_unique<dds::Reader<helimap_msg_LockRelease>>(p, *im.rel_topic, lockq);
-  const auto sdq = dds::Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000));
+  const auto sdq = dds::profiles::sharedDelta();
   im.sd_topic = std::make_unique<dds::Topic<helimap_msg_SharedMapDelta>>(p, dds::topics::kSharedMapDelta, sdq);
   im.sd_writer = std::make_unique<dds::Writer<helimap_msg_SharedMapDelta>>(p, *im.sd_topic, sdq);
-  const auto statq = dds::Qos::state(1, std::chrono::milliseconds(5000));
+  const auto statq = dds::profiles::stats();
   im.stats_topic = std::make_unique<dds::Topic<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
   im.stats_writer = std::make_unique<dds::Writer<helimap_msg_MapStats>>(p, *im.stats_topic, statq);
 

@@ -52,7 +52,7 @@ void NavSource::configure(dds::Executor& exec) {
       samples_.push_back(s);
     }
   }
-  const auto qos = dds::Qos::state(1, std::chrono::milliseconds(300));
+  const auto qos = dds::profiles::nav();
   dds::Qos wq = qos;
   wq.deadline(std::chrono::milliseconds(200));
   topic_ = std::make_unique<dds::Topic<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos);

@@ -409,7 +409,7 @@ void ScannerDriver::configure(dds::Executor& exec) {
   im.period_ns = static_cast<int64_t>(std::llround(1e9 / im.cal.sample_rate_hz));
   im.slots_per_batch = std::max<uint64_t>(1, static_cast<uint64_t>(std::llround(im.cal.sample_rate_hz / im.opt.batch_rate_hz)));
   im.filter = std::make_unique<core::ScanFilter>(im.cal, im.opt.filter);
-  const auto qos = dds::Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000));
+  const auto qos = dds::profiles::scan();
   im.topic = std::make_unique<dds::Topic<helimap_msg_ScanBatch>>(ctx_.participant, dds::topics::kScanBatch, qos);
   im.writer = std::make_unique<dds::Writer<helimap_msg_ScanBatch>>(ctx_.participant, *im.topic, qos);
   if (im.opt.source == Options::Source::kCapture) {

@@ -57,4 +57,23 @@ inline constexpr const char* kMapStats = "helimap/map_stats";
 inline constexpr const char* kDiagnostics = "helimap/diagnostics";
 }  // namespace topics
 
+// The QoS of each topic, defined once so that its writers and readers agree
+// (docs/architecture.md has the table and the reasons).
+namespace profiles {
+// ScanBatch: reliable keep-last 64, deadline 500 ms, liveliness 1 s.
+inline Qos scan() { return Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000)); }
+// NavState: transient-local depth 1, liveliness 300 ms (writers add a 200 ms deadline).
+inline Qos nav(int depth = 1) { return Qos::state(depth, std::chrono::milliseconds(300)); }
+// LocalMapSnapshot: transient-local depth 64, max_blocking 2 s.
+inline Qos snapshot() { return Qos::state(64, std::chrono::milliseconds(1000), std::chrono::milliseconds(2000)); }
+// MapDelta and DeltaAck: reliable keep-all, max_blocking 5 s.
+inline Qos delta() { return Qos::reliableAll(std::chrono::milliseconds(5000)); }
+// LockRequest, LockGrant, LockRelease: reliable keep-all, max_blocking 200 ms.
+inline Qos lock() { return Qos::reliableAll(std::chrono::milliseconds(200)); }
+// MapStats: transient-local depth 1.
+inline Qos stats() { return Qos::state(1, std::chrono::milliseconds(5000)); }
+// SharedMapDelta: transient-local depth 4, max_blocking 2 s.
+inline Qos sharedDelta() { return Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000)); }
+}  // namespace profiles
+
 }  // namespace helimap::dds

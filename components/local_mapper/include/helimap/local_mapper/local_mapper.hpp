@@ -74,7 +74,4 @@ class LocalMapper : public runtime::Component {
   std::unique_ptr<dds::Writer<helimap_msg_LocalMapSnapshot>> snap_writer_;
 };
 
-// QoS of the snapshot topic (shared with global_mapper).
-dds::Qos snapshotQos();
-
 }  // namespace helimap::local_mapper
