@@ -259,3 +259,22 @@ TEST_CASE("arbiter: a holder SIGSTOPped past its lease and resumed has its write
   CHECK(applied == 0);
   CHECK(rejected == 1);
 }
+
+TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the running processes", "[integration][mission][slow]") {
+  const std::string out = "/tmp/helimap_it_replay_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  Child cap({testing::binDir() + "/helimap-sim-capture", "--flight", "tests/data/flight1.yaml", "--nav-out",
+             out + "/recording/nav.csv", "--laser-out", out + "/recording/laser.txt"});
+  REQUIRE(cap.wait(60s) == 0);
+  Child l({testing::binDir() + "/helimap-launch", "config/missions/replay-1.yaml", "--out", out, "--no-post"});
+  const int st = l.wait(200s);
+  INFO(l.output().substr(l.output().size() > 3000 ? l.output().size() - 3000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  CHECK_THAT(l.output(), Catch::Contains("capture replayed"));
+  const core::KdTree v1 = tools::loadAnyMap(out + "/state/vehicle1.hmap");
+  size_t occ = 0;
+  v1.forEachLeaf([&](const core::Leaf& x) { occ += x.value > 0; });
+  CHECK(occ > 50);  // office_a's wall, seen from the recording
+  checkSharedEqualsMerge(out, {1});
+}

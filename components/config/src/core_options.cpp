@@ -81,7 +81,7 @@ void describe(Schema& s, core::ScanFilterOptions& o) {
   s.field("max_angle_step_counts", o.max_angle_step_counts, "largest plausible angle change per sample slot", {1, 255});
   s.field("range_spike_counts", o.range_spike_counts, "isolated range jumps beyond this are spikes", {1, 65535});
   s.field("reject_spikes", o.reject_spikes, "reject isolated range spikes");
-  s.field("max_pending", o.max_pending, "longest '!' run held back for angle interpolation", {1, 100000});
+  s.field("max_pending", o.max_pending, "'!' records held back for their right neighbour (latency bound)", {1, 100000});
 }
 
 void describe(Schema& s, core::NavNoise& o) {

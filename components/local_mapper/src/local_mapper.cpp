@@ -27,9 +27,12 @@ void describe(config::Schema& s, Options& o) {
 }
 
 void LocalMapper::deactivate() {
-  char b[160];
-  std::snprintf(b, sizeof b, "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches)",
-                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()));
+  char b[256];
+  std::snprintf(b, sizeof b,
+                "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches); "
+                "of which to arrival here: p50 %.1f ms, p99 %.1f ms",
+                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()),
+                arrival_us_.at(0.5) / 1000, arrival_us_.at(0.99) / 1000);
   ctx_.log.info(b);
 }
 
@@ -139,6 +142,7 @@ void LocalMapper::onScan() {
     for (const auto& s : p.samples) max_slot = std::max(max_slot, s.slot);
     p.last_stamp_ns = p.first_stamp_ns + static_cast<int64_t>(max_slot) * p.period_ns;
     p.received_ns = runtime::missionNowNs();
+    arrival_us_.add((p.received_ns - p.last_stamp_ns) * 1e-3);
     health_.in(p.samples.size());
     if (b.rejected) health_.reject("driver_rejected", b.rejected);
     pending_.push_back(std::move(p));

@@ -118,7 +118,8 @@ struct ScanFilterOptions {
   int max_angle_step_counts = 6;   // per sample slot; the sweep moves ~1 count/slot
   int range_spike_counts = 120;    // ~6.7 m: an isolated jump beyond this is a spike
   bool reject_spikes = true;
-  int max_pending = 1024;          // longest '!' run held back for interpolation
+  int max_pending = 25;            // '!' records held back for their right neighbour (25 = one batch, 50 ms);
+                                   // beyond, the sweep model and the left neighbour decide (bounded latency)
 };
 
 // Applies the plausibility checks and recovers the angle of '!' records from

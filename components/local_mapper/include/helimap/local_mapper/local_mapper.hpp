@@ -60,6 +60,7 @@ class LocalMapper : public runtime::Component {
   bool nav_lost_ = false;
   int frame_ = 0;
   runtime::Percentiles latency_us_;  // last sample's stamp -> integrated
+  runtime::Percentiles arrival_us_;  // last sample's stamp -> the batch arrived here
   void deactivate() override;
   void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
