@@ -22,11 +22,7 @@ dds_domainid_t domain() {
   return d ? static_cast<dds_domainid_t>(std::atoi(d)) : 0;
 }
 template <class T>
-struct Pub {
-  dds::Topic<T> t;
-  dds::Writer<T> w;
-  Pub(const dds::Participant& p, const char* name, const dds::Qos& q) : t(p, name, q), w(p, t, q) {}
-};
+using Pub = dds::Publication<T>;
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -53,7 +49,7 @@ int main(int argc, char** argv) {
     for (int n = 0; n < 600; ++n) {
       auto pub = [&](auto& w, auto m) {
         fill(st, m, v);
-        w.w.write(m);
+        w.write(m);
       };
       pub(a, helimap_msg_ScanBatch{});
       pub(b, helimap_msg_NavState{});
@@ -104,13 +100,13 @@ int main(int argc, char** argv) {
     Pub<helimap_msg_MapDelta> delta(p, dds::topics::kMapDelta, all);
     dds::Topic<helimap_msg_DeltaAck> at(p, dds::topics::kDeltaAck, all);
     dds::Reader<helimap_msg_DeltaAck> ar(p, at, all);
-    req.w.waitForReaders(1, 10s);
-    delta.w.waitForReaders(1, 10s);
+    req.waitForReaders(1, 10s);
+    delta.waitForReaders(1, 10s);
     helimap_msg_LockRequest r{};
     r.requester_id = v;
     r.request_id = 1;
     r.lease_ns = lease * 1000000LL;
-    req.w.write(r);
+    req.write(r);
     uint64_t token = 0;
     for (int k = 0; k < 1000 && !token; ++k) {
       gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
@@ -133,7 +129,7 @@ int main(int argc, char** argv) {
         d.base_version = 0;
         d.version = (1ULL << 32) | 10;
         d.seq = (1ULL << 32) | 1;
-        delta.w.write(d);
+        delta.write(d);
         int result = -1;
         for (int w = 0; w < 500 && result < 0; ++w) {
           ar.take([&](const helimap_msg_DeltaAck& a, const dds_sample_info_t&) {

@@ -58,20 +58,13 @@ struct GlobalMapper::Impl {
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
   dds::Executor* exec = nullptr;
 
-  std::unique_ptr<dds::Topic<helimap_msg_LocalMapSnapshot>> snap_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_LocalMapSnapshot>> snap_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_MapDelta>> delta_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_MapDelta>> delta_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_DeltaAck>> ack_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_DeltaAck>> ack_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_LockRequest>> req_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_LockRequest>> req_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_LockGrant>> grant_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_LockGrant>> grant_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_LockRelease>> rel_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_LockRelease>> rel_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_MapStats>> stats_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_MapStats>> stats_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_LocalMapSnapshot>> snap_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_MapDelta>> delta_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_DeltaAck>> ack_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_LockRequest>> req_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_LockGrant>> grant_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_LockRelease>> rel_writer;
+  std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
 
   Impl(runtime::Context& c, runtime::Health& h, Options o) : ctx(c), health(h), opt(std::move(o)), tree(opt.tree) {}
 
@@ -258,23 +251,16 @@ void GlobalMapper::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
   im.path = im.opt.map_file.empty() ? im.opt.state_dir + "/vehicle" + std::to_string(ctx_.vehicle_id) + ".hmap" : im.opt.map_file;
   im.load();
-  im.snap_topic = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
-  im.snap_reader = std::make_unique<dds::Reader<helimap_msg_LocalMapSnapshot>>(p, *im.snap_topic, dds::profiles::snapshot());
+  im.snap_reader = std::make_unique<dds::Subscription<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot(), dds::profiles::snapshot());
   const auto all = dds::profiles::delta();
-  im.delta_topic = std::make_unique<dds::Topic<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
-  im.delta_writer = std::make_unique<dds::Writer<helimap_msg_MapDelta>>(p, *im.delta_topic, all);
-  im.ack_topic = std::make_unique<dds::Topic<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
-  im.ack_reader = std::make_unique<dds::Reader<helimap_msg_DeltaAck>>(p, *im.ack_topic, all);
+  im.delta_writer = std::make_unique<dds::Publication<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
+  im.ack_reader = std::make_unique<dds::Subscription<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
   const auto lockq = dds::profiles::lock();
-  im.req_topic = std::make_unique<dds::Topic<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
-  im.req_writer = std::make_unique<dds::Writer<helimap_msg_LockRequest>>(p, *im.req_topic, lockq);
-  im.grant_topic = std::make_unique<dds::Topic<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
-  im.grant_reader = std::make_unique<dds::Reader<helimap_msg_LockGrant>>(p, *im.grant_topic, lockq);
-  im.rel_topic = std::make_unique<dds::Topic<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
-  im.rel_writer = std::make_unique<dds::Writer<helimap_msg_LockRelease>>(p, *im.rel_topic, lockq);
+  im.req_writer = std::make_unique<dds::Publication<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
+  im.grant_reader = std::make_unique<dds::Subscription<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
+  im.rel_writer = std::make_unique<dds::Publication<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
   const auto statq = dds::profiles::stats();
-  im.stats_topic = std::make_unique<dds::Topic<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
-  im.stats_writer = std::make_unique<dds::Writer<helimap_msg_MapStats>>(p, *im.stats_topic, statq);
+  im.stats_writer = std::make_unique<dds::Publication<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
 
   im.exec = &exec;
   exec.add(*im.snap_reader, {[this] { impl_->onSnapshot(); }, nullptr, nullptr});

@@ -108,20 +108,13 @@ struct MapMerger::Impl {
   runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
 
-  std::unique_ptr<dds::Topic<helimap_msg_MapDelta>> delta_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_MapDelta>> delta_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_DeltaAck>> ack_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_DeltaAck>> ack_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_LockRequest>> req_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_LockRequest>> req_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_LockGrant>> grant_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_LockGrant>> grant_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_LockRelease>> rel_topic;
-  std::unique_ptr<dds::Reader<helimap_msg_LockRelease>> rel_reader;
-  std::unique_ptr<dds::Topic<helimap_msg_SharedMapDelta>> sd_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_SharedMapDelta>> sd_writer;
-  std::unique_ptr<dds::Topic<helimap_msg_MapStats>> stats_topic;
-  std::unique_ptr<dds::Writer<helimap_msg_MapStats>> stats_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_MapDelta>> delta_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_DeltaAck>> ack_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_LockRequest>> req_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_LockGrant>> grant_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_LockRelease>> rel_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_SharedMapDelta>> sd_writer;
+  std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
 
   Impl(runtime::Context& c, runtime::Health& h, Options o)
       : ctx(c), health(h), opt(std::move(o)), shared(opt.tree, opt.tree),
@@ -350,23 +343,16 @@ void MapMerger::configure(dds::Executor& exec) {
     im.logLine("start", 0, im.arbiter.nextToken(), 0);
   }
   const auto all = dds::profiles::delta();
-  im.delta_topic = std::make_unique<dds::Topic<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
-  im.delta_reader = std::make_unique<dds::Reader<helimap_msg_MapDelta>>(p, *im.delta_topic, all);
-  im.ack_topic = std::make_unique<dds::Topic<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
-  im.ack_writer = std::make_unique<dds::Writer<helimap_msg_DeltaAck>>(p, *im.ack_topic, all);
+  im.delta_reader = std::make_unique<dds::Subscription<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
+  im.ack_writer = std::make_unique<dds::Publication<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
   const auto lockq = dds::profiles::lock();
-  im.req_topic = std::make_unique<dds::Topic<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
-  im.req_reader = std::make_unique<dds::Reader<helimap_msg_LockRequest>>(p, *im.req_topic, lockq);
-  im.grant_topic = std::make_unique<dds::Topic<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
-  im.grant_writer = std::make_unique<dds::Writer<helimap_msg_LockGrant>>(p, *im.grant_topic, lockq);
-  im.rel_topic = std::make_unique<dds::Topic<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
-  im.rel_reader = std::make_unique<dds::Reader<helimap_msg_LockRelease>>(p, *im.rel_topic, lockq);
+  im.req_reader = std::make_unique<dds::Subscription<helimap_msg_LockRequest>>(p, dds::topics::kLockRequest, lockq);
+  im.grant_writer = std::make_unique<dds::Publication<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
+  im.rel_reader = std::make_unique<dds::Subscription<helimap_msg_LockRelease>>(p, dds::topics::kLockRelease, lockq);
   const auto sdq = dds::profiles::sharedDelta();
-  im.sd_topic = std::make_unique<dds::Topic<helimap_msg_SharedMapDelta>>(p, dds::topics::kSharedMapDelta, sdq);
-  im.sd_writer = std::make_unique<dds::Writer<helimap_msg_SharedMapDelta>>(p, *im.sd_topic, sdq);
+  im.sd_writer = std::make_unique<dds::Publication<helimap_msg_SharedMapDelta>>(p, dds::topics::kSharedMapDelta, sdq);
   const auto statq = dds::profiles::stats();
-  im.stats_topic = std::make_unique<dds::Topic<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
-  im.stats_writer = std::make_unique<dds::Writer<helimap_msg_MapStats>>(p, *im.stats_topic, statq);
+  im.stats_writer = std::make_unique<dds::Publication<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
 
   exec.add(*im.req_reader, {[this] { impl_->onRequest(); }, nullptr, nullptr});
   exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});

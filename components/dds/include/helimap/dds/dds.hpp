@@ -198,6 +198,31 @@ class Reader : public Entity {
   }
 };
 
+namespace detail {
+template <class T>
+struct TopicHolder {
+  Topic<T> topic_;
+};
+}  // namespace detail
+
+// A topic with its writer (the topic is created first and deleted last).
+template <class T>
+class Publication : private detail::TopicHolder<T>, public Writer<T> {
+ public:
+  Publication(const Participant& p, const std::string& name, const Qos& topic_qos, const Qos& writer_qos)
+      : detail::TopicHolder<T>{Topic<T>(p, name, topic_qos)}, Writer<T>(p, this->topic_, writer_qos) {}
+  Publication(const Participant& p, const std::string& name, const Qos& qos) : Publication(p, name, qos, qos) {}
+};
+
+// A topic with its reader.
+template <class T>
+class Subscription : private detail::TopicHolder<T>, public Reader<T> {
+ public:
+  Subscription(const Participant& p, const std::string& name, const Qos& topic_qos, const Qos& reader_qos)
+      : detail::TopicHolder<T>{Topic<T>(p, name, topic_qos)}, Reader<T>(p, this->topic_, reader_qos) {}
+  Subscription(const Participant& p, const std::string& name, const Qos& qos) : Subscription(p, name, qos, qos) {}
+};
+
 // A single-threaded executor: dispatches reader events and periodic timers from
 // one waitset. requestStop() (any thread) wakes it; spin() then returns.
 class Executor {
