@@ -220,5 +220,42 @@ TEST_CASE("nodes are 16 bytes in an index pool, freed pairs are reused", "[unit]
   CHECK(t.nodeCount() == 1);
   t.addBox(box(0, 0, 0, 1, 1, 1), 5);
   CHECK(t.nodeCount() == nodes);
-  CHECK(t.memoryBytes() < 64 * 16 + 1024);
+  // the pool grows in chunks: never more than one chunk of slack
+  CHECK(t.memoryBytes() <= KdTree::NodePool::kChunk * sizeof(KdTree::Node) + 1024);
+  for (int i = 0; i < 5000; ++i) t.addBox(box(i % 64, (i / 64) % 64, 0, i % 64 + 1, (i / 64) % 64 + 1, 1), i % 7);
+  CHECK(t.memoryBytes() <= t.nodeCount() * sizeof(KdTree::Node) + 2 * KdTree::NodePool::kChunk * sizeof(KdTree::Node) + 4096);
+}
+
+TEST_CASE("compaction drops freed pairs and keeps the map, its versions and its changes", "[unit][kd_tree]") {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(0, 0, 0), Vec3(32, 32, 8)};
+  o.min_cell_size_m = 1;
+  KdTree t(o), ref(o);
+  std::mt19937 rng(8);
+  for (int i = 0; i < 3000; ++i) {
+    const double x = rng() % 32, y = rng() % 32, z = rng() % 8;
+    const int v = (i % 3) ? -400 : 900;
+    t.addBox({Vec3(x, y, z), Vec3(x + 1, y + 1, z + 1)}, v);
+    ref.addBox({Vec3(x, y, z), Vec3(x + 1, y + 1, z + 1)}, v);
+  }
+  t.addBox({Vec3(0, 0, 0), Vec3(32, 32, 8)}, -400);  // most of it merges away
+  ref.addBox({Vec3(0, 0, 0), Vec3(32, 32, 8)}, -400);
+  const size_t before = t.memoryBytes();
+  t.conglomerate();
+  ref.conglomerate();
+  const uint32_t v = t.version();
+  t.addBox({Vec3(3, 3, 3), Vec3(4, 4, 4)}, 1234);
+  ref.addBox({Vec3(3, 3, 3), Vec3(4, 4, 4)}, 1234);
+  t.compact();
+  CHECK(t.memoryBytes() < before);
+  CHECK(t.sameFunction(ref));
+  size_t changed = 0;
+  t.changedSince(v, [&](const Leaf& l) {
+    ++changed;
+    CHECK(l.box.contains(Vec3(3.5, 3.5, 3.5)));
+  });
+  CHECK(changed == 1);
+  // still usable after compaction
+  t.addBox({Vec3(10, 10, 2), Vec3(11, 11, 3)}, 77);
+  CHECK(t.leafAt(Vec3(10.5, 10.5, 2.5))->value == 77);
 }

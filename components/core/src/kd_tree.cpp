@@ -32,7 +32,7 @@ KdTree::KdTree(const KdTreeOptions& options) : opt_(options) {
 }
 
 size_t KdTree::memoryBytes() const {
-  return pool_.capacity() * sizeof(Node) + free_pairs_.capacity() * sizeof(uint32_t) + sizeof(*this);
+  return pool_.memoryBytes() + free_pairs_.capacity() * sizeof(uint32_t) + sizeof(*this);
 }
 
 Box KdTree::childBox(const Box& b, uint8_t axis, int which) {
@@ -53,9 +53,7 @@ uint32_t KdTree::allocPair() {
   }
   if (pool_.size() + 2 >= (size_t(1) << 31)) throw std::length_error("kd-tree: node pool full");
   const auto p = static_cast<uint32_t>(pool_.size());
-  // grow by 1/4 instead of doubling: the slack stays under a quarter of the tree
-  if (pool_.size() + 2 > pool_.capacity()) pool_.reserve(pool_.size() + 2 + pool_.size() / 4 + 64);
-  pool_.resize(pool_.size() + 2);
+  pool_.growBy(2);
   return p;
 }
 
@@ -247,7 +245,26 @@ size_t KdTree::conglomerate() {
   const size_t m = congl(root_, congl_version_);
   if (m == 0) --version_;  // nothing changed: no node carries the new version
   congl_version_ = version_;
+  if (free_pairs_.size() * 2 > pool_.size() / 8 && pool_.size() > 1024) compact();
   return m;
+}
+
+void KdTree::compact() {
+  NodePool out;
+  out.push_back(pool_[root_]);
+  // breadth-first copy: each node's children are copied as a pair and its
+  // child index rewritten to the new position
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (out[i].axis == kLeaf) continue;
+    const uint32_t c = out[i].child;
+    out[i].child = static_cast<uint32_t>(out.size());
+    out.push_back(pool_[c]);
+    out.push_back(pool_[c + 1]);
+  }
+  pool_.swap(out);
+  root_ = 0;
+  free_pairs_.clear();
+  free_pairs_.shrink_to_fit();
 }
 
 size_t KdTree::conglomerateFull() {
@@ -479,7 +496,6 @@ KdTree KdTree::fromSnapshot(const Snapshot& s) {
   t.grow_steps_ = s.grow_steps;
   t.version_ = std::max<uint32_t>(s.version, 1);
   t.pool_.clear();
-  t.pool_.reserve(s.preorder.size() + 1);
   t.pool_.push_back(Node{0, 0, t.version_, kLeaf, {0, 0, 0}});
   // Rebuild: a stack of node indices waiting for their content.
   std::vector<uint32_t> pending{0};

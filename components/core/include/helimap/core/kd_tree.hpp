@@ -26,7 +26,9 @@
 #include "helimap/core/geometry.hpp"
 
 #include <cstdint>
+#include <algorithm>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <span>
 #include <stdexcept>
@@ -86,6 +88,56 @@ class KdTree {
   static_assert(sizeof(Node) == 16, "node must stay 16 bytes");
   static constexpr uint8_t kLeaf = 3;
 
+  // The node pool: chunks of 4096 nodes (64 KiB), so growing never copies the
+  // tree and the slack is at most one chunk (a vector's doubling would waste
+  // up to half).
+  class NodePool {
+   public:
+    static constexpr size_t kChunkBits = 12, kChunk = size_t(1) << kChunkBits;
+    NodePool() = default;
+    NodePool(const NodePool& o) : size_(o.size_) {
+      for (const auto& c : o.chunks_) {
+        chunks_.push_back(std::make_unique<Node[]>(kChunk));
+        std::copy(c.get(), c.get() + kChunk, chunks_.back().get());
+      }
+    }
+    NodePool& operator=(const NodePool& o) {
+      if (this != &o) {
+        NodePool t(o);
+        swap(t);
+      }
+      return *this;
+    }
+    NodePool(NodePool&&) noexcept = default;
+    NodePool& operator=(NodePool&&) noexcept = default;
+    Node& operator[](size_t i) { return chunks_[i >> kChunkBits][i & (kChunk - 1)]; }
+    const Node& operator[](size_t i) const { return chunks_[i >> kChunkBits][i & (kChunk - 1)]; }
+    [[nodiscard]] size_t size() const { return size_; }
+    [[nodiscard]] size_t capacity() const { return chunks_.size() * kChunk; }
+    void push_back(const Node& n) {
+      if (size_ == capacity()) chunks_.push_back(std::make_unique<Node[]>(kChunk));
+      (*this)[size_++] = n;
+    }
+    void growBy(size_t n) {
+      for (size_t i = 0; i < n; ++i) push_back(Node{});
+    }
+    void clear() {
+      chunks_.clear();
+      size_ = 0;
+    }
+    void swap(NodePool& o) noexcept {
+      chunks_.swap(o.chunks_);
+      std::swap(size_, o.size_);
+    }
+    [[nodiscard]] size_t memoryBytes() const {
+      return capacity() * sizeof(Node) + chunks_.capacity() * sizeof(std::unique_ptr<Node[]>);
+    }
+
+   private:
+    std::vector<std::unique_ptr<Node[]>> chunks_;
+    size_t size_ = 0;
+  };
+
   explicit KdTree(const KdTreeOptions& options);
 
   // Adds (kAdd) or sets (kSet) `value` over `box` (appendix C.14). Returns false
@@ -98,6 +150,10 @@ class KdTree {
   size_t conglomerate();
   // Full pass, as the thesis does (for measurements).
   size_t conglomerateFull();
+  // Rebuilds the node pool without the freed pairs and gives the slack back
+  // (values and versions kept). conglomerate() calls it when more than an
+  // eighth of the pool is free.
+  void compact();
 
   // ---- queries (NED metres) ----
   // Leaf containing p; nullopt outside the root.
@@ -161,7 +217,7 @@ class KdTree {
   static Box childBox(const Box& b, uint8_t axis, int which);
 
   KdTreeOptions opt_;
-  std::vector<Node> pool_;
+  NodePool pool_;
   std::vector<uint32_t> free_pairs_;
   Box root_box_;
   uint32_t root_ = 0;
