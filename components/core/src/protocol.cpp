@@ -76,8 +76,7 @@ void AsciiParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& o
 }
 
 void AsciiParser::finish(std::vector<RawRecord>& out) {
-  if (len_ > 0 || overflow_) {
-    overflow_ = overflow_ || true;  // unterminated: never trusted
+  if (len_ > 0 || overflow_) {  // an unterminated last line is never trusted
     RawRecord r;
     r.index = index_++;
     r.kind = RawRecord::Kind::kRejected;
@@ -340,9 +339,6 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
   updatePhase(r);
   last_valid_ = r;
   have_last_ = true;
-  if (!have_prev_) {
-    // first sample: its own range seeds the neighbour test
-  }
   releaseUpTo(q_.size(), out);
   q_.push_back(r);
   held_ = true;

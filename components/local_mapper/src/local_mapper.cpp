@@ -203,8 +203,6 @@ bool LocalMapper::integrate(const Pending& p) {
   if (no_pose) health_.reject("no_pose", no_pose);
   if (samples.empty()) return false;
   evicted_.clear();
-  const double cs = opt_.local_map.cell_size_m;
-  (void)cs;
   map_.follow(samples.back().sensor_pose.position, [&](const core::Box& b, int32_t v, bool changed) {
     if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
     helimap_msg_MapBox mb{};

@@ -160,12 +160,12 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
       spec.name + (vehicle > 0 ? "." + std::to_string(vehicle) : std::string());
   Logger log(log_name, level);
   std::atomic<int> exit_code{0};
-  std::atomic<dds::Executor*> exec_ptr{nullptr};
-  std::atomic<bool> stop_early{false};
-  dds::installShutdownSignals([&](int sig) {
+  // static: the signal thread outlives this frame
+  static std::atomic<dds::Executor*> exec_ptr{nullptr};
+  static std::atomic<bool> stop_early{false};
+  dds::installShutdownSignals([](int) {
     stop_early = true;
     if (auto* e = exec_ptr.load()) e->requestStop();
-    (void)sig;
   });
   try {
     dds::Participant participant(domain < 0 ? 0 : static_cast<dds_domainid_t>(domain));

@@ -204,7 +204,6 @@ class KdTree {
   [[nodiscard]] bool sameFunction(const KdTree& other) const;
 
  private:
-  struct Frame;
   uint32_t allocPair();
   void freeSubtree(uint32_t n);
   uint8_t chooseSplit(const Box& b) const;
