@@ -9,6 +9,9 @@
 #include <iostream>
 #include <regex>
 
+#include <fcntl.h>
+#include <termios.h>
+
 using namespace helimap;
 using namespace std::chrono_literals;
 using testing::Child;
@@ -158,4 +161,106 @@ TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the dead
   pump(2000ms);
   CHECK(arrivals.size() > 10);  // resumed: about 20 per second
   CHECK_THAT(lm.output(), Catch::Contains("integration stopped") && Catch::Contains("integration resumed"));
+}
+
+namespace {
+// A pseudo-terminal the test writes PIC ASCII into; `link` points at its slave.
+struct Pty {
+  int master = -1;
+  std::string slave;
+  explicit Pty(const std::string& link) {
+    master = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);  // the driver (a child) must not hold it
+    grantpt(master);
+    unlockpt(master);
+    slave = ptsname(master);
+    termios t{};
+    tcgetattr(master, &t);
+    cfmakeraw(&t);
+    tcsetattr(master, TCSANOW, &t);
+    ::unlink(link.c_str());
+    REQUIRE(::symlink(slave.c_str(), link.c_str()) == 0);
+  }
+  ~Pty() { close(); }
+  void close() {
+    if (master >= 0) ::close(master);
+    master = -1;
+  }
+  void write(const std::string& s) const {
+    size_t off = 0;
+    while (off < s.size()) {
+      const ssize_t n = ::write(master, s.data() + off, s.size() - off);
+      if (n > 0) off += static_cast<size_t>(n);
+      else std::this_thread::sleep_for(1ms);
+    }
+  }
+};
+
+std::string asciiSweep(int from, int n) {
+  std::string s;
+  for (int i = from; i < from + n; ++i) {
+    const int a = i % 500 < 250 ? (i % 500) : 500 - (i % 500);  // a triangle over counts 0..250
+    char line[16];
+    std::snprintf(line, sizeof line, "%02X %03X\n", a, 200 + (i % 7));
+    s += line;
+  }
+  return s;
+}
+}  // namespace
+
+TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it disappears", "[integration][driver]") {
+  const std::string link = "/tmp/helimap_it_tty_" + std::to_string(::getpid());
+  auto pty = std::make_unique<Pty>(link);
+  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "6", "--set",
+           "source=serial", "--set", "device=" + link, "--set", "reopen_interval_s=0.1"});
+  dds::Participant p(testing::testDomain());
+  const auto q = dds::profiles::scan();
+  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
+  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  REQUIRE(r.waitForWriters(1, 10s));
+  REQUIRE(d.waitFor("reading " + link, 10s));
+  size_t samples = 0;
+  auto pump = [&](std::chrono::milliseconds dur) {
+    const auto end = std::chrono::steady_clock::now() + dur;
+    while (std::chrono::steady_clock::now() < end) {
+      r.take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+        if (b.vehicle_id == 6) samples += b.samples._length;
+      });
+      std::this_thread::sleep_for(10ms);
+    }
+  };
+  for (int k = 0; k < 10; ++k) {
+    pty->write(asciiSweep(k * 50, 50));
+    pump(100ms);
+  }
+  pump(300ms);
+  const size_t first = samples;
+  CHECK(first >= 400);  // 500 written; the last partial batch may still be held
+  // the device goes away (a USB unplug): the driver notices and retries
+  pty->close();
+  REQUIRE(d.waitFor("closed; reopening", 5s));
+  pty = std::make_unique<Pty>(link);  // it comes back (at a new /dev/pts number behind the same path)
+  REQUIRE(dds::waitFor([&] { return d.output().find("reading " + link) != d.output().rfind("reading " + link); }, 10s));
+  for (int k = 0; k < 10; ++k) {
+    pty->write(asciiSweep(1000 + k * 50, 50));
+    pump(100ms);
+  }
+  pump(300ms);
+  CHECK(samples - first >= 400);
+  // corrupt bytes on the line are rejected and counted in the driver's diagnostics
+  dds::Topic<helimap_msg_Diagnostics> dt(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+  dds::Reader<helimap_msg_Diagnostics> dr(p, dt, dds::Qos::diagnostics());
+  pty->write("3A 1F2\nZZ QQQ\n" + asciiSweep(2000, 50));
+  uint64_t bad = 0;
+  CHECK(dds::waitFor([&] {
+    pump(50ms);
+    dr.take([&](const helimap_msg_Diagnostics& x, const dds_sample_info_t&) {
+      if (x.vehicle_id != 6 || std::string(x.component) != "scanner_driver") return;
+      for (uint32_t i = 0; i < x.rejected._length; ++i)
+        if (std::string(x.rejected._buffer[i].name) == "bad_line") bad = x.rejected._buffer[i].value;
+    });
+    return bad >= 1;
+  }, 5s));
+  CHECK(bad == 1);  // exactly the one garbage line
+  d.stop();
+  ::unlink(link.c_str());
 }
