@@ -278,3 +278,80 @@ TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the 
   CHECK(occ > 50);  // office_a's wall, seen from the recording
   checkSharedEqualsMerge(out, {1});
 }
+
+namespace {
+int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
+// Unicast discovery: every host, this one included, is a peer (processes on the
+// same host find each other through their own address).
+std::string cyclone(const std::string& iface, const std::string& self, const std::string& peer) {
+  return "<?xml version=\"1.0\" encoding=\"UTF-8\"?><CycloneDDS xmlns=\"https://cdds.io/config\"><Domain id=\"any\">"
+         "<General><Interfaces><NetworkInterface name=\"" + iface + "\"/></Interfaces><AllowMulticast>false</AllowMulticast>"
+         "<MaxMessageSize>65500B</MaxMessageSize></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+         "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers><Peer address=\"" + self + "\"/><Peer address=\"" + peer +
+         "\"/></Peers></Discovery>"
+         "</Domain></CycloneDDS>";
+}
+}  // namespace
+
+TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger", "[integration][mission][netns][slow]") {
+  if (::geteuid() != 0 || sh("ip netns list") != 0) {
+    WARN("needs root and iproute2 (ip netns): not run here");
+    return;
+  }
+  const std::string id = std::to_string(::getpid() % 100000);
+  const std::string a = "hmA" + id, b = "hmB" + id, va = "hva" + id, vb = "hvb" + id;
+  REQUIRE(sh("ip netns add " + a) == 0);
+  REQUIRE(sh("ip netns add " + b) == 0);
+  struct Cleanup {
+    std::string a, b;
+    ~Cleanup() {
+      sh("ip netns del " + a);
+      sh("ip netns del " + b);
+    }
+  } cleanup{a, b};
+  // the project's own test hosts: addresses that exist only inside these namespaces
+  REQUIRE(sh("ip link add " + va + " type veth peer name " + vb) == 0);
+  REQUIRE(sh("ip link set " + va + " netns " + a) == 0);
+  REQUIRE(sh("ip link set " + vb + " netns " + b) == 0);
+  REQUIRE(sh("ip netns exec " + a + " ip addr add 10.213.0.1/24 dev " + va) == 0);
+  REQUIRE(sh("ip netns exec " + b + " ip addr add 10.213.0.2/24 dev " + vb) == 0);
+  for (const auto& [ns, dev] : {std::pair{a, va}, std::pair{b, vb}}) {
+    REQUIRE(sh("ip netns exec " + ns + " ip link set lo up") == 0);
+    REQUIRE(sh("ip netns exec " + ns + " ip link set " + dev + " up") == 0);
+  }
+  const std::string xa = testing::writeFile("host_a.xml", cyclone(va, "10.213.0.1", "10.213.0.2"));
+  const std::string xb = testing::writeFile("host_b.xml", cyclone(vb, "10.213.0.2", "10.213.0.1"));
+  const std::string state = "/tmp/helimap_it_2hosts_" + id;
+  fs::remove_all(state);
+  const std::string epoch = std::to_string(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                               std::chrono::system_clock::now().time_since_epoch()).count() + 500'000'000LL);
+  const std::string ip = fs::exists("/usr/sbin/ip") ? "/usr/sbin/ip" : (fs::exists("/sbin/ip") ? "/sbin/ip" : "/bin/ip");
+  auto on = [&](const std::string& ns, const std::string& xml, std::vector<std::string> argv) {
+    std::vector<std::string> full{ip, "netns", "exec", ns};
+    full.insert(full.end(), argv.begin(), argv.end());
+    return std::make_unique<Child>(full, std::vector<std::pair<std::string, std::string>>{
+                                             {"CYCLONEDDS_URI", "file://" + xml}, {"HELIMAP_MISSION_EPOCH_NS", epoch}});
+  };
+  const std::string bin = testing::binDir();
+  auto merger = on(b, xb, {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
+  auto gm = on(a, xa, {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
+                       "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
+  auto lm = on(a, xa, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
+  auto nav = on(a, xa, {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
+                        "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
+  auto drv = on(a, xa, {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1", "--set",
+                        "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
+  REQUIRE(nav->wait(120s) == 0);  // the flight is over
+  REQUIRE(drv->wait(20s) == 0);
+  CHECK(lm->stop() == 0);
+  CHECK(gm->stop() == 0);  // its final delta crosses the veth before it exits
+  CHECK_THAT(gm->output(), Catch::Contains("final delta acknowledged"));
+  CHECK(merger->stop() == 0);
+  const core::KdTree v = tools::loadAnyMap(state + "/vehicle/vehicle1.hmap");
+  const core::KdTree s = tools::loadAnyMap(state + "/site/shared.hmap");
+  size_t occ = 0;
+  v.forEachLeaf([&](const core::Leaf& l) { occ += l.value > 0; });
+  INFO("local mapper: " << lm->output().substr(0, 3000) << "\ndriver: " << drv->output().substr(0, 2000));
+  CHECK(occ > 10);
+  CHECK(s.sameFunction(core::mergeOf({&v}, s.options())));
+}
