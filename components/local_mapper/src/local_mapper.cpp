@@ -63,17 +63,14 @@ LocalMapper::LocalMapper(runtime::Context ctx, Options o)
 void LocalMapper::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
   const auto scan_qos = dds::profiles::scan();
-  scan_topic_ = std::make_unique<dds::Topic<helimap_msg_ScanBatch>>(p, dds::topics::kScanBatch, scan_qos);
   dds::Qos scan_rq = scan_qos;
   scan_rq.deadline(std::chrono::nanoseconds(DDS_INFINITY));
-  scan_reader_ = std::make_unique<dds::Reader<helimap_msg_ScanBatch>>(p, *scan_topic_, scan_rq);
+  scan_reader_ = std::make_unique<dds::Subscription<helimap_msg_ScanBatch>>(p, dds::topics::kScanBatch, scan_qos, scan_rq);
   const auto nav_qos = dds::profiles::nav();
-  nav_topic_ = std::make_unique<dds::Topic<helimap_msg_NavState>>(p, dds::topics::kNavState, nav_qos);
   dds::Qos nav_rq = dds::profiles::nav(256);
   nav_rq.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
-  nav_reader_ = std::make_unique<dds::Reader<helimap_msg_NavState>>(p, *nav_topic_, nav_rq);
-  snap_topic_ = std::make_unique<dds::Topic<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
-  snap_writer_ = std::make_unique<dds::Writer<helimap_msg_LocalMapSnapshot>>(p, *snap_topic_, dds::profiles::snapshot());
+  nav_reader_ = std::make_unique<dds::Subscription<helimap_msg_NavState>>(p, dds::topics::kNavState, nav_qos, nav_rq);
+  snap_writer_ = std::make_unique<dds::Publication<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
 
   // Our own vehicle's nav source: a liveliness loss of its writer, or no pose
   // of ours for nav_deadline_ms (checked every 10 ms), stops integration. The

@@ -55,8 +55,7 @@ void NavSource::configure(dds::Executor& exec) {
   const auto qos = dds::profiles::nav();
   dds::Qos wq = qos;
   wq.deadline(std::chrono::milliseconds(200));
-  topic_ = std::make_unique<dds::Topic<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos);
-  writer_ = std::make_unique<dds::Writer<helimap_msg_NavState>>(ctx_.participant, *topic_, wq);
+  writer_ = std::make_unique<dds::Publication<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos, wq);
   exec.every(std::chrono::milliseconds(opt_.paced ? 5 : 1), [this] { tick(); });
 }
 

@@ -179,9 +179,7 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
     auto comp = spec.make(ctx);
     comp->configure(exec);
 
-    dds::Topic<helimap_msg_Diagnostics> diag_topic(participant, dds::topics::kDiagnostics,
-                                                  dds::Qos::diagnostics());
-    dds::Writer<helimap_msg_Diagnostics> diag_writer(participant, diag_topic, dds::Qos::diagnostics());
+    dds::Publication<helimap_msg_Diagnostics> diag_writer(participant, dds::topics::kDiagnostics, dds::Qos::diagnostics());
     std::vector<helimap_msg_Counter> rej, cnt;
     auto publish_diag = [&] {
       helimap_msg_Diagnostics d{};

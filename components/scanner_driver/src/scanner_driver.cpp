@@ -84,8 +84,7 @@ struct ScannerDriver::Impl {
   runtime::Health& health;
   Options opt;
   core::LaserCalibration cal;
-  std::unique_ptr<dds::Topic<helimap_msg_ScanBatch>> topic;
-  std::unique_ptr<dds::Writer<helimap_msg_ScanBatch>> writer;
+  std::unique_ptr<dds::Publication<helimap_msg_ScanBatch>> writer;
   core::AsciiParser ascii;
   core::BinaryParser binary;
   std::unique_ptr<core::ScanFilter> filter;
@@ -410,8 +409,7 @@ void ScannerDriver::configure(dds::Executor& exec) {
   im.slots_per_batch = std::max<uint64_t>(1, static_cast<uint64_t>(std::llround(im.cal.sample_rate_hz / im.opt.batch_rate_hz)));
   im.filter = std::make_unique<core::ScanFilter>(im.cal, im.opt.filter);
   const auto qos = dds::profiles::scan();
-  im.topic = std::make_unique<dds::Topic<helimap_msg_ScanBatch>>(ctx_.participant, dds::topics::kScanBatch, qos);
-  im.writer = std::make_unique<dds::Writer<helimap_msg_ScanBatch>>(ctx_.participant, *im.topic, qos);
+  im.writer = std::make_unique<dds::Publication<helimap_msg_ScanBatch>>(ctx_.participant, dds::topics::kScanBatch, qos);
   if (im.opt.source == Options::Source::kCapture) {
     im.capture.open(im.opt.capture_file, std::ios::binary);
     if (!im.capture) throw config::ConfigError("scanner_driver: cannot open capture_file '" + im.opt.capture_file + "'");

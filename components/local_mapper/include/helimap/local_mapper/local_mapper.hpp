@@ -67,12 +67,9 @@ class LocalMapper : public runtime::Component {
   std::chrono::steady_clock::time_point last_nav_{};
   uint64_t updates_ = 0, snap_seq_ = 0;
   std::vector<helimap_msg_MapBox> evicted_;
-  std::unique_ptr<dds::Topic<helimap_msg_ScanBatch>> scan_topic_;
-  std::unique_ptr<dds::Reader<helimap_msg_ScanBatch>> scan_reader_;
-  std::unique_ptr<dds::Topic<helimap_msg_NavState>> nav_topic_;
-  std::unique_ptr<dds::Reader<helimap_msg_NavState>> nav_reader_;
-  std::unique_ptr<dds::Topic<helimap_msg_LocalMapSnapshot>> snap_topic_;
-  std::unique_ptr<dds::Writer<helimap_msg_LocalMapSnapshot>> snap_writer_;
+  std::unique_ptr<dds::Subscription<helimap_msg_ScanBatch>> scan_reader_;
+  std::unique_ptr<dds::Subscription<helimap_msg_NavState>> nav_reader_;
+  std::unique_ptr<dds::Publication<helimap_msg_LocalMapSnapshot>> snap_writer_;
 };
 
 }  // namespace helimap::local_mapper

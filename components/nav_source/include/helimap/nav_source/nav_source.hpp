@@ -47,8 +47,7 @@ class NavSource : public runtime::Component {
   bool have_last_ = false;
   core::NavSample last_{};
   int64_t end_seen_ns_ = -1;
-  std::unique_ptr<dds::Topic<helimap_msg_NavState>> topic_;
-  std::unique_ptr<dds::Writer<helimap_msg_NavState>> writer_;
+  std::unique_ptr<dds::Publication<helimap_msg_NavState>> writer_;
 };
 
 }  // namespace helimap::nav_source
