@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-# idlc emits C99: the project must enable C as well as C++ (DDS_NOTES.md).
+# idlc emits C99: the project must enable C as well as C++ (docs/dds.md).
 project(helimap VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -23,7 +23,11 @@ find_package(Threads REQUIRED)
 option(HELIMAP_BUILD_TESTS "Build the tests" ON)
 option(HELIMAP_BUILD_BENCH "Build helimap-bench (needs liboctomap-dev)" ON)
 
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(HelimapLayers)
+
 add_subdirectory(idl)
+add_subdirectory(libs)
 add_subdirectory(components)
 add_subdirectory(apps)
 
@@ -33,3 +37,13 @@ if(HELIMAP_BUILD_TESTS)
   include(Catch)
   add_subdirectory(tests)
 endif()
+
+# A file of extra CMake read before the layering check (the layering test uses
+# it to add an upward link and expects the configure to fail).
+set(HELIMAP_EXTRA_CMAKE "" CACHE FILEPATH "extra CMake file included before the layering check")
+if(HELIMAP_EXTRA_CMAKE)
+  include(${HELIMAP_EXTRA_CMAKE})
+endif()
+helimap_check_layers()
+
+include(HelimapInstall)

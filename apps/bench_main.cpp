@@ -5,6 +5,8 @@
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
 #include "helimap/core/rangefinder.hpp"
+#include "helimap/core/delta_client.hpp"
+#include "helimap/core/pipeline.hpp"
 #include "helimap/core/shared_map.hpp"
 
 #include <octomap/OcTree.h>
@@ -251,39 +253,30 @@ void caseGlobal(const std::vector<Batch>& bs, double res, int32_t set_tolerance)
       o.rule = UpdateRule::kThesis;
       o.traversal = Traversal::kBresenham;
     }
-    LocalMap m(o);
     KdTreeOptions k;
     k.initial_box = {Vec3(-128, -128, -32), Vec3(128, 128, 32)};
     k.min_cell_size_m = res;
     k.add_mode = mode;
     k.merge_tolerance = mode == AddMode::kAdd ? 3 : set_tolerance;
     k.merge_across_sign = mode == AddMode::kAdd;
-    KdTree t(k);
-    double global_s = 0;
-    size_t boxes = 0, updates = 0;
-    std::vector<std::pair<Box, int32_t>> ev;
+    // the flying pipeline (core::VehicleMapper): a window every 4 batches plus the evicted cells
+    LocalStageOptions ls;
+    ls.local_map = o;
+    ls.update_rate = 4;
+    ls.snapshot_changed_only = mode == AddMode::kSet;
+    GlobalStageOptions gs;
+    gs.tree = k;
+    VehicleMapper vm(ls, gs);
+    std::vector<WorldRay> rays;
     for (size_t i = 0; i < bs.size(); ++i) {
-      ev.clear();
-      m.follow(bs[i].rays.back().origin, [&](const Box& b, int32_t v, bool changed) {
-        if (changed) ev.emplace_back(b, v);
-      });
-      m.beginBatch();
-      for (const auto& ray : bs[i].rays) m.insertSegment(ray.origin, ray.end, ray.hit);
-      m.endBatch();
-      const auto t0 = Clock::now();
-      if (mode == AddMode::kSet)
-        for (const auto& [b, v] : ev) t.addBox(b, v);
-      if (i % 4 == 3) {
-        for (const auto& cb : m.conglomerate(0, true, mode == AddMode::kSet)) {
-          t.addBox(m.toWorld(cb), cb.value);
-          ++boxes;
-        }
-        m.clearChanged();
-        t.conglomerate();
-        ++updates;
-      }
-      global_s += seconds(t0);
+      rays.clear();
+      for (const auto& r : bs[i].rays) rays.push_back({r.origin, r.end, r.hit});
+      vm.integrateRays(rays, bs[i].rays.back().origin);
     }
+    const KdTree& t = vm.tree();
+    const double global_s = vm.global().stats().cpu_s;
+    const size_t boxes = vm.global().stats().boxes;
+    const size_t updates = vm.global().stats().windows;
     size_t om_mem = 0, om_nodes = 0;
     runOctoRays(bs, res, om_mem, om_nodes);
     const size_t n = countRays(bs);
@@ -308,44 +301,51 @@ void caseMerger(const std::vector<Batch>& bs, double res) {
   o.cell_size_m = res;
   o.desired_offset_m = Vec3(20, 20, 3);
   o.max_deviation_m = 1.0;
-  LocalMap m(o);
   KdTreeOptions k;
   k.initial_box = {Vec3(-128, -128, -32), Vec3(128, 128, 32)};
   k.min_cell_size_m = res;
   k.add_mode = AddMode::kSet;
   k.merge_tolerance = 1600;
   k.merge_across_sign = false;
-  KdTree t(k);
+  LocalStageOptions ls;
+  ls.local_map = o;
+  GlobalStageOptions gs;
+  gs.tree = k;
+  VehicleMapper vm(ls, gs);
   KdTreeOptions sk = k;
   sk.merge_tolerance = 0;
   sk.merge_across_sign = true;
   SharedMap shared(sk, sk);
-  uint32_t acked = 0;
+  LockArbiter arbiter;
+  DeltaClient client({}, 1);
   double merger_s = 0;
   size_t deltas = 0, leaves = 0;
+  std::vector<WorldRay> rays;
+  std::vector<DeltaLeaf> d;
+  int64_t now = 0;
   for (size_t i = 0; i < bs.size(); ++i) {
-    m.follow(bs[i].rays.back().origin, [&](const Box& b, int32_t v, bool changed) {
-      if (changed) t.addBox(b, v);
-    });
-    m.beginBatch();
-    for (const auto& ray : bs[i].rays) m.insertSegment(ray.origin, ray.end, ray.hit);
-    m.endBatch();
-    if (i % 4 == 3) {
-      for (const auto& cb : m.conglomerate(0, true, true)) t.addBox(m.toWorld(cb), cb.value);
-      m.clearChanged();
-      t.conglomerate();
-    }
-    if (i % 20 == 19) {  // one delta per second
-      std::vector<DeltaLeaf> d;
-      t.changedSince(acked, [&](const Leaf& l) { d.push_back({l.box, l.value}); });
-      const auto t0 = Clock::now();
-      shared.apply(1, acked ? ((1ULL << 32) | acked) : 0, (1ULL << 32) | t.version(), d);
-      shared.conglomerate();
-      merger_s += seconds(t0);
-      acked = t.version();
-      ++deltas;
-      leaves += d.size();
-    }
+    rays.clear();
+    for (const auto& r : bs[i].rays) rays.push_back({r.origin, r.end, r.hit});
+    vm.integrateRays(rays, bs[i].rays.back().origin);
+    now += 50'000'000;
+    if (i % 20 != 19) continue;  // one delta per second, through the real protocol (no DDS)
+    const MapVersion cur{1, vm.tree().version()};
+    const auto req = client.tick(now, cur);
+    if (!req.request) continue;
+    const auto ev = arbiter.request(1, req.request->request_id, req.request->lease_ns, false, 0, now);
+    if (ev.empty() || ev[0].kind != LockEvent::Kind::kGranted) continue;
+    const auto sent = client.onGrant({GrantStatus::kGranted, ev[0].request_id, ev[0].token}, now, cur);
+    if (!sent.delta) continue;
+    d.clear();
+    vm.tree().changedSince(sent.delta->since_tree, [&](const Leaf& l) { d.push_back({l.box, l.value}); });
+    const auto t0 = Clock::now();
+    const auto ack = applyDelta(arbiter, shared, {1, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, d}, now);
+    shared.conglomerate();
+    merger_s += seconds(t0);
+    const auto rel = client.onAck({sent.delta->seq, ack.result, ack.applied_version}, now);
+    if (rel.release) arbiter.release(1, rel.release->token, now);
+    ++deltas;
+    leaves += d.size();
   }
   const double mission = countRays(bs) / 500.0;
   const double per_vehicle = merger_s / mission;  // merger CPU seconds per mission second

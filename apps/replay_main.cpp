@@ -3,8 +3,8 @@
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/replay/replay.hpp"
-#include "helimap/runtime/files.hpp"
-#include "helimap/tools/tools.hpp"
+#include "helimap/io/files.hpp"
+#include "helimap/io/map_files.hpp"
 
 #include <unistd.h>
 
@@ -105,8 +105,8 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     });
     if (tty) std::printf("\n");
-    tools::writeMapCsvFile(tree, csv, include_free);
-    if (!save.empty()) runtime::atomicWriteFile(save, core::encodeMap(tree, "source=helimap-replay\n"));
+    io::writeMapCsvFile(tree, csv, include_free);
+    if (!save.empty()) io::atomicWriteFile(save, core::encodeMap(tree, "source=helimap-replay\n"));
     std::printf("replay: %s + %s\n", nav.c_str(), laser.c_str());
     std::printf("  nav rows: %llu used, %llu rejected\n", (unsigned long long)s.nav_rows, (unsigned long long)s.nav_rejected);
     for (const auto& e : s.nav_errors) std::printf("    %s\n", e.c_str());

@@ -1,7 +1,7 @@
 // helimap-sim-capture: records a simulated mission as nav.csv + laser capture.
 #include "helimap/config/core_options.hpp"
 #include "helimap/replay/capture.hpp"
-#include "helimap/runtime/files.hpp"
+#include "helimap/io/files.hpp"
 
 #include <iostream>
 
@@ -53,8 +53,8 @@ int main(int argc, char** argv) {
     const auto w = config::loadWorld(world);
     model.cal = config::loadCalibration(calib);
     const auto c = replay::simulateCapture(f.plan, f.noise, w, model, binary);
-    runtime::atomicWriteFile(nav_out, c.nav_csv);
-    runtime::atomicWriteFile(laser_out, c.laser);
+    io::atomicWriteFile(nav_out, c.nav_csv);
+    io::atomicWriteFile(laser_out, c.laser);
     std::cout << "wrote " << nav_out << " (" << c.truth.size() << " poses) and " << laser_out << " (" << c.samples.size()
               << " samples, " << c.samples.size() / model.cal.sample_rate_hz << " s)\n";
   } catch (const std::exception& e) {

@@ -8,14 +8,26 @@ add_executable(helimap_unit_tests
   unit/test_simulation.cpp
   unit/test_geometry.cpp
   unit/test_planner.cpp
-  unit/test_lock_arbiter.cpp)
+  unit/test_lock_arbiter.cpp
+  unit/test_delta_client.cpp
+  unit/test_pipeline.cpp)
 target_link_libraries(helimap_unit_tests PRIVATE helimap_core Catch2::Catch2WithMain)
+helimap_layer(helimap_unit_tests test)
 target_compile_options(helimap_unit_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_unit_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The launcher's mission plan (no processes started).
+add_executable(helimap_launch_tests unit/test_launch.cpp)
+target_link_libraries(helimap_launch_tests PRIVATE helimap_launch Catch2::Catch2WithMain)
+target_compile_options(helimap_launch_tests PRIVATE ${HELIMAP_WARNINGS})
+target_compile_definitions(helimap_launch_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+helimap_layer(helimap_launch_tests test)
+catch_discover_tests(helimap_launch_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
-target_link_libraries(helimap_config_tests PRIVATE helimap_config Catch2::Catch2WithMain)
+target_link_libraries(helimap_config_tests PRIVATE helimap_options Catch2::Catch2WithMain)
+helimap_layer(helimap_config_tests test)
 target_compile_options(helimap_config_tests PRIVATE ${HELIMAP_WARNINGS})
 target_compile_definitions(helimap_config_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(helimap_config_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
@@ -26,7 +38,8 @@ add_subdirectory(integration)
 find_package(octomap REQUIRED)
 add_executable(helimap_accuracy_tests accuracy/test_accuracy.cpp)
 target_include_directories(helimap_accuracy_tests SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(helimap_accuracy_tests PRIVATE helimap_replay helimap_config ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+target_link_libraries(helimap_accuracy_tests PRIVATE helimap_replay helimap_options ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+helimap_layer(helimap_accuracy_tests test)
 target_compile_definitions(helimap_accuracy_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(helimap_accuracy_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_accuracy_tests TEST_PREFIX "accuracy: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS "accuracy;slow")
@@ -34,7 +47,8 @@ catch_discover_tests(helimap_accuracy_tests TEST_PREFIX "accuracy: " EXTRA_ARGS 
 # Tools: helimap-mapctl and the interchange formats (liboctomap for .bt checks).
 add_executable(helimap_tools_tests tools/test_mapctl.cpp)
 target_include_directories(helimap_tools_tests SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(helimap_tools_tests PRIVATE helimap_tools ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+target_link_libraries(helimap_tools_tests PRIVATE helimap_interchange helimap_io ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
+helimap_layer(helimap_tools_tests test)
 target_compile_definitions(helimap_tools_tests PRIVATE HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 target_compile_options(helimap_tools_tests PRIVATE ${HELIMAP_WARNINGS})
 add_dependencies(helimap_tools_tests helimap-mapctl)

@@ -10,8 +10,6 @@ dds: config/dds/loopback.xml
 out_dir: out
 restart: {max_restarts: 2, backoff_s: 0.5, backoff_max_s: 2.0}
 drain_s: 3.0
-pictures:
-  world: config/worlds/urban.yaml
 site:
   - name: map_merger
     exe: helimap-map-merger

@@ -10,9 +10,6 @@ restart: {max_restarts: 3, backoff_s: 0.5, backoff_max_s: 4.0}
 drain_s: 3.0
 stop_timeout_s: 15
 max_duration_s: 600
-pictures:
-  world: config/worlds/urban.yaml
-  flights: "config/flights/heli{vehicle}.yaml"
 site:
   - name: map_merger
     exe: helimap-map-merger

@@ -5,9 +5,6 @@ restart: {max_restarts: 3, backoff_s: 0.3, backoff_max_s: 1.0}
 drain_s: 2.0
 stop_timeout_s: 15
 max_duration_s: 240
-pictures:
-  world: config/worlds/urban.yaml
-  flights: "tests/data/flight{vehicle}.yaml"
 site:
   - name: map_merger
     exe: helimap-map-merger
@@ -21,6 +18,7 @@ per_vehicle:
   - name: local_mapper
     exe: helimap-local-mapper
     config: config/local_mapper.yaml
+    set: ["frames_dir={out}/local_frames/heli{vehicle}", "frame_period_s=2.0"]
   - name: nav_source
     exe: helimap-nav-source
     config: config/nav_source.yaml

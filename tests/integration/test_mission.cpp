@@ -3,7 +3,7 @@
 
 #include "helimap/core/shared_map.hpp"
 #include "helimap/dds/types.hpp"
-#include "helimap/tools/tools.hpp"
+#include "helimap/io/map_files.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -100,8 +100,8 @@ void checkLockLog(const std::vector<LockLogRow>& rows, size_t expect_vehicles) {
 
 void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehicles) {
   std::vector<core::KdTree> maps;
-  for (int v : vehicles) maps.push_back(tools::loadAnyMap(out + "/state/vehicle" + std::to_string(v) + ".hmap"));
-  const core::KdTree shared = tools::loadAnyMap(out + "/state/shared.hmap");
+  for (int v : vehicles) maps.push_back(io::loadAnyMap(out + "/state/vehicle" + std::to_string(v) + ".hmap"));
+  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
   std::vector<const core::KdTree*> ptrs;
   size_t occupied_total = 0;
   for (auto& m : maps) {
@@ -130,8 +130,18 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
   REQUIRE(st != -1);
   REQUIRE(WEXITSTATUS(st) == 0);
   checkSharedEqualsMerge(out, {1, 2});
-  CHECK(fs::exists(out + "/shared.csv"));
   CHECK(fs::exists(out + "/summary.json"));
+  // the report after the mission: exports, pictures, local-window frames drawn
+  Child r({testing::binDir() + "/helimap-mapctl", "report", out, "--world", testing::srcDir() + "/config/worlds/urban.yaml"});
+  REQUIRE(r.wait(120s) == 0);
+  INFO(r.output());
+  CHECK(fs::exists(out + "/shared.csv"));
+  CHECK(fs::exists(out + "/shared.png"));
+  CHECK(fs::exists(out + "/vehicle2.bt"));
+  CHECK(fs::exists(out + "/report.json"));
+  CHECK(fs::exists(out + "/local_frames/heli1/frame_0000.hwin"));
+  CHECK(fs::exists(out + "/local_frames/heli1/frame_0000.png"));
+  CHECK(fs::exists(out + "/local_frames/heli1/index.html"));
 }
 
 TEST_CASE("three vehicles contend for the lock: no two live leases, no delta applied without one", "[integration][mission][slow]") {
@@ -272,7 +282,7 @@ TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the 
   REQUIRE(st != -1);
   REQUIRE(WEXITSTATUS(st) == 0);
   CHECK_THAT(l.output(), Catch::Contains("capture replayed"));
-  const core::KdTree v1 = tools::loadAnyMap(out + "/state/vehicle1.hmap");
+  const core::KdTree v1 = io::loadAnyMap(out + "/state/vehicle1.hmap");
   size_t occ = 0;
   v1.forEachLeaf([&](const core::Leaf& x) { occ += x.value > 0; });
   CHECK(occ > 50);  // office_a's wall, seen from the recording
@@ -347,8 +357,8 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
   CHECK(gm->stop() == 0);  // its final delta crosses the veth before it exits
   CHECK_THAT(gm->output(), Catch::Contains("final delta acknowledged"));
   CHECK(merger->stop() == 0);
-  const core::KdTree v = tools::loadAnyMap(state + "/vehicle/vehicle1.hmap");
-  const core::KdTree s = tools::loadAnyMap(state + "/site/shared.hmap");
+  const core::KdTree v = io::loadAnyMap(state + "/vehicle/vehicle1.hmap");
+  const core::KdTree s = io::loadAnyMap(state + "/site/shared.hmap");
   size_t occ = 0;
   v.forEachLeaf([&](const core::Leaf& l) { occ += l.value > 0; });
   INFO("local mapper: " << lm->output().substr(0, 3000) << "\ndriver: " << drv->output().substr(0, 2000));

@@ -51,7 +51,7 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
                                            "name: crash-test\n"
                                            "vehicles: 0\n"
                                            "restart: {max_restarts: 2, backoff_s: 0.2, backoff_max_s: 0.4}\n"
-                                           "post_process: false\n"
+                                           
                                            "site:\n"
                                            "  - {name: sleeper, exe: /bin/sleep, args: ['120']}\n");
   Child l({testing::binDir() + "/helimap-launch", m, "--out", "/tmp/helimap_it_crash_out"});
@@ -67,7 +67,7 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
   CHECK_THAT(l.output(), Catch::Contains("keeps crashing"));
   // a process that cannot start: a clear error, exit 2
   const std::string n = testing::writeFile("nostart.yaml",
-                                           "name: nostart\nvehicles: 0\npost_process: false\n"
+                                           "name: nostart\nvehicles: 0\n"
                                            "site:\n  - {name: ghost, exe: /nonexistent/helimap-ghost}\n");
   Child g({testing::binDir() + "/helimap-launch", n, "--out", "/tmp/helimap_it_crash_out"});
   const int gs = g.wait(10s);

@@ -1,8 +1,8 @@
 // helimap-mapctl on saved maps with known content; the .bt interchange
 // checked with Debian's liboctomap; hostile .bt files.
 #include "helimap/core/map_codec.hpp"
-#include "helimap/runtime/files.hpp"
-#include "helimap/tools/interchange.hpp"
+#include "helimap/io/files.hpp"
+#include "helimap/interchange/interchange.hpp"
 
 #include <octomap/OcTree.h>
 
@@ -34,7 +34,7 @@ KdTree sampleMap() {
 std::string saveMap(const KdTree& t, const std::string& name) {
   std::filesystem::create_directories(kDir);
   const std::string p = kDir + "/" + name;
-  runtime::atomicWriteFile(p, encodeMap(t));
+  io::atomicWriteFile(p, encodeMap(t));
   return p;
 }
 
@@ -115,13 +115,13 @@ TEST_CASE("mapctl export csv, ply, bt, and the .bt loads in liboctomap with matc
   }
   CHECK(agree == checked);
   // and back: our validating reader, then the import
-  const auto bt = tools::readBt(kDir + "/b.bt");
+  const auto bt = interchange::readBt(kDir + "/b.bt");
   CHECK(bt.resolution == Approx(0.5));
   KdTreeOptions o;
   o.initial_box = {Vec3(-32, -32, -16), Vec3(32, 32, 16)};
   o.min_cell_size_m = 0.5;
   KdTree back(o);
-  tools::importBt(bt, back);
+  interchange::importBt(bt, back);
   for (const Vec3& p : {Vec3(5.5, 0, -3), Vec3(0, 0, -3), Vec3(5.5, 9.7, -0.2)})
     CHECK((back.leafAt(p)->value > 0) == (t.leafAt(p)->value > 0));
   REQUIRE(mapctl("import-bt " + kDir + "/b.bt " + kDir + "/prior.hmap").code == 0);
@@ -131,7 +131,7 @@ TEST_CASE("mapctl export csv, ply, bt, and the .bt loads in liboctomap with matc
 TEST_CASE("a corrupt or hostile .bt is rejected and never crashes the reader", "[unit][bt]") {
   const std::string m = saveMap(sampleMap(), "c.hmap");
   REQUIRE(mapctl("export " + m + " --bt " + kDir + "/c.bt").code == 0);
-  const auto good = *runtime::readFile(kDir + "/c.bt");
+  const auto good = *io::readFile(kDir + "/c.bt");
   std::mt19937 rng(5);
   size_t rejected = 0;
   for (int i = 0; i < 400; ++i) {
@@ -141,11 +141,11 @@ TEST_CASE("a corrupt or hostile .bt is rejected and never crashes the reader", "
     } else {
       for (int k = 0; k < 3; ++k) b[rng() % b.size()] = static_cast<uint8_t>(rng());
     }
-    runtime::atomicWriteFile(kDir + "/bad.bt", b);
+    io::atomicWriteFile(kDir + "/bad.bt", b);
     try {
-      const auto bt = tools::readBt(kDir + "/bad.bt");
+      const auto bt = interchange::readBt(kDir + "/bad.bt");
       CHECK(bt.leaves.size() <= good.size() * 4);  // bounded by the file size
-    } catch (const tools::BtFormatError&) {
+    } catch (const interchange::BtFormatError&) {
       ++rejected;
     }
   }
@@ -153,10 +153,10 @@ TEST_CASE("a corrupt or hostile .bt is rejected and never crashes the reader", "
   // a header that lies about its size, and a tree deeper than OctoMap allows
   std::string deep = "# Octomap OcTree binary file\nid OcTree\nsize 99999999999\nres 0.1\ndata\n";
   for (int d = 0; d < 20; ++d) deep += std::string("\x03\x00", 2);  // child 0 inner, again and again
-  runtime::atomicWriteFile(kDir + "/deep.bt", deep);
-  CHECK_THROWS_WITH(tools::readBt(kDir + "/deep.bt"), Catch::Contains("deeper than 16"));
-  runtime::atomicWriteFile(kDir + "/res.bt", std::string("# Octomap OcTree binary file\nid OcTree\nres -1\ndata\n"));
-  CHECK_THROWS_WITH(tools::readBt(kDir + "/res.bt"), Catch::Contains("resolution"));
+  io::atomicWriteFile(kDir + "/deep.bt", deep);
+  CHECK_THROWS_WITH(interchange::readBt(kDir + "/deep.bt"), Catch::Contains("deeper than 16"));
+  io::atomicWriteFile(kDir + "/res.bt", std::string("# Octomap OcTree binary file\nid OcTree\nres -1\ndata\n"));
+  CHECK_THROWS_WITH(interchange::readBt(kDir + "/res.bt"), Catch::Contains("resolution"));
   CHECK(mapctl("import-bt " + kDir + "/deep.bt " + kDir + "/x.hmap").code == 1);
 }
 

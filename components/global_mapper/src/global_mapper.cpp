@@ -1,10 +1,12 @@
 #include "helimap/global_mapper/global_mapper.hpp"
 
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/map_codec.hpp"
-#include "helimap/runtime/files.hpp"
+#include "helimap/io/files.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <map>
+#include <optional>
 #include <sstream>
 
 namespace helimap::global_mapper {
@@ -43,20 +45,15 @@ struct GlobalMapper::Impl {
   runtime::Context& ctx;
   runtime::Health& health;
   Options opt;
-  core::KdTree tree;
+  core::GlobalPipeline pipeline;
   std::string path;
-  uint64_t incarnation = 0;
-  uint64_t seq = 0;
-  uint64_t acked_version = 0;  // (incarnation << 32 | tree version) the merger holds; 0: needs a full resync
-  uint64_t snapshots = 0;
-  int64_t oldest_unsent_ns = -1;  // stamp of the oldest snapshot not yet in a delta
+  uint32_t incarnation = 0;
+  std::optional<core::DeltaClient> client;  // built once the incarnation is known (load)
+  int64_t oldest_unsent_ns = -1;            // stamp of the oldest snapshot not yet in a delta
   bool dirty = false;
-  // lock state machine
-  enum class Lock { kIdle, kRequested, kHeld, kAwaitAck } lock = Lock::kIdle;
-  uint64_t request_id = 0, token = 0, inflight_version = 0, inflight_seq = 0;
-  std::chrono::steady_clock::time_point lock_since{};
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
   dds::Executor* exec = nullptr;
+  std::vector<core::ValuedBox> boxes;
 
   std::unique_ptr<dds::Subscription<helimap_msg_LocalMapSnapshot>> snap_reader;
   std::unique_ptr<dds::Publication<helimap_msg_MapDelta>> delta_writer;
@@ -66,16 +63,29 @@ struct GlobalMapper::Impl {
   std::unique_ptr<dds::Publication<helimap_msg_LockRelease>> rel_writer;
   std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
 
-  Impl(runtime::Context& c, runtime::Health& h, Options o) : ctx(c), health(h), opt(std::move(o)), tree(opt.tree) {}
+  static core::GlobalStageOptions stage(const Options& o) {
+    core::GlobalStageOptions g;
+    g.tree = o.tree;
+    g.conglomerate_every = o.conglomerate_every;
+    g.apply_evicted = o.apply_evicted;
+    return g;
+  }
+  Impl(runtime::Context& c, runtime::Health& h, Options o)
+      : ctx(c), health(h), opt(std::move(o)), pipeline(stage(opt)) {}
 
-  uint64_t fullVersion() const { return (incarnation << 32) | tree.version(); }
+  core::KdTree& tree() { return pipeline.tree(); }
+  core::MapVersion version() { return {incarnation, tree().version()}; }
+  // the client's timeouts run on this host's monotonic clock (never a remote one)
+  static int64_t now() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
 
   void save() {
     std::ostringstream meta;
-    meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation << "\nseq=" << seq
-         << "\nacked_version=" << acked_version << "\n";
-    const auto bytes = core::encodeMap(tree, meta.str());
-    runtime::atomicWriteFile(path, bytes);
+    meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation << "\nseq=" << (client ? client->seq() : 0)
+         << "\nacked_version=" << (client ? client->acked() : 0) << "\n";
+    const auto bytes = core::encodeMap(tree(), meta.str());
+    io::atomicWriteFile(path, bytes);
     health.count("saves");
     dirty = false;
     last_save = std::chrono::steady_clock::now();
@@ -83,86 +93,117 @@ struct GlobalMapper::Impl {
 
   void load() {
     std::optional<std::vector<uint8_t>> bytes;
+    uint64_t seq = 0;
     try {
-      bytes = runtime::readFile(path);
+      bytes = io::readFile(path);
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the saved map: ") + e.what());
     }
     if (bytes) {
       try {
         auto d = core::decodeMap(*bytes);
-        tree = std::move(d.tree);
+        tree() = std::move(d.tree);
         const auto m = parseMeta(d.metadata);
-        incarnation = metaNum(m, "incarnation");
+        incarnation = static_cast<uint32_t>(metaNum(m, "incarnation"));
         seq = metaNum(m, "seq");
-        ctx.log.info("reloaded " + path + ": " + std::to_string(tree.leafCount()) + " leaves, incarnation " +
+        ctx.log.info("reloaded " + path + ": " + std::to_string(tree().leafCount()) + " leaves, incarnation " +
                      std::to_string(incarnation));
         health.count("reloads");
       } catch (const core::MapFormatError& e) {
-        const std::string q = runtime::quarantine(path);
+        const std::string q = io::quarantine(path);
         ctx.log.error("saved map " + path + " rejected (" + e.what() + "); moved to " + q + ", starting empty");
         health.reject("corrupt_map_file");
       }
     }
     ++incarnation;
-    acked_version = 0;  // the merger's copy is unknown after a restart: resync fully
-    save();             // the new incarnation is durable before any delta uses it
+    // the merger's copy is unknown after a restart: the client resyncs fully
+    core::DeltaClientOptions co;
+    co.lease_ns = static_cast<int64_t>(opt.lease_s * 1e9);
+    co.lock_timeout_ns = static_cast<int64_t>(opt.lock_timeout_s * 1e9);
+    client.emplace(co, incarnation, seq);
+    save();  // the new incarnation is durable before any delta uses it
   }
 
   void onSnapshot() {
     snap_reader->take([&](const helimap_msg_LocalMapSnapshot& s, const dds_sample_info_t&) {
       if (s.vehicle_id != ctx.vehicle_id) return;
-      const bool evicted = s.kind == helimap_msg_SNAPSHOT_EVICTED;
-      if (evicted && (!opt.apply_evicted || opt.tree.add_mode == core::AddMode::kAdd)) return;
       const auto t0 = std::chrono::steady_clock::now();
-      const auto boxes = dds::view<helimap_msg_MapBox>(s.boxes);
-      for (const auto& b : boxes) {
-        core::Box box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])};
-        if (!tree.addBox(box, b.value)) health.reject("bad_box");
-      }
-      health.in(boxes.size());
-      if (oldest_unsent_ns < 0) oldest_unsent_ns = s.stamp_ns;
-      dirty = true;
-      if (++snapshots % static_cast<uint64_t>(opt.conglomerate_every) == 0) health.count("merges", tree.conglomerate());
+      const auto v = dds::view<helimap_msg_MapBox>(s.boxes);
+      boxes.clear();
+      boxes.reserve(v.size());
+      for (const auto& b : v)
+        boxes.push_back({core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])}, b.value});
+      const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
+      const size_t n = s.kind == helimap_msg_SNAPSHOT_EVICTED ? pipeline.applyEvicted(boxes) : pipeline.applyWindow(boxes);
+      if (pipeline.stats().bad_boxes > bad0) health.reject("bad_box", pipeline.stats().bad_boxes - bad0);
+      if (pipeline.stats().merges > merges0) health.count("merges", pipeline.stats().merges - merges0);
+      health.in(n);
+      if (n && oldest_unsent_ns < 0) oldest_unsent_ns = s.stamp_ns;
+      dirty = dirty || n > 0;
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      health.set("leaves", tree.leafCount());
-      health.set("memory_bytes", tree.memoryBytes());
+      health.set("leaves", tree().leafCount());
+      health.set("memory_bytes", tree().memoryBytes());
     });
   }
 
-  bool hasChanges() const {
-    if (acked_version == 0) return true;
-    return (acked_version >> 32) != incarnation || (acked_version & 0xffffffffu) < tree.version();
+  bool hasChanges() const { return client->hasChanges({incarnation, pipeline.tree().version()}); }
+  bool idle() const { return client->state() == core::DeltaClient::State::kIdle; }
+
+  void carryOut(const core::ClientActions& a) {
+    using E = core::ClientActions::Event;
+    for (auto e : a.events) {
+      switch (e) {
+        case E::kRequested: health.count("lock_requests"); break;
+        case E::kGranted:
+          health.count("lock_grants");
+          health.count("lock_wait_ms", static_cast<uint64_t>(a.lock_wait_ns / 1'000'000));
+          break;
+        case E::kSent: break;
+        case E::kApplied: health.count("deltas_applied"); break;
+        case E::kDuplicate: health.count("deltas_duplicate"); break;
+        case E::kGap: health.count("deltas_gap"); break;
+        case E::kStaleToken:
+          ctx.log.warn("delta rejected: stale fencing token " + std::to_string(client->token()));
+          health.count("deltas_stale_token");
+          break;
+        case E::kInvalid: health.count("deltas_invalid"); break;
+        case E::kLeaseExpired:
+          ctx.log.warn("lease " + std::to_string(client->token()) + " expired before the delta was acknowledged");
+          health.count("lease_expired");
+          break;
+        case E::kRequestTimeout:
+          ctx.log.warn("lock not granted in time; retrying");
+          health.count("lock_timeouts");
+          break;
+        case E::kAckTimeout:
+          ctx.log.warn("delta not acknowledged; retrying");
+          health.count("lock_timeouts");
+          break;
+      }
+    }
+    if (a.request) {
+      helimap_msg_LockRequest r{};
+      r.requester_id = ctx.vehicle_id;
+      r.request_id = a.request->request_id;
+      r.lease_ns = a.request->lease_ns;
+      req_writer->write(r);
+    }
+    if (a.delta) sendDelta(*a.delta);
+    if (a.release) {
+      helimap_msg_LockRelease r{};
+      r.requester_id = ctx.vehicle_id;
+      r.token = a.release->token;
+      rel_writer->write(r);
+    }
   }
 
   void offer() {
-    if (!opt.send_deltas) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (lock == Lock::kRequested || lock == Lock::kAwaitAck) {
-      if (now - lock_since > std::chrono::milliseconds(static_cast<int64_t>(opt.lock_timeout_s * 1000))) {
-        ctx.log.warn(lock == Lock::kRequested ? "lock not granted in time; retrying" : "delta not acknowledged; retrying");
-        health.count("lock_timeouts");
-        if (lock == Lock::kAwaitAck) release();
-        lock = Lock::kIdle;
-      }
-      return;
-    }
-    if (lock != Lock::kIdle || !hasChanges()) return;
-    helimap_msg_LockRequest r{};
-    r.requester_id = ctx.vehicle_id;
-    r.request_id = ++request_id;
-    r.lease_ns = static_cast<int64_t>(opt.lease_s * 1e9);
-    req_writer->write(r);
-    lock = Lock::kRequested;
-    lock_since = now;
-    health.count("lock_requests");
+    if (opt.send_deltas) carryOut(client->tick(now(), version()));
   }
 
-  void sendDelta() {
+  void sendDelta(const core::DeltaOut& out) {
     std::vector<helimap_msg_MapBox> leaves;
-    const bool full = acked_version == 0 || (acked_version >> 32) != incarnation;
-    const uint32_t since = full ? 0 : static_cast<uint32_t>(acked_version & 0xffffffffu);
-    tree.changedSince(since, [&](const core::Leaf& l) {
+    tree().changedSince(out.since_tree, [&](const core::Leaf& l) {
       helimap_msg_MapBox b{};
       for (int i = 0; i < 3; ++i) {
         b.lo_m[i] = static_cast<float>(l.box.lo[i]);
@@ -173,10 +214,10 @@ struct GlobalMapper::Impl {
     });
     helimap_msg_MapDelta d{};
     d.vehicle_id = ctx.vehicle_id;
-    d.seq = inflight_seq = (incarnation << 32) | ++seq;
-    d.fencing_token = token;
-    d.base_version = full ? 0 : acked_version;
-    d.version = inflight_version = fullVersion();
+    d.seq = out.seq;
+    d.fencing_token = out.token;
+    d.base_version = out.base_version;
+    d.version = out.version;
     // the age of the oldest change it carries: the merger measures snapshot -> shared map
     d.stamp_ns = oldest_unsent_ns >= 0 ? oldest_unsent_ns : runtime::missionNowNs();
     oldest_unsent_ns = -1;
@@ -184,60 +225,39 @@ struct GlobalMapper::Impl {
     delta_writer->write(d);
     health.count("deltas_sent");
     health.count("leaves_sent", leaves.size());
-    lock = Lock::kAwaitAck;
-    lock_since = std::chrono::steady_clock::now();
-  }
-
-  void release() {
-    helimap_msg_LockRelease r{};
-    r.requester_id = ctx.vehicle_id;
-    r.token = token;
-    rel_writer->write(r);
   }
 
   void onGrant() {
     grant_reader->take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
       if (g.requester_id != ctx.vehicle_id) return;
-      if (g.status == helimap_msg_LOCK_GRANTED && lock == Lock::kRequested && g.request_id == request_id) {
-        token = g.token;
-        lock = Lock::kHeld;
-        health.count("lock_grants");
-        health.count("lock_wait_ms", static_cast<uint64_t>(std::chrono::duration<double, std::milli>(
-                                                               std::chrono::steady_clock::now() - lock_since).count()));
-        sendDelta();
-      } else if (g.status == helimap_msg_LOCK_EXPIRED && g.token == token && lock != Lock::kIdle) {
-        ctx.log.warn("lease " + std::to_string(token) + " expired before the delta was acknowledged");
-        health.count("lease_expired");
-        lock = Lock::kIdle;
+      core::GrantIn in{};
+      switch (g.status) {
+        case helimap_msg_LOCK_GRANTED: in.status = core::GrantStatus::kGranted; break;
+        case helimap_msg_LOCK_EXPIRED: in.status = core::GrantStatus::kExpired; break;
+        case helimap_msg_LOCK_QUEUED: in.status = core::GrantStatus::kQueued; break;
+        case helimap_msg_LOCK_RELEASED: in.status = core::GrantStatus::kReleased; break;
+        default: in.status = core::GrantStatus::kDenied; break;
       }
+      in.request_id = g.request_id;
+      in.token = g.token;
+      carryOut(client->onGrant(in, now(), version()));
     });
   }
 
   void onAck() {
     ack_reader->take([&](const helimap_msg_DeltaAck& a, const dds_sample_info_t&) {
-      if (a.vehicle_id != ctx.vehicle_id || a.seq != inflight_seq) return;
+      if (a.vehicle_id != ctx.vehicle_id) return;
+      core::AckIn in{};
+      in.seq = a.seq;
       switch (a.result) {
-        case helimap_msg_DELTA_APPLIED:
-          acked_version = inflight_version;
-          health.count("deltas_applied");
-          break;
-        case helimap_msg_DELTA_DUPLICATE:
-          if ((a.applied_version >> 32) == incarnation) acked_version = a.applied_version;
-          health.count("deltas_duplicate");
-          break;
-        case helimap_msg_DELTA_GAP:
-          acked_version = (a.applied_version >> 32) == incarnation ? a.applied_version : 0;
-          health.count("deltas_gap");
-          break;
-        case helimap_msg_DELTA_STALE_TOKEN:
-          ctx.log.warn("delta rejected: stale fencing token " + std::to_string(a.fencing_token));
-          health.count("deltas_stale_token");
-          break;
-        default:
-          health.count("deltas_invalid");
+        case helimap_msg_DELTA_APPLIED: in.result = core::AckResult::kApplied; break;
+        case helimap_msg_DELTA_DUPLICATE: in.result = core::AckResult::kDuplicate; break;
+        case helimap_msg_DELTA_GAP: in.result = core::AckResult::kGap; break;
+        case helimap_msg_DELTA_STALE_TOKEN: in.result = core::AckResult::kStaleToken; break;
+        default: in.result = core::AckResult::kInvalid; break;
       }
-      release();
-      lock = Lock::kIdle;
+      in.applied_version = a.applied_version;
+      carryOut(client->onAck(in, now()));
     });
   }
 };
@@ -283,11 +303,11 @@ void GlobalMapper::configure(dds::Executor& exec) {
     auto& i = *impl_;
     helimap_msg_MapStats s{};
     s.map_id = ctx_.vehicle_id;
-    s.version = i.fullVersion();
+    s.version = i.version().packed();
     s.stamp_ns = runtime::missionNowNs();
-    s.leaves = i.tree.leafCount();
-    s.nodes = i.tree.nodeCount();
-    s.memory_bytes = i.tree.memoryBytes();
+    s.leaves = i.tree().leafCount();
+    s.nodes = i.tree().nodeCount();
+    s.memory_bytes = i.tree().memoryBytes();
     i.stats_writer->write(s);
   });
 }
@@ -295,23 +315,37 @@ void GlobalMapper::configure(dds::Executor& exec) {
 void GlobalMapper::deactivate() {
   auto& i = *impl_;
   i.onSnapshot();  // what is still queued
-  i.tree.conglomerate();
+  i.pipeline.conglomerate();
   if (i.opt.send_deltas && i.exec && i.opt.final_flush_s > 0) {
     // the last changes reach the merger before we go (a clean stop loses nothing)
     const bool done = i.exec->spinUntil(
         [&] {
-          if (i.lock == Impl::Lock::kIdle && i.hasChanges()) i.offer();
-          return i.lock == Impl::Lock::kIdle && !i.hasChanges();
+          if (i.idle() && i.hasChanges()) i.offer();
+          return i.idle() && !i.hasChanges();
         },
         std::chrono::milliseconds(static_cast<int64_t>(i.opt.final_flush_s * 1000)));
     ctx_.log.info(done ? "final delta acknowledged" : "final delta not acknowledged in time");
   }
   try {
     i.save();
-    ctx_.log.info("saved " + i.path + ": " + std::to_string(i.tree.leafCount()) + " leaves");
+    ctx_.log.info("saved " + i.path + ": " + std::to_string(i.tree().leafCount()) + " leaves");
   } catch (const std::exception& e) {
     ctx_.log.error(std::string("final save failed: ") + e.what());
   }
+}
+
+runtime::ComponentSpec spec() {
+  auto options = std::make_shared<Options>();
+  runtime::ComponentSpec s;
+  s.name = "global_mapper";
+  s.executable = "helimap-global-mapper";
+  s.summary = "Keeps the vehicle's kd-tree global map, saves it, and sends MapDelta to the merger under a lease.";
+  s.needs_vehicle_id = true;
+  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
+    return std::make_unique<GlobalMapper>(ctx, *options);
+  };
+  return s;
 }
 
 }  // namespace helimap::global_mapper

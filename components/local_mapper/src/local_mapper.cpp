@@ -1,10 +1,10 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 
 #include "helimap/runtime/mission_clock.hpp"
-#include "helimap/tools/image.hpp"
+#include "helimap/core/window_frame.hpp"
+#include "helimap/io/files.hpp"
 
 #include <filesystem>
-#include <fstream>
 
 #include <cmath>
 
@@ -22,11 +22,13 @@ void describe(config::Schema& s, Options& o) {
   s.field("pending_limit_s", o.pending_limit_s, "drop a batch that waited this long for poses", {0.01, 600});
   s.field("use_batch_range_limits", o.use_batch_range_limits, "take min/max range from each ScanBatch");
   s.section("limits", [&](config::Schema& l) { config::describe(l, o.limits); });
-  s.field("frames_dir", o.frames_dir, "write a PNG of the local window here every frame_period_s (empty: none)");
+  s.field("frames_dir", o.frames_dir, "write a frame of the local window here every frame_period_s (empty: none)");
   s.field("frame_period_s", o.frame_period_s, "period of the local-window pictures", {0.1, 3600});
 }
 
 void LocalMapper::deactivate() {
+  // what the window changed since its last update reaches the global map
+  pipeline_.finish(window_sink_);
   char b[256];
   std::snprintf(b, sizeof b,
                 "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches); "
@@ -37,28 +39,38 @@ void LocalMapper::deactivate() {
 }
 
 void LocalMapper::writeFrame() {
-  if (!map_.placed()) return;
+  if (!pipeline_.map().placed()) return;
   try {
-    std::filesystem::create_directories(opt_.frames_dir);
     char name[64];
-    std::snprintf(name, sizeof name, "frame_%04d.png", frame_);
-    char title[96];
-    std::snprintf(title, sizeof title, "LOCAL MAP, HELI %u, T %.1f S", ctx_.vehicle_id, runtime::missionNowNs() * 1e-9);
-    tools::renderLocalWindow(map_, title, 6).writePng(opt_.frames_dir + "/" + name);
+    std::snprintf(name, sizeof name, "/frame_%04d.hwin", frame_);
+    const auto f = core::captureWindow(pipeline_.map(), ctx_.vehicle_id, runtime::missionNowNs());
+    io::atomicWriteFile(opt_.frames_dir + name, core::encodeWindowFrame(f));
     ++frame_;
-    // a page that plays the frames (an animation without a GIF encoder)
-    std::ofstream html(opt_.frames_dir + "/index.html");
-    html << "<!doctype html><title>local map, heli " << ctx_.vehicle_id << "</title><body style='background:#fff'>"
-         << "<img id=f src='frame_0000.png'><p id=n></p><script>let i=0;const n=" << frame_
-         << ";setInterval(()=>{i=(i+1)%n;const s=String(i).padStart(4,'0');document.getElementById('f').src='frame_'+s+'.png';"
-            "document.getElementById('n').textContent='frame '+i+' of '+n;},400);</script></body>\n";
+    health_.count("frames");
   } catch (const std::exception& e) {
     ctx_.log.throttled(runtime::LogLevel::kWarn, "frame", std::string("cannot write a local-map frame: ") + e.what());
   }
 }
 
+namespace {
+core::LocalStageOptions stage(const Options& o) {
+  core::LocalStageOptions l;
+  l.local_map = o.local_map;
+  l.update_rate = o.update_rate;
+  l.conglomerate_tolerance = o.conglomerate_tolerance;
+  l.snapshot_changed_only = o.snapshot_changed_only;
+  l.hand_on_evicted = o.publish_evicted;
+  l.max_extrapolation_ms = o.max_extrapolation_ms;
+  l.max_pose_gap_ms = o.max_pose_gap_ms;
+  return l;
+}
+}  // namespace
+
 LocalMapper::LocalMapper(runtime::Context ctx, Options o)
-    : Component(std::move(ctx)), opt_(std::move(o)), map_(opt_.local_map) {}
+    : Component(std::move(ctx)), opt_(std::move(o)), pipeline_(stage(opt_)) {
+  evicted_sink_ = [this](std::span<const core::ValuedBox> b) { publishSnapshot(helimap_msg_SNAPSHOT_EVICTED, b); };
+  window_sink_ = [this](std::span<const core::ValuedBox> b) { publishSnapshot(helimap_msg_SNAPSHOT_WINDOW, b); };
+}
 
 void LocalMapper::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
@@ -85,7 +97,7 @@ void LocalMapper::configure(dds::Executor& exec) {
   if (!opt_.frames_dir.empty())
     exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
   exec.every(std::chrono::milliseconds(10), [this] {
-    if (!poses_.empty() && !nav_lost_ &&
+    if (!pipeline_.poses().empty() && !nav_lost_ &&
         std::chrono::steady_clock::now() - last_nav_ > std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))
       setNavLost(true, "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
     processPending();
@@ -114,7 +126,7 @@ void LocalMapper::onNav() {
     sp.stamp_ns = m.stamp_ns;
     sp.pose.position = core::Vec3(m.position_ned_m[0], m.position_ned_m[1], m.position_ned_m[2]);
     sp.pose.orientation = core::Quat(core::rotationFromRpy(m.rpy_rad[0], m.rpy_rad[1], m.rpy_rad[2]));
-    if (m.quality == helimap_msg_NAV_QUALITY_INVALID || !poses_.push(sp)) {
+    if (m.quality == helimap_msg_NAV_QUALITY_INVALID || !pipeline_.pushPose(sp)) {
       health_.reject("bad_nav");
       return;
     }
@@ -148,13 +160,12 @@ void LocalMapper::onScan() {
 }
 
 void LocalMapper::processPending() {
-  const int64_t extrap = static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
   const int64_t limit = static_cast<int64_t>(opt_.pending_limit_s * 1e9);
   const int64_t now = runtime::missionNowNs();
   health_.queueDepth(static_cast<uint32_t>(pending_.size()));
   while (!pending_.empty()) {
     Pending& p = pending_.front();
-    const bool poses_cover = !poses_.empty() && p.last_stamp_ns <= poses_.newestStamp() + extrap;
+    const bool poses_cover = pipeline_.posesCover(p.last_stamp_ns);
     if (poses_cover && !nav_lost_) {
       const auto t0 = std::chrono::steady_clock::now();
       integrate(p);
@@ -173,103 +184,90 @@ void LocalMapper::processPending() {
 }
 
 bool LocalMapper::integrate(const Pending& p) {
-  const int64_t extrap = static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
-  const int64_t gap = static_cast<int64_t>(opt_.max_pose_gap_ms * 1e6);
-  std::vector<core::SensorSample> samples;
-  samples.reserve(p.samples.size());
-  size_t no_pose = 0;
+  timed_.clear();
+  timed_.reserve(p.samples.size());
   for (const auto& s : p.samples) {
-    const int64_t t = p.first_stamp_ns + static_cast<int64_t>(s.slot) * p.period_ns;
-    const auto body = poses_.at(t, extrap, gap);
-    if (!body) {
-      ++no_pose;
-      continue;
-    }
     if (s.status != helimap_msg_SAMPLE_HIT && s.status != helimap_msg_SAMPLE_MISS) {
       health_.reject("status_rejected");
       continue;
     }
-    core::SensorSample x;
-    x.sensor_pose = body->compose(p.mount);
+    core::TimedSample x;
+    x.stamp_ns = p.first_stamp_ns + static_cast<int64_t>(s.slot) * p.period_ns;
     x.azimuth_rad = s.azimuth_rad;
     x.elevation_rad = s.elevation_rad;
     x.range_m = s.range_m;
     x.no_return = s.status == helimap_msg_SAMPLE_MISS;
-    samples.push_back(x);
+    timed_.push_back(x);
   }
-  if (no_pose) health_.reject("no_pose", no_pose);
-  if (samples.empty()) return false;
-  evicted_.clear();
-  map_.follow(samples.back().sensor_pose.position, [&](const core::Box& b, int32_t v, bool changed) {
-    if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
-    helimap_msg_MapBox mb{};
-    for (int i = 0; i < 3; ++i) {
-      mb.lo_m[i] = static_cast<float>(b.lo[i]);
-      mb.hi_m[i] = static_cast<float>(b.hi[i]);
-    }
-    mb.value = v;
-    evicted_.push_back(mb);
-  });
-  if (opt_.publish_evicted && !evicted_.empty()) publishSnapshot(helimap_msg_SNAPSHOT_EVICTED, evicted_);
   core::SensorLimits lim = opt_.limits;
   if (opt_.use_batch_range_limits) {
     lim.min_range_m = p.min_range_m;
     lim.max_range_m = p.max_range_m;
   }
-  std::vector<core::SampleResult> res(samples.size());
-  map_.integrate(samples, lim, res);
-  for (auto r : res) {
-    switch (r) {
-      case core::SampleResult::kHit: health_.count("hits"); break;
-      case core::SampleResult::kMiss: health_.count("misses"); break;
-      default: health_.reject(core::toString(r));
-    }
+  const auto c = pipeline_.integrate(timed_, p.mount, lim, evicted_sink_, window_sink_);
+  if (c.no_pose) health_.reject("no_pose", c.no_pose);
+  for (size_t r = 0; r < c.by_result.size(); ++r) {
+    const auto n = c.by_result[r];
+    if (!n) continue;
+    const auto k = static_cast<core::SampleResult>(r);
+    if (k == core::SampleResult::kHit) health_.count("hits", n);
+    else if (k == core::SampleResult::kMiss) health_.count("misses", n);
+    else health_.reject(core::toString(k), n);
   }
-  health_.out(samples.size());
+  const uint64_t integrated = timed_.size() - c.no_pose;
+  if (integrated == 0) return false;
+  health_.out(integrated);
   latency_us_.add((runtime::missionNowNs() - p.last_stamp_ns) * 1e-3);
   if (latency_us_.count() % 20 == 0) {
     health_.set("latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
     health_.set("latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
   }
-  if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
-    const auto boxes = map_.conglomerate(opt_.conglomerate_tolerance, true, opt_.snapshot_changed_only);
-    map_.clearChanged();
-    std::vector<helimap_msg_MapBox> mb;
-    mb.reserve(boxes.size());
-    for (const auto& b : boxes) {
-      const core::Box w = map_.toWorld(b);
-      helimap_msg_MapBox x{};
-      for (int i = 0; i < 3; ++i) {
-        x.lo_m[i] = static_cast<float>(w.lo[i]);
-        x.hi_m[i] = static_cast<float>(w.hi[i]);
-      }
-      x.value = b.value;
-      mb.push_back(x);
-    }
-    publishSnapshot(helimap_msg_SNAPSHOT_WINDOW, mb);
-  }
-  health_.set("local_map_moves", map_.stats().moves);
-  health_.set("cell_visits", map_.stats().cell_visits);
+  health_.set("local_map_moves", pipeline_.map().stats().moves);
+  health_.set("cell_visits", pipeline_.map().stats().cell_visits);
   return true;
 }
 
-void LocalMapper::publishSnapshot(uint8_t kind, const std::vector<helimap_msg_MapBox>& boxes) {
+void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes) {
+  wire_.clear();
+  wire_.reserve(boxes.size());
+  for (const auto& b : boxes) {
+    helimap_msg_MapBox x{};
+    for (int i = 0; i < 3; ++i) {
+      x.lo_m[i] = static_cast<float>(b.box.lo[i]);
+      x.hi_m[i] = static_cast<float>(b.box.hi[i]);
+    }
+    x.value = b.value;
+    wire_.push_back(x);
+  }
   helimap_msg_LocalMapSnapshot s{};
   s.vehicle_id = ctx_.vehicle_id;
   s.seq = ++snap_seq_;
   s.stamp_ns = runtime::missionNowNs();
   s.kind = kind;
-  const core::Vec3 o = map_.origin();
+  const core::Vec3 o = pipeline_.map().origin();
   for (int i = 0; i < 3; ++i) {
     s.origin_ned_m[i] = o[i];
     s.dims[i] = static_cast<uint32_t>(opt_.local_map.dims[i]);
   }
   s.cell_size_m = static_cast<float>(opt_.local_map.cell_size_m);
   s.value_kind = opt_.local_map.rule == core::UpdateRule::kThesis ? 0 : 1;
-  auto& v = const_cast<std::vector<helimap_msg_MapBox>&>(boxes);
-  dds::borrow(s.boxes, v);
+  dds::borrow(s.boxes, wire_);
   snap_writer_->write(s);
   health_.count(kind == helimap_msg_SNAPSHOT_WINDOW ? "snapshots" : "eviction_snapshots");
+}
+
+runtime::ComponentSpec spec() {
+  auto options = std::make_shared<Options>();
+  runtime::ComponentSpec s;
+  s.name = "local_mapper";
+  s.executable = "helimap-local-mapper";
+  s.summary = "Integrates ScanBatch samples into the local certainty grid with per-sample poses; publishes LocalMapSnapshot.";
+  s.needs_vehicle_id = true;
+  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
+    return std::make_unique<LocalMapper>(ctx, *options);
+  };
+  return s;
 }
 
 }  // namespace helimap::local_mapper

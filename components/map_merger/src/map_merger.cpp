@@ -1,7 +1,9 @@
 #include "helimap/map_merger/map_merger.hpp"
 
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/map_codec.hpp"
-#include "helimap/runtime/files.hpp"
+#include "helimap/core/shared_map_codec.hpp"
+#include "helimap/io/files.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <cstring>
@@ -17,81 +19,6 @@ void describe(config::Schema& s, Options& o) {
   s.field("conglomerate_period_s", o.conglomerate_period_s, "conglomerate the shared tree this often", {0.01, 1e6});
   s.field("publish_period_s", o.publish_period_s, "publish SharedMapDelta and MapStats this often", {0.01, 1e6});
   s.field("lock_log", o.lock_log, "append lock and delta events to <state_dir>/lock_log.csv");
-}
-
-namespace {
-constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'S'};
-template <class T>
-void put(std::vector<uint8_t>& b, T v) {
-  uint8_t t[sizeof(T)];
-  std::memcpy(t, &v, sizeof(T));
-  b.insert(b.end(), t, t + sizeof(T));
-}
-template <class T>
-T get(std::span<const uint8_t> b, size_t& pos) {
-  if (b.size() - pos < sizeof(T)) throw core::MapFormatError("shared map file truncated");
-  T v;
-  std::memcpy(&v, b.data() + pos, sizeof(T));
-  pos += sizeof(T);
-  return v;
-}
-}  // namespace
-
-std::vector<uint8_t> encodeShared(const core::SharedMap& m, uint64_t next_token) {
-  std::vector<uint8_t> b(kMagic, kMagic + 8);
-  put<uint32_t>(b, 1);
-  put<uint64_t>(b, next_token);
-  const auto shared = core::encodeMap(m.shared());
-  put<uint64_t>(b, shared.size());
-  b.insert(b.end(), shared.begin(), shared.end());
-  put<uint32_t>(b, static_cast<uint32_t>(m.mirrors().size()));
-  for (const auto& [v, t] : m.mirrors()) {
-    const auto& c = m.contributions().at(v);
-    put<uint32_t>(b, v);
-    put<uint64_t>(b, c.version);
-    put<uint64_t>(b, c.deltas);
-    put<uint64_t>(b, c.leaves);
-    const auto e = core::encodeMap(t);
-    put<uint64_t>(b, e.size());
-    b.insert(b.end(), e.begin(), e.end());
-  }
-  put<uint32_t>(b, core::crc32(b));
-  return b;
-}
-
-DecodedShared decodeShared(std::span<const uint8_t> bytes, const core::KdTreeOptions& opt) {
-  if (bytes.size() < 12 + 4 || std::memcmp(bytes.data(), kMagic, 8) != 0)
-    throw core::MapFormatError("not a helimap shared map file");
-  uint32_t crc;
-  std::memcpy(&crc, bytes.data() + bytes.size() - 4, 4);
-  if (core::crc32(bytes.first(bytes.size() - 4)) != crc) throw core::MapFormatError("shared map file checksum mismatch");
-  const auto body = bytes.first(bytes.size() - 4);
-  size_t pos = 8;
-  const auto ver = get<uint32_t>(body, pos);
-  if (ver != 1) throw core::MapFormatError("shared map file version " + std::to_string(ver) + " not supported");
-  const auto token = get<uint64_t>(body, pos);
-  const auto slen = get<uint64_t>(body, pos);
-  if (slen > body.size() - pos) throw core::MapFormatError("shared map file truncated");
-  auto shared = core::decodeMap(body.subspan(pos, slen));
-  pos += slen;
-  core::SharedMap m(opt, opt);
-  m.sharedMutable() = std::move(shared.tree);
-  const auto n = get<uint32_t>(body, pos);
-  if (n > 100000) throw core::MapFormatError("shared map file: implausible vehicle count");
-  for (uint32_t i = 0; i < n; ++i) {
-    const auto v = get<uint32_t>(body, pos);
-    core::SharedMap::Contribution c;
-    c.version = get<uint64_t>(body, pos);
-    c.deltas = get<uint64_t>(body, pos);
-    c.leaves = get<uint64_t>(body, pos);
-    const auto len = get<uint64_t>(body, pos);
-    if (len > body.size() - pos) throw core::MapFormatError("shared map file truncated");
-    auto t = core::decodeMap(body.subspan(pos, len));
-    pos += len;
-    m.restore(v, std::move(t.tree), c.version, c);
-  }
-  if (pos != body.size()) throw core::MapFormatError("shared map file has trailing bytes");
-  return {std::move(m), token};
 }
 
 struct MapMerger::Impl {
@@ -134,7 +61,7 @@ struct MapMerger::Impl {
   }
 
   void persistToken(uint64_t token) {
-    runtime::atomicWriteFile(token_path, std::to_string(token) + "\n");
+    io::atomicWriteFile(token_path, std::to_string(token) + "\n");
   }
 
   void emit(const std::vector<core::LockEvent>& events) {
@@ -188,70 +115,66 @@ struct MapMerger::Impl {
     });
   }
 
-  void ack(const helimap_msg_MapDelta& d, uint8_t result) {
+  void ack(const helimap_msg_MapDelta& d, const core::AckOut& r) {
     helimap_msg_DeltaAck a{};
     a.vehicle_id = d.vehicle_id;
     a.seq = d.seq;
     a.fencing_token = d.fencing_token;
-    a.result = result;
-    a.applied_version = shared.vehicleVersion(d.vehicle_id);
-    a.shared_version = shared.shared().version();
+    switch (r.result) {
+      case core::AckResult::kApplied: a.result = helimap_msg_DELTA_APPLIED; break;
+      case core::AckResult::kDuplicate: a.result = helimap_msg_DELTA_DUPLICATE; break;
+      case core::AckResult::kGap: a.result = helimap_msg_DELTA_GAP; break;
+      case core::AckResult::kStaleToken: a.result = helimap_msg_DELTA_STALE_TOKEN; break;
+      case core::AckResult::kInvalid: a.result = helimap_msg_DELTA_INVALID; break;
+    }
+    a.applied_version = r.applied_version;
+    a.shared_version = r.shared_version;
     ack_writer->write(a);
   }
 
   void onDelta() {
     delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t&) {
-      emit(arbiter.tick(now()));
       health.in();
       const auto t0 = std::chrono::steady_clock::now();
-      if (!arbiter.validate(d.vehicle_id, d.fencing_token, now())) {
-        ++rejected;
-        health.reject("stale_token");
-        logLine("reject_token", d.vehicle_id, d.fencing_token, 0, "seq=" + std::to_string(d.seq));
-        ctx.log.warn("delta from vehicle " + std::to_string(d.vehicle_id) + " rejected: token " +
-                     std::to_string(d.fencing_token) + " is not the current lease");
-        ack(d, helimap_msg_DELTA_STALE_TOKEN);
-        return;
-      }
       std::vector<core::DeltaLeaf> leaves;
       const auto v = dds::view<helimap_msg_MapBox>(d.leaves);
       leaves.reserve(v.size());
       for (const auto& b : v)
         leaves.push_back({core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])}, b.value});
-      const auto r = shared.apply(d.vehicle_id, d.base_version, d.version, leaves);
-      uint8_t result = helimap_msg_DELTA_INVALID;
-      switch (r) {
-        case core::DeltaResult::kApplied:
-          result = helimap_msg_DELTA_APPLIED;
+      const auto r = core::applyDelta(arbiter, shared, {d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves}, now());
+      emit(r.lock_events);
+      const std::string seq = "seq=" + std::to_string(d.seq);
+      switch (r.result) {
+        case core::AckResult::kApplied:
           dirty = true;
-          delta_age_us.add((now() - d.stamp_ns) * 1e-3);
+          delta_age_us.add((runtime::missionNowNs() - d.stamp_ns) * 1e-3);
           health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
           health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
           health.out();
           health.count("leaves_applied", leaves.size());
-          logLine("apply", d.vehicle_id, d.fencing_token, 0,
-                  "seq=" + std::to_string(d.seq) + " leaves=" + std::to_string(leaves.size()));
+          logLine("apply", d.vehicle_id, d.fencing_token, 0, seq + " leaves=" + std::to_string(leaves.size()));
           break;
-        case core::DeltaResult::kDuplicate:
-          result = helimap_msg_DELTA_DUPLICATE;
+        case core::AckResult::kStaleToken:
+          ++rejected;
+          health.reject("stale_token");
+          logLine("reject_token", d.vehicle_id, d.fencing_token, 0, seq);
+          ctx.log.warn("delta from vehicle " + std::to_string(d.vehicle_id) + " rejected: token " +
+                       std::to_string(d.fencing_token) + " is not the current lease");
+          break;
+        case core::AckResult::kDuplicate:
           health.reject("duplicate");
-          logLine("duplicate", d.vehicle_id, d.fencing_token, 0, "seq=" + std::to_string(d.seq));
+          logLine("duplicate", d.vehicle_id, d.fencing_token, 0, seq);
           break;
-        case core::DeltaResult::kGap:
-          result = helimap_msg_DELTA_GAP;
-          health.reject("gap");
-          break;
-        case core::DeltaResult::kInvalid:
-          health.reject("invalid_delta");
-          break;
+        case core::AckResult::kGap: health.reject("gap"); break;
+        case core::AckResult::kInvalid: health.reject("invalid_delta"); break;
       }
-      ack(d, result);
+      ack(d, r);
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     });
   }
 
   void save() {
-    runtime::atomicWriteFile(state_path, encodeShared(shared, arbiter.nextToken()));
+    io::atomicWriteFile(state_path, core::encodeShared(shared, arbiter.nextToken()));
     dirty = false;
     last_save = std::chrono::steady_clock::now();
     health.count("saves");
@@ -260,26 +183,26 @@ struct MapMerger::Impl {
   void load() {
     uint64_t next = 1;
     try {
-      if (auto t = runtime::readFile(token_path, 64)) next = std::strtoull(std::string(t->begin(), t->end()).c_str(), nullptr, 10) + 1;
+      if (auto t = io::readFile(token_path, 64)) next = std::strtoull(std::string(t->begin(), t->end()).c_str(), nullptr, 10) + 1;
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the token file: ") + e.what());
     }
     std::optional<std::vector<uint8_t>> bytes;
     try {
-      bytes = runtime::readFile(state_path);
+      bytes = io::readFile(state_path);
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the shared map: ") + e.what());
     }
     if (bytes) {
       try {
-        auto d = decodeShared(*bytes, opt.tree);
+        auto d = core::decodeShared(*bytes, opt.tree);
         shared = std::move(d.map);
         next = std::max(next, d.next_token);
         ctx.log.info("reloaded " + state_path + ": " + std::to_string(shared.shared().leafCount()) + " leaves, " +
                      std::to_string(shared.mirrors().size()) + " vehicles");
         health.count("reloads");
       } catch (const core::MapFormatError& e) {
-        const std::string q = runtime::quarantine(state_path);
+        const std::string q = io::quarantine(state_path);
         ctx.log.error("shared map " + state_path + " rejected (" + e.what() + "); moved to " + q + ", starting empty");
       }
     }
@@ -388,6 +311,20 @@ void MapMerger::deactivate() {
   std::snprintf(b, sizeof b, "age of the oldest change in an applied delta (snapshot -> shared map): p50 %.0f ms, p99 %.0f ms (%llu deltas)",
                 i.delta_age_us.at(0.5) / 1000, i.delta_age_us.at(0.99) / 1000, static_cast<unsigned long long>(i.delta_age_us.count()));
   ctx_.log.info(b);
+}
+
+runtime::ComponentSpec spec() {
+  auto options = std::make_shared<Options>();
+  runtime::ComponentSpec s;
+  s.name = "map_merger";
+  s.executable = "helimap-map-merger";
+  s.summary = "The site's shared map of all vehicles and the locking arbiter that guards it.";
+  s.needs_vehicle_id = false;
+  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
+    return std::make_unique<MapMerger>(ctx, *options);
+  };
+  return s;
 }
 
 }  // namespace helimap::map_merger

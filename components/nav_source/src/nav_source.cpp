@@ -113,4 +113,18 @@ void NavSource::tick() {
   }
 }
 
+runtime::ComponentSpec spec() {
+  auto options = std::make_shared<Options>();
+  runtime::ComponentSpec s;
+  s.name = "nav_source";
+  s.executable = "helimap-nav-source";
+  s.summary = "Publishes the vehicle's NavState from a simulated flight or a recorded nav.csv.";
+  s.needs_vehicle_id = true;
+  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
+    return std::make_unique<NavSource>(ctx, *options);
+  };
+  return s;
+}
+
 }  // namespace helimap::nav_source

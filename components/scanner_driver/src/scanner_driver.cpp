@@ -434,4 +434,18 @@ void ScannerDriver::deactivate() {
   impl_->flushBatch();
 }
 
+runtime::ComponentSpec spec() {
+  auto options = std::make_shared<Options>();
+  runtime::ComponentSpec s;
+  s.name = "scanner_driver";
+  s.executable = "helimap-scanner-driver";
+  s.summary = "Reads the laser rangefinder (PIC ASCII or binary frames; serial, pty, capture or simulated) and publishes ScanBatch.";
+  s.needs_vehicle_id = true;
+  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
+    return std::make_unique<ScannerDriver>(ctx, *options);
+  };
+  return s;
+}
+
 }  // namespace helimap::scanner_driver

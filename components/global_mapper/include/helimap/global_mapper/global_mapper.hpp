@@ -8,7 +8,7 @@
 #pragma once
 
 #include "helimap/config/core_options.hpp"
-#include "helimap/core/kd_tree.hpp"
+#include "helimap/core/pipeline.hpp"
 #include "helimap/runtime/component.hpp"
 
 namespace helimap::global_mapper {
@@ -40,5 +40,9 @@ class GlobalMapper : public runtime::Component {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The component's description for a process main or helimap-container: its
+// own Options, their schema, and a factory.
+runtime::ComponentSpec spec();
 
 }  // namespace helimap::global_mapper

@@ -7,7 +7,7 @@
 #pragma once
 
 #include "helimap/config/core_options.hpp"
-#include "helimap/core/local_map.hpp"
+#include "helimap/core/pipeline.hpp"
 #include "helimap/runtime/component.hpp"
 
 #include <deque>
@@ -26,7 +26,7 @@ struct Options {
   double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
   core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
-  std::string frames_dir;              // when set: a PNG of the local window every frame_period_s (Figures 8-5..8-11)
+  std::string frames_dir;              // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl report draws them)
   double frame_period_s = 2.0;
 };
 
@@ -36,7 +36,7 @@ class LocalMapper : public runtime::Component {
  public:
   LocalMapper(runtime::Context ctx, Options o);
   void configure(dds::Executor& exec) override;
-  [[nodiscard]] const core::LocalMap& map() const { return map_; }
+  [[nodiscard]] const core::LocalMap& map() const { return pipeline_.map(); }
 
  private:
   struct Pending {
@@ -50,12 +50,14 @@ class LocalMapper : public runtime::Component {
   void onNav();
   void processPending();
   bool integrate(const Pending& p);
-  void publishSnapshot(uint8_t kind, const std::vector<helimap_msg_MapBox>& boxes);
+  void publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes);
   void setNavLost(bool lost, const std::string& why);
 
   Options opt_;
-  core::LocalMap map_;
-  core::PoseBuffer poses_;
+  core::LocalPipeline pipeline_;
+  core::LocalPipeline::BoxSink evicted_sink_, window_sink_;
+  std::vector<core::TimedSample> timed_;
+  std::vector<helimap_msg_MapBox> wire_;
   std::deque<Pending> pending_;
   bool nav_lost_ = false;
   int frame_ = 0;
@@ -65,11 +67,14 @@ class LocalMapper : public runtime::Component {
   void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
   std::chrono::steady_clock::time_point last_nav_{};
-  uint64_t updates_ = 0, snap_seq_ = 0;
-  std::vector<helimap_msg_MapBox> evicted_;
+  uint64_t snap_seq_ = 0;
   std::unique_ptr<dds::Subscription<helimap_msg_ScanBatch>> scan_reader_;
   std::unique_ptr<dds::Subscription<helimap_msg_NavState>> nav_reader_;
   std::unique_ptr<dds::Publication<helimap_msg_LocalMapSnapshot>> snap_writer_;
 };
+
+// The component's description for a process main or helimap-container: its
+// own Options, their schema, and a factory.
+runtime::ComponentSpec spec();
 
 }  // namespace helimap::local_mapper

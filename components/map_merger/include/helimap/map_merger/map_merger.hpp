@@ -33,15 +33,6 @@ struct Options {
 
 void describe(config::Schema& s, Options& o);
 
-// The merger's durable state file (<state_dir>/shared.hmap): the shared tree,
-// each vehicle's mirror with its version and counts. Throws MapFormatError.
-std::vector<uint8_t> encodeShared(const core::SharedMap& m, uint64_t next_token);
-struct DecodedShared {
-  core::SharedMap map;
-  uint64_t next_token;
-};
-DecodedShared decodeShared(std::span<const uint8_t> bytes, const core::KdTreeOptions& opt);
-
 class MapMerger : public runtime::Component {
  public:
   MapMerger(runtime::Context ctx, Options o);
@@ -53,5 +44,9 @@ class MapMerger : public runtime::Component {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The component's description for a process main or helimap-container: its
+// own Options, their schema, and a factory.
+runtime::ComponentSpec spec();
 
 }  // namespace helimap::map_merger

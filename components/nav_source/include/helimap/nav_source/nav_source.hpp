@@ -50,4 +50,8 @@ class NavSource : public runtime::Component {
   std::unique_ptr<dds::Publication<helimap_msg_NavState>> writer_;
 };
 
+// The component's description for a process main or helimap-container: its
+// own Options, their schema, and a factory.
+runtime::ComponentSpec spec();
+
 }  // namespace helimap::nav_source

@@ -59,4 +59,8 @@ class ScannerDriver : public runtime::Component {
   std::unique_ptr<Impl> impl_;
 };
 
+// The component's description for a process main or helimap-container: its
+// own Options, their schema, and a factory.
+runtime::ComponentSpec spec();
+
 }  // namespace helimap::scanner_driver

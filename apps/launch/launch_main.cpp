@@ -1,0 +1,55 @@
+// helimap-launch MISSION.yaml [--out DIR] [--max-duration S]
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+
+#include "mission.hpp"
+
+int main(int argc, char** argv) {
+  std::string mission_file, out;
+  double max_duration = -1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::cout << "usage: helimap-launch MISSION.yaml [--out DIR] [--max-duration S]\n\n"
+                   "Starts every process of a mission (site components, then N vehicles x the\n"
+                   "per-vehicle components) with their configs and vehicle ids, prefixes their\n"
+                   "logs with [name.vehicle], forwards SIGINT/SIGTERM, restarts a crashed process\n"
+                   "with exponential backoff up to restart.max_restarts, and stops everything in\n"
+                   "reverse order when the processes marked ends_mission have finished.\n"
+                   "Writes DIR/summary.json (CPU, memory, restarts and end of every process);\n"
+                   "exports and pictures are made afterwards by `helimap-mapctl report DIR`.\n\n"
+                   "  --out DIR           output directory (default: the mission's out_dir)\n"
+                   "  --max-duration S    stop after S seconds (exit 4)\n"
+
+                   "Exit: 0 done, 2 a process cannot start / bad mission file, 3 a process keeps\n"
+                   "crashing, 4 max duration reached, 130 interrupted.\n";
+      return 0;
+    } else if (a == "--out" && i + 1 < argc) {
+      out = argv[++i];
+    } else if (a == "--max-duration" && i + 1 < argc) {
+      max_duration = std::atof(argv[++i]);
+    } else if (!a.empty() && a[0] != '-' && mission_file.empty()) {
+      mission_file = a;
+    } else {
+      std::cerr << "helimap-launch: unknown argument '" << a << "' (see --help)\n";
+      return 2;
+    }
+  }
+  if (mission_file.empty()) {
+    std::cerr << "helimap-launch: a mission file is required (see --help)\n";
+    return 2;
+  }
+  try {
+    auto m = helimap::launch::loadMission(mission_file);
+    if (!out.empty()) m.out_dir = out;
+    if (max_duration >= 0) m.max_duration_s = max_duration;
+    const std::string bin = std::filesystem::canonical("/proc/self/exe").parent_path().string();
+    return helimap::launch::run(m, bin);
+  } catch (const std::exception& e) {
+    std::cerr << "helimap-launch: error: " << e.what() << "\n";
+    return 2;
+  }
+}

@@ -1,0 +1,322 @@
+// helimap-launch's supervisor: starts the planned processes (mission.hpp),
+// multiplexes their logs, restarts a crashed one by decideExit(), stops them
+// in reverse start order and writes summary.json.
+#include "log_mux.hpp"
+#include "mission.hpp"
+#include "summary.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+
+namespace helimap::launch {
+namespace fs = std::filesystem;
+namespace {
+
+volatile sig_atomic_t g_signal = 0;
+void onSignal(int s) { g_signal = s; }
+
+double nowS() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+struct Proc {
+  const ProcessSpec* spec;
+  PlannedProcess planned;
+  int vehicle;
+  std::string label;
+  pid_t pid = -1;
+  int fd = -1;
+  std::string partial;
+  int restarts = 0;
+  double backoff = 0;
+  double restart_at = -1;
+  double started = 0;
+  enum class State { kPending, kRunning, kExited, kStopped, kFailed } state = State::kPending;
+  int status = 0;
+  double cpu_user = 0, cpu_sys = 0;
+  long max_rss_kb = 0;
+  std::vector<std::string> argv;
+};
+
+}  // namespace
+
+int run(const Mission& m, const std::string& bin_dir) {
+  fs::create_directories(m.out_dir);
+  const std::string out_abs = fs::absolute(m.out_dir).string();
+  struct sigaction sa {};
+  sa.sa_handler = onSignal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + 500'000'000LL;
+  const std::string epoch_s = std::to_string(epoch);
+  std::string domain = m.domain >= 0 ? std::to_string(m.domain) : (std::getenv("HELIMAP_DOMAIN") ? std::getenv("HELIMAP_DOMAIN") : "0");
+  std::string uri = std::getenv("CYCLONEDDS_URI") ? std::getenv("CYCLONEDDS_URI") : "";
+  if (uri.empty() && !m.dds_uri.empty()) uri = "file://" + fs::absolute(m.dds_uri).string();
+
+  std::vector<Proc> procs;
+  for (auto& pp : plan(m, bin_dir, out_abs, [](const std::string& f) { return fs::exists(f); })) {
+    Proc p;
+    p.spec = &m.processes[pp.spec];
+    p.vehicle = pp.vehicle;
+    p.label = pp.label;
+    p.argv = pp.argv;
+    p.planned = std::move(pp);
+    p.backoff = m.backoff_s;
+    procs.push_back(std::move(p));
+  }
+  LineMux mux;
+
+  auto say = [&](const std::string& msg) {
+    std::cout << "[launch] " << msg << std::endl;
+  };
+
+  auto start = [&](Proc& p) -> bool {
+    int fds[2];
+    if (pipe2(fds, O_CLOEXEC) != 0) {
+      say("cannot create a pipe: " + std::string(std::strerror(errno)));
+      return false;
+    }
+    const pid_t pid = fork();
+    if (pid < 0) {
+      say("cannot fork: " + std::string(std::strerror(errno)));
+      return false;
+    }
+    if (pid == 0) {
+      setpgid(0, 0);
+      prctl(PR_SET_PDEATHSIG, SIGTERM);
+      dup2(fds[1], 1);
+      dup2(fds[1], 2);
+      setenv("HELIMAP_MISSION_EPOCH_NS", epoch_s.c_str(), 1);
+      setenv("HELIMAP_DOMAIN", domain.c_str(), 1);
+      if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
+      std::vector<char*> a;
+      for (auto& s : p.argv) a.push_back(s.data());
+      a.push_back(nullptr);
+      sigset_t none;
+      sigemptyset(&none);
+      sigprocmask(SIG_SETMASK, &none, nullptr);
+      execv(a[0], a.data());
+      const std::string err = "exec " + p.argv[0] + " failed: " + std::strerror(errno) + "\n";
+      if (write(1, err.data(), err.size()) < 0) {}
+      _exit(127);
+    }
+    close(fds[1]);
+    fcntl(fds[0], F_SETFL, O_NONBLOCK);
+    p.pid = pid;
+    p.fd = fds[0];
+    p.state = Proc::State::kRunning;
+    p.started = nowS();
+    say("started " + p.label + " (pid " + std::to_string(pid) + ")");
+    return true;
+  };
+
+  auto drain = [&](Proc& p, bool final) {
+    if (p.fd < 0) return;
+    char buf[8192];
+    for (;;) {
+      const ssize_t n = read(p.fd, buf, sizeof buf);
+      if (n > 0) {
+        for (const auto& l : mux.feed(p.label, buf, static_cast<size_t>(n))) std::cout << l << "\n";
+        continue;
+      }
+      if (n == 0 || final) {
+        for (const auto& l : mux.flush(p.label)) std::cout << l << "\n";
+        if (n == 0) {
+          close(p.fd);
+          p.fd = -1;
+        }
+      }
+      break;
+    }
+    std::cout.flush();
+  };
+
+  int exit_code = 0;
+  std::string failure;
+  bool stopping = false;
+
+  auto reap = [&]() {
+    for (;;) {
+      int status = 0;
+      rusage ru{};
+      const pid_t pid = wait4(-1, &status, WNOHANG, &ru);
+      if (pid <= 0) break;
+      auto it = std::find_if(procs.begin(), procs.end(), [&](const Proc& p) { return p.pid == pid; });
+      if (it == procs.end()) continue;
+      Proc& p = *it;
+      drain(p, true);
+      p.cpu_user += ru.ru_utime.tv_sec + ru.ru_utime.tv_usec * 1e-6;
+      p.cpu_sys += ru.ru_stime.tv_sec + ru.ru_stime.tv_usec * 1e-6;
+      p.max_rss_kb = std::max(p.max_rss_kb, ru.ru_maxrss);
+      p.pid = -1;
+      p.status = status;
+      const auto d = decideExit(status, stopping, nowS() - p.started, p.restarts, m, *p.spec, p.backoff);
+      switch (d.kind) {
+        case ExitDecision::Kind::kStopped:
+          p.state = Proc::State::kStopped;
+          say(p.label + " stopped (" + d.how + ")");
+          continue;
+        case ExitDecision::Kind::kFinished:
+          p.state = Proc::State::kExited;
+          say(p.label + " finished");
+          continue;
+        case ExitDecision::Kind::kCannotStart:
+          p.state = Proc::State::kFailed;
+          failure = p.label + " cannot start (" + d.how + "; " + p.argv[0] + ": " + d.why + ")";
+          exit_code = 2;
+          continue;
+        case ExitDecision::Kind::kGiveUp:
+          p.state = Proc::State::kFailed;
+          failure = p.label + " " + d.how + " and keeps crashing: gave up after " + std::to_string(p.restarts) + " restarts";
+          exit_code = 3;
+          continue;
+        case ExitDecision::Kind::kRestart:
+          break;
+      }
+      ++p.restarts;
+      p.restart_at = nowS() + d.delay_s;
+      say(p.label + " " + d.how + "; restart " + std::to_string(p.restarts) + "/" + std::to_string(m.max_restarts) +
+          " in " + std::to_string(d.delay_s).substr(0, 4) + " s");
+      p.backoff = d.next_backoff_s;
+      p.state = Proc::State::kPending;
+    }
+  };
+
+  auto pump = [&](double seconds) {
+    const double until = nowS() + seconds;
+    do {
+      std::vector<pollfd> pf;
+      std::vector<Proc*> who;
+      for (auto& p : procs)
+        if (p.fd >= 0) {
+          pf.push_back({p.fd, POLLIN, 0});
+          who.push_back(&p);
+        }
+      const int ms = static_cast<int>(std::clamp((until - nowS()) * 1000, 0.0, 50.0));
+      if (!pf.empty())
+        poll(pf.data(), pf.size(), ms);
+      else
+        usleep(static_cast<useconds_t>(ms * 1000));
+      for (size_t i = 0; i < pf.size(); ++i)
+        if (pf[i].revents) drain(*who[i], false);
+      reap();
+    } while (nowS() < until);
+  };
+
+  say("mission '" + m.name + "': " + std::to_string(procs.size()) + " processes, " + std::to_string(m.vehicles.size()) +
+      " vehicles, domain " + domain + ", out " + out_abs);
+  for (auto& p : procs) {
+    if (!start(p)) {
+      failure = "cannot start " + p.label;
+      exit_code = 2;
+      break;
+    }
+    pump(0.05);
+  }
+  const double t0 = nowS();
+  double ended_at = -1;
+  bool timed_out = false;
+  while (exit_code == 0 && !g_signal) {
+    pump(0.1);
+    for (auto& p : procs)
+      if (p.state == Proc::State::kPending && p.restart_at >= 0 && nowS() >= p.restart_at) {
+        p.restart_at = -1;
+        if (!start(p)) {
+          failure = "cannot restart " + p.label;
+          exit_code = 2;
+        }
+      }
+    bool any_ender = false, all_done = true;
+    for (const auto& p : procs)
+      if (p.spec->ends_mission) {
+        any_ender = true;
+        all_done = all_done && p.state == Proc::State::kExited;
+      }
+    if (any_ender && all_done && ended_at < 0) {
+      ended_at = nowS();
+      say("mission complete; draining for " + std::to_string(m.drain_s).substr(0, 4) + " s");
+    }
+    if (ended_at >= 0 && nowS() - ended_at >= m.drain_s) break;
+    if (m.max_duration_s > 0 && nowS() - t0 > m.max_duration_s) {
+      timed_out = true;
+      break;
+    }
+    if (!any_ender && std::all_of(procs.begin(), procs.end(), [](const Proc& p) {
+          return p.state == Proc::State::kExited || p.state == Proc::State::kFailed;
+        }))
+      break;
+  }
+  if (g_signal) say(std::string("received ") + strsignal(g_signal) + ": stopping");
+  if (timed_out) say("max_duration_s reached: stopping");
+  if (!failure.empty()) say("error: " + failure + "; stopping the mission");
+
+  // Stop in reverse start order (sources first, the merger last), so every
+  // stage can flush into the next one.
+  stopping = true;
+  for (auto it = m.processes.rbegin(); it != m.processes.rend(); ++it) {
+    std::vector<Proc*> group;
+    for (auto& p : procs)
+      if (p.spec == &*it && p.pid > 0) group.push_back(&p);
+    if (group.empty()) continue;
+    for (auto* p : group) kill(p->pid, SIGTERM);
+    const double deadline = nowS() + m.stop_timeout_s;
+    while (nowS() < deadline && std::any_of(group.begin(), group.end(), [](Proc* p) { return p->pid > 0; })) {
+      pump(0.05);
+    }
+    for (auto* p : group)
+      if (p->pid > 0) {
+        say(p->label + " did not stop in " + std::to_string(m.stop_timeout_s).substr(0, 4) + " s: SIGKILL");
+        kill(p->pid, SIGKILL);
+      }
+    pump(0.2);
+  }
+  for (auto& p : procs) drain(p, true);
+
+  // summary
+  std::vector<ProcessRecord> records;
+  for (const auto& p : procs)
+    records.push_back({p.label, p.restarts, p.cpu_user, p.cpu_sys, p.max_rss_kb,
+                       p.state == Proc::State::kFailed ? "failed" : p.state == Proc::State::kStopped ? "stopped" : "finished"});
+  std::ofstream(fs::path(out_abs) / "summary.json") << summaryJson(m.name, nowS() - t0, records);
+  std::cout << "[launch] processes:\n";
+  for (const auto& p : procs) {
+    char line[256];
+    std::snprintf(line, sizeof line, "  %-20s cpu %7.2f s  rss %6ld MB  restarts %d\n", p.label.c_str(), p.cpu_user + p.cpu_sys,
+                  p.max_rss_kb / 1024, p.restarts);
+    std::cout << line;
+  }
+  say("summary written to " + (fs::path(out_abs) / "summary.json").string());
+  if (!failure.empty()) {
+    std::cerr << "helimap-launch: error: " << failure << "\n";
+    return exit_code ? exit_code : 1;
+  }
+  if (timed_out) return 4;
+  if (g_signal) return 130;
+  return exit_code;
+}
+
+}  // namespace helimap::launch

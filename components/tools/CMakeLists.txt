@@ -1,7 +1,0 @@
-find_package(PNG REQUIRED)
-find_package(octomap REQUIRED)
-add_library(helimap_tools STATIC src/tools.cpp src/image.cpp src/interchange.cpp)
-target_include_directories(helimap_tools PUBLIC include)
-target_include_directories(helimap_tools SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(helimap_tools PUBLIC helimap_core helimap_runtime helimap_map_merger helimap_config PRIVATE PNG::PNG ${OCTOMAP_LIBRARIES})
-target_compile_options(helimap_tools PRIVATE ${HELIMAP_WARNINGS})

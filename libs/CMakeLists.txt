@@ -1,0 +1,10 @@
+# The libraries, bottom layer first (cmake/HelimapLayers.cmake).
+add_subdirectory(core)
+add_subdirectory(schema)
+add_subdirectory(dds)
+add_subdirectory(io)
+add_subdirectory(options)
+add_subdirectory(interchange)
+add_subdirectory(render)
+add_subdirectory(replay)
+add_subdirectory(runtime)

@@ -1,0 +1,138 @@
+#include "helimap/core/delta_client.hpp"
+
+namespace helimap::core {
+
+const char* toString(AckResult r) {
+  switch (r) {
+    case AckResult::kApplied: return "applied";
+    case AckResult::kDuplicate: return "duplicate";
+    case AckResult::kGap: return "gap";
+    case AckResult::kStaleToken: return "stale_token";
+    case AckResult::kInvalid: return "invalid";
+  }
+  return "?";
+}
+
+const char* toString(ClientActions::Event e) {
+  using E = ClientActions::Event;
+  switch (e) {
+    case E::kRequested: return "requested";
+    case E::kGranted: return "granted";
+    case E::kSent: return "sent";
+    case E::kApplied: return "applied";
+    case E::kDuplicate: return "duplicate";
+    case E::kGap: return "gap";
+    case E::kStaleToken: return "stale_token";
+    case E::kInvalid: return "invalid";
+    case E::kLeaseExpired: return "lease_expired";
+    case E::kRequestTimeout: return "request_timeout";
+    case E::kAckTimeout: return "ack_timeout";
+  }
+  return "?";
+}
+
+DeltaClient::DeltaClient(const DeltaClientOptions& o, uint32_t incarnation, uint64_t seq)
+    : opt_(o), incarnation_(incarnation), seq_(seq) {}
+
+bool DeltaClient::hasChanges(MapVersion current) const {
+  if (acked_ == 0) return true;
+  const MapVersion a = MapVersion::unpack(acked_);
+  return a.incarnation != current.incarnation || a.tree < current.tree;
+}
+
+ClientActions DeltaClient::tick(int64_t now, MapVersion current) {
+  ClientActions out;
+  if (state_ != State::kIdle) {
+    if (now - since_ns_ > opt_.lock_timeout_ns) {
+      if (state_ == State::kAwaitAck) {
+        out.release = ReleaseOut{token_};
+        out.events.push_back(ClientActions::Event::kAckTimeout);
+      } else {
+        out.events.push_back(ClientActions::Event::kRequestTimeout);
+      }
+      state_ = State::kIdle;
+    }
+    return out;
+  }
+  if (!hasChanges(current)) return out;
+  out.request = LockRequestOut{++request_id_, opt_.lease_ns};
+  out.events.push_back(ClientActions::Event::kRequested);
+  state_ = State::kRequested;
+  since_ns_ = now;
+  return out;
+}
+
+ClientActions DeltaClient::onGrant(const GrantIn& g, int64_t now, MapVersion current) {
+  ClientActions out;
+  if (g.status == GrantStatus::kGranted && state_ == State::kRequested && g.request_id == request_id_) {
+    token_ = g.token;
+    out.events.push_back(ClientActions::Event::kGranted);
+    out.lock_wait_ns = now - since_ns_;
+    const MapVersion a = MapVersion::unpack(acked_);
+    const bool full = acked_ == 0 || a.incarnation != incarnation_;
+    DeltaOut d{};
+    d.seq = inflight_seq_ = (static_cast<uint64_t>(incarnation_) << 32) | (++seq_ & 0xffffffffu);
+    d.token = token_;
+    d.base_version = full ? 0 : acked_;
+    d.version = inflight_version_ = MapVersion{incarnation_, current.tree}.packed();
+    d.since_tree = full ? 0 : a.tree;
+    out.delta = d;
+    out.events.push_back(ClientActions::Event::kSent);
+    state_ = State::kAwaitAck;
+    since_ns_ = now;
+  } else if (g.status == GrantStatus::kExpired && g.token == token_ && state_ != State::kIdle) {
+    out.events.push_back(ClientActions::Event::kLeaseExpired);
+    state_ = State::kIdle;
+  }
+  return out;
+}
+
+ClientActions DeltaClient::onAck(const AckIn& a, int64_t) {
+  ClientActions out;
+  if (state_ != State::kAwaitAck || a.seq != inflight_seq_) return out;
+  const bool ours = MapVersion::unpack(a.applied_version).incarnation == incarnation_;
+  switch (a.result) {
+    case AckResult::kApplied:
+      acked_ = inflight_version_;
+      out.events.push_back(ClientActions::Event::kApplied);
+      break;
+    case AckResult::kDuplicate:
+      if (ours) acked_ = a.applied_version;
+      out.events.push_back(ClientActions::Event::kDuplicate);
+      break;
+    case AckResult::kGap:
+      // the site holds less than we thought: resend from what it has
+      acked_ = ours ? a.applied_version : 0;
+      out.events.push_back(ClientActions::Event::kGap);
+      break;
+    case AckResult::kStaleToken:
+      out.events.push_back(ClientActions::Event::kStaleToken);
+      break;
+    case AckResult::kInvalid:
+      out.events.push_back(ClientActions::Event::kInvalid);
+      break;
+  }
+  out.release = ReleaseOut{token_};
+  state_ = State::kIdle;
+  return out;
+}
+
+AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int64_t now) {
+  AckOut out{};
+  out.lock_events = arbiter.tick(now);
+  if (!arbiter.validate(d.vehicle, d.token, now)) {
+    out.result = AckResult::kStaleToken;
+  } else {
+    switch (shared.apply(d.vehicle, d.base_version, d.version, d.leaves)) {
+      case DeltaResult::kApplied: out.result = AckResult::kApplied; break;
+      case DeltaResult::kDuplicate: out.result = AckResult::kDuplicate; break;
+      case DeltaResult::kGap: out.result = AckResult::kGap; break;
+      case DeltaResult::kInvalid: out.result = AckResult::kInvalid; break;
+    }
+  }
+  out.applied_version = shared.vehicleVersion(d.vehicle);
+  out.shared_version = shared.shared().version();
+  return out;
+}
+
+}  // namespace helimap::core

@@ -1,0 +1,167 @@
+#include "helimap/core/pipeline.hpp"
+
+#include <chrono>
+
+namespace helimap::core {
+
+Pose sensorMount(const LaserCalibration& cal) {
+  Pose p;
+  p.position = Vec3(cal.mount_offset_m[0], cal.mount_offset_m[1], cal.mount_offset_m[2]);
+  p.orientation =
+      Quat(rotationFromRpy(cal.mount_rpy_rad[0], cal.mount_rpy_rad[1] - cal.mount_tilt_down_rad, cal.mount_rpy_rad[2]));
+  return p;
+}
+
+// ---- local stage -----------------------------------------------------------
+
+LocalPipeline::LocalPipeline(const LocalStageOptions& o) : opt_(o), map_(o.local_map), poses_(o.pose_capacity) {
+  if (opt_.update_rate < 1) opt_.update_rate = 1;
+}
+
+bool LocalPipeline::pushPose(const StampedPose& p) { return poses_.push(p); }
+
+bool LocalPipeline::posesCover(int64_t t_ns) const {
+  return !poses_.empty() && t_ns <= poses_.newestStamp() + static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
+}
+
+void LocalPipeline::follow(const Vec3& p, const BoxSink& evicted) {
+  boxes_.clear();
+  map_.follow(p, [&](const Box& b, int32_t v, bool changed) {
+    if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
+    boxes_.push_back({b, v});
+  });
+  if (opt_.hand_on_evicted && evicted && !boxes_.empty()) evicted(boxes_);
+}
+
+void LocalPipeline::handOnWindow(const BoxSink& window, bool changed_only) {
+  boxes_.clear();
+  for (const auto& b : map_.conglomerate(opt_.conglomerate_tolerance, true, changed_only))
+    boxes_.push_back({map_.toWorld(b), b.value});
+  map_.clearChanged();
+  if (window) window(boxes_);
+}
+
+BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits,
+                                     const BoxSink& evicted, const BoxSink& window) {
+  BatchCounts c;
+  const int64_t extrap = static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
+  const int64_t gap = static_cast<int64_t>(opt_.max_pose_gap_ms * 1e6);
+  samples_.clear();
+  for (const auto& s : samples) {
+    const auto body = poses_.at(s.stamp_ns, extrap, gap);
+    if (!body) {
+      ++c.no_pose;
+      continue;
+    }
+    SensorSample x;
+    x.sensor_pose = body->compose(mount);
+    x.azimuth_rad = s.azimuth_rad;
+    x.elevation_rad = s.elevation_rad;
+    x.range_m = s.range_m;
+    x.no_return = s.no_return;
+    samples_.push_back(x);
+  }
+  if (samples_.empty()) return c;
+  follow(samples_.back().sensor_pose.position, evicted);
+  results_.assign(samples_.size(), SampleResult::kHit);
+  map_.integrate(samples_, limits, results_);
+  for (auto r : results_) ++c.by_result[static_cast<size_t>(r)];
+  if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
+    handOnWindow(window, opt_.snapshot_changed_only);
+    c.window_handed_on = true;
+  }
+  return c;
+}
+
+BatchCounts LocalPipeline::integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position,
+                                         const BoxSink& evicted, const BoxSink& window) {
+  BatchCounts c;
+  if (rays.empty()) return c;
+  follow(sensor_position, evicted);
+  map_.beginBatch();
+  for (const auto& r : rays) map_.insertSegment(r.origin, r.end, r.hit);
+  map_.endBatch();
+  c.by_result[static_cast<size_t>(SampleResult::kHit)] = rays.size();
+  if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
+    handOnWindow(window, opt_.snapshot_changed_only);
+    c.window_handed_on = true;
+  }
+  return c;
+}
+
+void LocalPipeline::finish(const BoxSink& window) {
+  // Add mode (the thesis) re-sends the whole window at every update: nothing
+  // is outstanding. Set mode: the cells changed since the last update.
+  if (opt_.snapshot_changed_only && map_.placed()) handOnWindow(window, true);
+}
+
+// ---- global stage ----------------------------------------------------------
+
+GlobalPipeline::GlobalPipeline(const GlobalStageOptions& o) : opt_(o), tree_(o.tree) {
+  if (opt_.conglomerate_every < 1) opt_.conglomerate_every = 1;
+}
+
+size_t GlobalPipeline::apply(std::span<const ValuedBox> boxes) {
+  size_t ok = 0;
+  for (const auto& b : boxes) {
+    if (tree_.addBox(b.box, b.value)) ++ok;
+    else ++stats_.bad_boxes;
+  }
+  stats_.boxes += ok;
+  return ok;
+}
+
+size_t GlobalPipeline::applyEvicted(std::span<const ValuedBox> boxes) {
+  if (!opt_.apply_evicted || opt_.tree.add_mode == AddMode::kAdd) return 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = apply(boxes);
+  ++stats_.evictions;
+  stats_.cpu_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return n;
+}
+
+size_t GlobalPipeline::applyWindow(std::span<const ValuedBox> boxes) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = apply(boxes);
+  if (++stats_.windows % static_cast<uint64_t>(opt_.conglomerate_every) == 0) stats_.merges += tree_.conglomerate();
+  stats_.cpu_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return n;
+}
+
+size_t GlobalPipeline::applyFinal(std::span<const ValuedBox> boxes) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = apply(boxes);
+  stats_.cpu_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return n;
+}
+
+size_t GlobalPipeline::conglomerate() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t m = tree_.conglomerate();
+  stats_.merges += m;
+  stats_.cpu_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return m;
+}
+
+// ---- both ------------------------------------------------------------------
+
+VehicleMapper::VehicleMapper(const LocalStageOptions& local, const GlobalStageOptions& global)
+    : local_(local), global_(global) {
+  evicted_ = [this](std::span<const ValuedBox> b) { global_.applyEvicted(b); };
+  window_ = [this](std::span<const ValuedBox> b) { global_.applyWindow(b); };
+}
+
+BatchCounts VehicleMapper::integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits) {
+  return local_.integrate(samples, mount, limits, evicted_, window_);
+}
+
+BatchCounts VehicleMapper::integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position) {
+  return local_.integrateRays(rays, sensor_position, evicted_, window_);
+}
+
+void VehicleMapper::finish() {
+  local_.finish([this](std::span<const ValuedBox> b) { global_.applyFinal(b); });
+  global_.conglomerate();
+}
+
+}  // namespace helimap::core

@@ -1,0 +1,131 @@
+#include "helimap/replay/replay.hpp"
+
+#include "helimap/core/nav_log.hpp"
+#include "helimap/core/pipeline.hpp"
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace helimap::replay {
+
+Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
+            const core::LaserCalibration& cal, core::KdTree& tree, const std::function<void(double)>& progress) {
+  const auto t_start = std::chrono::steady_clock::now();
+  Summary sum;
+  std::ifstream nav_in(nav_csv);
+  if (!nav_in) throw std::runtime_error(nav_csv + ": cannot open the nav log");
+  std::stringstream ss;
+  ss << nav_in.rdbuf();
+  const auto log = core::parseNavLog(ss.str(), nav_csv);
+  sum.nav_errors.assign(log.errors.begin(), log.errors.begin() + std::min<size_t>(log.errors.size(), 10));
+  sum.nav_rejected = log.errors.size();
+  if (log.rows.empty()) throw std::runtime_error(nav_csv + ": no valid pose" + (log.errors.empty() ? "" : " (" + log.errors[0] + ")"));
+  core::LocalStageOptions ls;
+  ls.local_map = opt.local_map;
+  ls.update_rate = opt.update_rate;
+  ls.conglomerate_tolerance = opt.conglomerate_tolerance;
+  // Set mode: the cells that changed; Add (thesis): the whole window, every update
+  ls.snapshot_changed_only = opt.tree.add_mode == core::AddMode::kSet;
+  ls.max_extrapolation_ms = opt.max_extrapolation_ms;
+  ls.max_pose_gap_ms = opt.max_pose_gap_ms;
+  ls.pose_capacity = log.rows.size() + 1;  // the whole log is known up front
+  core::GlobalStageOptions gs;
+  gs.tree = opt.tree;
+  gs.conglomerate_every = 1;
+  core::VehicleMapper mapper(ls, gs);
+  for (const auto& r : log.rows) {
+    core::StampedPose p;
+    p.stamp_ns = static_cast<int64_t>(std::llround(r.t * 1e9));
+    p.pose.position = core::Vec3(r.n, r.e, r.d);
+    p.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
+    if (mapper.pushPose(p)) ++sum.nav_rows;
+    else ++sum.nav_rejected;
+  }
+  std::ifstream laser(laser_capture, std::ios::binary);
+  if (!laser) throw std::runtime_error(laser_capture + ": cannot open the laser capture");
+  laser.seekg(0, std::ios::end);
+  const double total_bytes = std::max<double>(1, static_cast<double>(laser.tellg()));
+  laser.seekg(0);
+
+  core::AsciiParser ascii;
+  core::BinaryParser binary;
+  core::ScanFilter filter(cal, opt.filter);
+  core::SensorLimits lim;
+  lim.min_range_m = cal.min_range_m;
+  lim.max_range_m = cal.max_range_m;
+  const core::Pose mount = core::sensorMount(cal);
+  const int64_t period = static_cast<int64_t>(std::llround(1e9 / cal.sample_rate_hz));
+  const int64_t t0 = static_cast<int64_t>(std::llround(opt.laser_t0_s * 1e9));
+  std::vector<core::TimedSample> batch;
+  auto flushBatch = [&] {
+    if (batch.empty()) return;
+    const auto c = mapper.integrate(batch, mount, lim);
+    sum.no_pose += c.no_pose;
+    for (size_t i = 0; i < c.by_result.size(); ++i) {
+      const auto r = static_cast<core::SampleResult>(i);
+      if (!c.by_result[i]) continue;
+      if (r == core::SampleResult::kHit) sum.hits += c.by_result[i];
+      else if (r == core::SampleResult::kMiss) sum.misses += c.by_result[i];
+      else if (r == core::SampleResult::kOutsideGrid) sum.outside_grid += c.by_result[i];
+      else sum.rejected[core::toString(r)] += c.by_result[i];
+    }
+    batch.clear();
+  };
+  auto handle = [&](const core::RawRecord& r) {
+    ++sum.lines;
+    if (r.kind == core::RawRecord::Kind::kRejected) {
+      ++sum.rejected[core::toString(r.reason)];
+      return;
+    }
+    core::TimedSample s;
+    s.stamp_ns = t0 + static_cast<int64_t>(r.index) * period;
+    s.azimuth_rad = cal.angle(r.angle_count);
+    s.no_return = r.kind == core::RawRecord::Kind::kNoReturn;
+    s.range_m = s.no_return ? cal.max_range_m : cal.range(r.range_count);
+    if (r.angle_recovered) ++sum.recovered_angles;
+    batch.push_back(s);
+    if (batch.size() >= opt.batch) flushBatch();
+  };
+  std::vector<uint8_t> buf(1 << 16);
+  std::vector<core::RawRecord> raw, filtered;
+  double read = 0, last_report = 0;
+  while (laser) {
+    laser.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+    const auto n = laser.gcount();
+    if (n <= 0) break;
+    read += static_cast<double>(n);
+    raw.clear();
+    if (opt.binary)
+      binary.feed(std::span<const uint8_t>(buf.data(), static_cast<size_t>(n)), raw);
+    else
+      ascii.feed(std::span<const uint8_t>(buf.data(), static_cast<size_t>(n)), raw);
+    filtered.clear();
+    for (const auto& r : raw) filter.push(r, filtered);
+    for (const auto& r : filtered) handle(r);
+    if (progress && read / total_bytes - last_report > 0.01) {
+      last_report = read / total_bytes;
+      progress(last_report);
+    }
+  }
+  raw.clear();
+  if (!opt.binary) ascii.finish(raw);
+  filtered.clear();
+  for (const auto& r : raw) filter.push(r, filtered);
+  filter.finish(filtered);
+  for (const auto& r : filtered) handle(r);
+  flushBatch();
+  // the window still in the local map goes to the global map
+  mapper.finish();
+  tree = std::move(mapper.global().tree());
+  if (progress) progress(1.0);
+  sum.leaves = tree.leafCount();
+  sum.nodes = tree.nodeCount();
+  sum.memory_bytes = tree.memoryBytes();
+  sum.mission_s = sum.lines / cal.sample_rate_hz;
+  sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return sum;
+}
+
+}  // namespace helimap::replay

@@ -1,0 +1,194 @@
+// helimap::runtime — the component base and the process runner.
+//
+// A component is a class built from (Context, Options) with no main(), so it
+// runs as its own process (a short main in apps/ calling runMain) or with
+// others in one process on one participant and one executor
+// (helimap-container, runHosted).
+//
+// Call order, from the host (tested in tests/integration/test_container.cpp):
+//   construct all (in the given order) -> configure(executor) all -> activate() all
+//   -> [executor spins] -> deactivate() all, in reverse order -> shutdown() all,
+//   in reverse order -> destruct all, in reverse order
+//  * configure: create topics, readers, writers, timers; may throw (startup fails).
+//  * activate: start producing (open devices, start timers' work).
+//  * deactivate: stop producing; flush what must be flushed (save maps).
+//  * shutdown: release resources.
+// Diagnostics are published every diagnostics_period by the runner.
+#pragma once
+
+#include "helimap/dds/dds.hpp"
+#include "helimap/dds/types.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+#include <algorithm>
+
+namespace helimap::config {
+class Schema;
+}
+
+namespace helimap::runtime {
+
+enum class LogLevel { kDebug = 0, kInfo = 1, kWarn = 2, kError = 3 };
+
+// Line logger to stderr: "<level> <component>[.<vehicle>]: message".
+// throttled(key, period) lets a message through at most once per period and
+// counts the suppressed ones.
+class Logger {
+ public:
+  Logger(std::string name, LogLevel level = LogLevel::kInfo) : name_(std::move(name)), level_(level) {}
+  void log(LogLevel l, const std::string& msg);
+  void debug(const std::string& m) { log(LogLevel::kDebug, m); }
+  void info(const std::string& m) { log(LogLevel::kInfo, m); }
+  void warn(const std::string& m) { log(LogLevel::kWarn, m); }
+  void error(const std::string& m) { log(LogLevel::kError, m); }
+  void throttled(LogLevel l, const std::string& key, const std::string& msg,
+                 std::chrono::milliseconds period = std::chrono::milliseconds(2000));
+  void setLevel(LogLevel l) { level_ = l; }
+
+ private:
+  std::string name_;
+  LogLevel level_;
+  std::mutex mu_;
+  std::map<std::string, std::pair<std::chrono::steady_clock::time_point, uint64_t>> throttle_;
+};
+
+// Health counters a component fills and the runner publishes.
+class Health {
+ public:
+  void in(uint64_t n = 1) { samples_in_ += n; }
+  void out(uint64_t n = 1) { samples_out_ += n; }
+  void reject(const std::string& reason, uint64_t n = 1) { rejected_[reason] += n; }
+  void count(const std::string& name, uint64_t n = 1) { counters_[name] += n; }
+  void set(const std::string& name, uint64_t v) { counters_[name] = v; }
+  void processingTime(double ms);
+  void queueDepth(uint32_t d) { queue_depth_ = d; }
+  void status(uint8_t level, std::string msg) {
+    level_ = level;
+    message_ = std::move(msg);
+  }
+  [[nodiscard]] uint64_t rejected(const std::string& reason) const {
+    auto it = rejected_.find(reason);
+    return it == rejected_.end() ? 0 : it->second;
+  }
+  [[nodiscard]] uint64_t counter(const std::string& name) const {
+    auto it = counters_.find(name);
+    return it == counters_.end() ? 0 : it->second;
+  }
+  [[nodiscard]] uint64_t samplesIn() const { return samples_in_; }
+  [[nodiscard]] uint64_t samplesOut() const { return samples_out_; }
+  [[nodiscard]] const std::map<std::string, uint64_t>& rejectedAll() const { return rejected_; }
+  [[nodiscard]] const std::map<std::string, uint64_t>& countersAll() const { return counters_; }
+  // Fills a Diagnostics sample (strings point into this object: publish before
+  // changing it). Resets the timing window.
+  void fill(helimap_msg_Diagnostics& d, std::vector<helimap_msg_Counter>& rej,
+            std::vector<helimap_msg_Counter>& cnt);
+
+ private:
+  uint64_t samples_in_ = 0, samples_out_ = 0;
+  std::map<std::string, uint64_t> rejected_, counters_;
+  double t_sum_ = 0, t_max_ = 0;
+  uint64_t t_n_ = 0;
+  uint32_t queue_depth_ = 0;
+  uint8_t level_ = 0;
+  std::string message_ = "ok";
+};
+
+// Percentiles of the last `capacity` observations (e.g. latencies in us).
+class Percentiles {
+ public:
+  explicit Percentiles(size_t capacity = 20000) : cap_(capacity) {}
+  void add(double v) {
+    if (v_.size() < cap_) v_.push_back(v);
+    else v_[next_++ % cap_] = v;
+    ++n_;
+  }
+  [[nodiscard]] double at(double q) const {
+    if (v_.empty()) return 0;
+    std::vector<double> s = v_;
+    const size_t k = std::min(s.size() - 1, static_cast<size_t>(q * (s.size() - 1) + 0.5));
+    std::nth_element(s.begin(), s.begin() + static_cast<long>(k), s.end());
+    return s[k];
+  }
+  [[nodiscard]] uint64_t count() const { return n_; }
+
+ private:
+  size_t cap_, next_ = 0;
+  uint64_t n_ = 0;
+  std::vector<double> v_;
+};
+
+struct Context {
+  dds::Participant& participant;
+  std::string component;  // e.g. "local_mapper"
+  uint32_t vehicle_id = 0;
+  Logger& log;
+  // Ask the runner to stop with this exit code (e.g. a replay that finished).
+  std::function<void(int)> request_exit;
+};
+
+class Component {
+ public:
+  explicit Component(Context ctx) : ctx_(std::move(ctx)) {}
+  virtual ~Component() = default;
+  Component(const Component&) = delete;
+  Component& operator=(const Component&) = delete;
+
+  virtual void configure(dds::Executor& exec) = 0;
+  virtual void activate() {}
+  virtual void deactivate() {}
+  virtual void shutdown() {}
+
+  Health& health() { return health_; }
+  const Context& context() const { return ctx_; }
+
+ protected:
+  Context ctx_;
+  Health health_;
+};
+
+// What a process main() hands the runner.
+struct ComponentSpec {
+  std::string name;         // "local_mapper"
+  std::string executable;   // "helimap-local-mapper"
+  std::string summary;      // one line for --help
+  // Binds the component's Options to the schema (load and --print-config).
+  std::function<void(config::Schema&)> describe;
+  // Builds the component after the options are loaded.
+  std::function<std::unique_ptr<Component>(Context&)> make;
+  bool needs_vehicle_id = true;
+};
+
+// Parses the command line (--config FILE, --set key=value, --vehicle-id N,
+// --domain N, --log-level L, --print-config, --help), loads the options, runs
+// the component until SIGINT/SIGTERM or request_exit, and returns the exit
+// code: 0 clean, 2 bad command line or config, 1 a runtime failure.
+int runMain(int argc, char** argv, const ComponentSpec& spec);
+
+struct HostOptions {
+  uint32_t vehicle_id = 0;
+  long domain = -1;  // -1: domain 0
+  LogLevel level = LogLevel::kInfo;
+};
+// Runs components (their options already loaded through spec.describe) on one
+// participant and one executor, in the call order above, until SIGINT/SIGTERM
+// or a request_exit; publishes each one's Diagnostics. Returns the exit code
+// (1 when construction or configuration throws).
+int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& options);
+
+// "debug|info|warn|error" -> level; false for anything else.
+bool parseLogLevel(const std::string& name, LogLevel& out);
+// $HELIMAP_DOMAIN, or -1.
+long envDomain();
+
+// Diagnostics period used by runMain.
+inline constexpr std::chrono::milliseconds kDiagnosticsPeriod{1000};
+
+}  // namespace helimap::runtime

@@ -1,0 +1,247 @@
+#include "helimap/runtime/component.hpp"
+
+#include "helimap/config/schema.hpp"
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <sstream>
+
+namespace helimap::runtime {
+
+void Logger::log(LogLevel l, const std::string& msg) {
+  if (l < level_) return;
+  static const char* names[] = {"debug", "info", "warn", "error"};
+  std::lock_guard<std::mutex> g(mu_);
+  std::fprintf(stderr, "%s %s: %s\n", names[static_cast<int>(l)], name_.c_str(), msg.c_str());
+  std::fflush(stderr);
+}
+
+void Logger::throttled(LogLevel l, const std::string& key, const std::string& msg,
+                       std::chrono::milliseconds period) {
+  const auto now = std::chrono::steady_clock::now();
+  uint64_t suppressed = 0;
+  {
+    std::lock_guard<std::mutex> g(mu_);
+    auto& [last, n] = throttle_[key];
+    if (last.time_since_epoch().count() != 0 && now - last < period) {
+      ++n;
+      return;
+    }
+    suppressed = n;
+    n = 0;
+    last = now;
+  }
+  log(l, suppressed ? msg + " (" + std::to_string(suppressed) + " similar suppressed)" : msg);
+}
+
+void Health::processingTime(double ms) {
+  t_sum_ += ms;
+  t_max_ = std::max(t_max_, ms);
+  ++t_n_;
+}
+
+void Health::fill(helimap_msg_Diagnostics& d, std::vector<helimap_msg_Counter>& rej,
+                  std::vector<helimap_msg_Counter>& cnt) {
+  d.level = level_;
+  d.message = const_cast<char*>(message_.c_str());
+  d.samples_in = samples_in_;
+  d.samples_out = samples_out_;
+  d.processing_time_ms_mean = t_n_ ? static_cast<float>(t_sum_ / t_n_) : 0.f;
+  d.processing_time_ms_max = static_cast<float>(t_max_);
+  d.queue_depth = queue_depth_;
+  rej.clear();
+  cnt.clear();
+  for (auto& [k, v] : rejected_) rej.push_back({const_cast<char*>(k.c_str()), v});
+  for (auto& [k, v] : counters_) cnt.push_back({const_cast<char*>(k.c_str()), v});
+  dds::borrow(d.rejected, rej);
+  dds::borrow(d.counters, cnt);
+  t_sum_ = t_max_ = 0;
+  t_n_ = 0;
+}
+
+namespace {
+
+void usage(const ComponentSpec& s) {
+  std::cout << "usage: " << s.executable << " [--config FILE] [--set KEY=VALUE]..."
+            << (s.needs_vehicle_id ? " --vehicle-id N" : " [--vehicle-id N]")
+            << " [--domain N] [--log-level debug|info|warn|error]\n"
+            << "       " << s.executable << " --print-config | --help\n\n"
+            << s.summary << "\n\n"
+            << "  --config FILE     options (YAML); unknown keys and bad values stop startup\n"
+            << "  --config-section K  use the map under top-level key K of the file (e.g. config/thesis.yaml)\n"
+            << "  --set KEY=VALUE   override one option, e.g. --set local_map.cell_size_m=0.25\n"
+            << "  --vehicle-id N    the vehicle this instance serves (1..)\n"
+            << "  --domain N        DDS domain id (default: $HELIMAP_DOMAIN or 0)\n"
+            << "  --print-config    print every option with its default and exit\n"
+            << "DDS: set CYCLONEDDS_URI (e.g. file://config/dds/loopback.xml).\n"
+            << "Exit status: 0 clean, 1 runtime failure, 2 bad command line or config.\n";
+}
+
+
+}  // namespace
+
+bool parseLogLevel(const std::string& l, LogLevel& out) {
+  if (l == "debug") out = LogLevel::kDebug;
+  else if (l == "info") out = LogLevel::kInfo;
+  else if (l == "warn") out = LogLevel::kWarn;
+  else if (l == "error") out = LogLevel::kError;
+  else return false;
+  return true;
+}
+
+long envDomain() {
+  if (const char* d = std::getenv("HELIMAP_DOMAIN")) return std::strtol(d, nullptr, 10);
+  return -1;
+}
+
+int runMain(int argc, char** argv, const ComponentSpec& spec) {
+  std::string config_path, section;
+  std::vector<std::string> sets;
+  long vehicle = -1;
+  long domain = envDomain();
+  LogLevel level = LogLevel::kInfo;
+  auto need = [&](int& i, const char* flag) -> std::string {
+    if (i + 1 >= argc) {
+      std::cerr << spec.executable << ": " << flag << " needs a value (see --help)\n";
+      std::exit(2);
+    }
+    return argv[++i];
+  };
+  auto number = [&](const std::string& v, const char* flag, long lo, long hi) {
+    char* end = nullptr;
+    const long n = std::strtol(v.c_str(), &end, 10);
+    if (v.empty() || *end != '\0' || n < lo || n > hi) {
+      std::cerr << spec.executable << ": " << flag << " expects an integer in [" << lo << ", " << hi
+                << "], got '" << v << "'\n";
+      std::exit(2);
+    }
+    return n;
+  };
+  bool print_config = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      usage(spec);
+      return 0;
+    } else if (a == "--config") {
+      config_path = need(i, "--config");
+    } else if (a == "--config-section") {
+      section = need(i, "--config-section");
+    } else if (a == "--set") {
+      sets.push_back(need(i, "--set"));
+    } else if (a == "--vehicle-id") {
+      vehicle = number(need(i, "--vehicle-id"), "--vehicle-id", 0, 1000000);
+    } else if (a == "--domain") {
+      domain = number(need(i, "--domain"), "--domain", 0, 230);
+    } else if (a == "--log-level") {
+      const std::string l = need(i, "--log-level");
+      if (!parseLogLevel(l, level)) {
+        std::cerr << spec.executable << ": --log-level expects debug|info|warn|error, got '" << l << "'\n";
+        return 2;
+      }
+    } else if (a == "--print-config") {
+      print_config = true;
+    } else {
+      std::cerr << spec.executable << ": unknown argument '" << a << "' (see --help)\n";
+      return 2;
+    }
+  }
+  if (print_config) {
+    std::cout << config::dump(spec.describe);
+    return 0;
+  }
+  if (spec.needs_vehicle_id && vehicle < 1) {
+    std::cerr << spec.executable << ": --vehicle-id N (N >= 1) is required\n";
+    return 2;
+  }
+  try {
+    std::vector<std::string> warnings;
+    config::loadFileWithOverrides(config_path, sets, spec.describe, &warnings, section);
+    for (const auto& w : warnings) std::cerr << "warn " << spec.name << ": " << w << "\n";
+  } catch (const config::ConfigError& e) {
+    std::cerr << "error " << spec.name << ": bad configuration: " << e.what() << "\n";
+    return 2;
+  }
+  HostOptions ho;
+  ho.vehicle_id = static_cast<uint32_t>(vehicle < 0 ? 0 : vehicle);
+  ho.domain = domain;
+  ho.level = level;
+  return runHosted({spec}, ho);
+}
+
+int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
+  struct Slot {
+    const ComponentSpec* spec;
+    std::unique_ptr<Logger> log;
+    std::unique_ptr<Context> ctx;
+    std::unique_ptr<Component> comp;
+    std::unique_ptr<dds::Publication<helimap_msg_Diagnostics>> diag;
+  };
+  std::atomic<int> exit_code{0};
+  // static: the signal thread outlives this frame
+  static std::atomic<dds::Executor*> exec_ptr{nullptr};
+  static std::atomic<bool> stop_early{false};
+  dds::installShutdownSignals([](int) {
+    stop_early = true;
+    if (auto* e = exec_ptr.load()) e->requestStop();
+  });
+  const std::string host_name = specs.size() == 1 ? specs[0].name : std::string("container");
+  Logger host_log(host_name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
+  std::vector<Slot> slots;
+  try {
+    dds::Participant participant(ho.domain < 0 ? 0 : static_cast<dds_domainid_t>(ho.domain));
+    dds::Executor exec(participant);
+    exec_ptr = &exec;
+    // construct, in the given order
+    for (const auto& spec : specs) {
+      Slot sl;
+      sl.spec = &spec;
+      sl.log = std::make_unique<Logger>(spec.name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
+      sl.ctx = std::make_unique<Context>(Context{participant, spec.name, ho.vehicle_id, *sl.log, [&](int code) {
+                                                   exit_code = code;
+                                                   exec.requestStop();
+                                                 }});
+      sl.comp = spec.make(*sl.ctx);
+      slots.push_back(std::move(sl));
+    }
+    // configure, in order
+    for (auto& sl : slots) sl.comp->configure(exec);
+    std::vector<helimap_msg_Counter> rej, cnt;
+    auto publish_diag = [&](Slot& sl) {
+      helimap_msg_Diagnostics d{};
+      d.component = const_cast<char*>(sl.spec->name.c_str());
+      d.vehicle_id = ho.vehicle_id;
+      d.stamp_ns = dds::nowNs();
+      sl.comp->health().fill(d, rej, cnt);
+      sl.diag->write(d);
+    };
+    for (auto& sl : slots)
+      sl.diag = std::make_unique<dds::Publication<helimap_msg_Diagnostics>>(participant, dds::topics::kDiagnostics,
+                                                                            dds::Qos::diagnostics());
+    exec.every(kDiagnosticsPeriod, [&] {
+      for (auto& sl : slots) publish_diag(sl);
+    });
+    if (stop_early) return 0;
+    for (auto& sl : slots) sl.comp->activate();
+    host_log.info("active (domain " + std::to_string(participant.domain()) + ", " + std::to_string(slots.size()) +
+                  (slots.size() == 1 ? " component)" : " components)"));
+    exec.spin();
+    host_log.info("stopping");
+    // deactivate and shut down in reverse order: consumers after producers flushed into them
+    for (auto it = slots.rbegin(); it != slots.rend(); ++it) it->comp->deactivate();
+    for (auto it = slots.rbegin(); it != slots.rend(); ++it) publish_diag(*it);
+    for (auto it = slots.rbegin(); it != slots.rend(); ++it) it->comp->shutdown();
+    // destruct in reverse order
+    while (!slots.empty()) slots.pop_back();
+    exec_ptr = nullptr;
+  } catch (const std::exception& e) {
+    exec_ptr = nullptr;
+    host_log.error(std::string("fatal: ") + e.what());
+    return 1;
+  }
+  return exit_code.load();
+}
+
+}  // namespace helimap::runtime

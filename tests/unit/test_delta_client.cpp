@@ -1,0 +1,280 @@
+// The vehicle -> shared map protocol without DDS: core::DeltaClient (the
+// global mapper's half) against core::LockArbiter + core::SharedMap through
+// core::applyDelta (the merger's half), with message loss, delay, expiry,
+// a site restored from an older state, and a vehicle restarted with a new
+// incarnation. At the end of every case the shared map equals the merge of the
+// vehicle maps.
+#include "helimap/core/delta_client.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <random>
+
+using namespace helimap::core;
+
+namespace {
+
+constexpr int64_t kMs = 1'000'000;
+
+KdTreeOptions treeOptions() {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(-32, -32, -8), Vec3(32, 32, 8)};
+  o.min_cell_size_m = 0.5;
+  return o;
+}
+
+// One vehicle's global map growing by random boxes.
+struct Vehicle {
+  uint32_t id;
+  KdTree tree{treeOptions()};
+  DeltaClient client;
+  uint32_t incarnation;
+  std::mt19937 rng;
+  Vehicle(uint32_t i, uint32_t inc, const DeltaClientOptions& o) : id(i), client(o, inc), incarnation(inc), rng(i * 7 + inc) {}
+  void grow(int n) {
+    std::uniform_real_distribution<double> u(-30, 28);
+    std::uniform_int_distribution<int> v(-50, 80);
+    for (int k = 0; k < n; ++k) {
+      const Vec3 lo(std::floor(u(rng)), std::floor(u(rng)), -2);
+      tree.addBox({lo, lo + Vec3(1, 1, 1)}, v(rng));
+    }
+  }
+  MapVersion version() const { return {incarnation, tree.version()}; }
+};
+
+// The site, and the channel between: what the client asks is carried out
+// unless the test says the message is lost.
+struct Site {
+  LockArbiter arbiter{1, 10'000 * kMs};
+  SharedMap shared{treeOptions(), treeOptions()};
+  uint64_t applied = 0, duplicates = 0, gaps = 0, stale = 0;
+};
+
+struct Channel {
+  bool lose_delta = false, lose_ack = false, lose_grant = false;
+  int64_t delta_delay_ns = 0;
+};
+
+// One round: tick -> (request -> grant) -> (delta -> ack) -> release.
+void round(Vehicle& v, Site& s, int64_t& now, const Channel& ch = {}) {
+  auto a = v.client.tick(now, v.version());
+  for (const auto& e : s.arbiter.tick(now)) (void)e;
+  if (!a.request) return;
+  auto ev = s.arbiter.request(v.id, a.request->request_id, a.request->lease_ns, false, 0, now);
+  const LockEvent* granted = nullptr;
+  for (const auto& e : ev)
+    if (e.kind == LockEvent::Kind::kGranted && e.requester == v.id) granted = &e;
+  if (!granted || ch.lose_grant) return;
+  auto sent = v.client.onGrant({GrantStatus::kGranted, granted->request_id, granted->token}, now, v.version());
+  REQUIRE(sent.delta);
+  if (ch.lose_delta) return;
+  now += ch.delta_delay_ns;
+  std::vector<DeltaLeaf> leaves;
+  v.tree.changedSince(sent.delta->since_tree, [&](const Leaf& l) { leaves.push_back({l.box, l.value}); });
+  const auto ack = applyDelta(s.arbiter, s.shared, {v.id, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, leaves}, now);
+  switch (ack.result) {
+    case AckResult::kApplied: ++s.applied; break;
+    case AckResult::kDuplicate: ++s.duplicates; break;
+    case AckResult::kGap: ++s.gaps; break;
+    case AckResult::kStaleToken: ++s.stale; break;
+    default: break;
+  }
+  if (ch.lose_ack) return;
+  auto rel = v.client.onAck({sent.delta->seq, ack.result, ack.applied_version}, now);
+  REQUIRE(rel.release);
+  s.arbiter.release(v.id, rel.release->token, now);
+}
+
+void settle(std::vector<Vehicle*> vs, Site& s, int64_t& now) {
+  for (int i = 0; i < 20; ++i) {
+    for (auto* v : vs) round(*v, s, now);
+    now += 100 * kMs;
+  }
+}
+
+void requireSharedEqualsMerge(const std::vector<Vehicle*>& vs, const Site& s) {
+  std::vector<const KdTree*> ts;
+  for (auto* v : vs) ts.push_back(&v->tree);
+  REQUIRE(s.shared.shared().sameFunction(mergeOf(ts, s.shared.shared().options())));
+  for (auto* v : vs) CHECK_FALSE(v->client.hasChanges(v->version()));
+}
+
+DeltaClientOptions clientOptions() {
+  DeltaClientOptions o;
+  o.lease_ns = 1'000 * kMs;
+  o.lock_timeout_ns = 2'000 * kMs;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("delta client: request, grant, delta, ack, release, then incremental deltas after the first full one", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions()), b(2, 1, clientOptions());
+  int64_t now = 0;
+  for (int step = 0; step < 10; ++step) {
+    a.grow(30);
+    b.grow(20);
+    round(a, s, now);
+    round(b, s, now);
+    now += 1000 * kMs;
+  }
+  CHECK(s.applied == 20);
+  CHECK(s.duplicates + s.gaps + s.stale == 0);
+  requireSharedEqualsMerge({&a, &b}, s);
+  // nothing new: no request at all
+  const auto t = a.client.tick(now, a.version());
+  CHECK_FALSE(t.request);
+  CHECK(a.client.state() == DeltaClient::State::kIdle);
+}
+
+TEST_CASE("delta client: a lease that expires before the delta arrives -> stale token, retried, applied once", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions());
+  int64_t now = 0;
+  a.grow(40);
+  Channel late;
+  late.delta_delay_ns = 1'500 * kMs;  // past the 1 s lease
+  round(a, s, now, late);
+  CHECK(s.stale == 1);
+  CHECK(s.applied == 0);
+  CHECK(s.shared.shared().leafCount() <= 1);  // nothing of it reached the shared map
+  // the expiry is told to the client too (a grant EXPIRED with its token): it stays idle
+  const auto e = a.client.onGrant({GrantStatus::kExpired, 0, a.client.token()}, now, a.version());
+  CHECK(e.events.empty());  // already idle after the stale ack
+  settle({&a}, s, now);
+  CHECK(s.applied == 1);
+  requireSharedEqualsMerge({&a}, s);
+}
+
+TEST_CASE("delta client: an expiry while waiting for the ack, told by the arbiter's grant topic", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions());
+  int64_t now = 0;
+  a.grow(10);
+  Channel lost;
+  lost.lose_delta = true;
+  round(a, s, now, lost);
+  REQUIRE(a.client.state() == DeltaClient::State::kAwaitAck);
+  now += 1'100 * kMs;
+  const auto ev = s.arbiter.tick(now);
+  REQUIRE(!ev.empty());
+  CHECK(ev[0].kind == LockEvent::Kind::kExpired);
+  const auto r = a.client.onGrant({GrantStatus::kExpired, ev[0].request_id, ev[0].token}, now, a.version());
+  REQUIRE(r.events.size() == 1);
+  CHECK(r.events[0] == ClientActions::Event::kLeaseExpired);
+  CHECK(a.client.state() == DeltaClient::State::kIdle);
+  settle({&a}, s, now);
+  CHECK(s.applied == 1);
+  requireSharedEqualsMerge({&a}, s);
+}
+
+TEST_CASE("delta client: a lost ack -> timeout, the same version again -> duplicate, never applied twice", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions());
+  int64_t now = 0;
+  a.grow(25);
+  Channel lost;
+  lost.lose_ack = true;
+  round(a, s, now, lost);
+  CHECK(s.applied == 1);
+  REQUIRE(a.client.state() == DeltaClient::State::kAwaitAck);
+  now += 2'100 * kMs;  // past lock_timeout
+  const auto t = a.client.tick(now, a.version());
+  REQUIRE(t.events.size() == 1);
+  CHECK(t.events[0] == ClientActions::Event::kAckTimeout);
+  CHECK(t.release);  // gives the lease back
+  s.arbiter.release(1, t.release->token, now);
+  round(a, s, now);  // same tree version: the site has it
+  CHECK(s.duplicates == 1);
+  CHECK(s.applied == 1);
+  CHECK_FALSE(a.client.hasChanges(a.version()));
+  requireSharedEqualsMerge({&a}, s);
+}
+
+TEST_CASE("delta client: a site restored from an older state answers gap and the client resends from what it holds", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions());
+  int64_t now = 0;
+  a.grow(20);
+  round(a, s, now);
+  now += 1000 * kMs;
+  const SharedMap older = s.shared;  // the site's last save
+  for (int i = 0; i < 3; ++i) {
+    a.grow(15);
+    round(a, s, now);
+    now += 1000 * kMs;
+  }
+  CHECK(s.applied == 4);
+  s.shared = older;  // the merger restarted from the older save
+  a.grow(5);
+  round(a, s, now);
+  CHECK(s.gaps == 1);
+  settle({&a}, s, now);
+  CHECK(s.applied == 5);
+  requireSharedEqualsMerge({&a}, s);
+}
+
+TEST_CASE("delta client: a restarted vehicle (new incarnation) resyncs fully and replaces its old contribution", "[unit][delta]") {
+  Site s;
+  auto first = std::make_unique<Vehicle>(1, 1, clientOptions());
+  Vehicle b(2, 1, clientOptions());
+  int64_t now = 0;
+  first->grow(30);
+  b.grow(30);
+  settle({first.get(), &b}, s, now);
+  // restart: the saved tree is reloaded, the incarnation bumped, the client new
+  Vehicle again(1, 2, clientOptions());
+  again.tree = first->tree;
+  first.reset();
+  again.grow(10);
+  const auto t = again.client.tick(now, again.version());
+  REQUIRE(t.request);
+  s.arbiter.release(0, 0, now);
+  auto ev = s.arbiter.request(1, t.request->request_id, t.request->lease_ns, false, 0, now);
+  REQUIRE(ev.back().kind == LockEvent::Kind::kGranted);
+  const auto d = again.client.onGrant({GrantStatus::kGranted, ev.back().request_id, ev.back().token}, now, again.version());
+  REQUIRE(d.delta);
+  CHECK(d.delta->base_version == 0);  // full
+  CHECK(d.delta->since_tree == 0);
+  CHECK(MapVersion::unpack(d.delta->version).incarnation == 2);
+  std::vector<DeltaLeaf> leaves;
+  again.tree.changedSince(0, [&](const Leaf& l) { leaves.push_back({l.box, l.value}); });
+  const auto ack = applyDelta(s.arbiter, s.shared, {1, d.delta->seq, d.delta->token, 0, d.delta->version, leaves}, now);
+  CHECK(ack.result == AckResult::kApplied);
+  again.client.onAck({d.delta->seq, ack.result, ack.applied_version}, now);
+  s.arbiter.release(1, ev.back().token, now);
+  settle({&again, &b}, s, now);
+  requireSharedEqualsMerge({&again, &b}, s);
+}
+
+TEST_CASE("delta client: random loss of grants, deltas and acks on three vehicles converges, nothing applied twice", "[unit][delta]") {
+  Site s;
+  Vehicle a(1, 1, clientOptions()), b(2, 1, clientOptions()), c(3, 1, clientOptions());
+  std::mt19937 rng(42);
+  std::bernoulli_distribution lose(0.2);
+  int64_t now = 0;
+  for (int step = 0; step < 200; ++step) {
+    for (Vehicle* v : {&a, &b, &c}) {
+      if (step < 150 && step % 5 == 0) v->grow(8);
+      Channel ch;
+      ch.lose_grant = lose(rng);
+      ch.lose_delta = lose(rng);
+      ch.lose_ack = lose(rng);
+      round(*v, s, now, ch);
+    }
+    now += 700 * kMs;
+  }
+  settle({&a, &b, &c}, s, now);
+  INFO("applied " << s.applied << " duplicates " << s.duplicates << " gaps " << s.gaps << " stale " << s.stale);
+  CHECK(s.applied > 20);
+  requireSharedEqualsMerge({&a, &b, &c}, s);
+}
+
+TEST_CASE("map version: packs (incarnation, tree) and 0 means none", "[unit][delta]") {
+  const MapVersion v{3, 17};
+  CHECK(v.packed() == ((3ULL << 32) | 17));
+  CHECK(MapVersion::unpack(v.packed()) == v);
+  CHECK(MapVersion{}.none());
+  CHECK_FALSE(v.none());
+}

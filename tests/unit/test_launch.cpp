@@ -1,0 +1,99 @@
+// The launcher's mission plan: parsing, validation, command lines and the
+// restart policy, without starting a process.
+#include "mission.hpp"
+#include "log_mux.hpp"
+#include "summary.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <sys/wait.h>
+
+#include <fstream>
+
+using namespace helimap::launch;
+
+namespace {
+std::string write(const std::string& name, const std::string& text) {
+  const std::string p = "/tmp/helimap_launch_test_" + name;
+  std::ofstream(p) << text;
+  return p;
+}
+const char* kMission =
+    "name: t\nvehicles: [1, 2]\nrestart: {max_restarts: 2, backoff_s: 0.5, backoff_max_s: 1.5}\n"
+    "site:\n  - {name: map_merger, exe: helimap-map-merger, config: config/map_merger.yaml, set: [\"state_dir={out}/state\"]}\n"
+    "per_vehicle:\n  - {name: local_mapper, exe: helimap-local-mapper, set: [\"frames_dir={out}/f/heli{vehicle}\"], ends_mission: true}\n"
+    "  - {name: vehicle, exe: /opt/x/helimap-container, args: [--components, \"local_mapper,global_mapper\", --set, \"global_mapper.state_dir={out}/s{vehicle}\"]}\n";
+}  // namespace
+
+TEST_CASE("mission plan: every process with its command line, site first, {vehicle} and {out} substituted", "[unit][launch]") {
+  const auto m = loadMission(write("ok.yaml", kMission));
+  CHECK(m.vehicles == std::vector<int>{1, 2});
+  CHECK(m.max_restarts == 2);
+  const auto p = plan(m, "/bin/dir", "/out", [](const std::string& f) { return f != "/bin/dir/helimap-map-merger"; });
+  REQUIRE(p.size() == 5);
+  CHECK(p[0].label == "map_merger");
+  // not in bin_dir: left for PATH
+  CHECK(p[0].argv == std::vector<std::string>{"helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=/out/state"});
+  CHECK(p[1].label == "local_mapper.1");
+  CHECK(p[1].argv == std::vector<std::string>{"/bin/dir/helimap-local-mapper", "--vehicle-id", "1", "--set", "frames_dir=/out/f/heli1"});
+  CHECK(p[4].label == "vehicle.2");
+  CHECK(p[4].argv.back() == "global_mapper.state_dir=/out/s2");
+  CHECK(p[4].argv[0] == "/opt/x/helimap-container");
+}
+
+TEST_CASE("mission plan: bad files name the file and the key", "[unit][launch]") {
+  auto fails = [](const std::string& text, const std::string& what) {
+    const std::string f = write("bad.yaml", text);
+    CHECK_THROWS_WITH(loadMission(f), Catch::Contains(what) && Catch::Contains(f));
+  };
+  fails("name: t\nsite: [{name: a, exe: x}]\nbogus: 1\n", "bogus");
+  fails("name: t\nvehicles: [1, 1]\nper_vehicle: [{name: a, exe: x}]\n", "listed twice");
+  fails("name: t\nsite: [{name: a, exe: x}, {name: a, exe: y}]\n", "used twice");
+  fails("name: t\nsite: [{name: a, exe: x}]\nrestart: {max_restarts: -1}\n", "max_restarts");
+  fails("name: t\nsite: [{name: a, exe: x}]\nstop_timeout_s: 0\n", "stop_timeout_s");
+  fails("name: t\nsite: [{name: a b, exe: x}]\n", "non-empty word");
+  fails("name: t\n", "no processes");
+  fails("? [a, b]\n: 1\nsite: [{name: a, exe: x}]\n", "plain word");
+  fails("name: [\n", "not valid YAML");
+  CHECK_THROWS_WITH(loadMission("/nonexistent/m.yaml"), Catch::Contains("cannot open"));
+}
+
+TEST_CASE("restart policy: a clean exit finishes, a crash restarts with doubling backoff up to the limit", "[unit][launch]") {
+  const auto m = loadMission(write("ok2.yaml", kMission));
+  const ProcessSpec& s = m.processes[0];
+  const int crash = 9;          // killed by SIGKILL
+  const int clean = 0;          // exit 0
+  const int bad_config = 2 << 8;  // exit 2
+  CHECK(decideExit(clean, false, 30, 0, m, s, 0.5).kind == ExitDecision::Kind::kFinished);
+  CHECK(decideExit(crash, true, 30, 0, m, s, 0.5).kind == ExitDecision::Kind::kStopped);
+  auto d = decideExit(crash, false, 30, 0, m, s, 0.5);
+  CHECK(d.kind == ExitDecision::Kind::kRestart);
+  CHECK(d.delay_s == 0.5);
+  CHECK(d.next_backoff_s == 1.0);
+  CHECK(d.how.find("signal 9") != std::string::npos);
+  d = decideExit(crash, false, 30, 1, m, s, 1.0);
+  CHECK(d.next_backoff_s == 1.5);  // capped at backoff_max_s
+  CHECK(decideExit(crash, false, 30, 2, m, s, 1.5).kind == ExitDecision::Kind::kGiveUp);
+  CHECK(decideExit(bad_config, false, 1, 0, m, s, 0.5).kind == ExitDecision::Kind::kCannotStart);
+  CHECK(decideExit(bad_config, false, 60, 0, m, s, 0.5).kind == ExitDecision::Kind::kRestart);  // ran a while: a crash
+  ProcessSpec no = s;
+  no.restart = false;
+  CHECK(decideExit(crash, false, 30, 0, m, no, 0.5).kind == ExitDecision::Kind::kGiveUp);
+}
+
+TEST_CASE("log mux: whole lines only, prefixed, across reads, the rest at the end", "[unit][launch]") {
+  LineMux mux;
+  CHECK(mux.feed("a.1", "hel", 3).empty());
+  const auto l = mux.feed("a.1", "lo\nwor", 6);
+  REQUIRE(l.size() == 1);
+  CHECK(l[0] == "[a.1] hello");
+  CHECK(mux.feed("b", "x\ny\n", 4) == std::vector<std::string>{"[b] x", "[b] y"});
+  CHECK(mux.flush("a.1") == std::vector<std::string>{"[a.1] wor"});
+  CHECK(mux.flush("a.1").empty());
+}
+
+TEST_CASE("summary: one entry per process", "[unit][launch]") {
+  const std::string j = summaryJson("m", 1.5, {{"a.1", 1, 0.5, 0.25, 1024, "stopped"}});
+  CHECK(j.find("\"name\": \"a.1\", \"restarts\": 1") != std::string::npos);
+  CHECK(j.find("\"state\": \"stopped\"") != std::string::npos);
+}

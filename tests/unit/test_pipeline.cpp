@@ -1,0 +1,118 @@
+// core::VehicleMapper (the replay's and the bench's path) equals the two
+// stages connected as the processes connect them (boxes as float32 on the
+// wire, evicted and window updates as separate messages).
+#include "helimap/core/pipeline.hpp"
+#include "helimap/core/rangefinder.hpp"
+#include "helimap/core/world.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <random>
+
+using namespace helimap::core;
+
+namespace {
+
+std::vector<ValuedBox> throughWire(std::span<const ValuedBox> in) {
+  std::vector<ValuedBox> out;
+  for (const auto& b : in) {
+    ValuedBox w = b;
+    for (int i = 0; i < 3; ++i) {
+      w.box.lo[i] = static_cast<float>(b.box.lo[i]);
+      w.box.hi[i] = static_cast<float>(b.box.hi[i]);
+    }
+    out.push_back(w);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("pipeline: one process (VehicleMapper) and two stages over the wire build the same global map", "[unit][pipeline]") {
+  for (AddMode mode : {AddMode::kSet, AddMode::kAdd}) {
+    LocalStageOptions ls;
+    ls.local_map.dims = {40, 40, 8};
+    ls.local_map.cell_size_m = 0.5;
+    ls.local_map.desired_offset_m = Vec3(10, 10, 2);
+    ls.local_map.max_deviation_m = 1.0;
+    ls.snapshot_changed_only = mode == AddMode::kSet;
+    if (mode == AddMode::kAdd) ls.local_map.rule = UpdateRule::kThesis;
+    GlobalStageOptions gs;
+    gs.tree.initial_box = {Vec3(-64, -64, -16), Vec3(64, 64, 16)};
+    gs.tree.min_cell_size_m = 0.5;
+    gs.tree.add_mode = mode;
+    gs.conglomerate_every = 2;
+    VehicleMapper one(ls, gs);
+    LocalPipeline local(ls);
+    GlobalPipeline global(gs);
+    auto ev = [&](std::span<const ValuedBox> b) { global.applyEvicted(throughWire(b)); };
+    auto win = [&](std::span<const ValuedBox> b) { global.applyWindow(throughWire(b)); };
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> az(-1.3, 1.3), rg(1.0, 15.0);
+    // the vehicle flies north at 5 m/s past random returns; poses at 100 Hz
+    for (int k = 0; k <= 3000; ++k) {
+      StampedPose p{static_cast<int64_t>(k) * 10'000'000, {Vec3(0.05 * k, 0.01 * k, -3), Quat(rotationFromRpy(0, 0, 0.001 * k))}};
+      one.pushPose(p);
+      local.pushPose(p);
+    }
+    const Pose mount{Vec3(0.2, 0, 0.1), Quat(rotationFromRpy(0, -0.05, 0))};
+    SensorLimits lim;
+    lim.max_range_m = 16;
+    std::vector<TimedSample> batch;
+    for (int b = 0; b < 1000; ++b) {
+      batch.clear();
+      for (int i = 0; i < 25; ++i) {
+        TimedSample s;
+        s.stamp_ns = (static_cast<int64_t>(b) * 25 + i) * 2'000'000;
+        s.azimuth_rad = az(rng);
+        s.range_m = rg(rng);
+        s.no_return = i % 9 == 0;
+        if (s.no_return) s.range_m = 16;
+        batch.push_back(s);
+      }
+      const auto c1 = one.integrate(batch, mount, lim);
+      const auto c2 = local.integrate(batch, mount, lim, ev, win);
+      REQUIRE(c1.by_result == c2.by_result);
+    }
+    one.finish();
+    local.finish([&](std::span<const ValuedBox> b) { global.applyFinal(throughWire(b)); });
+    global.conglomerate();
+    INFO("mode " << (mode == AddMode::kSet ? "set" : "add") << ", leaves " << one.tree().leafCount());
+    CHECK(one.tree().leafCount() > 100);
+    CHECK(one.tree().sameFunction(global.tree()));
+    CHECK(one.local().map().stats().moves > 10);  // the grid moved: evictions were exercised
+    if (mode == AddMode::kSet) CHECK(global.stats().evictions > 0);
+  }
+}
+
+TEST_CASE("pipeline: samples without a pose are counted, never integrated", "[unit][pipeline]") {
+  LocalStageOptions ls;
+  GlobalStageOptions gs;
+  VehicleMapper m(ls, gs);
+  m.pushPose({0, {Vec3(0, 0, -3), Quat::Identity()}});
+  m.pushPose({100'000'000, {Vec3(1, 0, -3), Quat::Identity()}});
+  std::vector<TimedSample> batch(10);
+  for (int i = 0; i < 10; ++i) {
+    batch[i].stamp_ns = i < 5 ? 50'000'000 : 900'000'000;  // the second half is 800 ms past the last pose
+    batch[i].range_m = 5;
+  }
+  const auto c = m.integrate(batch, Pose{}, SensorLimits{});
+  CHECK(c.no_pose == 5);
+  CHECK(c.of(SampleResult::kHit) == 5);
+  CHECK(m.local().posesCover(140'000'000));
+  CHECK_FALSE(m.local().posesCover(200'000'000));
+}
+
+TEST_CASE("pipeline: the sensor mount from a calibration tilts the beam down", "[unit][pipeline]") {
+  LaserCalibration cal;
+  cal.mount_tilt_down_rad = 0.2;
+  cal.mount_offset_m = {0.5, 0, 0.3};
+  const Pose m = sensorMount(cal);
+  const Vec3 beam = m.orientation * Vec3(1, 0, 0);
+  CHECK(beam.z() == Approx(std::sin(0.2)));  // z is down
+  CHECK(m.position.x() == Approx(0.5));
+  RangefinderModel model;
+  model.cal = cal;
+  RangefinderSim sim(model, World{});
+  CHECK(sim.mountPose().orientation.isApprox(m.orientation));
+}
