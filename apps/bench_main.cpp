@@ -2,11 +2,11 @@
 // liboctomap-dev) on the same generated rays, in one process, single-threaded.
 // Prints one JSON line per case. See docs/benchmarks.md.
 #include "helimap/config/core_options.hpp"
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
-#include "helimap/core/rangefinder.hpp"
-#include "helimap/core/delta_client.hpp"
 #include "helimap/core/pipeline.hpp"
+#include "helimap/core/rangefinder.hpp"
 #include "helimap/core/shared_map.hpp"
 
 #include <octomap/OcTree.h>
@@ -33,7 +33,9 @@ struct Batch {
   std::vector<Ray> rays;
 };
 
-double seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+double seconds(Clock::time_point a) {
+  return std::chrono::duration<double>(Clock::now() - a).count();
+}
 
 // The thesis' scanner: the three urban flights one after the other, 500 Hz,
 // ±80° horizontal sweep, batches of 25 (20 Hz). Rays carry their own origin.
@@ -50,7 +52,8 @@ std::vector<Batch> scannerRays(const std::string& src, double max_seconds) {
     m.seed = v;
     RangefinderSim sim(m, w);
     const Pose mount = sim.mountPose();
-    const uint64_t n = std::min<uint64_t>(static_cast<uint64_t>(truth.size()) * 5, static_cast<uint64_t>((max_seconds - total) * 500));
+    const uint64_t n =
+        std::min<uint64_t>(static_cast<uint64_t>(truth.size()) * 5, static_cast<uint64_t>((max_seconds - total) * 500));
     Batch b;
     for (uint64_t i = 0; i < n; ++i) {
       const Pose& body = truth[std::min<size_t>(truth.size() - 1, i / 5)].pose;
@@ -86,8 +89,8 @@ std::vector<Batch> lidarRays(const std::string& src, int scans) {
     const auto pts = lidarScan(m, w, p, rng);
     Batch b;
     for (const auto& q : pts) {
-      const Vec3 d(std::cos(q.elevation_rad) * std::cos(q.azimuth_rad), std::cos(q.elevation_rad) * std::sin(q.azimuth_rad),
-                   std::sin(q.elevation_rad));
+      const Vec3 d(std::cos(q.elevation_rad) * std::cos(q.azimuth_rad),
+                   std::cos(q.elevation_rad) * std::sin(q.azimuth_rad), std::sin(q.elevation_rad));
       b.rays.push_back({p.position, p.position + q.range_m * d, !q.no_return});
     }
     out.push_back(std::move(b));
@@ -107,7 +110,8 @@ struct LocalResult {
   size_t moves;
 };
 
-LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, UpdateRule r, const Idx3& dims, double zoff) {
+LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, UpdateRule r, const Idx3& dims,
+                     double zoff) {
   LocalMapOptions o;
   o.dims = dims;
   o.cell_size_m = res;
@@ -167,7 +171,10 @@ double runOctoCloud(const std::vector<Batch>& bs, double res, size_t& memory, si
   return s;
 }
 
-void line(const std::string& json) { std::printf("%s\n", json.c_str()); std::fflush(stdout); }
+void line(const std::string& json) {
+  std::printf("%s\n", json.c_str());
+  std::fflush(stdout);
+}
 
 std::string num(double v) {
   char b[64];
@@ -185,10 +192,11 @@ void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3
     double oc = 1e30;
     size_t oc_mem = 0, oc_nodes = 0;
     for (int k = 0; k < repeat; ++k) oc = std::min(oc, runOctoCloud(bs, res, oc_mem, oc_nodes));
-    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertRay\",\"res_m\":" + num(res) + ",\"rays\":" + std::to_string(n) +
-         ",\"s\":" + num(om) + ",\"rays_per_s\":" + num(n / om) + "}");
-    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertPointCloud\",\"res_m\":" + num(res) + ",\"rays\":" + std::to_string(n) +
-         ",\"s\":" + num(oc) + ",\"rays_per_s\":" + num(n / oc) + ",\"note\":\"one origin per batch\"}");
+    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertRay\",\"res_m\":" + num(res) +
+         ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(om) + ",\"rays_per_s\":" + num(n / om) + "}");
+    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertPointCloud\",\"res_m\":" + num(res) +
+         ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(oc) + ",\"rays_per_s\":" + num(n / oc) +
+         ",\"note\":\"one origin per batch\"}");
     for (Traversal t : {Traversal::kExact, Traversal::kBresenham})
       for (UpdateRule r : {UpdateRule::kClamped, UpdateRule::kThesis}) {
         LocalResult best{1e30, 0, 0};
@@ -197,10 +205,11 @@ void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3
           if (x.s < best.s) best = x;
         }
         line("{\"case\":\"" + name + "\",\"impl\":\"helimap.local_map\",\"traversal\":\"" +
-             (t == Traversal::kExact ? "exact" : "bresenham") + "\",\"rule\":\"" + (r == UpdateRule::kClamped ? "clamped" : "thesis") +
-             "\",\"res_m\":" + num(res) + ",\"dims\":[" + std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," +
-             std::to_string(dims[2]) + "],\"rays\":" + std::to_string(n) + ",\"s\":" + num(best.s) + ",\"rays_per_s\":" +
-             num(n / best.s) + ",\"cell_visits_per_s\":" + num(best.visits / best.s) + ",\"moves\":" + std::to_string(best.moves) +
+             (t == Traversal::kExact ? "exact" : "bresenham") + "\",\"rule\":\"" +
+             (r == UpdateRule::kClamped ? "clamped" : "thesis") + "\",\"res_m\":" + num(res) + ",\"dims\":[" +
+             std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," + std::to_string(dims[2]) +
+             "],\"rays\":" + std::to_string(n) + ",\"s\":" + num(best.s) + ",\"rays_per_s\":" + num(n / best.s) +
+             ",\"cell_visits_per_s\":" + num(best.visits / best.s) + ",\"moves\":" + std::to_string(best.moves) +
              ",\"vs_octomap_insertRay\":" + num(om / best.s) + "}");
       }
   }
@@ -234,9 +243,10 @@ void caseShift() {
       std::copy(tmp.begin(), tmp.end(), cells.begin());
     }
     const double copy = seconds(t1) / 20;
-    line("{\"case\":\"shift\",\"dims\":[" + std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," + std::to_string(dims[2]) +
-         "],\"cells\":" + std::to_string(cells.size()) + ",\"ring_us_per_cell_step\":" + num(ring * 1e6) +
-         ",\"ring_us_per_slab_cell\":" + num(ring * 1e6 / (dims[1] * dims[2])) + ",\"thesis_copy_us\":" + num(copy * 1e6) + "}");
+    line("{\"case\":\"shift\",\"dims\":[" + std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," +
+         std::to_string(dims[2]) + "],\"cells\":" + std::to_string(cells.size()) + ",\"ring_us_per_cell_step\":" +
+         num(ring * 1e6) + ",\"ring_us_per_slab_cell\":" + num(ring * 1e6 / (dims[1] * dims[2])) +
+         ",\"thesis_copy_us\":" + num(copy * 1e6) + "}");
   }
 }
 
@@ -281,11 +291,12 @@ void caseGlobal(const std::vector<Batch>& bs, double res, int32_t set_tolerance)
     runOctoRays(bs, res, om_mem, om_nodes);
     const size_t n = countRays(bs);
     line(std::string("{\"case\":\"global\",\"mode\":\"") + (mode == AddMode::kSet ? "set (modern)" : "add (thesis)") +
-         "\",\"merge_tolerance\":" + std::to_string(k.merge_tolerance) + ",\"res_m\":" + num(res) + ",\"mission_s\":" + num(n / 500.0) + ",\"updates\":" + std::to_string(updates) +
-         ",\"boxes_added\":" + std::to_string(boxes) + ",\"global_cpu_s\":" + num(global_s) + ",\"nodes\":" +
-         std::to_string(t.nodeCount()) + ",\"leaves\":" + std::to_string(t.leafCount()) + ",\"bytes_per_node\":" +
-         num(double(sizeof(KdTree::Node))) + ",\"memory_bytes\":" + std::to_string(t.memoryBytes()) +
-         ",\"octomap_nodes\":" + std::to_string(om_nodes) + ",\"octomap_memory_bytes\":" + std::to_string(om_mem) +
+         "\",\"merge_tolerance\":" + std::to_string(k.merge_tolerance) + ",\"res_m\":" + num(res) + ",\"mission_s\":" +
+         num(n / 500.0) + ",\"updates\":" + std::to_string(updates) + ",\"boxes_added\":" + std::to_string(boxes) +
+         ",\"global_cpu_s\":" + num(global_s) + ",\"nodes\":" + std::to_string(t.nodeCount()) +
+         ",\"leaves\":" + std::to_string(t.leafCount()) + ",\"bytes_per_node\":" + num(double(sizeof(KdTree::Node))) +
+         ",\"memory_bytes\":" + std::to_string(t.memoryBytes()) + ",\"octomap_nodes\":" + std::to_string(om_nodes) +
+         ",\"octomap_memory_bytes\":" + std::to_string(om_mem) +
          ",\"memory_vs_octomap\":" + num(double(t.memoryBytes()) / double(om_mem)) + "}");
   }
 }
@@ -339,7 +350,9 @@ void caseMerger(const std::vector<Batch>& bs, double res) {
     d.clear();
     vm.tree().changedSince(sent.delta->since_tree, [&](const Leaf& l) { d.push_back({l.box, l.value}); });
     const auto t0 = Clock::now();
-    const auto ack = applyDelta(arbiter, shared, {1, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, d}, now);
+    const auto ack =
+        applyDelta(arbiter, shared,
+                   {1, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, d}, now);
     shared.conglomerate();
     merger_s += seconds(t0);
     const auto rel = client.onAck({sent.delta->seq, ack.result, ack.applied_version}, now);
@@ -349,10 +362,11 @@ void caseMerger(const std::vector<Batch>& bs, double res) {
   }
   const double mission = countRays(bs) / 500.0;
   const double per_vehicle = merger_s / mission;  // merger CPU seconds per mission second
-  line("{\"case\":\"merger\",\"res_m\":" + num(res) + ",\"mission_s\":" + num(mission) + ",\"deltas\":" + std::to_string(deltas) +
-       ",\"leaves\":" + std::to_string(leaves) + ",\"leaves_per_s_per_vehicle\":" + num(leaves / mission) +
-       ",\"merger_cpu_s\":" + num(merger_s) + ",\"merger_cpu_fraction_per_vehicle\":" + num(per_vehicle) +
-       ",\"vehicles_per_merger_core\":" + num(1.0 / per_vehicle) + ",\"apply_leaves_per_s\":" + num(leaves / merger_s) + "}");
+  line("{\"case\":\"merger\",\"res_m\":" + num(res) + ",\"mission_s\":" + num(mission) +
+       ",\"deltas\":" + std::to_string(deltas) + ",\"leaves\":" + std::to_string(leaves) +
+       ",\"leaves_per_s_per_vehicle\":" + num(leaves / mission) + ",\"merger_cpu_s\":" + num(merger_s) +
+       ",\"merger_cpu_fraction_per_vehicle\":" + num(per_vehicle) + ",\"vehicles_per_merger_core\":" +
+       num(1.0 / per_vehicle) + ",\"apply_leaves_per_s\":" + num(leaves / merger_s) + "}");
 }
 
 }  // namespace
@@ -365,7 +379,8 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger] [--mission-s S] [--repeat N] [--source DIR]\n\n"
+      std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger] [--mission-s S] [--repeat N] "
+                   "[--source DIR]\n\n"
                    "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
                    "and prints one JSON line per case:\n"
                    "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"

@@ -86,12 +86,14 @@ int main(int argc, char** argv) {
       const std::string v = need(i, "--vehicle-id");
       char* end = nullptr;
       vehicle = std::strtol(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || vehicle < 0 || vehicle > 1000000) fail("--vehicle-id expects an integer in [0, 1000000]");
+      if (v.empty() || *end != '\0' || vehicle < 0 || vehicle > 1000000)
+        fail("--vehicle-id expects an integer in [0, 1000000]");
     } else if (a == "--domain") {
       const std::string v = need(i, "--domain");
       char* end = nullptr;
       ho.domain = std::strtol(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || ho.domain < 0 || ho.domain > 230) fail("--domain expects an integer in [0, 230]");
+      if (v.empty() || *end != '\0' || ho.domain < 0 || ho.domain > 230)
+        fail("--domain expects an integer in [0, 230]");
     } else if (a == "--log-level") {
       const std::string l = need(i, "--log-level");
       if (!runtime::parseLogLevel(l, ho.level)) fail("--log-level expects debug|info|warn|error, got '" + l + "'");

@@ -3,11 +3,11 @@
 #include "helimap/core/flight.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/planner.hpp"
-#include "helimap/io/files.hpp"
-#include "helimap/render/image.hpp"
-#include "helimap/interchange/interchange.hpp"
-#include "helimap/io/map_files.hpp"
 #include "helimap/core/shared_map_codec.hpp"
+#include "helimap/interchange/interchange.hpp"
+#include "helimap/io/files.hpp"
+#include "helimap/io/map_files.hpp"
+#include "helimap/render/image.hpp"
 #include "mapctl.hpp"
 
 #include <cstring>
@@ -24,8 +24,9 @@ using helimap_mapctl::Args;
 
 namespace {
 
-
-const char* kUsageHead = "usage: helimap-mapctl COMMAND [ARGS] [--json]\n\nCommands (MAP is a saved map: vehicleN.hmap or shared.hmap; NED metres):\n";
+const char* kUsageHead =
+    "usage: helimap-mapctl COMMAND [ARGS] [--json]\n\nCommands (MAP is a saved map: vehicleN.hmap or shared.hmap; NED "
+    "metres):\n";
 const char* kUsageTail =
     "Options: --json prints one JSON object instead of text.\n"
     "Exit: 0 ok, 1 no result (no path / no obstacle) or an unreadable file, 2 bad arguments.\n";
@@ -38,7 +39,8 @@ const char* kUsageTail =
 double number(const std::string& s, const char* what) {
   char* end = nullptr;
   const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || !std::isfinite(v)) usageError(std::string(what) + " expects a number, got '" + s + "'");
+  if (s.empty() || *end != '\0' || !std::isfinite(v))
+    usageError(std::string(what) + " expects a number, got '" + s + "'");
   return v;
 }
 
@@ -63,15 +65,19 @@ core::KdTree load(const std::string& path) {
 
 std::string boxJson(const core::Box& b) {
   char s[200];
-  std::snprintf(s, sizeof s, "[[%.3f,%.3f,%.3f],[%.3f,%.3f,%.3f]]", b.lo.x(), b.lo.y(), b.lo.z(), b.hi.x(), b.hi.y(), b.hi.z());
+  std::snprintf(s, sizeof s, "[[%.3f,%.3f,%.3f],[%.3f,%.3f,%.3f]]", b.lo.x(), b.lo.y(), b.lo.z(), b.hi.x(), b.hi.y(),
+                b.hi.z());
   return s;
 }
 std::string boxText(const core::Box& b) {
   char s[200];
-  std::snprintf(s, sizeof s, "(%.2f, %.2f, %.2f) .. (%.2f, %.2f, %.2f)", b.lo.x(), b.lo.y(), b.lo.z(), b.hi.x(), b.hi.y(), b.hi.z());
+  std::snprintf(s, sizeof s, "(%.2f, %.2f, %.2f) .. (%.2f, %.2f, %.2f)", b.lo.x(), b.lo.y(), b.lo.z(), b.hi.x(),
+                b.hi.y(), b.hi.z());
   return s;
 }
-const char* cls(int32_t v) { return v > 0 ? "occupied" : (v < 0 ? "free" : "unknown"); }
+const char* cls(int32_t v) {
+  return v > 0 ? "occupied" : (v < 0 ? "free" : "unknown");
+}
 
 render::RenderOptions renderOptions(const Args& a, const core::KdTree& t, core::World& world, bool& have_world) {
   render::RenderOptions o;
@@ -114,190 +120,206 @@ render::RenderOptions renderOptions(const Args& a, const core::KdTree& t, core::
 }
 
 int cmdInfo(const Args& a) {
-    if (a.pos.size() != 1) usageError("info MAP");
-    const auto t = load(a.pos[0]);
-    size_t occ = 0, fr = 0, unk = 0;
-    core::Box ext{core::Vec3::Constant(1e9), core::Vec3::Constant(-1e9)};
-    t.forEachLeaf([&](const core::Leaf& l) {
-      (l.value > 0 ? occ : l.value < 0 ? fr : unk)++;
-      if (l.value != 0) {
-        ext.lo = ext.lo.cwiseMin(l.box.lo);
-        ext.hi = ext.hi.cwiseMax(l.box.hi);
-      }
-    });
-    std::string contrib;
-    auto bytes = io::readFile(a.pos[0]);
-    if (bytes && bytes->size() > 8 && std::memcmp(bytes->data(), "HELIMAPS", 8) == 0) {
-      core::KdTreeOptions o;
-      const auto d = core::decodeShared(*bytes, o);
-      for (const auto& [v, c] : d.map.contributions())
-        contrib += (contrib.empty() ? "" : ",") + std::string("{\"vehicle\":") + std::to_string(v) + ",\"deltas\":" +
-                   std::to_string(c.deltas) + ",\"leaves\":" + std::to_string(c.leaves) + "}";
+  if (a.pos.size() != 1) usageError("info MAP");
+  const auto t = load(a.pos[0]);
+  size_t occ = 0, fr = 0, unk = 0;
+  core::Box ext{core::Vec3::Constant(1e9), core::Vec3::Constant(-1e9)};
+  t.forEachLeaf([&](const core::Leaf& l) {
+    (l.value > 0 ? occ : l.value < 0 ? fr : unk)++;
+    if (l.value != 0) {
+      ext.lo = ext.lo.cwiseMin(l.box.lo);
+      ext.hi = ext.hi.cwiseMax(l.box.hi);
     }
-    if (a.json) {
-      std::cout << "{\"file\":\"" << a.pos[0] << "\",\"root\":" << boxJson(t.rootBox()) << ",\"known_extent\":"
-                << (ext.valid() ? boxJson(ext) : "null") << ",\"leaves\":" << t.leafCount() << ",\"nodes\":" << t.nodeCount()
-                << ",\"occupied_leaves\":" << occ << ",\"free_leaves\":" << fr << ",\"unknown_leaves\":" << unk
-                << ",\"memory_bytes\":" << t.memoryBytes() << ",\"min_cell_m\":" << t.options().min_cell_size_m
-                << ",\"depth\":" << t.depth() << ",\"contributions\":[" << contrib << "]}\n";
-    } else {
-      std::cout << a.pos[0] << "\n  root box     " << boxText(t.rootBox()) << "\n  known extent "
-                << (ext.valid() ? boxText(ext) : "(empty)") << "\n  leaves       " << t.leafCount() << " (" << occ << " occupied, "
-                << fr << " free, " << unk << " unknown)\n  nodes        " << t.nodeCount() << ", depth " << t.depth()
-                << "\n  memory       " << t.memoryBytes() << " bytes\n  min cell     " << t.options().min_cell_size_m << " m\n";
-      if (!contrib.empty()) std::cout << "  contributions " << contrib << "\n";
-    }
-    return 0;
+  });
+  std::string contrib;
+  auto bytes = io::readFile(a.pos[0]);
+  if (bytes && bytes->size() > 8 && std::memcmp(bytes->data(), "HELIMAPS", 8) == 0) {
+    core::KdTreeOptions o;
+    const auto d = core::decodeShared(*bytes, o);
+    for (const auto& [v, c] : d.map.contributions())
+      contrib += (contrib.empty() ? "" : ",") + std::string("{\"vehicle\":") + std::to_string(v) +
+                 ",\"deltas\":" + std::to_string(c.deltas) + ",\"leaves\":" + std::to_string(c.leaves) + "}";
+  }
+  if (a.json) {
+    std::cout << "{\"file\":\"" << a.pos[0] << "\",\"root\":" << boxJson(t.rootBox())
+              << ",\"known_extent\":" << (ext.valid() ? boxJson(ext) : "null") << ",\"leaves\":" << t.leafCount()
+              << ",\"nodes\":" << t.nodeCount() << ",\"occupied_leaves\":" << occ << ",\"free_leaves\":" << fr
+              << ",\"unknown_leaves\":" << unk << ",\"memory_bytes\":" << t.memoryBytes()
+              << ",\"min_cell_m\":" << t.options().min_cell_size_m << ",\"depth\":" << t.depth()
+              << ",\"contributions\":[" << contrib << "]}\n";
+  } else {
+    std::cout << a.pos[0] << "\n  root box     " << boxText(t.rootBox()) << "\n  known extent "
+              << (ext.valid() ? boxText(ext) : "(empty)") << "\n  leaves       " << t.leafCount() << " (" << occ
+              << " occupied, " << fr << " free, " << unk << " unknown)\n  nodes        " << t.nodeCount() << ", depth "
+              << t.depth() << "\n  memory       " << t.memoryBytes() << " bytes\n  min cell     "
+              << t.options().min_cell_size_m << " m\n";
+    if (!contrib.empty()) std::cout << "  contributions " << contrib << "\n";
+  }
+  return 0;
 }
 
 int cmdAt(const Args& a) {
-    if (a.pos.size() != 4) usageError("at MAP X Y Z");
-    const auto t = load(a.pos[0]);
-    const auto p = vec(a, 1, "at");
-    const auto l = t.leafAt(p);
-    if (a.json)
-      std::cout << "{\"point\":[" << p.x() << "," << p.y() << "," << p.z() << "],\"value\":" << (l ? std::to_string(l->value) : "null")
-                << ",\"class\":\"" << (l ? cls(l->value) : "outside") << "\",\"leaf\":" << (l ? boxJson(l->box) : "null") << "}\n";
-    else if (l)
-      std::cout << cls(l->value) << " (value " << l->value << ") in leaf " << boxText(l->box) << "\n";
-    else
-      std::cout << "outside the map\n";
-    return l ? 0 : 1;
+  if (a.pos.size() != 4) usageError("at MAP X Y Z");
+  const auto t = load(a.pos[0]);
+  const auto p = vec(a, 1, "at");
+  const auto l = t.leafAt(p);
+  if (a.json)
+    std::cout << "{\"point\":[" << p.x() << "," << p.y() << "," << p.z()
+              << "],\"value\":" << (l ? std::to_string(l->value) : "null") << ",\"class\":\""
+              << (l ? cls(l->value) : "outside") << "\",\"leaf\":" << (l ? boxJson(l->box) : "null") << "}\n";
+  else if (l)
+    std::cout << cls(l->value) << " (value " << l->value << ") in leaf " << boxText(l->box) << "\n";
+  else
+    std::cout << "outside the map\n";
+  return l ? 0 : 1;
 }
 
 int cmdRay(const Args& a) {
-    if (a.pos.size() != 7) usageError("ray MAP X Y Z DX DY DZ");
-    const auto t = load(a.pos[0]);
-    const auto o = vec(a, 1, "ray"), d = vec(a, 4, "ray");
-    if (d.norm() == 0) usageError("ray: the direction must not be zero");
-    const auto h = t.raycast(o, d, optNum(a, "--max-range", 100));
-    if (a.json)
-      std::cout << "{\"hit\":" << (h ? "true" : "false") << ",\"distance_m\":" << (h ? std::to_string(h->distance_m) : "null")
-                << ",\"leaf\":" << (h ? boxJson(h->leaf.box) : "null") << ",\"value\":" << (h ? std::to_string(h->leaf.value) : "null") << "}\n";
-    else if (h)
-      std::cout << "obstacle at " << h->distance_m << " m: leaf " << boxText(h->leaf.box) << " (value " << h->leaf.value << ")\n";
-    else
-      std::cout << "no obstacle within " << optNum(a, "--max-range", 100) << " m\n";
-    return h ? 0 : 1;
+  if (a.pos.size() != 7) usageError("ray MAP X Y Z DX DY DZ");
+  const auto t = load(a.pos[0]);
+  const auto o = vec(a, 1, "ray"), d = vec(a, 4, "ray");
+  if (d.norm() == 0) usageError("ray: the direction must not be zero");
+  const auto h = t.raycast(o, d, optNum(a, "--max-range", 100));
+  if (a.json)
+    std::cout << "{\"hit\":" << (h ? "true" : "false")
+              << ",\"distance_m\":" << (h ? std::to_string(h->distance_m) : "null")
+              << ",\"leaf\":" << (h ? boxJson(h->leaf.box) : "null")
+              << ",\"value\":" << (h ? std::to_string(h->leaf.value) : "null") << "}\n";
+  else if (h)
+    std::cout << "obstacle at " << h->distance_m << " m: leaf " << boxText(h->leaf.box) << " (value " << h->leaf.value
+              << ")\n";
+  else
+    std::cout << "no obstacle within " << optNum(a, "--max-range", 100) << " m\n";
+  return h ? 0 : 1;
 }
 
 int cmdClearance(const Args& a) {
-    if (a.pos.size() != 4) usageError("clearance MAP X Y Z");
-    const auto t = load(a.pos[0]);
-    const double r = optNum(a, "--radius", 20);
-    const auto c = t.clearance(vec(a, 1, "clearance"), r);
-    if (a.json)
-      std::cout << "{\"clearance_m\":" << (c ? std::to_string(*c) : "null") << ",\"radius_m\":" << r << "}\n";
-    else if (c)
-      std::cout << "nearest obstacle " << *c << " m away\n";
-    else
-      std::cout << "no obstacle within " << r << " m\n";
-    return c ? 0 : 1;
+  if (a.pos.size() != 4) usageError("clearance MAP X Y Z");
+  const auto t = load(a.pos[0]);
+  const double r = optNum(a, "--radius", 20);
+  const auto c = t.clearance(vec(a, 1, "clearance"), r);
+  if (a.json)
+    std::cout << "{\"clearance_m\":" << (c ? std::to_string(*c) : "null") << ",\"radius_m\":" << r << "}\n";
+  else if (c)
+    std::cout << "nearest obstacle " << *c << " m away\n";
+  else
+    std::cout << "no obstacle within " << r << " m\n";
+  return c ? 0 : 1;
 }
 
 int cmdExport(const Args& a) {
-    if (a.pos.size() != 2) usageError("export MAP (--csv|--ply|--ply-points|--bt) OUT");
-    const auto t = load(a.pos[0]);
-    if (a.opt.count("--csv")) io::writeMapCsvFile(t, a.pos[1], a.opt.count("--include-free") > 0);
-    else if (a.opt.count("--ply")) interchange::writePly(t, a.pos[1], true);
-    else if (a.opt.count("--ply-points")) interchange::writePly(t, a.pos[1], false);
-    else if (a.opt.count("--bt")) interchange::writeBt(t, a.pos[1]);
-    else usageError("export needs one of --csv, --ply, --ply-points, --bt");
-    if (a.json) std::cout << "{\"wrote\":\"" << a.pos[1] << "\"}\n";
-    else std::cout << "wrote " << a.pos[1] << "\n";
-    return 0;
+  if (a.pos.size() != 2) usageError("export MAP (--csv|--ply|--ply-points|--bt) OUT");
+  const auto t = load(a.pos[0]);
+  if (a.opt.count("--csv"))
+    io::writeMapCsvFile(t, a.pos[1], a.opt.count("--include-free") > 0);
+  else if (a.opt.count("--ply"))
+    interchange::writePly(t, a.pos[1], true);
+  else if (a.opt.count("--ply-points"))
+    interchange::writePly(t, a.pos[1], false);
+  else if (a.opt.count("--bt"))
+    interchange::writeBt(t, a.pos[1]);
+  else
+    usageError("export needs one of --csv, --ply, --ply-points, --bt");
+  if (a.json)
+    std::cout << "{\"wrote\":\"" << a.pos[1] << "\"}\n";
+  else
+    std::cout << "wrote " << a.pos[1] << "\n";
+  return 0;
 }
 
 int cmdRender(const Args& a) {
-    if (a.pos.size() != 2) usageError("render MAP OUT.png");
-    const auto t = load(a.pos[0]);
-    core::World w;
-    bool hw = false;
-    auto o = renderOptions(a, t, w, hw);
-    if (o.title.empty()) o.title = a.pos[0].substr(a.pos[0].find_last_of('/') + 1);
-    render::renderTopDown(t, o).writePng(a.pos[1]);
-    if (a.json) std::cout << "{\"wrote\":\"" << a.pos[1] << "\"}\n";
-    else std::cout << "wrote " << a.pos[1] << "\n";
-    return 0;
+  if (a.pos.size() != 2) usageError("render MAP OUT.png");
+  const auto t = load(a.pos[0]);
+  core::World w;
+  bool hw = false;
+  auto o = renderOptions(a, t, w, hw);
+  if (o.title.empty()) o.title = a.pos[0].substr(a.pos[0].find_last_of('/') + 1);
+  render::renderTopDown(t, o).writePng(a.pos[1]);
+  if (a.json)
+    std::cout << "{\"wrote\":\"" << a.pos[1] << "\"}\n";
+  else
+    std::cout << "wrote " << a.pos[1] << "\n";
+  return 0;
 }
 
 int cmdDiff(const Args& a) {
-    if (a.pos.size() != 2) usageError("diff A B");
-    const auto ta = load(a.pos[0]), tb = load(a.pos[1]);
-    core::World w;
-    bool hw = false;
-    auto o = renderOptions(a, tb, w, hw);
-    o.title = "DIFF";
-    render::DiffCounts c;
-    const auto img = render::renderDiff(ta, tb, o, c);
-    if (a.opt.count("--png")) img.writePng(a.opt.at("--png"));
-    if (a.json)
-      std::cout << "{\"occupied_only_in_a\":" << c.only_a_occupied << ",\"occupied_only_in_b\":" << c.only_b_occupied
-                << ",\"other_changes\":" << c.other << ",\"unchanged\":" << c.same << "}\n";
-    else
-      std::cout << "pieces occupied only in A: " << c.only_a_occupied << ", only in B: " << c.only_b_occupied
-                << ", other class changes: " << c.other << ", unchanged: " << c.same << "\n";
-    return 0;
+  if (a.pos.size() != 2) usageError("diff A B");
+  const auto ta = load(a.pos[0]), tb = load(a.pos[1]);
+  core::World w;
+  bool hw = false;
+  auto o = renderOptions(a, tb, w, hw);
+  o.title = "DIFF";
+  render::DiffCounts c;
+  const auto img = render::renderDiff(ta, tb, o, c);
+  if (a.opt.count("--png")) img.writePng(a.opt.at("--png"));
+  if (a.json)
+    std::cout << "{\"occupied_only_in_a\":" << c.only_a_occupied << ",\"occupied_only_in_b\":" << c.only_b_occupied
+              << ",\"other_changes\":" << c.other << ",\"unchanged\":" << c.same << "}\n";
+  else
+    std::cout << "pieces occupied only in A: " << c.only_a_occupied << ", only in B: " << c.only_b_occupied
+              << ", other class changes: " << c.other << ", unchanged: " << c.same << "\n";
+  return 0;
 }
 
 int cmdPlan(const Args& a) {
-    if (a.pos.size() != 7) usageError("plan MAP SX SY SZ GX GY GZ");
-    const auto t = load(a.pos[0]);
-    core::PlanOptions po;
-    po.clearance_m = optNum(a, "--clearance", 1.0);
-    po.resolution_m = optNum(a, "--resolution", std::max(0.5, t.options().min_cell_size_m));
-    if (a.opt.count("--unknown")) {
-      const std::string u = a.opt.at("--unknown");
-      if (u != "blocked" && u != "free") usageError("--unknown expects blocked or free");
-      po.unknown_is_free = u == "free";
+  if (a.pos.size() != 7) usageError("plan MAP SX SY SZ GX GY GZ");
+  const auto t = load(a.pos[0]);
+  core::PlanOptions po;
+  po.clearance_m = optNum(a, "--clearance", 1.0);
+  po.resolution_m = optNum(a, "--resolution", std::max(0.5, t.options().min_cell_size_m));
+  if (a.opt.count("--unknown")) {
+    const std::string u = a.opt.at("--unknown");
+    if (u != "blocked" && u != "free") usageError("--unknown expects blocked or free");
+    po.unknown_is_free = u == "free";
+  }
+  const auto s = vec(a, 1, "plan"), g = vec(a, 4, "plan");
+  const auto p = core::planPath(t, s, g, po);
+  if (a.opt.count("--png")) {
+    core::World w;
+    bool hw = false;
+    auto o = renderOptions(a, t, w, hw);
+    o.region.lo = o.region.lo.cwiseMin(s.cwiseMin(g) - core::Vec3(5, 5, 0));
+    o.region.hi = o.region.hi.cwiseMax(s.cwiseMax(g) + core::Vec3(5, 5, 0));
+    o.title = p ? "PLANNED PATH" : "NO PATH";
+    if (p) o.paths.push_back({"PATH", {230, 30, 30}, p->waypoints});
+    render::renderTopDown(t, o).writePng(a.opt.at("--png"));
+  }
+  if (a.json) {
+    std::cout << "{\"found\":" << (p ? "true" : "false");
+    if (p) {
+      std::cout << ",\"length_m\":" << p->length_m << ",\"expanded\":" << p->expanded << ",\"waypoints\":[";
+      for (size_t i = 0; i < p->waypoints.size(); ++i)
+        std::cout << (i ? "," : "") << "[" << p->waypoints[i].x() << "," << p->waypoints[i].y() << ","
+                  << p->waypoints[i].z() << "]";
+      std::cout << "]";
     }
-    const auto s = vec(a, 1, "plan"), g = vec(a, 4, "plan");
-    const auto p = core::planPath(t, s, g, po);
-    if (a.opt.count("--png")) {
-      core::World w;
-      bool hw = false;
-      auto o = renderOptions(a, t, w, hw);
-      o.region.lo = o.region.lo.cwiseMin(s.cwiseMin(g) - core::Vec3(5, 5, 0));
-      o.region.hi = o.region.hi.cwiseMax(s.cwiseMax(g) + core::Vec3(5, 5, 0));
-      o.title = p ? "PLANNED PATH" : "NO PATH";
-      if (p) o.paths.push_back({"PATH", {230, 30, 30}, p->waypoints});
-      render::renderTopDown(t, o).writePng(a.opt.at("--png"));
-    }
-    if (a.json) {
-      std::cout << "{\"found\":" << (p ? "true" : "false");
-      if (p) {
-        std::cout << ",\"length_m\":" << p->length_m << ",\"expanded\":" << p->expanded << ",\"waypoints\":[";
-        for (size_t i = 0; i < p->waypoints.size(); ++i)
-          std::cout << (i ? "," : "") << "[" << p->waypoints[i].x() << "," << p->waypoints[i].y() << "," << p->waypoints[i].z() << "]";
-        std::cout << "]";
-      }
-      std::cout << "}\n";
-    } else if (p) {
-      std::cout << "path of " << p->length_m << " m, " << p->waypoints.size() << " waypoints:\n";
-      for (const auto& w : p->waypoints) std::printf("  %.2f %.2f %.2f\n", w.x(), w.y(), w.z());
-    } else {
-      std::cout << "no path through known-free space with " << po.clearance_m << " m clearance\n";
-    }
-    return p ? 0 : 1;
+    std::cout << "}\n";
+  } else if (p) {
+    std::cout << "path of " << p->length_m << " m, " << p->waypoints.size() << " waypoints:\n";
+    for (const auto& w : p->waypoints) std::printf("  %.2f %.2f %.2f\n", w.x(), w.y(), w.z());
+  } else {
+    std::cout << "no path through known-free space with " << po.clearance_m << " m clearance\n";
+  }
+  return p ? 0 : 1;
 }
 
 int cmdImportBt(const Args& a) {
-    if (a.pos.size() != 2) usageError("import-bt IN.bt OUT.hmap");
-    interchange::BtMap bt;
-    try {
-      bt = interchange::readBt(a.pos[0]);
-    } catch (const interchange::BtFormatError& e) {
-      std::cerr << "helimap-mapctl: rejected: " << e.what() << "\n";
-      return 1;
-    }
-    core::KdTreeOptions o;
-    o.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
-    o.min_cell_size_m = optNum(a, "--min-cell", bt.resolution);
-    core::KdTree t(o);
-    const size_t n = interchange::importBt(bt, t);
-    io::atomicWriteFile(a.pos[1], core::encodeMap(t, "source=" + a.pos[0] + "\n"));
-    std::cout << "imported " << n << " leaves (res " << bt.resolution << " m) into " << a.pos[1] << "\n";
-    return 0;
+  if (a.pos.size() != 2) usageError("import-bt IN.bt OUT.hmap");
+  interchange::BtMap bt;
+  try {
+    bt = interchange::readBt(a.pos[0]);
+  } catch (const interchange::BtFormatError& e) {
+    std::cerr << "helimap-mapctl: rejected: " << e.what() << "\n";
+    return 1;
+  }
+  core::KdTreeOptions o;
+  o.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
+  o.min_cell_size_m = optNum(a, "--min-cell", bt.resolution);
+  core::KdTree t(o);
+  const size_t n = interchange::importBt(bt, t);
+  io::atomicWriteFile(a.pos[1], core::encodeMap(t, "source=" + a.pos[0] + "\n"));
+  std::cout << "imported " << n << " leaves (res " << bt.resolution << " m) into " << a.pos[1] << "\n";
+  return 0;
 }
 
 }  // namespace
@@ -318,17 +340,21 @@ const Command kCommands[] = {
     {"info", "MAP", "bounds, leaves, nodes, memory, per-vehicle contributions", cmdInfo},
     {"at", "MAP X Y Z", "occupancy at a point and the leaf box holding it", cmdAt},
     {"ray", "MAP X Y Z DX DY DZ [--max-range R]", "first occupied leaf along a ray (line of sight)", cmdRay},
-    {"clearance", "MAP X Y Z [--radius R]", "distance to the nearest occupied leaf within R (default 20 m)", cmdClearance},
+    {"clearance", "MAP X Y Z [--radius R]", "distance to the nearest occupied leaf within R (default 20 m)",
+     cmdClearance},
     {"export", "MAP (--csv|--ply|--ply-points|--bt) OUT [--include-free]",
      "the export CSV (docs/formats.md), PLY boxes or points, OctoMap .bt", cmdExport},
-    {"render", "MAP OUT.png [--z-min Z --z-max Z] [--world W.yaml] [--flights F1.yaml,F2.yaml] [--px-per-m N] [--title T]",
+    {"render",
+     "MAP OUT.png [--z-min Z --z-max Z] [--world W.yaml] [--flights F1.yaml,F2.yaml] [--px-per-m N] [--title T]",
      "top-down picture (a slice with a thin z range)", cmdRender},
     {"diff", "A B [--png OUT.png]", "leaves whose class (occupied/free/unknown) changed", cmdDiff},
-    {"plan", "MAP SX SY SZ GX GY GZ [--clearance C] [--resolution R] [--unknown blocked|free] [--png OUT.png] [--world W.yaml]",
+    {"plan",
+     "MAP SX SY SZ GX GY GZ [--clearance C] [--resolution R] [--unknown blocked|free] [--png OUT.png] [--world W.yaml]",
      "a path through known-free space (A*), its waypoints", cmdPlan},
     {"import-bt", "IN.bt OUT.hmap [--min-cell M]", "an OctoMap file as an a-priori map (validated)", cmdImportBt},
     {"report", "OUT_DIR [--vehicles 1,2,3] [--world W.yaml] [--flights 'F{vehicle}.yaml']",
-     "after a mission: exports (CSV, PLY, .bt), pictures, local-window frames and report.json from OUT_DIR/state", cmdReport},
+     "after a mission: exports (CSV, PLY, .bt), pictures, local-window frames and report.json from OUT_DIR/state",
+     cmdReport},
 };
 
 void usage(std::ostream& o) {
@@ -348,8 +374,10 @@ int main(int argc, char** argv) {
   Args a;
   for (int i = 2; i < argc; ++i) {
     const std::string s = argv[i];
-    if (s == "--json") a.json = true;
-    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt") a.opt[s] = "1";
+    if (s == "--json")
+      a.json = true;
+    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt")
+      a.opt[s] = "1";
     else if (s == "--help") {
       usage(std::cout);
       return 0;

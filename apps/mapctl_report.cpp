@@ -32,7 +32,8 @@ std::vector<int> parseVehicles(const std::string& s) {
   for (std::string x; std::getline(ss, x, ',');) {
     char* end = nullptr;
     const long n = std::strtol(x.c_str(), &end, 10);
-    if (x.empty() || *end != '\0' || n < 1 || n > 100000) throw config::ConfigError("--vehicles expects ids like 1,2,3, got '" + s + "'");
+    if (x.empty() || *end != '\0' || n < 1 || n > 100000)
+      throw config::ConfigError("--vehicles expects ids like 1,2,3, got '" + s + "'");
     v.push_back(static_cast<int>(n));
   }
   return v;
@@ -80,7 +81,8 @@ size_t renderFrames(const fs::path& dir, int vehicle) {
   std::ostringstream html;
   html << "<!doctype html><title>local map, heli " << vehicle << "</title><body style='background:#fff'>"
        << "<img id=f src='frame_0000.png'><p id=n></p><script>let i=0;const n=" << n
-       << ";setInterval(()=>{i=(i+1)%n;const s=String(i).padStart(4,'0');document.getElementById('f').src='frame_'+s+'.png';"
+       << ";setInterval(()=>{i=(i+1)%n;const "
+          "s=String(i).padStart(4,'0');document.getElementById('f').src='frame_'+s+'.png';"
           "document.getElementById('n').textContent='frame '+i+' of '+n;},400);</script></body>\n";
   io::atomicWriteFile((dir / "index.html").string(), html.str());
   return n;
@@ -96,7 +98,8 @@ int cmdReport(const helimap_mapctl::Args& a) {
     return 1;
   }
   const fs::path state = fs::path(out_dir) / "state";
-  const std::vector<int> vehicles = a.opt.count("--vehicles") ? parseVehicles(a.opt.at("--vehicles")) : vehiclesIn(state);
+  const std::vector<int> vehicles =
+      a.opt.count("--vehicles") ? parseVehicles(a.opt.at("--vehicles")) : vehiclesIn(state);
   const std::string world_path = a.opt.count("--world") ? a.opt.at("--world") : "";
   const std::string flight_pattern = a.opt.count("--flights") ? a.opt.at("--flights") : "";
 
@@ -114,10 +117,12 @@ int cmdReport(const helimap_mapctl::Args& a) {
       render::Path path;
       path.label = "HELI " + std::to_string(v);
       path.color = colors[(v - 1) % 4];
-      for (const auto& s : core::simulateFlight(config::loadFlightPlan(f).plan, 10)) path.points.push_back(s.pose.position);
+      for (const auto& s : core::simulateFlight(config::loadFlightPlan(f).plan, 10))
+        path.points.push_back(s.pose.position);
       paths.push_back(path);
     }
-  auto picture = [&](const core::KdTree& t, const std::string& name, const std::string& title, const std::vector<render::Path>& ps) {
+  auto picture = [&](const core::KdTree& t, const std::string& name, const std::string& title,
+                     const std::vector<render::Path>& ps) {
     render::RenderOptions o;
     o.region = {core::Vec3(-75, -75, -1000), core::Vec3(75, 75, 1000)};
     o.px_per_m = 5;
@@ -148,20 +153,23 @@ int cmdReport(const helimap_mapctl::Args& a) {
       for (const auto& p : paths)
         if (p.label == "HELI " + name.substr(7)) ps.push_back(p);
     }
-    const std::string title = name == "shared" ? "SHARED MAP OF ALL HELICOPTERS" : "GLOBAL MAP OF HELICOPTER " + name.substr(7);
+    const std::string title =
+        name == "shared" ? "SHARED MAP OF ALL HELICOPTERS" : "GLOBAL MAP OF HELICOPTER " + name.substr(7);
     picture(t, name, title, ps);
     size_t occ = 0, freec = 0;
     t.forEachLeaf([&](const core::Leaf& l) {
       occ += l.value > 0;
       freec += l.value < 0;
     });
-    js << (first ? "" : ",\n") << "    {\"map\": \"" << name << "\", \"file\": \"" << file << "\", \"leaves\": " << t.leafCount()
-       << ", \"nodes\": " << t.nodeCount() << ", \"memory_bytes\": " << t.memoryBytes() << ", \"occupied_leaves\": " << occ
+    js << (first ? "" : ",\n") << "    {\"map\": \"" << name << "\", \"file\": \"" << file
+       << "\", \"leaves\": " << t.leafCount() << ", \"nodes\": " << t.nodeCount()
+       << ", \"memory_bytes\": " << t.memoryBytes() << ", \"occupied_leaves\": " << occ
        << ", \"free_leaves\": " << freec << "}";
     first = false;
     ++maps;
   };
-  for (int v : vehicles) one("vehicle" + std::to_string(v), (state / ("vehicle" + std::to_string(v) + ".hmap")).string());
+  for (int v : vehicles)
+    one("vehicle" + std::to_string(v), (state / ("vehicle" + std::to_string(v) + ".hmap")).string());
   one("shared", (state / "shared.hmap").string());
   js << "\n  ],\n  \"local_frames\": [";
   size_t frames = 0;
@@ -176,7 +184,8 @@ int cmdReport(const helimap_mapctl::Args& a) {
   }
   js << "]\n}\n";
   io::atomicWriteFile((fs::path(out_dir) / "report.json").string(), js.str());
-  if (a.json) std::cout << js.str();
+  if (a.json)
+    std::cout << js.str();
   else
     std::cout << "report: " << maps << " maps exported and drawn, " << frames << " local-window frames drawn; "
               << (fs::path(out_dir) / "report.json").string() << "\n";

@@ -2,9 +2,9 @@
 //                --export-csv map.csv [--save map.hmap] [--binary] [--laser-t0 S] [--include-free]
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/map_codec.hpp"
-#include "helimap/replay/replay.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
+#include "helimap/replay/replay.hpp"
 
 #include <unistd.h>
 
@@ -31,7 +31,7 @@ int usage(int code) {
          "                      [--print-config]\n\n"
          "Replays a recorded mission offline, as fast as it can: the driver's parsing and\n"
          "plausibility checks, per-sample pose interpolation, the local map and the global map\n"
-         "(no DDS). Writes the global map as the export CSV (DESIGN.md §4.6) and prints a summary.\n"
+         "(no DDS). Writes the global map as the export CSV (docs/formats.md) and prints a summary.\n"
          "  --config FILE   options (local_map:, tree:, filter:, update_rate, ...; see --print-config)\n"
          "  --binary        the capture holds binary frames instead of PIC ASCII lines\n"
          "  --laser-t0 S    nav time of the capture's first line (default 0)\n"
@@ -55,16 +55,26 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--help" || a == "-h") return usage(0);
-    else if (a == "--nav") nav = val();
-    else if (a == "--laser") laser = val();
-    else if (a == "--calib") calib = val();
-    else if (a == "--config") cfg = val();
-    else if (a == "--export-csv") csv = val();
-    else if (a == "--save") save = val();
-    else if (a == "--binary") opt.binary = true;
-    else if (a == "--include-free") include_free = true;
-    else if (a == "--print-config") print = true;
+    if (a == "--help" || a == "-h")
+      return usage(0);
+    else if (a == "--nav")
+      nav = val();
+    else if (a == "--laser")
+      laser = val();
+    else if (a == "--calib")
+      calib = val();
+    else if (a == "--config")
+      cfg = val();
+    else if (a == "--export-csv")
+      csv = val();
+    else if (a == "--save")
+      save = val();
+    else if (a == "--binary")
+      opt.binary = true;
+    else if (a == "--include-free")
+      include_free = true;
+    else if (a == "--print-config")
+      print = true;
     else if (a == "--laser-t0") {
       char* end = nullptr;
       const std::string v = val();
@@ -101,18 +111,23 @@ int main(int argc, char** argv) {
     const auto s = replay::run(opt, nav, laser, cal, tree, [&](double f) {
       if (!tty) return;
       const int w = 40, k = static_cast<int>(f * w);
-      std::printf("\r[%s%s] %3d%%", std::string(k, '#').c_str(), std::string(w - k, '.').c_str(), static_cast<int>(f * 100));
+      std::printf("\r[%s%s] %3d%%", std::string(k, '#').c_str(), std::string(w - k, '.').c_str(),
+                  static_cast<int>(f * 100));
       std::fflush(stdout);
     });
     if (tty) std::printf("\n");
     io::writeMapCsvFile(tree, csv, include_free);
     if (!save.empty()) io::atomicWriteFile(save, core::encodeMap(tree, "source=helimap-replay\n"));
     std::printf("replay: %s + %s\n", nav.c_str(), laser.c_str());
-    std::printf("  nav rows: %llu used, %llu rejected\n", (unsigned long long)s.nav_rows, (unsigned long long)s.nav_rejected);
+    std::printf("  nav rows: %llu used, %llu rejected\n", (unsigned long long)s.nav_rows,
+                (unsigned long long)s.nav_rejected);
     for (const auto& e : s.nav_errors) std::printf("    %s\n", e.c_str());
-    std::printf("  samples: %llu lines (%.1f s at %.0f Hz): %llu hits, %llu misses (%llu angles recovered), %llu without pose, %llu outside the grid\n",
-                (unsigned long long)s.lines, s.mission_s, cal.sample_rate_hz, (unsigned long long)s.hits, (unsigned long long)s.misses,
-                (unsigned long long)s.recovered_angles, (unsigned long long)s.no_pose, (unsigned long long)s.outside_grid);
+    std::printf(
+        "  samples: %llu lines (%.1f s at %.0f Hz): %llu hits, %llu misses (%llu angles recovered), %llu without pose, "
+        "%llu outside the grid\n",
+        (unsigned long long)s.lines, s.mission_s, cal.sample_rate_hz, (unsigned long long)s.hits,
+        (unsigned long long)s.misses, (unsigned long long)s.recovered_angles, (unsigned long long)s.no_pose,
+        (unsigned long long)s.outside_grid);
     std::printf("  rejected:");
     if (s.rejected.empty()) std::printf(" none");
     for (const auto& [k, v] : s.rejected) std::printf(" %s=%llu", k.c_str(), (unsigned long long)v);

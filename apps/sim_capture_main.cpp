@@ -1,7 +1,7 @@
 // helimap-sim-capture: records a simulated mission as nav.csv + laser capture.
 #include "helimap/config/core_options.hpp"
-#include "helimap/replay/capture.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/replay/capture.hpp"
 
 #include <iostream>
 
@@ -25,20 +25,31 @@ int main(int argc, char** argv) {
                    "                           [--world W.yaml] [--calib C.yaml] [--binary] [--seed N]\n"
                    "                           [--max-range-m R] [--range-sigma-m S] [--dropout P] [--spurious P]\n\n"
                    "Flies F through the world with the thesis' rangefinder and writes what the vehicle would\n"
-                   "have recorded: the nav estimate (nav.csv, DESIGN.md §4.4) and the laser stream (PIC\n"
+                   "have recorded: the nav estimate (nav.csv, docs/formats.md) and the laser stream (PIC\n"
                    "ASCII lines, or binary frames with --binary), line 0 at t = 0.\n";
       return 0;
-    } else if (a == "--flight") flight = val();
-    else if (a == "--world") world = val();
-    else if (a == "--calib") calib = val();
-    else if (a == "--nav-out") nav_out = val();
-    else if (a == "--laser-out") laser_out = val();
-    else if (a == "--binary") binary = true;
-    else if (a == "--seed") model.seed = std::stoull(val());
-    else if (a == "--max-range-m") model.max_range_m = std::stod(val());
-    else if (a == "--range-sigma-m") model.range_sigma_m = std::stod(val());
-    else if (a == "--dropout") model.dropout_prob = std::stod(val());
-    else if (a == "--spurious") model.spurious_prob = std::stod(val());
+    } else if (a == "--flight")
+      flight = val();
+    else if (a == "--world")
+      world = val();
+    else if (a == "--calib")
+      calib = val();
+    else if (a == "--nav-out")
+      nav_out = val();
+    else if (a == "--laser-out")
+      laser_out = val();
+    else if (a == "--binary")
+      binary = true;
+    else if (a == "--seed")
+      model.seed = std::stoull(val());
+    else if (a == "--max-range-m")
+      model.max_range_m = std::stod(val());
+    else if (a == "--range-sigma-m")
+      model.range_sigma_m = std::stod(val());
+    else if (a == "--dropout")
+      model.dropout_prob = std::stod(val());
+    else if (a == "--spurious")
+      model.spurious_prob = std::stod(val());
     else {
       std::cerr << "helimap-sim-capture: unknown argument '" << a << "' (see --help)\n";
       return 2;
@@ -55,8 +66,8 @@ int main(int argc, char** argv) {
     const auto c = replay::simulateCapture(f.plan, f.noise, w, model, binary);
     io::atomicWriteFile(nav_out, c.nav_csv);
     io::atomicWriteFile(laser_out, c.laser);
-    std::cout << "wrote " << nav_out << " (" << c.truth.size() << " poses) and " << laser_out << " (" << c.samples.size()
-              << " samples, " << c.samples.size() / model.cal.sample_rate_hz << " s)\n";
+    std::cout << "wrote " << nav_out << " (" << c.truth.size() << " poses) and " << laser_out << " ("
+              << c.samples.size() << " samples, " << c.samples.size() / model.cal.sample_rate_hz << " s)\n";
   } catch (const std::exception& e) {
     std::cerr << "helimap-sim-capture: error: " << e.what() << "\n";
     return 1;

@@ -1,4 +1,4 @@
-# Calibration of the thesis' scanning laser rangefinder (DESIGN.md §4.3).
+# Calibration of the thesis' scanning laser rangefinder (docs/formats.md).
 # angle = angle0_rad + count * angle_res_rad (yaw about body z, + starboard)
 # range = min_range_m + count * range_res_m
 angle0_rad: -1.3962634        # count 0 = -80 deg (servo PWM 0.4 ms)

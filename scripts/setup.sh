@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
-      liboctomap-dev libpng-dev iproute2 util-linux procps)
+      liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -63,3 +63,16 @@ foreach(_f ${_helimap_test_sources})
     message(FATAL_ERROR "${_f}: a TEST_CASE name contains ';' (ctest would split it): ${_bad}")
   endif()
 endforeach()
+
+# The build itself: layering refused at configure time, the installed package
+# usable by another project, every source clang-formatted.
+add_test(NAME "build: the layering check refuses an upward link and a process linking picture code"
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/cmake/check_layers.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/layer_check)
+add_test(NAME "build: an installed helimap is found by find_package and its core used without DDS"
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/cmake/check_consumer.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/consumer_check)
+add_test(NAME "build: every C++ source and header is formatted by .clang-format"
+         COMMAND ${PROJECT_SOURCE_DIR}/scripts/format.sh --check)
+set_tests_properties("build: the layering check refuses an upward link and a process linking picture code"
+                     "build: an installed helimap is found by find_package and its core used without DDS"
+                     "build: every C++ source and header is formatted by .clang-format"
+                     PROPERTIES LABELS build RUN_SERIAL TRUE)

@@ -2,11 +2,11 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <sys/wait.h>
 #include <algorithm>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
-#include <sys/wait.h>
 
 #include <cstring>
 
@@ -76,8 +76,9 @@ Mission loadMissionUnchecked(const std::string& path) {
     throw std::runtime_error(path + ": not valid YAML: " + e.what());
   }
   if (!root.IsMap()) throw std::runtime_error(path + ": expected a YAML map at the top level");
-  onlyKeys(root, path, "", {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",
-                            "max_duration_s", "out_dir", "per_vehicle", "site"});
+  onlyKeys(root, path, "",
+           {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",
+            "max_duration_s", "out_dir", "per_vehicle", "site"});
   Mission m;
   m.file = path;
   m.name = root["name"] ? scalar<std::string>(root["name"], path, "name", "a string") : path;
@@ -103,11 +104,14 @@ Mission loadMissionUnchecked(const std::string& path) {
     onlyKeys(r, path, "restart.", {"max_restarts", "backoff_s", "backoff_max_s"});
     if (r["max_restarts"]) m.max_restarts = scalar<int>(r["max_restarts"], path, "restart.max_restarts", "an integer");
     if (r["backoff_s"]) m.backoff_s = scalar<double>(r["backoff_s"], path, "restart.backoff_s", "a number");
-    if (r["backoff_max_s"]) m.backoff_max_s = scalar<double>(r["backoff_max_s"], path, "restart.backoff_max_s", "a number");
+    if (r["backoff_max_s"])
+      m.backoff_max_s = scalar<double>(r["backoff_max_s"], path, "restart.backoff_max_s", "a number");
   }
-  if (root["stop_timeout_s"]) m.stop_timeout_s = scalar<double>(root["stop_timeout_s"], path, "stop_timeout_s", "a number");
+  if (root["stop_timeout_s"])
+    m.stop_timeout_s = scalar<double>(root["stop_timeout_s"], path, "stop_timeout_s", "a number");
   if (root["drain_s"]) m.drain_s = scalar<double>(root["drain_s"], path, "drain_s", "a number");
-  if (root["max_duration_s"]) m.max_duration_s = scalar<double>(root["max_duration_s"], path, "max_duration_s", "a number");
+  if (root["max_duration_s"])
+    m.max_duration_s = scalar<double>(root["max_duration_s"], path, "max_duration_s", "a number");
   if (root["out_dir"]) m.out_dir = scalar<std::string>(root["out_dir"], path, "out_dir", "a path");
   auto procs = [&](const char* key, bool per_vehicle) {
     const YAML::Node list = root[key];
@@ -126,7 +130,8 @@ Mission loadMissionUnchecked(const std::string& path) {
       if (p["config"]) s.config = scalar<std::string>(p["config"], path, at + "config", "a path");
       s.set = strings(p["set"], path, at + "set");
       s.args = strings(p["args"], path, at + "args");
-      if (p["ends_mission"]) s.ends_mission = scalar<bool>(p["ends_mission"], path, at + "ends_mission", "true or false");
+      if (p["ends_mission"])
+        s.ends_mission = scalar<bool>(p["ends_mission"], path, at + "ends_mission", "true or false");
       if (p["restart"]) s.restart = scalar<bool>(p["restart"], path, at + "restart", "true or false");
       m.processes.push_back(s);
     }
@@ -153,7 +158,8 @@ void validate(const Mission& m) {
   }
   if (m.domain < -1 || m.domain > 230) bad(f, "domain", "expected 0..230");
   if (m.max_restarts < 0 || m.max_restarts > 1000) bad(f, "restart.max_restarts", "expected 0..1000");
-  if (!(m.backoff_s >= 0) || !(m.backoff_max_s >= m.backoff_s)) bad(f, "restart.backoff_s", "expected 0 <= backoff_s <= backoff_max_s");
+  if (!(m.backoff_s >= 0) || !(m.backoff_max_s >= m.backoff_s))
+    bad(f, "restart.backoff_s", "expected 0 <= backoff_s <= backoff_max_s");
   if (!(m.stop_timeout_s > 0) || m.stop_timeout_s > 3600) bad(f, "stop_timeout_s", "expected a number in (0, 3600]");
   if (!(m.drain_s >= 0) || m.drain_s > 3600) bad(f, "drain_s", "expected a number in [0, 3600]");
   if (!(m.max_duration_s >= 0)) bad(f, "max_duration_s", "expected a number >= 0");
@@ -161,7 +167,8 @@ void validate(const Mission& m) {
 
 std::string substitute(std::string s, int vehicle, const std::string& out) {
   auto rep = [&](const std::string& from, const std::string& to) {
-    for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size())) s.replace(p, from.size(), to);
+    for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
+      s.replace(p, from.size(), to);
   };
   rep("{vehicle}", std::to_string(vehicle));
   rep("{out}", out);
@@ -202,12 +209,13 @@ std::vector<PlannedProcess> plan(const Mission& m, const std::string& bin_dir, c
   return out;
 }
 
-ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts, const Mission& m, const ProcessSpec& spec,
-                        double backoff_s) {
+ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts, const Mission& m,
+                        const ProcessSpec& spec, double backoff_s) {
   ExitDecision d;
   const bool clean = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  d.how = WIFEXITED(status) ? "exited with status " + std::to_string(WEXITSTATUS(status))
-                            : "killed by signal " + std::to_string(WTERMSIG(status)) + " (" + strsignal(WTERMSIG(status)) + ")";
+  d.how = WIFEXITED(status)
+              ? "exited with status " + std::to_string(WEXITSTATUS(status))
+              : "killed by signal " + std::to_string(WTERMSIG(status)) + " (" + strsignal(WTERMSIG(status)) + ")";
   if (stopping) {
     d.kind = ExitDecision::Kind::kStopped;
   } else if (clean) {
@@ -226,5 +234,3 @@ ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts
 }
 
 }  // namespace helimap::launch
-
-

@@ -18,7 +18,7 @@ struct ProcessSpec {
   std::vector<std::string> set;   // --set KEY=VALUE ({vehicle} and {out} substituted)
   std::vector<std::string> args;  // extra arguments ({vehicle} and {out} substituted)
   bool per_vehicle = true;
-  bool ends_mission = false;      // the mission ends when all of these exited 0
+  bool ends_mission = false;  // the mission ends when all of these exited 0
   bool restart = true;
 };
 
@@ -32,8 +32,8 @@ struct Mission {
   int max_restarts = 3;
   double backoff_s = 0.5, backoff_max_s = 5.0;
   double stop_timeout_s = 15.0;
-  double drain_s = 3.0;                // after the ending processes exit, before stopping the rest
-  double max_duration_s = 0;           // 0: no limit
+  double drain_s = 3.0;       // after the ending processes exit, before stopping the rest
+  double max_duration_s = 0;  // 0: no limit
   std::string out_dir = "out";
 };
 
@@ -60,12 +60,12 @@ std::vector<PlannedProcess> plan(const Mission& m, const std::string& bin_dir, c
 // What to do when a process exited with wait status `status`.
 struct ExitDecision {
   enum class Kind { kFinished, kStopped, kCannotStart, kGiveUp, kRestart } kind;
-  std::string how;   // "exited with status 1" / "killed by signal 9 (Killed)"
-  std::string why;   // for kCannotStart
+  std::string how;  // "exited with status 1" / "killed by signal 9 (Killed)"
+  std::string why;  // for kCannotStart
   double delay_s = 0, next_backoff_s = 0;
 };
-ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts, const Mission& m, const ProcessSpec& spec,
-                        double backoff_s);
+ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts, const Mission& m,
+                        const ProcessSpec& spec, double backoff_s);
 
 // Runs it (supervisor.cpp); returns the launcher's exit code.
 int run(const Mission& m, const std::string& bin_dir);

@@ -21,8 +21,8 @@ inline std::string summaryJson(const std::string& mission, double wall_s, const 
   for (size_t i = 0; i < ps.size(); ++i) {
     const auto& p = ps[i];
     js << "    {\"name\": \"" << p.label << "\", \"restarts\": " << p.restarts << ", \"cpu_user_s\": " << p.cpu_user_s
-       << ", \"cpu_sys_s\": " << p.cpu_sys_s << ", \"max_rss_kb\": " << p.max_rss_kb << ", \"state\": \"" << p.state << "\"}"
-       << (i + 1 < ps.size() ? ",\n" : "\n");
+       << ", \"cpu_sys_s\": " << p.cpu_sys_s << ", \"max_rss_kb\": " << p.max_rss_kb << ", \"state\": \"" << p.state
+       << "\"}" << (i + 1 < ps.size() ? ",\n" : "\n");
   }
   js << "  ]\n}\n";
   return js.str();

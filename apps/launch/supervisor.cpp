@@ -27,13 +27,14 @@
 #include <sstream>
 #include <stdexcept>
 
-
 namespace helimap::launch {
 namespace fs = std::filesystem;
 namespace {
 
 volatile sig_atomic_t g_signal = 0;
-void onSignal(int s) { g_signal = s; }
+void onSignal(int s) {
+  g_signal = s;
+}
 
 double nowS() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -73,7 +74,8 @@ int run(const Mission& m, const std::string& bin_dir) {
   clock_gettime(CLOCK_REALTIME, &ts);
   const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + 500'000'000LL;
   const std::string epoch_s = std::to_string(epoch);
-  std::string domain = m.domain >= 0 ? std::to_string(m.domain) : (std::getenv("HELIMAP_DOMAIN") ? std::getenv("HELIMAP_DOMAIN") : "0");
+  std::string domain =
+      m.domain >= 0 ? std::to_string(m.domain) : (std::getenv("HELIMAP_DOMAIN") ? std::getenv("HELIMAP_DOMAIN") : "0");
   std::string uri = std::getenv("CYCLONEDDS_URI") ? std::getenv("CYCLONEDDS_URI") : "";
   if (uri.empty() && !m.dds_uri.empty()) uri = "file://" + fs::absolute(m.dds_uri).string();
 
@@ -90,9 +92,7 @@ int run(const Mission& m, const std::string& bin_dir) {
   }
   LineMux mux;
 
-  auto say = [&](const std::string& msg) {
-    std::cout << "[launch] " << msg << std::endl;
-  };
+  auto say = [&](const std::string& msg) { std::cout << "[launch] " << msg << std::endl; };
 
   auto start = [&](Proc& p) -> bool {
     int fds[2];
@@ -121,7 +121,8 @@ int run(const Mission& m, const std::string& bin_dir) {
       sigprocmask(SIG_SETMASK, &none, nullptr);
       execv(a[0], a.data());
       const std::string err = "exec " + p.argv[0] + " failed: " + std::strerror(errno) + "\n";
-      if (write(1, err.data(), err.size()) < 0) {}
+      if (write(1, err.data(), err.size()) < 0) {
+      }
       _exit(127);
     }
     close(fds[1]);
@@ -191,7 +192,8 @@ int run(const Mission& m, const std::string& bin_dir) {
           continue;
         case ExitDecision::Kind::kGiveUp:
           p.state = Proc::State::kFailed;
-          failure = p.label + " " + d.how + " and keeps crashing: gave up after " + std::to_string(p.restarts) + " restarts";
+          failure =
+              p.label + " " + d.how + " and keeps crashing: gave up after " + std::to_string(p.restarts) + " restarts";
           exit_code = 3;
           continue;
         case ExitDecision::Kind::kRestart:
@@ -300,13 +302,15 @@ int run(const Mission& m, const std::string& bin_dir) {
   std::vector<ProcessRecord> records;
   for (const auto& p : procs)
     records.push_back({p.label, p.restarts, p.cpu_user, p.cpu_sys, p.max_rss_kb,
-                       p.state == Proc::State::kFailed ? "failed" : p.state == Proc::State::kStopped ? "stopped" : "finished"});
+                       p.state == Proc::State::kFailed    ? "failed"
+                       : p.state == Proc::State::kStopped ? "stopped"
+                                                          : "finished"});
   std::ofstream(fs::path(out_abs) / "summary.json") << summaryJson(m.name, nowS() - t0, records);
   std::cout << "[launch] processes:\n";
   for (const auto& p : procs) {
     char line[256];
-    std::snprintf(line, sizeof line, "  %-20s cpu %7.2f s  rss %6ld MB  restarts %d\n", p.label.c_str(), p.cpu_user + p.cpu_sys,
-                  p.max_rss_kb / 1024, p.restarts);
+    std::snprintf(line, sizeof line, "  %-20s cpu %7.2f s  rss %6ld MB  restarts %d\n", p.label.c_str(),
+                  p.cpu_user + p.cpu_sys, p.max_rss_kb / 1024, p.restarts);
     std::cout << line;
   }
   say("summary written to " + (fs::path(out_abs) / "summary.json").string());

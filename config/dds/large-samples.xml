@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Loopback, tuned for MB-sized samples (map snapshots, full resyncs):
-     fragment size near 64 kB and 8 MiB socket buffers (DDS_NOTES.md). Pair it
+     fragment size near 64 kB and 8 MiB socket buffers (docs/dds.md). Pair it
      with reliability max_blocking_time of seconds (the map QoS do). -->
 <CycloneDDS xmlns="https://cdds.io/config">
   <Domain id="any">

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Loopback only: unicast to 127.0.0.1, no multicast (DESIGN.md §6). Used by
+<!-- Loopback only: unicast to 127.0.0.1, no multicast (docs/dds.md). Used by
      the demo, every test and CI. Room for 64 DDS processes on one host
      (one participant index each without multicast). -->
 <CycloneDDS xmlns="https://cdds.io/config">

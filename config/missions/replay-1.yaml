@@ -1,5 +1,5 @@
 # Recorded data through the running system: nav_source replays a nav.csv and
-# scanner_driver a laser capture, paced on the mission clock (DESIGN.md §4.1-4.4).
+# scanner_driver a laser capture, paced on the mission clock (docs/formats.md, docs/protocols.md).
 # Make a recording first (or use your own files at these paths):
 #   build/bin/helimap-sim-capture --flight config/flights/heli1.yaml \
 #       --nav-out out/recording/nav.csv --laser-out out/recording/laser.txt

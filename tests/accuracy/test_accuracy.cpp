@@ -13,8 +13,8 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
-#include <sstream>
 #include <iostream>
+#include <sstream>
 #include <unordered_set>
 
 using namespace helimap;
@@ -24,10 +24,12 @@ namespace {
 constexpr double kRes = 0.5;
 
 uint64_t key(int x, int y, int z) {
-  return (uint64_t(uint32_t(x + 100000)) << 42) | (uint64_t(uint32_t(y + 100000)) << 21) | uint64_t(uint32_t(z + 100000));
+  return (uint64_t(uint32_t(x + 100000)) << 42) | (uint64_t(uint32_t(y + 100000)) << 21) |
+         uint64_t(uint32_t(z + 100000));
 }
 Box cellOf(uint64_t k) {
-  const int x = int((k >> 42) & 0x1fffff) - 100000, y = int((k >> 21) & 0x1fffff) - 100000, z = int(k & 0x1fffff) - 100000;
+  const int x = int((k >> 42) & 0x1fffff) - 100000, y = int((k >> 21) & 0x1fffff) - 100000,
+            z = int(k & 0x1fffff) - 100000;
   const Vec3 lo = kRes * Vec3(x, y, z);
   return {lo, lo + Vec3::Constant(kRes)};
 }
@@ -71,7 +73,8 @@ Score score(const std::unordered_set<uint64_t>& cells, const World& w, Pred&& pr
 }
 }  // namespace
 
-TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recall at least OctoMap's at 0.5 m", "[accuracy][slow]") {
+TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recall at least OctoMap's at 0.5 m",
+          "[accuracy][slow]") {
   const std::string src = HELIMAP_SOURCE_DIR;
   const World world = config::loadWorld(src + "/config/worlds/urban.yaml");
   const auto flight = config::loadFlightPlan(src + "/config/flights/survey-150.yaml");
@@ -94,7 +97,8 @@ TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recal
   const auto log = parseNavLog(cap.nav_csv, "nav");
   PoseBuffer poses(log.rows.size() + 1);
   for (const auto& r : log.rows)
-    poses.push({static_cast<int64_t>(std::llround(r.t * 1e9)), {Vec3(r.n, r.e, r.d), Quat(rotationFromRpy(r.roll, r.pitch, r.yaw))}});
+    poses.push({static_cast<int64_t>(std::llround(r.t * 1e9)),
+                {Vec3(r.n, r.e, r.d), Quat(rotationFromRpy(r.roll, r.pitch, r.yaw))}});
   AsciiParser parser;
   ScanFilter filter(model.cal, ScanFilterOptions{});
   std::vector<RawRecord> raw, rec;
@@ -102,7 +106,8 @@ TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recal
   parser.finish(raw);
   for (const auto& r : raw) filter.push(r, rec);
   filter.finish(rec);
-  const Pose mount{Vec3(model.cal.mount_offset_m[0], model.cal.mount_offset_m[1], model.cal.mount_offset_m[2]), Quat::Identity()};
+  const Pose mount{Vec3(model.cal.mount_offset_m[0], model.cal.mount_offset_m[1], model.cal.mount_offset_m[2]),
+                   Quat::Identity()};
   octomap::OcTree om(kRes);
   for (const auto& r : rec) {
     if (r.kind == RawRecord::Kind::kRejected) continue;
@@ -132,8 +137,9 @@ TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recal
     const double t = s.index / model.cal.sample_rate_hz;
     const size_t a = std::min(cap.truth.size() - 1, static_cast<size_t>(t * 100));
     const size_t b = std::min(cap.truth.size() - 1, a + 1);
-    const auto body = interpolate({cap.truth[a].stamp_ns, cap.truth[a].pose}, {cap.truth[b].stamp_ns, cap.truth[b].pose},
-                                  std::clamp<int64_t>(static_cast<int64_t>(std::llround(t * 1e9)), cap.truth[a].stamp_ns, cap.truth[b].stamp_ns));
+    const auto body = interpolate(
+        {cap.truth[a].stamp_ns, cap.truth[a].pose}, {cap.truth[b].stamp_ns, cap.truth[b].pose},
+        std::clamp<int64_t>(static_cast<int64_t>(std::llround(t * 1e9)), cap.truth[a].stamp_ns, cap.truth[b].stamp_ns));
     const Pose sp = body->compose(true_mount);
     const Vec3 dir = sp.orientation * Vec3(std::cos(s.true_azimuth_rad), std::sin(s.true_azimuth_rad), 0);
     const double r = std::isnan(s.true_range_m) ? model.max_range_m : s.true_range_m;
@@ -148,10 +154,10 @@ TEST_CASE("accuracy: a replayed urban mission scores precision >= 0.95 and recal
     return n && om.isNodeOccupied(n);
   });
   std::cout << "accuracy over " << cells.size() << " crossed cells (" << cap.samples.size() << " samples):\n"
-            << "  helimap: precision " << ours.precision << " recall " << ours.recall << " (tp " << ours.tp << ", fp " << ours.fp
-            << ", fn " << ours.fn << ")\n"
-            << "  octomap: precision " << theirs.precision << " recall " << theirs.recall << " (tp " << theirs.tp << ", fp "
-            << theirs.fp << ", fn " << theirs.fn << ")" << std::endl;
+            << "  helimap: precision " << ours.precision << " recall " << ours.recall << " (tp " << ours.tp << ", fp "
+            << ours.fp << ", fn " << ours.fn << ")\n"
+            << "  octomap: precision " << theirs.precision << " recall " << theirs.recall << " (tp " << theirs.tp
+            << ", fp " << theirs.fp << ", fn " << theirs.fn << ")" << std::endl;
   CHECK(ours.precision >= 0.95);
   CHECK(ours.recall >= theirs.recall);
   CHECK(ours.tp > 500);
@@ -165,7 +171,8 @@ TEST_CASE("replay: a corrupt line, a nav gap, a missing file are reported and ne
   model.cal = config::loadCalibration(src + "/config/laser_calib.yaml");
   auto cap = replay::simulateCapture(flight.plan, flight.noise, world, model, false);
   // damage: garbage lines in the capture, a 2 s hole and a NaN row in the nav log
-  for (size_t at : {cap.laser.size() / 10, cap.laser.size() / 2, cap.laser.size() * 9 / 10}) cap.laser.replace(at, 5, "Zq#@!");
+  for (size_t at : {cap.laser.size() / 10, cap.laser.size() / 2, cap.laser.size() * 9 / 10})
+    cap.laser.replace(at, 5, "Zq#@!");
   std::string nav;
   std::istringstream in(cap.nav_csv);
   size_t line = 0, dropped = 0;
@@ -182,11 +189,13 @@ TEST_CASE("replay: a corrupt line, a nav gap, a missing file are reported and ne
   replay::Options opt;
   KdTree tree(opt.tree);
   const auto s = replay::run(opt, navp, laserp, model.cal, tree);
-  CHECK(s.nav_rejected == 1);                        // the NaN row, with its line number
-  CHECK_THAT(s.nav_errors.at(0), Catch::Contains(":1801:"));  // input line 2000, after the 200 dropped rows, plus the header
-  CHECK(s.rejected.count("bad_line"));               // the garbage lines
-  CHECK(s.no_pose > 400);                            // ~2 s x 500 Hz minus the interpolable edges
+  CHECK(s.nav_rejected == 1);  // the NaN row, with its line number
+  CHECK_THAT(s.nav_errors.at(0),
+             Catch::Contains(":1801:"));  // input line 2000, after the 200 dropped rows, plus the header
+  CHECK(s.rejected.count("bad_line"));    // the garbage lines
+  CHECK(s.no_pose > 400);                 // ~2 s x 500 Hz minus the interpolable edges
   CHECK(s.hits > 1000);
-  CHECK_THROWS_WITH(replay::run(opt, "/nonexistent/nav.csv", laserp, model.cal, tree), Catch::Contains("/nonexistent/nav.csv"));
+  CHECK_THROWS_WITH(replay::run(opt, "/nonexistent/nav.csv", laserp, model.cal, tree),
+                    Catch::Contains("/nonexistent/nav.csv"));
   CHECK_THROWS_WITH(replay::run(opt, navp, "/nonexistent/laser.txt", model.cal, tree), Catch::Contains("laser.txt"));
 }

@@ -14,8 +14,12 @@
 
 namespace helimap::testing {
 
-inline std::string binDir() { return HELIMAP_BIN_DIR; }
-inline std::string srcDir() { return HELIMAP_SOURCE_DIR; }
+inline std::string binDir() {
+  return HELIMAP_BIN_DIR;
+}
+inline std::string srcDir() {
+  return HELIMAP_SOURCE_DIR;
+}
 
 // A unique DDS domain per test process (ctest runs test cases in parallel).
 inline int testDomain() {

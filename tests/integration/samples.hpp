@@ -182,9 +182,12 @@ inline void fill(SampleStore& st, helimap_msg_Diagnostics& m, uint32_t vid) {
 #define EQ(f) (a.f == b.f)
 #define EQ3(f) (a.f[0] == b.f[0] && a.f[1] == b.f[1] && a.f[2] == b.f[2])
 inline bool equal(const helimap_msg_ScanSample& a, const helimap_msg_ScanSample& b) {
-  return EQ(slot) && EQ(azimuth_rad) && EQ(elevation_rad) && EQ(range_m) && EQ(status) && EQ(angle_count) && EQ(range_count);
+  return EQ(slot) && EQ(azimuth_rad) && EQ(elevation_rad) && EQ(range_m) && EQ(status) && EQ(angle_count) &&
+         EQ(range_count);
 }
-inline bool equal(const helimap_msg_MapBox& a, const helimap_msg_MapBox& b) { return EQ3(lo_m) && EQ3(hi_m) && EQ(value); }
+inline bool equal(const helimap_msg_MapBox& a, const helimap_msg_MapBox& b) {
+  return EQ3(lo_m) && EQ3(hi_m) && EQ(value);
+}
 inline bool equal(const helimap_msg_VehicleContribution& a, const helimap_msg_VehicleContribution& b) {
   return EQ(vehicle_id) && EQ(deltas_applied) && EQ(leaves_applied) && EQ(version);
 }
@@ -200,7 +203,8 @@ bool sameSeq(const Seq& a, const std::vector<E>& b) {
 }
 inline bool equal(const helimap_msg_ScanBatch& a, const helimap_msg_ScanBatch& b, const SampleStore& st) {
   return EQ(vehicle_id) && EQ(sensor_id) && EQ(seq) && EQ(first_stamp_ns) && EQ(sample_period_ns) && EQ(rejected) &&
-         EQ3(mount.offset_body_m) && EQ3(mount.rpy_rad) && EQ(min_range_m) && EQ(max_range_m) && sameSeq(a.samples, st.scan);
+         EQ3(mount.offset_body_m) && EQ3(mount.rpy_rad) && EQ(min_range_m) && EQ(max_range_m) &&
+         sameSeq(a.samples, st.scan);
 }
 inline bool equal(const helimap_msg_NavState& a, const helimap_msg_NavState& b, const SampleStore&) {
   return EQ(vehicle_id) && EQ(stamp_ns) && EQ3(position_ned_m) && EQ3(rpy_rad) && EQ3(velocity_ned_mps) &&
@@ -221,7 +225,8 @@ inline bool equal(const helimap_msg_LockRequest& a, const helimap_msg_LockReques
   return EQ(requester_id) && EQ(request_id) && EQ(lease_ns) && EQ(renew) && EQ(token);
 }
 inline bool equal(const helimap_msg_LockGrant& a, const helimap_msg_LockGrant& b, const SampleStore&) {
-  return EQ(requester_id) && EQ(request_id) && EQ(status) && EQ(token) && EQ(expiry_ns) && EQ(lease_ns) && EQ(queue_position);
+  return EQ(requester_id) && EQ(request_id) && EQ(status) && EQ(token) && EQ(expiry_ns) && EQ(lease_ns) &&
+         EQ(queue_position);
 }
 inline bool equal(const helimap_msg_LockRelease& a, const helimap_msg_LockRelease& b, const SampleStore&) {
   return EQ(requester_id) && EQ(token);
@@ -236,7 +241,8 @@ inline bool equal(const helimap_msg_MapStats& a, const helimap_msg_MapStats& b, 
 inline bool equal(const helimap_msg_Diagnostics& a, const helimap_msg_Diagnostics& b, const SampleStore& st) {
   return std::string(a.component) == b.component && EQ(vehicle_id) && EQ(stamp_ns) && EQ(level) &&
          std::string(a.message) == b.message && EQ(samples_in) && EQ(samples_out) && EQ(processing_time_ms_mean) &&
-         EQ(processing_time_ms_max) && EQ(queue_depth) && sameSeq(a.rejected, st.counters) && sameSeq(a.counters, st.counters);
+         EQ(processing_time_ms_max) && EQ(queue_depth) && sameSeq(a.rejected, st.counters) &&
+         sameSeq(a.counters, st.counters);
 }
 #undef EQ
 #undef EQ3

@@ -72,8 +72,8 @@ TEST_CASE("a transient-local late joiner receives the last sample of each vehicl
   REQUIRE(got.size() == 3);
   for (uint32_t v = 1; v <= 3; ++v) {
     INFO("vehicle " << v);
-    REQUIRE(got[v].size() == 1);         // durability_service depth 1: the last one only
-    CHECK(got[v][0] == 1000 * 4 + v);    // the 5th (last) sample of that vehicle
+    REQUIRE(got[v].size() == 1);       // durability_service depth 1: the last one only
+    CHECK(got[v][0] == 1000 * 4 + v);  // the 5th (last) sample of that vehicle
   }
 }
 
@@ -94,60 +94,67 @@ TEST_CASE("liveliness loss is seen within the lease when the writer is SIGKILLed
   CHECK(ms <= 300 + 150);  // the lease, plus scheduling noise of a loaded 2-core machine
 }
 
-TEST_CASE("the named QoS profiles read back as specified", "[integration][dds][qos]") {
+TEST_CASE("every topic's QoS profile (dds::profiles) reads back from a real writer as documented",
+          "[integration][dds][qos]") {
   dds::Participant p(testing::testDomain());
-  auto read = [&](const dds::Qos& q) {
-    dds::Topic<helimap_msg_NavState> t(p, "qos/check", q);
-    dds::Writer<helimap_msg_NavState> w(p, t, q);
-    dds_qos_t* got = dds_create_qos();
-    REQUIRE(dds_get_qos(w.handle(), got) == DDS_RETCODE_OK);
-    return got;
+  struct Expect {
+    const char* topic;
+    dds::Qos qos;
+    dds_durability_kind_t durability;
+    dds_history_kind_t history;
+    int32_t depth;  // keep-last depth (writer history), or -1 for keep-all
+    dds_duration_t max_blocking;
+    dds_duration_t deadline;  // DDS_INFINITY when none
+    dds_duration_t lease;     // liveliness lease, DDS_INFINITY when none
   };
-  {
-    dds_qos_t* q = read(dds::Qos::state(7, 300ms, 150ms));
+  const dds_duration_t inf = DDS_INFINITY;
+  const std::vector<Expect> table{
+      {dds::topics::kScanBatch, dds::profiles::scan(), DDS_DURABILITY_VOLATILE, DDS_HISTORY_KEEP_LAST, 64,
+       DDS_MSECS(100), DDS_MSECS(500), DDS_MSECS(1000)},
+      {dds::topics::kNavState, dds::profiles::nav(), DDS_DURABILITY_TRANSIENT_LOCAL, DDS_HISTORY_KEEP_LAST, 1,
+       DDS_MSECS(100), inf, DDS_MSECS(300)},
+      {dds::topics::kLocalMap, dds::profiles::snapshot(), DDS_DURABILITY_TRANSIENT_LOCAL, DDS_HISTORY_KEEP_LAST, 64,
+       DDS_MSECS(2000), inf, DDS_MSECS(1000)},
+      {dds::topics::kMapDelta, dds::profiles::delta(), DDS_DURABILITY_VOLATILE, DDS_HISTORY_KEEP_ALL, -1,
+       DDS_MSECS(5000), inf, inf},
+      {dds::topics::kLockRequest, dds::profiles::lock(), DDS_DURABILITY_VOLATILE, DDS_HISTORY_KEEP_ALL, -1,
+       DDS_MSECS(200), inf, inf},
+      {dds::topics::kMapStats, dds::profiles::stats(), DDS_DURABILITY_TRANSIENT_LOCAL, DDS_HISTORY_KEEP_LAST, 1,
+       DDS_MSECS(100), inf, DDS_MSECS(5000)},
+      {dds::topics::kSharedMapDelta, dds::profiles::sharedDelta(), DDS_DURABILITY_TRANSIENT_LOCAL,
+       DDS_HISTORY_KEEP_LAST, 4, DDS_MSECS(2000), inf, DDS_MSECS(5000)},
+  };
+  for (const auto& e : table) {
+    INFO("topic " << e.topic);
+    dds::Topic<helimap_msg_NavState> t(p, std::string("qos/") + e.topic, e.qos);
+    dds::Writer<helimap_msg_NavState> w(p, t, e.qos);
+    dds_qos_t* q = dds_create_qos();
+    REQUIRE(dds_get_qos(w.handle(), q) == DDS_RETCODE_OK);
     dds_durability_kind_t dk;
     REQUIRE(dds_qget_durability(q, &dk));
-    CHECK(dk == DDS_DURABILITY_TRANSIENT_LOCAL);
-    dds_duration_t delay;
+    CHECK(dk == e.durability);
     dds_history_kind_t hk;
-    int32_t depth, ms, mi, mspi;
-    REQUIRE(dds_qget_durability_service(q, &delay, &hk, &depth, &ms, &mi, &mspi));
-    CHECK(hk == DDS_HISTORY_KEEP_LAST);
-    CHECK(depth == 7);
+    int32_t depth;
+    REQUIRE(dds_qget_history(q, &hk, &depth));
+    CHECK(hk == e.history);
+    if (e.depth >= 0) CHECK(depth == e.depth);
+    if (dk == DDS_DURABILITY_TRANSIENT_LOCAL) {
+      dds_duration_t delay;
+      dds_history_kind_t shk;
+      int32_t sdepth, ms, mi, mspi;
+      REQUIRE(dds_qget_durability_service(q, &delay, &shk, &sdepth, &ms, &mi, &mspi));
+      CHECK(sdepth == e.depth);  // what a late joiner gets
+    }
     dds_reliability_kind_t rk;
     dds_duration_t mb;
     REQUIRE(dds_qget_reliability(q, &rk, &mb));
     CHECK(rk == DDS_RELIABILITY_RELIABLE);
-    CHECK(mb == DDS_MSECS(150));
+    CHECK(mb == e.max_blocking);
+    dds_duration_t d = 0;
+    if (dds_qget_deadline(q, &d)) CHECK(d == e.deadline);
     dds_liveliness_kind_t lk;
-    dds_duration_t lease;
-    REQUIRE(dds_qget_liveliness(q, &lk, &lease));
-    CHECK(lk == DDS_LIVELINESS_AUTOMATIC);
-    CHECK(lease == DDS_MSECS(300));
-    dds_delete_qos(q);
-  }
-  {
-    dds_qos_t* q = read(dds::Qos::reliableAll(5000ms));
-    dds_history_kind_t hk;
-    int32_t depth;
-    REQUIRE(dds_qget_history(q, &hk, &depth));
-    CHECK(hk == DDS_HISTORY_KEEP_ALL);
-    dds_reliability_kind_t rk;
-    dds_duration_t mb;
-    REQUIRE(dds_qget_reliability(q, &rk, &mb));
-    CHECK(mb == DDS_SECS(5));
-    dds_delete_qos(q);
-  }
-  {
-    dds_qos_t* q = read(dds::Qos::sensorStream(500ms, 1000ms, 64));
-    dds_duration_t d;
-    REQUIRE(dds_qget_deadline(q, &d));
-    CHECK(d == DDS_MSECS(500));
-    dds_history_kind_t hk;
-    int32_t depth;
-    REQUIRE(dds_qget_history(q, &hk, &depth));
-    CHECK(hk == DDS_HISTORY_KEEP_LAST);
-    CHECK(depth == 64);
+    dds_duration_t lease = 0;
+    if (dds_qget_liveliness(q, &lk, &lease)) CHECK(lease == e.lease);
     dds_delete_qos(q);
   }
 }

@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
   if (!listing && geteuid() == 0 && !std::getenv("HELIMAP_IN_NETNS") && !std::getenv("HELIMAP_NO_NETNS") &&
       system("unshare --net true >/dev/null 2>&1") == 0) {
     setenv("HELIMAP_IN_NETNS", "1", 1);
-    std::vector<std::string> args{"unshare", "--net", "--", "sh", "-c", "ip link set lo up && exec \"$0\" \"$@\"", argv[0]};
+    std::vector<std::string> args{"unshare", "--net", "--", "sh", "-c", "ip link set lo up && exec \"$0\" \"$@\"",
+                                  argv[0]};
     for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
     std::vector<char*> a;
     for (auto& s : args) a.push_back(s.data());

@@ -19,8 +19,9 @@ using testing::Child;
 namespace fs = std::filesystem;
 
 namespace {
-std::string missionText(const std::string& vehicles, const std::string& extra = {}) {
-  std::ifstream in(testing::srcDir() + "/tests/data/mission-test.yaml");
+std::string missionText(const std::string& vehicles, const std::string& extra = {},
+                        const std::string& file = "mission-test.yaml") {
+  std::ifstream in(testing::srcDir() + "/tests/data/" + file);
   std::stringstream ss;
   ss << in.rdbuf();
   std::string s = ss.str();
@@ -79,7 +80,7 @@ void checkLockLog(const std::vector<LockLogRow>& rows, size_t expect_vehicles) {
   std::sort(v.begin(), v.end(), [](const Lease& a, const Lease& b) { return a.start < b.start; });
   for (size_t i = 1; i < v.size(); ++i) {
     INFO("lease " << v[i - 1].token << " [" << v[i - 1].start << ", " << v[i - 1].end << ") and " << v[i].token);
-    CHECK(v[i - 1].end <= v[i].start);  // no two live leases
+    CHECK(v[i - 1].end <= v[i].start);   // no two live leases
     CHECK(v[i].token > v[i - 1].token);  // tokens strictly increase in grant order
   }
   size_t applied = 0;
@@ -120,7 +121,8 @@ void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehi
 }
 }  // namespace
 
-TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-vehicle maps", "[integration][mission][slow]") {
+TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-vehicle maps",
+          "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_m2_" + std::to_string(::getpid());
   fs::remove_all(out);
   const std::string m = testing::writeFile("m2.yaml", missionText("[1, 2]"));
@@ -132,7 +134,8 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
   checkSharedEqualsMerge(out, {1, 2});
   CHECK(fs::exists(out + "/summary.json"));
   // the report after the mission: exports, pictures, local-window frames drawn
-  Child r({testing::binDir() + "/helimap-mapctl", "report", out, "--world", testing::srcDir() + "/config/worlds/urban.yaml"});
+  Child r({testing::binDir() + "/helimap-mapctl", "report", out, "--world",
+           testing::srcDir() + "/config/worlds/urban.yaml"});
   REQUIRE(r.wait(120s) == 0);
   INFO(r.output());
   CHECK(fs::exists(out + "/shared.csv"));
@@ -144,10 +147,13 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
   CHECK(fs::exists(out + "/local_frames/heli1/index.html"));
 }
 
-TEST_CASE("three vehicles contend for the lock: no two live leases, no delta applied without one", "[integration][mission][slow]") {
+TEST_CASE(
+    "three vehicles contend for the lock (mappers in one container per vehicle): no two live leases, no delta applied "
+    "without one",
+    "[integration][mission][container][slow]") {
   const std::string out = "/tmp/helimap_it_m3_" + std::to_string(::getpid());
   fs::remove_all(out);
-  const std::string m = testing::writeFile("m3.yaml", missionText("[1, 2, 3]"));
+  const std::string m = testing::writeFile("m3.yaml", missionText("[1, 2, 3]", {}, "mission-test-container.yaml"));
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
   const int st = l.wait(240s);
   REQUIRE(st != -1);
@@ -155,9 +161,11 @@ TEST_CASE("three vehicles contend for the lock: no two live leases, no delta app
   const auto rows = readLockLog(out + "/state/lock_log.csv");
   checkLockLog(rows, 3);
   checkSharedEqualsMerge(out, {1, 2, 3});
+  CHECK_THAT(l.output(), Catch::Contains("started mappers.3") && Catch::Contains("2 components"));
 }
 
-TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, maps intact, no delta applied twice", "[integration][mission][slow]") {
+TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, maps intact, no delta applied twice",
+          "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_kill_" + std::to_string(::getpid());
   fs::remove_all(out);
   const std::string m = testing::writeFile("mk.yaml", missionText("[1, 2]"));
@@ -167,7 +175,8 @@ TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, 
     std::smatch mm;
     const std::string log = l.output();
     int pid = -1;
-    for (auto it = std::sregex_iterator(log.begin(), log.end(), re); it != std::sregex_iterator(); ++it) pid = std::stoi((*it)[1]);
+    for (auto it = std::sregex_iterator(log.begin(), log.end(), re); it != std::sregex_iterator(); ++it)
+      pid = std::stoi((*it)[1]);
     return pid;
   };
   REQUIRE(l.waitFor("started scanner_driver.2", 20s));
@@ -204,10 +213,13 @@ TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, 
   checkSharedEqualsMerge(out, {1, 2});
 }
 
-TEST_CASE("arbiter: a holder SIGKILLed while holding -> the next requester gets the lease within lease + 1 s with token + 1", "[integration][arbiter]") {
+TEST_CASE(
+    "arbiter: a holder SIGKILLed while holding -> the next requester gets the lease within lease + 1 s with token + 1",
+    "[integration][arbiter]") {
   const std::string state = "/tmp/helimap_it_arb_" + std::to_string(::getpid());
   fs::remove_all(state);
-  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
+  Child merger(
+      {testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
   Child holder({testing::binDir() + "/helimap-test-probe", "lock-holder", "7", "1500"});
   REQUIRE(holder.waitFor("granted token=", 15s));
   const std::smatch m;
@@ -228,30 +240,38 @@ TEST_CASE("arbiter: a holder SIGKILLed while holding -> the next requester gets 
   r.lease_ns = 1'000'000'000;
   rw.write(r);
   bool queued = false;
-  dds::waitFor([&] {
-    gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) { queued |= g.requester_id == 8 && g.status == helimap_msg_LOCK_QUEUED; });
-    return queued;
-  }, 5s);
+  dds::waitFor(
+      [&] {
+        gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+          queued |= g.requester_id == 8 && g.status == helimap_msg_LOCK_QUEUED;
+        });
+        return queued;
+      },
+      5s);
   CHECK(queued);
   const auto killed = std::chrono::steady_clock::now();
   holder.signal(SIGKILL);
   uint64_t got = 0;
-  REQUIRE(dds::waitFor([&] {
-    gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
-      if (g.requester_id == 8 && g.status == helimap_msg_LOCK_GRANTED) got = g.token;
-    });
-    return got != 0;
-  }, 5s));
+  REQUIRE(dds::waitFor(
+      [&] {
+        gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+          if (g.requester_id == 8 && g.status == helimap_msg_LOCK_GRANTED) got = g.token;
+        });
+        return got != 0;
+      },
+      5s));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
   std::cout << "next grant " << s << " s after SIGKILL of the holder (lease 1.5 s)" << std::endl;
   CHECK(got == token + 1);
   CHECK(s <= 1.5 + 1.0);
 }
 
-TEST_CASE("arbiter: a holder SIGSTOPped past its lease and resumed has its writes rejected by token", "[integration][arbiter]") {
+TEST_CASE("arbiter: a holder SIGSTOPped past its lease and resumed has its writes rejected by token",
+          "[integration][arbiter]") {
   const std::string state = "/tmp/helimap_it_stop_" + std::to_string(::getpid());
   fs::remove_all(state);
-  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
+  Child merger(
+      {testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state});
   Child holder({testing::binDir() + "/helimap-test-probe", "lock-holder", "6", "800"});
   REQUIRE(holder.waitFor("granted token=", 15s));
   holder.signal(SIGSTOP);
@@ -270,13 +290,14 @@ TEST_CASE("arbiter: a holder SIGSTOPped past its lease and resumed has its write
   CHECK(rejected == 1);
 }
 
-TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the running processes", "[integration][mission][slow]") {
+TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the running processes",
+          "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_replay_" + std::to_string(::getpid());
   fs::remove_all(out);
   Child cap({testing::binDir() + "/helimap-sim-capture", "--flight", "tests/data/flight1.yaml", "--nav-out",
              out + "/recording/nav.csv", "--laser-out", out + "/recording/laser.txt"});
   REQUIRE(cap.wait(60s) == 0);
-  Child l({testing::binDir() + "/helimap-launch", "config/missions/replay-1.yaml", "--out", out, "--no-post"});
+  Child l({testing::binDir() + "/helimap-launch", "config/missions/replay-1.yaml", "--out", out});
   const int st = l.wait(200s);
   INFO(l.output().substr(l.output().size() > 3000 ? l.output().size() - 3000 : 0));
   REQUIRE(st != -1);
@@ -290,23 +311,30 @@ TEST_CASE("the replay mission: a recorded nav.csv and laser capture through the 
 }
 
 namespace {
-int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
+int sh(const std::string& cmd) {
+  return std::system((cmd + " >/dev/null 2>&1").c_str());
+}
 // Unicast discovery: every host, this one included, is a peer (processes on the
 // same host find each other through their own address).
 std::string cyclone(const std::string& iface, const std::string& self, const std::string& peer) {
   return "<?xml version=\"1.0\" encoding=\"UTF-8\"?><CycloneDDS xmlns=\"https://cdds.io/config\"><Domain id=\"any\">"
-         "<General><Interfaces><NetworkInterface name=\"" + iface + "\"/></Interfaces><AllowMulticast>false</AllowMulticast>"
+         "<General><Interfaces><NetworkInterface name=\"" +
+         iface +
+         "\"/></Interfaces><AllowMulticast>false</AllowMulticast>"
          "<MaxMessageSize>65500B</MaxMessageSize></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-         "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers><Peer address=\"" + self + "\"/><Peer address=\"" + peer +
+         "<MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers><Peer address=\"" +
+         self + "\"/><Peer address=\"" + peer +
          "\"/></Peers></Discovery>"
          "</Domain></CycloneDDS>";
 }
 }  // namespace
 
-TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger", "[integration][mission][netns][slow]") {
+TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger",
+          "[integration][mission][netns][slow]") {
   if (::geteuid() != 0 || sh("ip netns list") != 0) {
-    WARN("needs root and iproute2 (ip netns): not run here");
-    return;
+    // not a pass: ctest reports it as skipped (SKIP_RETURN_CODE 77)
+    std::cerr << "SKIPPED: needs root and iproute2 (ip netns)" << std::endl;
+    std::_Exit(77);
   }
   const std::string id = std::to_string(::getpid() % 100000);
   const std::string a = "hmA" + id, b = "hmB" + id, va = "hva" + id, vb = "hvb" + id;
@@ -333,9 +361,12 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
   const std::string xb = testing::writeFile("host_b.xml", cyclone(vb, "10.213.0.2", "10.213.0.1"));
   const std::string state = "/tmp/helimap_it_2hosts_" + id;
   fs::remove_all(state);
-  const std::string epoch = std::to_string(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                               std::chrono::system_clock::now().time_since_epoch()).count() + 500'000'000LL);
-  const std::string ip = fs::exists("/usr/sbin/ip") ? "/usr/sbin/ip" : (fs::exists("/sbin/ip") ? "/sbin/ip" : "/bin/ip");
+  const std::string epoch = std::to_string(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count() +
+      500'000'000LL);
+  const std::string ip =
+      fs::exists("/usr/sbin/ip") ? "/usr/sbin/ip" : (fs::exists("/sbin/ip") ? "/sbin/ip" : "/bin/ip");
   auto on = [&](const std::string& ns, const std::string& xml, std::vector<std::string> argv) {
     std::vector<std::string> full{ip, "netns", "exec", ns};
     full.insert(full.end(), argv.begin(), argv.end());
@@ -343,14 +374,19 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
                                              {"CYCLONEDDS_URI", "file://" + xml}, {"HELIMAP_MISSION_EPOCH_NS", epoch}});
   };
   const std::string bin = testing::binDir();
-  auto merger = on(b, xb, {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
-  auto gm = on(a, xa, {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
-                       "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
+  auto merger =
+      on(b, xb,
+         {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
+  auto gm = on(a, xa,
+               {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
+                "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
   auto lm = on(a, xa, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
-  auto nav = on(a, xa, {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
-                        "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
-  auto drv = on(a, xa, {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1", "--set",
-                        "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
+  auto nav = on(a, xa,
+                {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
+                 "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
+  auto drv = on(a, xa,
+                {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
+                 "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
   REQUIRE(nav->wait(120s) == 0);  // the flight is over
   REQUIRE(drv->wait(20s) == 0);
   CHECK(lm->stop() == 0);

@@ -23,7 +23,8 @@ TEST_CASE("a bad config stops startup with a message naming the file and the key
   REQUIRE(st != -1);
   CHECK(WIFEXITED(st));
   CHECK(WEXITSTATUS(st) == 2);
-  CHECK_THAT(c.output(), Catch::Contains(bad) && Catch::Contains("local_map.cell_size_m") && Catch::Contains("expected"));
+  CHECK_THAT(c.output(),
+             Catch::Contains(bad) && Catch::Contains("local_map.cell_size_m") && Catch::Contains("expected"));
   const std::string unknown = testing::writeFile("unknown.yaml", "update_rat: 4\n");
   Child u({testing::binDir() + "/helimap-local-mapper", "--config", unknown, "--vehicle-id", "1"});
   REQUIRE(u.wait(10s) != -1);
@@ -51,7 +52,7 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
                                            "name: crash-test\n"
                                            "vehicles: 0\n"
                                            "restart: {max_restarts: 2, backoff_s: 0.2, backoff_max_s: 0.4}\n"
-                                           
+
                                            "site:\n"
                                            "  - {name: sleeper, exe: /bin/sleep, args: ['120']}\n");
   Child l({testing::binDir() + "/helimap-launch", m, "--out", "/tmp/helimap_it_crash_out"});
@@ -75,13 +76,15 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
   CHECK(WEXITSTATUS(gs) == 2);
   CHECK_THAT(g.output(), Catch::Contains("ghost cannot start"));
   // a bad mission file names the key
-  const std::string b = testing::writeFile("badmission.yaml", "name: x\nvehicles: [1]\nper_vehicle:\n  - {name: a, exe: b, colour: red}\n");
+  const std::string b = testing::writeFile(
+      "badmission.yaml", "name: x\nvehicles: [1]\nper_vehicle:\n  - {name: a, exe: b, colour: red}\n");
   Child bm({testing::binDir() + "/helimap-launch", b});
   REQUIRE(bm.wait(10s) != -1);
   CHECK_THAT(bm.output(), Catch::Contains("per_vehicle[0].colour"));
 }
 
-TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publishes ScanBatch", "[integration][driver]") {
+TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publishes ScanBatch",
+          "[integration][driver]") {
   Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "4",
            "--set", "sim.flight_plan=tests/data/hover.yaml"});
   dds::Participant p(testing::testDomain());
@@ -115,22 +118,23 @@ TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publ
   const double span_s = (last - first) * 1e-9;
   std::cout << "scan batches: " << batches << " in " << span_s << " s of stamps, " << samples << " samples, " << hits
             << " hits" << std::endl;
-  CHECK(batches >= 40);                           // 20 Hz for ~3 s
-  CHECK(samples >= 0.9 * 500 * span_s);          // 500 Hz, few rejected
-  CHECK(hits > 100);                              // office_a is in front
-  CHECK(min_az < -1.3);                           // the sweep reaches -80°
-  CHECK(max_az > 1.3);                            // ... and +80°
+  CHECK(batches >= 40);                  // 20 Hz for ~3 s
+  CHECK(samples >= 0.9 * 500 * span_s);  // 500 Hz, few rejected
+  CHECK(hits > 100);                     // office_a is in front
+  CHECK(min_az < -1.3);                  // the sweep reaches -80°
+  CHECK(max_az > 1.3);                   // ... and +80°
   CHECK(d.stop() == 0);
 }
 
-TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the deadline + 50 ms, SIGCONT resumes it", "[integration][nav]") {
+TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the deadline + 50 ms, SIGCONT resumes it",
+          "[integration][nav]") {
   const std::vector<std::string> common{"--vehicle-id", "5"};
-  Child lm({testing::binDir() + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "5", "--set",
-            "update_rate=1"});
-  Child nav({testing::binDir() + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "5", "--set",
-             "flight_plan=tests/data/hover.yaml"});
-  Child drv({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "5",
-             "--set", "sim.flight_plan=tests/data/hover.yaml"});
+  Child lm({testing::binDir() + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "5",
+            "--set", "update_rate=1"});
+  Child nav({testing::binDir() + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "5",
+             "--set", "flight_plan=tests/data/hover.yaml"});
+  Child drv({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id",
+             "5", "--set", "sim.flight_plan=tests/data/hover.yaml"});
   dds::Participant p(testing::testDomain());
   dds::Topic<helimap_msg_LocalMapSnapshot> t(p, dds::topics::kLocalMap, dds::profiles::snapshot());
   dds::Reader<helimap_msg_LocalMapSnapshot> r(p, t, dds::profiles::snapshot());
@@ -139,15 +143,18 @@ TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the dead
     const auto end = std::chrono::steady_clock::now() + d;
     while (std::chrono::steady_clock::now() < end) {
       r.take([&](const helimap_msg_LocalMapSnapshot& s, const dds_sample_info_t&) {
-        if (s.vehicle_id == 5 && s.kind == helimap_msg_SNAPSHOT_WINDOW) arrivals.push_back(std::chrono::steady_clock::now());
+        if (s.vehicle_id == 5 && s.kind == helimap_msg_SNAPSHOT_WINDOW)
+          arrivals.push_back(std::chrono::steady_clock::now());
       });
       std::this_thread::sleep_for(2ms);
     }
   };
-  REQUIRE(dds::waitFor([&] {
-    pump(50ms);
-    return arrivals.size() > 20;
-  }, 20s));
+  REQUIRE(dds::waitFor(
+      [&] {
+        pump(50ms);
+        return arrivals.size() > 20;
+      },
+      20s));
   nav.signal(SIGSTOP);
   const auto stopped = std::chrono::steady_clock::now();
   arrivals.clear();
@@ -189,8 +196,10 @@ struct Pty {
     size_t off = 0;
     while (off < s.size()) {
       const ssize_t n = ::write(master, s.data() + off, s.size() - off);
-      if (n > 0) off += static_cast<size_t>(n);
-      else std::this_thread::sleep_for(1ms);
+      if (n > 0)
+        off += static_cast<size_t>(n);
+      else
+        std::this_thread::sleep_for(1ms);
     }
   }
 };
@@ -210,8 +219,8 @@ std::string asciiSweep(int from, int n) {
 TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it disappears", "[integration][driver]") {
   const std::string link = "/tmp/helimap_it_tty_" + std::to_string(::getpid());
   auto pty = std::make_unique<Pty>(link);
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "6", "--set",
-           "source=serial", "--set", "device=" + link, "--set", "reopen_interval_s=0.1"});
+  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "6",
+           "--set", "source=serial", "--set", "device=" + link, "--set", "reopen_interval_s=0.1"});
   dds::Participant p(testing::testDomain());
   const auto q = dds::profiles::scan();
   dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
@@ -251,15 +260,17 @@ TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it 
   dds::Reader<helimap_msg_Diagnostics> dr(p, dt, dds::Qos::diagnostics());
   pty->write("3A 1F2\nZZ QQQ\n" + asciiSweep(2000, 50));
   uint64_t bad = 0;
-  CHECK(dds::waitFor([&] {
-    pump(50ms);
-    dr.take([&](const helimap_msg_Diagnostics& x, const dds_sample_info_t&) {
-      if (x.vehicle_id != 6 || std::string(x.component) != "scanner_driver") return;
-      for (uint32_t i = 0; i < x.rejected._length; ++i)
-        if (std::string(x.rejected._buffer[i].name) == "bad_line") bad = x.rejected._buffer[i].value;
-    });
-    return bad >= 1;
-  }, 5s));
+  CHECK(dds::waitFor(
+      [&] {
+        pump(50ms);
+        dr.take([&](const helimap_msg_Diagnostics& x, const dds_sample_info_t&) {
+          if (x.vehicle_id != 6 || std::string(x.component) != "scanner_driver") return;
+          for (uint32_t i = 0; i < x.rejected._length; ++i)
+            if (std::string(x.rejected._buffer[i].name) == "bad_line") bad = x.rejected._buffer[i].value;
+        });
+        return bad >= 1;
+      },
+      5s));
   CHECK(bad == 1);  // exactly the one garbage line
   d.stop();
   ::unlink(link.c_str());

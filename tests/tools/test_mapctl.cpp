@@ -1,18 +1,18 @@
 // helimap-mapctl on saved maps with known content; the .bt interchange
 // checked with Debian's liboctomap; hostile .bt files.
 #include "helimap/core/map_codec.hpp"
-#include "helimap/io/files.hpp"
 #include "helimap/interchange/interchange.hpp"
+#include "helimap/io/files.hpp"
 
 #include <octomap/OcTree.h>
 
 #include <catch2/catch.hpp>
 
+#include <sys/wait.h>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <sys/wait.h>
 
 using namespace helimap;
 using namespace helimap::core;

@@ -21,10 +21,12 @@ TEST_CASE("config: a value is loaded, unknown key, wrong type and out-of-range n
   config::loadString("local_map: {cell_size_m: 0.25, traversal: bresenham}", "a.yaml", d);
   CHECK(o.cell_size_m == 0.25);
   CHECK(o.traversal == core::Traversal::kBresenham);
-  CHECK_THROWS_WITH(config::loadString("local_map: {cel_size_m: 1}", "a.yaml", d),
-                    Catch::Contains("a.yaml") && Catch::Contains("local_map.cel_size_m") && Catch::Contains("unknown key"));
-  CHECK_THROWS_WITH(config::loadString("local_map: {cell_size_m: big}", "b.yaml", d),
-                    Catch::Contains("b.yaml") && Catch::Contains("local_map.cell_size_m") && Catch::Contains("a number"));
+  CHECK_THROWS_WITH(
+      config::loadString("local_map: {cel_size_m: 1}", "a.yaml", d),
+      Catch::Contains("a.yaml") && Catch::Contains("local_map.cel_size_m") && Catch::Contains("unknown key"));
+  CHECK_THROWS_WITH(
+      config::loadString("local_map: {cell_size_m: big}", "b.yaml", d),
+      Catch::Contains("b.yaml") && Catch::Contains("local_map.cell_size_m") && Catch::Contains("a number"));
   CHECK_THROWS_WITH(config::loadString("local_map: {cell_size_m: -1}", "c.yaml", d),
                     Catch::Contains("c.yaml") && Catch::Contains("cell_size_m") && Catch::Contains("in ["));
   CHECK_THROWS_WITH(config::loadString("local_map: {traversal: dda}", "d.yaml", d),
@@ -70,7 +72,8 @@ TEST_CASE("config: calibration ignores *_deg and generated:, rejects other unkno
 }
 
 TEST_CASE("config: world and flight files report the bad entry", "[unit][config]") {
-  const auto w = writeTemp("w.yaml", "ground: {down: 0}\nbuildings:\n  - {name: a, center: [1, 2], size: [1, 2, -3]}\n");
+  const auto w =
+      writeTemp("w.yaml", "ground: {down: 0}\nbuildings:\n  - {name: a, center: [1, 2], size: [1, 2, -3]}\n");
   CHECK_THROWS_WITH(config::loadWorld(w), Catch::Contains("buildings[0].size"));
   const auto f = writeTemp("f.yaml", "start: [0, 0, 0]\nsteps:\n  - {takeoff: {altitude_m: 10}}\n  - {warp: {}}\n");
   CHECK_THROWS_WITH(config::loadFlightPlan(f), Catch::Contains("steps[1]") && Catch::Contains("unknown step"));
@@ -81,13 +84,16 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   core::LocalMapOptions lm;
   int update_rate = 0, tol = -1;
   bool evicted = true;
-  config::loadFileWithOverrides(root + "/config/thesis.yaml", {}, [&](config::Schema& s) {
-    s.section("local_map", [&](config::Schema& l) { config::describe(l, lm); });
-    s.field("update_rate", update_rate, "");
-    s.field("conglomerate_tolerance", tol, "");
-    s.field("publish_evicted", evicted, "");
-    s.ignore("snapshot_changed_only");
-  }, nullptr, "local_mapper");
+  config::loadFileWithOverrides(
+      root + "/config/thesis.yaml", {},
+      [&](config::Schema& s) {
+        s.section("local_map", [&](config::Schema& l) { config::describe(l, lm); });
+        s.field("update_rate", update_rate, "");
+        s.field("conglomerate_tolerance", tol, "");
+        s.field("publish_evicted", evicted, "");
+        s.ignore("snapshot_changed_only");
+      },
+      nullptr, "local_mapper");
   const double ft = 0.3048;
   CHECK(lm.dims == core::Idx3{30, 30, 3});
   CHECK(lm.cell_size_m == Approx(4 * ft));
@@ -101,10 +107,13 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   CHECK(lm.thesis_compat);
   CHECK(update_rate == 4);
   core::KdTreeOptions kt;
-  config::loadFileWithOverrides(root + "/config/thesis.yaml", {}, [&](config::Schema& s) {
-    s.section("tree", [&](config::Schema& t) { config::describe(t, kt); });
-    s.ignore("conglomerate_every").ignore("apply_evicted");
-  }, nullptr, "global_mapper");
+  config::loadFileWithOverrides(
+      root + "/config/thesis.yaml", {},
+      [&](config::Schema& s) {
+        s.section("tree", [&](config::Schema& t) { config::describe(t, kt); });
+        s.ignore("conglomerate_every").ignore("apply_evicted");
+      },
+      nullptr, "global_mapper");
   CHECK(kt.initial_box.lo.x() == Approx(-300 * ft));
   CHECK(kt.initial_box.hi.z() == Approx(5 * ft));
   CHECK(kt.initial_box.lo.z() == Approx(-60 * ft));

@@ -30,7 +30,8 @@ struct Vehicle {
   DeltaClient client;
   uint32_t incarnation;
   std::mt19937 rng;
-  Vehicle(uint32_t i, uint32_t inc, const DeltaClientOptions& o) : id(i), client(o, inc), incarnation(inc), rng(i * 7 + inc) {}
+  Vehicle(uint32_t i, uint32_t inc, const DeltaClientOptions& o)
+      : id(i), client(o, inc), incarnation(inc), rng(i * 7 + inc) {}
   void grow(int n) {
     std::uniform_real_distribution<double> u(-30, 28);
     std::uniform_int_distribution<int> v(-50, 80);
@@ -71,13 +72,24 @@ void round(Vehicle& v, Site& s, int64_t& now, const Channel& ch = {}) {
   now += ch.delta_delay_ns;
   std::vector<DeltaLeaf> leaves;
   v.tree.changedSince(sent.delta->since_tree, [&](const Leaf& l) { leaves.push_back({l.box, l.value}); });
-  const auto ack = applyDelta(s.arbiter, s.shared, {v.id, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, leaves}, now);
+  const auto ack = applyDelta(
+      s.arbiter, s.shared,
+      {v.id, sent.delta->seq, sent.delta->token, sent.delta->base_version, sent.delta->version, leaves}, now);
   switch (ack.result) {
-    case AckResult::kApplied: ++s.applied; break;
-    case AckResult::kDuplicate: ++s.duplicates; break;
-    case AckResult::kGap: ++s.gaps; break;
-    case AckResult::kStaleToken: ++s.stale; break;
-    default: break;
+    case AckResult::kApplied:
+      ++s.applied;
+      break;
+    case AckResult::kDuplicate:
+      ++s.duplicates;
+      break;
+    case AckResult::kGap:
+      ++s.gaps;
+      break;
+    case AckResult::kStaleToken:
+      ++s.stale;
+      break;
+    default:
+      break;
   }
   if (ch.lose_ack) return;
   auto rel = v.client.onAck({sent.delta->seq, ack.result, ack.applied_version}, now);
@@ -108,7 +120,8 @@ DeltaClientOptions clientOptions() {
 
 }  // namespace
 
-TEST_CASE("delta client: request, grant, delta, ack, release, then incremental deltas after the first full one", "[unit][delta]") {
+TEST_CASE("delta client: request, grant, delta, ack, release, then incremental deltas after the first full one",
+          "[unit][delta]") {
   Site s;
   Vehicle a(1, 1, clientOptions()), b(2, 1, clientOptions());
   int64_t now = 0;
@@ -128,7 +141,8 @@ TEST_CASE("delta client: request, grant, delta, ack, release, then incremental d
   CHECK(a.client.state() == DeltaClient::State::kIdle);
 }
 
-TEST_CASE("delta client: a lease that expires before the delta arrives -> stale token, retried, applied once", "[unit][delta]") {
+TEST_CASE("delta client: a lease that expires before the delta arrives -> stale token, retried, applied once",
+          "[unit][delta]") {
   Site s;
   Vehicle a(1, 1, clientOptions());
   int64_t now = 0;
@@ -169,7 +183,8 @@ TEST_CASE("delta client: an expiry while waiting for the ack, told by the arbite
   requireSharedEqualsMerge({&a}, s);
 }
 
-TEST_CASE("delta client: a lost ack -> timeout, the same version again -> duplicate, never applied twice", "[unit][delta]") {
+TEST_CASE("delta client: a lost ack -> timeout, the same version again -> duplicate, never applied twice",
+          "[unit][delta]") {
   Site s;
   Vehicle a(1, 1, clientOptions());
   int64_t now = 0;
@@ -192,7 +207,8 @@ TEST_CASE("delta client: a lost ack -> timeout, the same version again -> duplic
   requireSharedEqualsMerge({&a}, s);
 }
 
-TEST_CASE("delta client: a site restored from an older state answers gap and the client resends from what it holds", "[unit][delta]") {
+TEST_CASE("delta client: a site restored from an older state answers gap and the client resends from what it holds",
+          "[unit][delta]") {
   Site s;
   Vehicle a(1, 1, clientOptions());
   int64_t now = 0;
@@ -215,7 +231,8 @@ TEST_CASE("delta client: a site restored from an older state answers gap and the
   requireSharedEqualsMerge({&a}, s);
 }
 
-TEST_CASE("delta client: a restarted vehicle (new incarnation) resyncs fully and replaces its old contribution", "[unit][delta]") {
+TEST_CASE("delta client: a restarted vehicle (new incarnation) resyncs fully and replaces its old contribution",
+          "[unit][delta]") {
   Site s;
   auto first = std::make_unique<Vehicle>(1, 1, clientOptions());
   Vehicle b(2, 1, clientOptions());
@@ -233,7 +250,8 @@ TEST_CASE("delta client: a restarted vehicle (new incarnation) resyncs fully and
   s.arbiter.release(0, 0, now);
   auto ev = s.arbiter.request(1, t.request->request_id, t.request->lease_ns, false, 0, now);
   REQUIRE(ev.back().kind == LockEvent::Kind::kGranted);
-  const auto d = again.client.onGrant({GrantStatus::kGranted, ev.back().request_id, ev.back().token}, now, again.version());
+  const auto d =
+      again.client.onGrant({GrantStatus::kGranted, ev.back().request_id, ev.back().token}, now, again.version());
   REQUIRE(d.delta);
   CHECK(d.delta->base_version == 0);  // full
   CHECK(d.delta->since_tree == 0);
@@ -248,7 +266,8 @@ TEST_CASE("delta client: a restarted vehicle (new incarnation) resyncs fully and
   requireSharedEqualsMerge({&again, &b}, s);
 }
 
-TEST_CASE("delta client: random loss of grants, deltas and acks on three vehicles converges, nothing applied twice", "[unit][delta]") {
+TEST_CASE("delta client: random loss of grants, deltas and acks on three vehicles converges, nothing applied twice",
+          "[unit][delta]") {
   Site s;
   Vehicle a(1, 1, clientOptions()), b(2, 1, clientOptions()), c(3, 1, clientOptions());
   std::mt19937 rng(42);

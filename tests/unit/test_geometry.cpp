@@ -13,7 +13,8 @@ TEST_CASE("rotationFromRpy is body->NED = Rz(yaw) Ry(pitch) Rx(roll)", "[unit][g
   CHECK(rpy.isApprox(Vec3(0.1, -0.2, 2.9), 1e-12));
 }
 
-TEST_CASE("pose buffer interpolates per sample, across the yaw wrap, and never extrapolates past the limit", "[unit][geometry]") {
+TEST_CASE("pose buffer interpolates per sample, across the yaw wrap, and never extrapolates past the limit",
+          "[unit][geometry]") {
   PoseBuffer b;
   StampedPose a{0, {Vec3(0, 0, -10), Quat(rotationFromRpy(0, 0, M_PI - 0.1))}};
   StampedPose c{100'000'000, {Vec3(1.5, 0, -10), Quat(rotationFromRpy(0, 0, -M_PI + 0.1))}};

@@ -175,9 +175,10 @@ TEST_CASE("the root grows for data outside it, trees share one lattice whatever 
   CHECK_FALSE(c.addBox(box(100, 0, 0, 101, 1, 1), 5));
 }
 
-TEST_CASE("queries: leaf at a point, stats over a box, ray to the first obstacle, clearance, changes since v", "[unit][kd_tree]") {
+TEST_CASE("queries: leaf at a point, stats over a box, ray to the first obstacle, clearance, changes since v",
+          "[unit][kd_tree]") {
   KdTree t(opts(box(0, 0, 0, 64, 64, 16), 1));
-  t.addBox(box(0, 0, 0, 64, 64, 16), -400);  // known free
+  t.addBox(box(0, 0, 0, 64, 64, 16), -400);   // known free
   t.addBox(box(30, 10, 4, 32, 20, 8), 2000);  // a wall
   const uint32_t v = t.version();
   t.addBox(box(50, 50, 0, 51, 51, 1), 900);
@@ -223,7 +224,8 @@ TEST_CASE("nodes are 16 bytes in an index pool, freed pairs are reused", "[unit]
   // the pool grows in chunks: never more than one chunk of slack
   CHECK(t.memoryBytes() <= KdTree::NodePool::kChunk * sizeof(KdTree::Node) + 1024);
   for (int i = 0; i < 5000; ++i) t.addBox(box(i % 64, (i / 64) % 64, 0, i % 64 + 1, (i / 64) % 64 + 1, 1), i % 7);
-  CHECK(t.memoryBytes() <= t.nodeCount() * sizeof(KdTree::Node) + 2 * KdTree::NodePool::kChunk * sizeof(KdTree::Node) + 4096);
+  CHECK(t.memoryBytes() <=
+        t.nodeCount() * sizeof(KdTree::Node) + 2 * KdTree::NodePool::kChunk * sizeof(KdTree::Node) + 4096);
 }
 
 TEST_CASE("compaction drops freed pairs and keeps the map, its versions and its changes", "[unit][kd_tree]") {

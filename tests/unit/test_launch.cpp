@@ -1,7 +1,7 @@
 // The launcher's mission plan: parsing, validation, command lines and the
 // restart policy, without starting a process.
-#include "mission.hpp"
 #include "log_mux.hpp"
+#include "mission.hpp"
 #include "summary.hpp"
 
 #include <catch2/catch.hpp>
@@ -20,12 +20,16 @@ std::string write(const std::string& name, const std::string& text) {
 }
 const char* kMission =
     "name: t\nvehicles: [1, 2]\nrestart: {max_restarts: 2, backoff_s: 0.5, backoff_max_s: 1.5}\n"
-    "site:\n  - {name: map_merger, exe: helimap-map-merger, config: config/map_merger.yaml, set: [\"state_dir={out}/state\"]}\n"
-    "per_vehicle:\n  - {name: local_mapper, exe: helimap-local-mapper, set: [\"frames_dir={out}/f/heli{vehicle}\"], ends_mission: true}\n"
-    "  - {name: vehicle, exe: /opt/x/helimap-container, args: [--components, \"local_mapper,global_mapper\", --set, \"global_mapper.state_dir={out}/s{vehicle}\"]}\n";
+    "site:\n  - {name: map_merger, exe: helimap-map-merger, config: config/map_merger.yaml, set: "
+    "[\"state_dir={out}/state\"]}\n"
+    "per_vehicle:\n  - {name: local_mapper, exe: helimap-local-mapper, set: [\"frames_dir={out}/f/heli{vehicle}\"], "
+    "ends_mission: true}\n"
+    "  - {name: vehicle, exe: /opt/x/helimap-container, args: [--components, \"local_mapper,global_mapper\", --set, "
+    "\"global_mapper.state_dir={out}/s{vehicle}\"]}\n";
 }  // namespace
 
-TEST_CASE("mission plan: every process with its command line, site first, {vehicle} and {out} substituted", "[unit][launch]") {
+TEST_CASE("mission plan: every process with its command line, site first, {vehicle} and {out} substituted",
+          "[unit][launch]") {
   const auto m = loadMission(write("ok.yaml", kMission));
   CHECK(m.vehicles == std::vector<int>{1, 2});
   CHECK(m.max_restarts == 2);
@@ -33,9 +37,11 @@ TEST_CASE("mission plan: every process with its command line, site first, {vehic
   REQUIRE(p.size() == 5);
   CHECK(p[0].label == "map_merger");
   // not in bin_dir: left for PATH
-  CHECK(p[0].argv == std::vector<std::string>{"helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=/out/state"});
+  CHECK(p[0].argv == std::vector<std::string>{"helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
+                                              "state_dir=/out/state"});
   CHECK(p[1].label == "local_mapper.1");
-  CHECK(p[1].argv == std::vector<std::string>{"/bin/dir/helimap-local-mapper", "--vehicle-id", "1", "--set", "frames_dir=/out/f/heli1"});
+  CHECK(p[1].argv == std::vector<std::string>{"/bin/dir/helimap-local-mapper", "--vehicle-id", "1", "--set",
+                                              "frames_dir=/out/f/heli1"});
   CHECK(p[4].label == "vehicle.2");
   CHECK(p[4].argv.back() == "global_mapper.state_dir=/out/s2");
   CHECK(p[4].argv[0] == "/opt/x/helimap-container");
@@ -58,11 +64,12 @@ TEST_CASE("mission plan: bad files name the file and the key", "[unit][launch]")
   CHECK_THROWS_WITH(loadMission("/nonexistent/m.yaml"), Catch::Contains("cannot open"));
 }
 
-TEST_CASE("restart policy: a clean exit finishes, a crash restarts with doubling backoff up to the limit", "[unit][launch]") {
+TEST_CASE("restart policy: a clean exit finishes, a crash restarts with doubling backoff up to the limit",
+          "[unit][launch]") {
   const auto m = loadMission(write("ok2.yaml", kMission));
   const ProcessSpec& s = m.processes[0];
-  const int crash = 9;          // killed by SIGKILL
-  const int clean = 0;          // exit 0
+  const int crash = 9;            // killed by SIGKILL
+  const int clean = 0;            // exit 0
   const int bad_config = 2 << 8;  // exit 2
   CHECK(decideExit(clean, false, 30, 0, m, s, 0.5).kind == ExitDecision::Kind::kFinished);
   CHECK(decideExit(crash, true, 30, 0, m, s, 0.5).kind == ExitDecision::Kind::kStopped);

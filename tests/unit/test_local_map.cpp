@@ -18,7 +18,9 @@ LocalMapOptions smallOptions() {
   o.max_deviation_m = 0.9;
   return o;
 }
-Quat facing(const Vec3& dir) { return Quat::FromTwoVectors(Vec3::UnitX(), dir.normalized()); }
+Quat facing(const Vec3& dir) {
+  return Quat::FromTwoVectors(Vec3::UnitX(), dir.normalized());
+}
 SensorSample sampleAlong(const Vec3& origin, const Vec3& dir, double range, bool no_return = false) {
   SensorSample s;
   s.sensor_pose.position = origin;
@@ -92,7 +94,8 @@ TEST_CASE("small perturbations within max_deviation do not move the map", "[unit
   CHECK(m.sensorOffset().isApprox(Vec3(6.4, 5.6, 1.7) - o));
 }
 
-TEST_CASE("exact traversal visits every cell a ray crosses, Bresenham skips about half", "[unit][local_map][traversal]") {
+TEST_CASE("exact traversal visits every cell a ray crosses, Bresenham skips about half",
+          "[unit][local_map][traversal]") {
   auto run = [](Traversal t, const Vec3& a, const Vec3& b) {
     LocalMapOptions o = smallOptions();
     o.dims = {40, 40, 40};
@@ -121,7 +124,8 @@ TEST_CASE("exact traversal visits every cell a ray crosses, Bresenham skips abou
   // The exact cells are 26-connected face neighbours: consecutive cells share a face.
 }
 
-TEST_CASE("Bresenham lets a ray slip through a diagonal wall, the exact traversal does not", "[unit][local_map][traversal]") {
+TEST_CASE("Bresenham lets a ray slip through a diagonal wall, the exact traversal does not",
+          "[unit][local_map][traversal]") {
   for (Traversal t : {Traversal::kBresenham, Traversal::kExact}) {
     LocalMapOptions o = smallOptions();
     o.dims = {20, 20, 1};
@@ -144,7 +148,8 @@ TEST_CASE("Bresenham lets a ray slip through a diagonal wall, the exact traversa
   }
 }
 
-TEST_CASE("rays are clipped to the grid exactly, including rays that start outside it", "[unit][local_map][traversal]") {
+TEST_CASE("rays are clipped to the grid exactly, including rays that start outside it",
+          "[unit][local_map][traversal]") {
   LocalMapOptions o = smallOptions();
   o.rule = UpdateRule::kThesis;
   LocalMap m(o);
@@ -173,11 +178,11 @@ TEST_CASE("sample integration rejects bad samples by reason and treats max range
   lim.min_range_m = 0.5;
   lim.max_range_m = 3.0;
   std::vector<SensorSample> s{
-      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 2.2),                 // hit
-      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitY(), 9.0),                 // beyond max: miss to 3 m
-      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitY(), 0.2),                // too short
-      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), std::nan("")),        // NaN
-      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitX(), 0, true),           // no return: miss
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 2.2),           // hit
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitY(), 9.0),           // beyond max: miss to 3 m
+      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitY(), 0.2),          // too short
+      sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), std::nan("")),  // NaN
+      sampleAlong(Vec3(5.5, 5.5, 1.5), -Vec3::UnitX(), 0, true),      // no return: miss
   };
   s.push_back(s[0]);
   s.back().azimuth_rad = 2.5;  // outside the field of view
@@ -201,7 +206,8 @@ TEST_CASE("sample integration rejects bad samples by reason and treats max range
   CHECK(m.valueAt(Vec3(5.5, 9.2, 1.5)) == 0);
 }
 
-TEST_CASE("clamped rule: one update per cell per batch, the end point wins, moved obstacles are forgotten", "[unit][local_map]") {
+TEST_CASE("clamped rule: one update per cell per batch, the end point wins, moved obstacles are forgotten",
+          "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   LocalMap m(o);
   m.follow(Vec3(5.5, 5.5, 1.5));
@@ -212,7 +218,7 @@ TEST_CASE("clamped rule: one update per cell per batch, the end point wins, move
                                   sampleAlong(Vec3(5.5, 5.5, 1.5), Vec3::UnitX(), 4.0)};
   m.integrate(batch, lim);
   const Vec3 obstacle(8.4, 5.5, 1.5);
-  CHECK(m.valueAt(obstacle) == o.clamped.hit);  // end point wins over the free pass
+  CHECK(m.valueAt(obstacle) == o.clamped.hit);              // end point wins over the free pass
   CHECK(m.valueAt(Vec3(6.5, 5.5, 1.5)) == o.clamped.miss);  // visited twice, updated once
   // saturate the obstacle, then remove it: it is forgotten after a bounded number of misses
   for (int i = 0; i < 20; ++i) m.integrate(std::vector{batch[0]}, lim);

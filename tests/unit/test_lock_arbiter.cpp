@@ -42,7 +42,8 @@ TEST_CASE("arbiter: first come first served, strictly increasing tokens, expiry 
   CHECK(a.nextToken() == 8);
 }
 
-TEST_CASE("shared map: applying per-vehicle deltas gives the merge of the vehicles' maps, once each", "[unit][shared_map]") {
+TEST_CASE("shared map: applying per-vehicle deltas gives the merge of the vehicles' maps, once each",
+          "[unit][shared_map]") {
   KdTreeOptions o;
   o.initial_box = {Vec3(0, 0, 0), Vec3(16, 16, 4)};
   o.min_cell_size_m = 1;

@@ -28,7 +28,8 @@ std::vector<ValuedBox> throughWire(std::span<const ValuedBox> in) {
 
 }  // namespace
 
-TEST_CASE("pipeline: one process (VehicleMapper) and two stages over the wire build the same global map", "[unit][pipeline]") {
+TEST_CASE("pipeline: one process (VehicleMapper) and two stages over the wire build the same global map",
+          "[unit][pipeline]") {
   for (AddMode mode : {AddMode::kSet, AddMode::kAdd}) {
     LocalStageOptions ls;
     ls.local_map.dims = {40, 40, 8};
@@ -51,7 +52,8 @@ TEST_CASE("pipeline: one process (VehicleMapper) and two stages over the wire bu
     std::uniform_real_distribution<double> az(-1.3, 1.3), rg(1.0, 15.0);
     // the vehicle flies north at 5 m/s past random returns; poses at 100 Hz
     for (int k = 0; k <= 3000; ++k) {
-      StampedPose p{static_cast<int64_t>(k) * 10'000'000, {Vec3(0.05 * k, 0.01 * k, -3), Quat(rotationFromRpy(0, 0, 0.001 * k))}};
+      StampedPose p{static_cast<int64_t>(k) * 10'000'000,
+                    {Vec3(0.05 * k, 0.01 * k, -3), Quat(rotationFromRpy(0, 0, 0.001 * k))}};
       one.pushPose(p);
       local.pushPose(p);
     }

@@ -47,7 +47,8 @@ TEST_CASE("plan: through the gap in a wall, keeping the clearance", "[unit][plan
   }
 }
 
-TEST_CASE("plan: no path exists when the wall is closed, or the goal is unknown and unknown is blocked", "[unit][planner]") {
+TEST_CASE("plan: no path exists when the wall is closed, or the goal is unknown and unknown is blocked",
+          "[unit][planner]") {
   const KdTree closed = wallMap(false);
   PlanOptions o;
   o.resolution_m = 0.5;

@@ -59,7 +59,8 @@ TEST_CASE("ASCII: lines parse identically however the stream is chunked", "[unit
   CHECK(n_samples > 500);
 }
 
-TEST_CASE("ASCII round trip gives back the simulator's counts, corrupted lines are rejected alone", "[unit][protocol]") {
+TEST_CASE("ASCII round trip gives back the simulator's counts, corrupted lines are rejected alone",
+          "[unit][protocol]") {
   const auto sim = sweep(3000);
   std::string s;
   std::vector<size_t> line_start;
@@ -97,14 +98,18 @@ TEST_CASE("ASCII round trip gives back the simulator's counts, corrupted lines a
   // a lost line feed merges two lines: one rejection, no sample invented
   AsciiParser p;
   std::vector<RawRecord> out;
-  const std::string merged = "3A 1F2" "3B 1F3\n" "!\n";
+  const std::string merged =
+      "3A 1F2"
+      "3B 1F3\n"
+      "!\n";
   p.feed(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(merged.data()), merged.size()), out);
   REQUIRE(out.size() == 2);
   CHECK(out[0].kind == RawRecord::Kind::kRejected);
   CHECK(out[1].kind == RawRecord::Kind::kNoReturn);
 }
 
-TEST_CASE("binary frames: CRC-16/CCITT, resync after a false start, a corruption costs at most one frame", "[unit][protocol]") {
+TEST_CASE("binary frames: CRC-16/CCITT, resync after a false start, a corruption costs at most one frame",
+          "[unit][protocol]") {
   CHECK(crc16Ccitt(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>("123456789"), 9)) == 0x29B1);
   const auto sim = sweep(2000);
   std::vector<uint8_t> s;
@@ -142,7 +147,8 @@ TEST_CASE("binary frames: CRC-16/CCITT, resync after a false start, a corruption
   CHECK(p.badCrc() >= damaged.size() / 2);  // a flipped sync byte is skipped without a CRC
 }
 
-TEST_CASE("'!' angles are recovered from the neighbours and the triangle sweep, long runs included", "[unit][protocol]") {
+TEST_CASE("'!' angles are recovered from the neighbours and the triangle sweep, long runs included",
+          "[unit][protocol]") {
   const auto sim = sweep(5000, 0.15);
   LaserCalibration cal;
   ScanFilter f(cal, ScanFilterOptions{});
@@ -178,7 +184,8 @@ TEST_CASE("'!' angles are recovered from the neighbours and the triangle sweep, 
   CHECK(worst_long <= 6);   // from the sweep model through 120 missing samples
 }
 
-TEST_CASE("plausibility: angle jumps, out-of-range counts and isolated spikes are rejected and counted", "[unit][protocol]") {
+TEST_CASE("plausibility: angle jumps, out-of-range counts and isolated spikes are rejected and counted",
+          "[unit][protocol]") {
   const auto sim = sweep(1200, 0.0);
   LaserCalibration cal;
   ScanFilter f(cal, ScanFilterOptions{});

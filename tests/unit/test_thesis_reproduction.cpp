@@ -93,49 +93,114 @@ void move_local_map(double heli_x, double heli_y, double heli_z, local_map_ref* 
   map->cells = temp;
 }
 
-void map_clip_line3d(local_map_ref* map, double* x_orig, double* y_orig, double* z_orig, double beam_vector[3], int* clip) {
+void map_clip_line3d(local_map_ref* map, double* x_orig, double* y_orig, double* z_orig, double beam_vector[3],
+                     int* clip) {
   double x = *x_orig, y = *y_orig, z = *z_orig;
-  if (x < 0) { y += (0 - x) * beam_vector[1] / beam_vector[0]; z += (0 - x) * beam_vector[2] / beam_vector[0]; x = 0; *clip = 1; }
-  else if (x >= map->x_cells) { y += (map->x_cells - x) * beam_vector[1] / beam_vector[0]; z += (map->x_cells - x) * beam_vector[2] / beam_vector[0]; x = map->x_cells - 1; *clip = 1; }
-  if (y < 0) { x += (0 - y) * beam_vector[0] / beam_vector[1]; z += (0 - y) * beam_vector[2] / beam_vector[1]; y = 0; *clip = 1; }
-  else if (y >= map->y_cells) { x += (map->y_cells - y) * beam_vector[0] / beam_vector[1]; z += (map->y_cells - y) * beam_vector[2] / beam_vector[1]; y = map->y_cells - 1; *clip = 1; }
-  if (z < 0) { x += (0 - z) * beam_vector[0] / beam_vector[2]; y += (0 - z) * beam_vector[1] / beam_vector[2]; z = 0; *clip = 1; }
-  else if (z >= map->z_cells) { x += (map->z_cells - z) * beam_vector[0] / beam_vector[2]; y += (map->z_cells - z) * beam_vector[1] / beam_vector[2]; z = map->z_cells - 1; *clip = 1; }
-  *x_orig = x; *y_orig = y; *z_orig = z;
+  if (x < 0) {
+    y += (0 - x) * beam_vector[1] / beam_vector[0];
+    z += (0 - x) * beam_vector[2] / beam_vector[0];
+    x = 0;
+    *clip = 1;
+  } else if (x >= map->x_cells) {
+    y += (map->x_cells - x) * beam_vector[1] / beam_vector[0];
+    z += (map->x_cells - x) * beam_vector[2] / beam_vector[0];
+    x = map->x_cells - 1;
+    *clip = 1;
+  }
+  if (y < 0) {
+    x += (0 - y) * beam_vector[0] / beam_vector[1];
+    z += (0 - y) * beam_vector[2] / beam_vector[1];
+    y = 0;
+    *clip = 1;
+  } else if (y >= map->y_cells) {
+    x += (map->y_cells - y) * beam_vector[0] / beam_vector[1];
+    z += (map->y_cells - y) * beam_vector[2] / beam_vector[1];
+    y = map->y_cells - 1;
+    *clip = 1;
+  }
+  if (z < 0) {
+    x += (0 - z) * beam_vector[0] / beam_vector[2];
+    y += (0 - z) * beam_vector[1] / beam_vector[2];
+    z = 0;
+    *clip = 1;
+  } else if (z >= map->z_cells) {
+    x += (map->z_cells - z) * beam_vector[0] / beam_vector[2];
+    y += (map->z_cells - z) * beam_vector[1] / beam_vector[2];
+    z = map->z_cells - 1;
+    *clip = 1;
+  }
+  *x_orig = x;
+  *y_orig = y;
+  *z_orig = z;
 }
 
 void map_mark_line3d(local_map_ref* map, int x1, int y1, int z1, int x2, int y2, int z2) {
   int xd, yd, zd, x, y, z, ax, ay, az, sx, sy, sz, dx, dy, dz;
-  dx = x2 - x1; dy = y2 - y1; dz = z2 - z1;
-  ax = ABS(dx) << 1; ay = ABS(dy) << 1; az = ABS(dz) << 1;
-  sx = ZSGN(dx); sy = ZSGN(dy); sz = ZSGN(dz);
-  x = x1; y = y1; z = z1;
+  dx = x2 - x1;
+  dy = y2 - y1;
+  dz = z2 - z1;
+  ax = ABS(dx) << 1;
+  ay = ABS(dy) << 1;
+  az = ABS(dz) << 1;
+  sx = ZSGN(dx);
+  sy = ZSGN(dy);
+  sz = ZSGN(dz);
+  x = x1;
+  y = y1;
+  z = z1;
   if (ax >= MAX(ay, az)) {
-    yd = ay - (ax >> 1); zd = az - (ax >> 1);
+    yd = ay - (ax >> 1);
+    zd = az - (ax >> 1);
     for (;;) {
       if (x == x2) return;
       mark_open_cell(map, x, y, z);
-      if (yd >= 0) { y += sy; yd -= ax; }
-      if (zd >= 0) { z += sz; zd -= ax; }
-      x += sx; yd += ay; zd += az;
+      if (yd >= 0) {
+        y += sy;
+        yd -= ax;
+      }
+      if (zd >= 0) {
+        z += sz;
+        zd -= ax;
+      }
+      x += sx;
+      yd += ay;
+      zd += az;
     }
   } else if (ay >= MAX(ax, az)) {
-    xd = ax - (ay >> 1); zd = az - (ay >> 1);
+    xd = ax - (ay >> 1);
+    zd = az - (ay >> 1);
     for (;;) {
       if (y == y2) return;
       mark_open_cell(map, x, y, z);
-      if (xd >= 0) { x += sx; xd -= ay; }
-      if (zd >= 0) { z += sz; zd -= ay; }
-      y += sy; xd += ax; zd += az;
+      if (xd >= 0) {
+        x += sx;
+        xd -= ay;
+      }
+      if (zd >= 0) {
+        z += sz;
+        zd -= ay;
+      }
+      y += sy;
+      xd += ax;
+      zd += az;
     }
   } else if (az >= MAX(ax, ay)) {
-    xd = ax - (az >> 1); yd = ay - (az >> 1);
+    xd = ax - (az >> 1);
+    yd = ay - (az >> 1);
     for (;;) {
       if (z == z2) return;
       mark_open_cell(map, x, y, z);
-      if (xd >= 0) { x += sx; xd -= az; }
-      if (yd >= 0) { y += sy; yd -= az; }
-      z += sz; xd += ax; yd += ay;
+      if (xd >= 0) {
+        x += sx;
+        xd -= az;
+      }
+      if (yd >= 0) {
+        y += sy;
+        yd -= az;
+      }
+      z += sz;
+      xd += ax;
+      yd += ay;
     }
   }
 }
@@ -145,7 +210,8 @@ struct Ray {
   float range;
 };
 
-void update_local_map(double hx, double hy, double hz, const std::vector<Ray>& rays, float maxRange, local_map_ref* map) {
+void update_local_map(double hx, double hy, double hz, const std::vector<Ray>& rays, float maxRange,
+                      local_map_ref* map) {
   float cell_size = map->cell_size;
   int heliX = ROUND((map->x_offset - 0.5) / cell_size);
   int heliY = ROUND((map->y_offset - 0.5) / cell_size);
@@ -155,15 +221,20 @@ void update_local_map(double hx, double hy, double hz, const std::vector<Ray>& r
     double beam_vector[3] = {r.beam[0], r.beam[1], r.beam[2]};
     float range = r.range;
     int clip = 0;
-    if (range >= maxRange) { clip = 1; range = maxRange; }
+    if (range >= maxRange) {
+      clip = 1;
+      range = maxRange;
+    }
     double x = (map->x_offset + range * beam_vector[0]) / cell_size;
     double y = (map->y_offset + range * beam_vector[1]) / cell_size;
     double z = (map->z_offset + range * beam_vector[2]) / cell_size;
     map_clip_line3d(map, &x, &y, &z, beam_vector, &clip);
     int x_int = (int)ROUND(x - 0.5), y_int = (int)ROUND(y - 0.5), z_int = (int)ROUND(z - 0.5);
     map_mark_line3d(map, heliX, heliY, heliZ, x_int, y_int, z_int);
-    if (!clip) mark_hit_cell(map, x_int, y_int, z_int);
-    else mark_open_cell(map, x_int, y_int, z_int);
+    if (!clip)
+      mark_hit_cell(map, x_int, y_int, z_int);
+    else
+      mark_open_cell(map, x_int, y_int, z_int);
   }
 }
 #undef SQUARE
@@ -196,9 +267,16 @@ TEST_CASE("thesis mode equals a direct transcription of appendix C on a fixed ra
   const LocalMapOptions o = thesisOptionsFeet();
   LocalMap mine(o);
   oracle::local_map_ref ref{};
-  ref.x_cells = 30; ref.y_cells = 30; ref.z_cells = 3;
-  ref.cell_size = 4; ref.x_desired_offset = 58; ref.y_desired_offset = 58; ref.z_desired_offset = 6;
-  ref.max_deviation = 6; ref.hit_points = 3; ref.miss_points = -1;
+  ref.x_cells = 30;
+  ref.y_cells = 30;
+  ref.z_cells = 3;
+  ref.cell_size = 4;
+  ref.x_desired_offset = 58;
+  ref.y_desired_offset = 58;
+  ref.z_desired_offset = 6;
+  ref.max_deviation = 6;
+  ref.hit_points = 3;
+  ref.miss_points = -1;
 
   std::mt19937_64 rng(2024);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -285,7 +363,8 @@ std::vector<double> lineProfile(double sigma_ft, int samples, uint64_t seed) {
 }
 }  // namespace
 
-TEST_CASE("Figure 8-2: sigma 3 ft, +10/-1 -> free up to about 27 ft, occupied near 30 ft, ~0 beyond 35 ft", "[unit][thesis]") {
+TEST_CASE("Figure 8-2: sigma 3 ft, +10/-1 -> free up to about 27 ft, occupied near 30 ft, ~0 beyond 35 ft",
+          "[unit][thesis]") {
   const auto v = lineProfile(3.0, 20000, 82);
   for (int k = 0; k < 27; ++k) CHECK(v[k] < 0);
   double peak = 0;
@@ -296,7 +375,7 @@ TEST_CASE("Figure 8-2: sigma 3 ft, +10/-1 -> free up to about 27 ft, occupied ne
       peak_at = k;
     }
   CHECK(std::abs(peak_at - 29) <= 2);  // the face at 29.5 ft (cell 29)
-  CHECK(peak > 0.8);                    // ~10 * 0.13 - P(further) per sample
+  CHECK(peak > 0.8);                   // ~10 * 0.13 - P(further) per sample
   for (int k = 36; k < 80; ++k) CHECK(std::abs(v[k]) < 0.15 * peak);
   for (int k = 42; k < 80; ++k) CHECK(std::abs(v[k]) < 0.01);
 }

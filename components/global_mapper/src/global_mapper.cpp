@@ -77,13 +77,14 @@ struct GlobalMapper::Impl {
   core::MapVersion version() { return {incarnation, tree().version()}; }
   // the client's timeouts run on this host's monotonic clock (never a remote one)
   static int64_t now() {
-    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
   }
 
   void save() {
     std::ostringstream meta;
-    meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation << "\nseq=" << (client ? client->seq() : 0)
-         << "\nacked_version=" << (client ? client->acked() : 0) << "\n";
+    meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation
+         << "\nseq=" << (client ? client->seq() : 0) << "\nacked_version=" << (client ? client->acked() : 0) << "\n";
     const auto bytes = core::encodeMap(tree(), meta.str());
     io::atomicWriteFile(path, bytes);
     health.count("saves");
@@ -132,9 +133,12 @@ struct GlobalMapper::Impl {
       boxes.clear();
       boxes.reserve(v.size());
       for (const auto& b : v)
-        boxes.push_back({core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])}, b.value});
+        boxes.push_back(
+            {core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])},
+             b.value});
       const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
-      const size_t n = s.kind == helimap_msg_SNAPSHOT_EVICTED ? pipeline.applyEvicted(boxes) : pipeline.applyWindow(boxes);
+      const size_t n =
+          s.kind == helimap_msg_SNAPSHOT_EVICTED ? pipeline.applyEvicted(boxes) : pipeline.applyWindow(boxes);
       if (pipeline.stats().bad_boxes > bad0) health.reject("bad_box", pipeline.stats().bad_boxes - bad0);
       if (pipeline.stats().merges > merges0) health.count("merges", pipeline.stats().merges - merges0);
       health.in(n);
@@ -153,20 +157,31 @@ struct GlobalMapper::Impl {
     using E = core::ClientActions::Event;
     for (auto e : a.events) {
       switch (e) {
-        case E::kRequested: health.count("lock_requests"); break;
+        case E::kRequested:
+          health.count("lock_requests");
+          break;
         case E::kGranted:
           health.count("lock_grants");
           health.count("lock_wait_ms", static_cast<uint64_t>(a.lock_wait_ns / 1'000'000));
           break;
-        case E::kSent: break;
-        case E::kApplied: health.count("deltas_applied"); break;
-        case E::kDuplicate: health.count("deltas_duplicate"); break;
-        case E::kGap: health.count("deltas_gap"); break;
+        case E::kSent:
+          break;
+        case E::kApplied:
+          health.count("deltas_applied");
+          break;
+        case E::kDuplicate:
+          health.count("deltas_duplicate");
+          break;
+        case E::kGap:
+          health.count("deltas_gap");
+          break;
         case E::kStaleToken:
           ctx.log.warn("delta rejected: stale fencing token " + std::to_string(client->token()));
           health.count("deltas_stale_token");
           break;
-        case E::kInvalid: health.count("deltas_invalid"); break;
+        case E::kInvalid:
+          health.count("deltas_invalid");
+          break;
         case E::kLeaseExpired:
           ctx.log.warn("lease " + std::to_string(client->token()) + " expired before the delta was acknowledged");
           health.count("lease_expired");
@@ -232,11 +247,21 @@ struct GlobalMapper::Impl {
       if (g.requester_id != ctx.vehicle_id) return;
       core::GrantIn in{};
       switch (g.status) {
-        case helimap_msg_LOCK_GRANTED: in.status = core::GrantStatus::kGranted; break;
-        case helimap_msg_LOCK_EXPIRED: in.status = core::GrantStatus::kExpired; break;
-        case helimap_msg_LOCK_QUEUED: in.status = core::GrantStatus::kQueued; break;
-        case helimap_msg_LOCK_RELEASED: in.status = core::GrantStatus::kReleased; break;
-        default: in.status = core::GrantStatus::kDenied; break;
+        case helimap_msg_LOCK_GRANTED:
+          in.status = core::GrantStatus::kGranted;
+          break;
+        case helimap_msg_LOCK_EXPIRED:
+          in.status = core::GrantStatus::kExpired;
+          break;
+        case helimap_msg_LOCK_QUEUED:
+          in.status = core::GrantStatus::kQueued;
+          break;
+        case helimap_msg_LOCK_RELEASED:
+          in.status = core::GrantStatus::kReleased;
+          break;
+        default:
+          in.status = core::GrantStatus::kDenied;
+          break;
       }
       in.request_id = g.request_id;
       in.token = g.token;
@@ -250,11 +275,21 @@ struct GlobalMapper::Impl {
       core::AckIn in{};
       in.seq = a.seq;
       switch (a.result) {
-        case helimap_msg_DELTA_APPLIED: in.result = core::AckResult::kApplied; break;
-        case helimap_msg_DELTA_DUPLICATE: in.result = core::AckResult::kDuplicate; break;
-        case helimap_msg_DELTA_GAP: in.result = core::AckResult::kGap; break;
-        case helimap_msg_DELTA_STALE_TOKEN: in.result = core::AckResult::kStaleToken; break;
-        default: in.result = core::AckResult::kInvalid; break;
+        case helimap_msg_DELTA_APPLIED:
+          in.result = core::AckResult::kApplied;
+          break;
+        case helimap_msg_DELTA_DUPLICATE:
+          in.result = core::AckResult::kDuplicate;
+          break;
+        case helimap_msg_DELTA_GAP:
+          in.result = core::AckResult::kGap;
+          break;
+        case helimap_msg_DELTA_STALE_TOKEN:
+          in.result = core::AckResult::kStaleToken;
+          break;
+        default:
+          in.result = core::AckResult::kInvalid;
+          break;
       }
       in.applied_version = a.applied_version;
       carryOut(client->onAck(in, now()));
@@ -269,9 +304,11 @@ GlobalMapper::~GlobalMapper() = default;
 void GlobalMapper::configure(dds::Executor& exec) {
   auto& im = *impl_;
   auto& p = ctx_.participant;
-  im.path = im.opt.map_file.empty() ? im.opt.state_dir + "/vehicle" + std::to_string(ctx_.vehicle_id) + ".hmap" : im.opt.map_file;
+  im.path = im.opt.map_file.empty() ? im.opt.state_dir + "/vehicle" + std::to_string(ctx_.vehicle_id) + ".hmap"
+                                    : im.opt.map_file;
   im.load();
-  im.snap_reader = std::make_unique<dds::Subscription<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot(), dds::profiles::snapshot());
+  im.snap_reader = std::make_unique<dds::Subscription<helimap_msg_LocalMapSnapshot>>(
+      p, dds::topics::kLocalMap, dds::profiles::snapshot(), dds::profiles::snapshot());
   const auto all = dds::profiles::delta();
   im.delta_writer = std::make_unique<dds::Publication<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
   im.ack_reader = std::make_unique<dds::Subscription<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);

@@ -1,8 +1,8 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 
-#include "helimap/runtime/mission_clock.hpp"
 #include "helimap/core/window_frame.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/runtime/mission_clock.hpp"
 
 #include <filesystem>
 
@@ -15,7 +15,8 @@ void describe(config::Schema& s, Options& o) {
   s.field("update_rate", o.update_rate, "publish a snapshot every N integrated batches", {1, 100000});
   s.field("conglomerate_tolerance", o.conglomerate_tolerance, "local conglomeration tolerance", {0, 1e9});
   s.field("publish_evicted", o.publish_evicted, "publish the cells leaving the grid");
-  s.field("snapshot_changed_only", o.snapshot_changed_only, "snapshots carry only the cells changed since the last one");
+  s.field("snapshot_changed_only", o.snapshot_changed_only,
+          "snapshots carry only the cells changed since the last one");
   s.field("max_extrapolation_ms", o.max_extrapolation_ms, "never extrapolate a pose further", {0, 10000});
   s.field("max_pose_gap_ms", o.max_pose_gap_ms, "never interpolate across a larger nav gap", {1, 60000});
   s.field("nav_deadline_ms", o.nav_deadline_ms, "nav silence that stops integration", {10, 60000});
@@ -33,8 +34,9 @@ void LocalMapper::deactivate() {
   std::snprintf(b, sizeof b,
                 "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches); "
                 "of which to arrival here: p50 %.1f ms, p99 %.1f ms",
-                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()),
-                arrival_us_.at(0.5) / 1000, arrival_us_.at(0.99) / 1000);
+                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000,
+                static_cast<unsigned long long>(latency_us_.count()), arrival_us_.at(0.5) / 1000,
+                arrival_us_.at(0.99) / 1000);
   ctx_.log.info(b);
 }
 
@@ -77,29 +79,34 @@ void LocalMapper::configure(dds::Executor& exec) {
   const auto scan_qos = dds::profiles::scan();
   dds::Qos scan_rq = scan_qos;
   scan_rq.deadline(std::chrono::nanoseconds(DDS_INFINITY));
-  scan_reader_ = std::make_unique<dds::Subscription<helimap_msg_ScanBatch>>(p, dds::topics::kScanBatch, scan_qos, scan_rq);
+  scan_reader_ =
+      std::make_unique<dds::Subscription<helimap_msg_ScanBatch>>(p, dds::topics::kScanBatch, scan_qos, scan_rq);
   const auto nav_qos = dds::profiles::nav();
   dds::Qos nav_rq = dds::profiles::nav(256);
   nav_rq.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
   nav_reader_ = std::make_unique<dds::Subscription<helimap_msg_NavState>>(p, dds::topics::kNavState, nav_qos, nav_rq);
-  snap_writer_ = std::make_unique<dds::Publication<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap, dds::profiles::snapshot());
+  snap_writer_ = std::make_unique<dds::Publication<helimap_msg_LocalMapSnapshot>>(p, dds::topics::kLocalMap,
+                                                                                  dds::profiles::snapshot());
 
   // Our own vehicle's nav source: a liveliness loss of its writer, or no pose
   // of ours for nav_deadline_ms (checked every 10 ms), stops integration. The
   // DDS deadline status is per instance of every vehicle, so we keep our own.
-  exec.add(*nav_reader_, {[this] { onNav(); },
-                          [this](const dds::LivelinessChange& lc) {
-                            if (lc.not_alive_count_change > 0 && nav_writer_ != 0 && lc.last_publication_handle == nav_writer_)
-                              setNavLost(true, "nav source liveliness lost");
-                          },
-                          nullptr});
+  exec.add(*nav_reader_,
+           {[this] { onNav(); },
+            [this](const dds::LivelinessChange& lc) {
+              if (lc.not_alive_count_change > 0 && nav_writer_ != 0 && lc.last_publication_handle == nav_writer_)
+                setNavLost(true, "nav source liveliness lost");
+            },
+            nullptr});
   exec.add(*scan_reader_, {[this] { onScan(); }, nullptr, nullptr});
   if (!opt_.frames_dir.empty())
     exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
   exec.every(std::chrono::milliseconds(10), [this] {
     if (!pipeline_.poses().empty() && !nav_lost_ &&
-        std::chrono::steady_clock::now() - last_nav_ > std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))
-      setNavLost(true, "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
+        std::chrono::steady_clock::now() - last_nav_ >
+            std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))
+      setNavLost(true,
+                 "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
     processPending();
   });
 }
@@ -210,9 +217,12 @@ bool LocalMapper::integrate(const Pending& p) {
     const auto n = c.by_result[r];
     if (!n) continue;
     const auto k = static_cast<core::SampleResult>(r);
-    if (k == core::SampleResult::kHit) health_.count("hits", n);
-    else if (k == core::SampleResult::kMiss) health_.count("misses", n);
-    else health_.reject(core::toString(k), n);
+    if (k == core::SampleResult::kHit)
+      health_.count("hits", n);
+    else if (k == core::SampleResult::kMiss)
+      health_.count("misses", n);
+    else
+      health_.reject(core::toString(k), n);
   }
   const uint64_t integrated = timed_.size() - c.no_pose;
   if (integrated == 0) return false;
@@ -261,7 +271,8 @@ runtime::ComponentSpec spec() {
   runtime::ComponentSpec s;
   s.name = "local_mapper";
   s.executable = "helimap-local-mapper";
-  s.summary = "Integrates ScanBatch samples into the local certainty grid with per-sample poses; publishes LocalMapSnapshot.";
+  s.summary =
+      "Integrates ScanBatch samples into the local certainty grid with per-sample poses; publishes LocalMapSnapshot.";
   s.needs_vehicle_id = true;
   s.describe = [options](config::Schema& sc) { describe(sc, *options); };
   s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {

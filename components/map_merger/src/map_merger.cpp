@@ -44,7 +44,10 @@ struct MapMerger::Impl {
   std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
 
   Impl(runtime::Context& c, runtime::Health& h, Options o)
-      : ctx(c), health(h), opt(std::move(o)), shared(opt.tree, opt.tree),
+      : ctx(c),
+        health(h),
+        opt(std::move(o)),
+        shared(opt.tree, opt.tree),
         arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9)) {}
 
   ~Impl() {
@@ -60,9 +63,7 @@ struct MapMerger::Impl {
     std::fflush(log);
   }
 
-  void persistToken(uint64_t token) {
-    io::atomicWriteFile(token_path, std::to_string(token) + "\n");
-  }
+  void persistToken(uint64_t token) { io::atomicWriteFile(token_path, std::to_string(token) + "\n"); }
 
   void emit(const std::vector<core::LockEvent>& events) {
     for (const auto& e : events) {
@@ -121,11 +122,21 @@ struct MapMerger::Impl {
     a.seq = d.seq;
     a.fencing_token = d.fencing_token;
     switch (r.result) {
-      case core::AckResult::kApplied: a.result = helimap_msg_DELTA_APPLIED; break;
-      case core::AckResult::kDuplicate: a.result = helimap_msg_DELTA_DUPLICATE; break;
-      case core::AckResult::kGap: a.result = helimap_msg_DELTA_GAP; break;
-      case core::AckResult::kStaleToken: a.result = helimap_msg_DELTA_STALE_TOKEN; break;
-      case core::AckResult::kInvalid: a.result = helimap_msg_DELTA_INVALID; break;
+      case core::AckResult::kApplied:
+        a.result = helimap_msg_DELTA_APPLIED;
+        break;
+      case core::AckResult::kDuplicate:
+        a.result = helimap_msg_DELTA_DUPLICATE;
+        break;
+      case core::AckResult::kGap:
+        a.result = helimap_msg_DELTA_GAP;
+        break;
+      case core::AckResult::kStaleToken:
+        a.result = helimap_msg_DELTA_STALE_TOKEN;
+        break;
+      case core::AckResult::kInvalid:
+        a.result = helimap_msg_DELTA_INVALID;
+        break;
     }
     a.applied_version = r.applied_version;
     a.shared_version = r.shared_version;
@@ -140,8 +151,11 @@ struct MapMerger::Impl {
       const auto v = dds::view<helimap_msg_MapBox>(d.leaves);
       leaves.reserve(v.size());
       for (const auto& b : v)
-        leaves.push_back({core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])}, b.value});
-      const auto r = core::applyDelta(arbiter, shared, {d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves}, now());
+        leaves.push_back(
+            {core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])},
+             b.value});
+      const auto r = core::applyDelta(arbiter, shared,
+                                      {d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves}, now());
       emit(r.lock_events);
       const std::string seq = "seq=" + std::to_string(d.seq);
       switch (r.result) {
@@ -165,8 +179,12 @@ struct MapMerger::Impl {
           health.reject("duplicate");
           logLine("duplicate", d.vehicle_id, d.fencing_token, 0, seq);
           break;
-        case core::AckResult::kGap: health.reject("gap"); break;
-        case core::AckResult::kInvalid: health.reject("invalid_delta"); break;
+        case core::AckResult::kGap:
+          health.reject("gap");
+          break;
+        case core::AckResult::kInvalid:
+          health.reject("invalid_delta");
+          break;
       }
       ack(d, r);
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -183,7 +201,8 @@ struct MapMerger::Impl {
   void load() {
     uint64_t next = 1;
     try {
-      if (auto t = io::readFile(token_path, 64)) next = std::strtoull(std::string(t->begin(), t->end()).c_str(), nullptr, 10) + 1;
+      if (auto t = io::readFile(token_path, 64))
+        next = std::strtoull(std::string(t->begin(), t->end()).c_str(), nullptr, 10) + 1;
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the token file: ") + e.what());
     }
@@ -283,7 +302,8 @@ void MapMerger::configure(dds::Executor& exec) {
   exec.every(std::chrono::milliseconds(20), [this] { impl_->emit(impl_->arbiter.tick(Impl::now())); });
   exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.conglomerate_period_s * 1000)),
              [this] { health_.count("merges", impl_->shared.conglomerate()); });
-  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.publish_period_s * 1000)), [this] { impl_->publish(); });
+  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.publish_period_s * 1000)),
+             [this] { impl_->publish(); });
   exec.every(std::chrono::milliseconds(200), [this] {
     auto& i = *impl_;
     if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
@@ -308,8 +328,11 @@ void MapMerger::deactivate() {
   }
   i.logLine("stop", 0, i.arbiter.nextToken(), 0);
   char b[200];
-  std::snprintf(b, sizeof b, "age of the oldest change in an applied delta (snapshot -> shared map): p50 %.0f ms, p99 %.0f ms (%llu deltas)",
-                i.delta_age_us.at(0.5) / 1000, i.delta_age_us.at(0.99) / 1000, static_cast<unsigned long long>(i.delta_age_us.count()));
+  std::snprintf(
+      b, sizeof b,
+      "age of the oldest change in an applied delta (snapshot -> shared map): p50 %.0f ms, p99 %.0f ms (%llu deltas)",
+      i.delta_age_us.at(0.5) / 1000, i.delta_age_us.at(0.99) / 1000,
+      static_cast<unsigned long long>(i.delta_age_us.count()));
   ctx_.log.info(b);
 }
 

@@ -9,7 +9,8 @@
 namespace helimap::nav_source {
 
 void describe(config::Schema& s, Options& o) {
-  s.choice("source", o.source, "where the poses come from", {{"sim", Options::Source::kSim}, {"log", Options::Source::kLog}});
+  s.choice("source", o.source, "where the poses come from",
+           {{"sim", Options::Source::kSim}, {"log", Options::Source::kLog}});
   s.field("flight_plan", o.flight_plan, "flight plan YAML (source: sim)");
   s.field("nav_log", o.nav_log, "nav.csv t,north,east,down,roll,pitch,yaw (source: log)");
   s.field("log_t0_s", o.log_t0_s, "mission time of t = 0 in the log", {-1e9, 1e9});
@@ -82,8 +83,9 @@ void NavSource::tick() {
       const double dt = (s.stamp_ns - last_.stamp_ns) * 1e-9;
       if (step > opt_.max_jump_m || (dt > 0 && step / dt > opt_.max_speed_mps)) {
         health_.reject("discontinuous");
-        ctx_.log.throttled(runtime::LogLevel::kWarn, "jump",
-                           "rejected a discontinuous pose: " + std::to_string(step) + " m in " + std::to_string(dt) + " s");
+        ctx_.log.throttled(
+            runtime::LogLevel::kWarn, "jump",
+            "rejected a discontinuous pose: " + std::to_string(step) + " m in " + std::to_string(dt) + " s");
         continue;
       }
     }

@@ -17,8 +17,9 @@
 namespace helimap::scanner_driver {
 
 void describe(config::Schema& s, Options& o) {
-  s.choice("source", o.source, "where the bytes come from",
-           {{"sim", Options::Source::kSim}, {"serial", Options::Source::kSerial}, {"capture", Options::Source::kCapture}});
+  s.choice(
+      "source", o.source, "where the bytes come from",
+      {{"sim", Options::Source::kSim}, {"serial", Options::Source::kSerial}, {"capture", Options::Source::kCapture}});
   s.choice("protocol", o.protocol, "wire protocol",
            {{"ascii", Options::Protocol::kAscii}, {"binary", Options::Protocol::kBinary}});
   s.field("device", o.device, "serial device or pty path (source: serial)");
@@ -28,12 +29,12 @@ void describe(config::Schema& s, Options& o) {
   s.field("paced", o.paced, "capture: replay at the sample rate (false: as fast as possible)");
   s.field("capture_t0_s", o.capture_t0_s, "mission time of the capture's line 0", {-1e9, 1e9});
   s.field("exit_at_end", o.exit_at_end, "exit 0 when the capture or the simulated flight ends");
-  s.field("calibration", o.calibration, "laser calibration YAML (DESIGN.md §4.3)");
+  s.field("calibration", o.calibration, "laser calibration YAML (docs/formats.md)");
   s.field("batch_rate_hz", o.batch_rate_hz, "ScanBatch rate", {0.1, 10000});
   s.field("sensor_id", o.sensor_id, "sensor id on the vehicle");
   s.section("filter", [&](config::Schema& f) { config::describe(f, o.filter); });
   s.section("sim", [&](config::Schema& m) {
-    m.field("world", o.world, "world YAML (DESIGN.md §4.5)");
+    m.field("world", o.world, "world YAML (docs/formats.md)");
     m.field("flight_plan", o.flight_plan, "flight plan YAML giving the true poses");
     m.field("max_range_m", o.sim_max_range_m, "physical reach (65 ft overcast, 45 ft sun)", {0.1, 1000});
     m.field("range_sigma_m", o.sim_range_sigma_m, "Gaussian range noise", {0, 100});
@@ -47,15 +48,24 @@ void describe(config::Schema& s, Options& o) {
 namespace {
 speed_t baudConstant(int baud) {
   switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 921600: return B921600;
-    default: return B38400;
+    case 9600:
+      return B9600;
+    case 19200:
+      return B19200;
+    case 38400:
+      return B38400;
+    case 57600:
+      return B57600;
+    case 115200:
+      return B115200;
+    case 230400:
+      return B230400;
+    case 460800:
+      return B460800;
+    case 921600:
+      return B921600;
+    default:
+      return B38400;
   }
 }
 
@@ -218,7 +228,8 @@ struct ScannerDriver::Impl {
     for (const auto& r : filtered) handle(r);
     const uint64_t rej = health.rejected("bad_line") + health.rejected("bad_crc");
     if (rej > last_bad_report) {
-      ctx.log.throttled(runtime::LogLevel::kWarn, "bad", "corrupt input: " + std::to_string(rej) + " bad lines/frames so far");
+      ctx.log.throttled(runtime::LogLevel::kWarn, "bad",
+                        "corrupt input: " + std::to_string(rej) + " bad lines/frames so far");
       last_bad_report = rej;
     }
   }
@@ -239,9 +250,11 @@ struct ScannerDriver::Impl {
       if (std::chrono::steady_clock::now() < next_open) return;
       fd = openTty(opt.device, opt.baud);
       if (fd < 0) {
-        ctx.log.throttled(runtime::LogLevel::kWarn, "open", "cannot open " + opt.device + ": " + std::strerror(errno) + "; retrying");
+        ctx.log.throttled(runtime::LogLevel::kWarn, "open",
+                          "cannot open " + opt.device + ": " + std::strerror(errno) + "; retrying");
         health.count("open_failures");
-        next_open = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
+        next_open = std::chrono::steady_clock::now() +
+                    std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
         return;
       }
       ctx.log.info("reading " + opt.device);
@@ -271,7 +284,8 @@ struct ScannerDriver::Impl {
       } else {
         ctx.log.warn(opt.device + " closed; reopening");
         health.count("reopens");
-        next_open = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
+        next_open = std::chrono::steady_clock::now() +
+                    std::chrono::milliseconds(static_cast<int>(opt.reopen_interval_s * 1000));
       }
       break;
     }
@@ -302,8 +316,7 @@ struct ScannerDriver::Impl {
       }
       paced_queue.erase(paced_queue.begin(), paced_queue.begin() + static_cast<long>(k));
       // a batch is complete when the clock has passed its last slot
-      if (batch_index != std::numeric_limits<uint64_t>::max() &&
-          stampOf((batch_index + 1) * slots_per_batch) <= now)
+      if (batch_index != std::numeric_limits<uint64_t>::max() && stampOf((batch_index + 1) * slots_per_batch) <= now)
         flushBatch();
     }
     if (capture_eof && paced_queue.empty() && !source_done) {
@@ -318,7 +331,8 @@ struct ScannerDriver::Impl {
   std::atomic<bool> sim_done{false};
   void startSim() {
     world = config::loadWorld(opt.world);
-    if (opt.flight_plan.empty()) throw config::ConfigError("scanner_driver: sim.flight_plan is required with source: sim");
+    if (opt.flight_plan.empty())
+      throw config::ConfigError("scanner_driver: sim.flight_plan is required with source: sim");
     const auto f = config::loadFlightPlan(opt.flight_plan);
     truth = core::simulateFlight(f.plan, 100.0);
     sim_master = posix_openpt(O_RDWR | O_NOCTTY);
@@ -376,8 +390,10 @@ struct ScannerDriver::Impl {
         size_t off = 0;
         while (off < out.size() && !sim_stop) {
           const ssize_t n = ::write(sim_master, out.data() + off, out.size() - off);
-          if (n > 0) off += static_cast<size_t>(n);
-          else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          if (n > 0)
+            off += static_cast<size_t>(n);
+          else
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         if (static_cast<int64_t>(i) * period_ns > t_end) break;
         std::this_thread::sleep_for(std::chrono::milliseconds(4));
@@ -406,13 +422,15 @@ void ScannerDriver::configure(dds::Executor& exec) {
   auto& im = *impl_;
   im.cal = config::loadCalibration(im.opt.calibration);
   im.period_ns = static_cast<int64_t>(std::llround(1e9 / im.cal.sample_rate_hz));
-  im.slots_per_batch = std::max<uint64_t>(1, static_cast<uint64_t>(std::llround(im.cal.sample_rate_hz / im.opt.batch_rate_hz)));
+  im.slots_per_batch =
+      std::max<uint64_t>(1, static_cast<uint64_t>(std::llround(im.cal.sample_rate_hz / im.opt.batch_rate_hz)));
   im.filter = std::make_unique<core::ScanFilter>(im.cal, im.opt.filter);
   const auto qos = dds::profiles::scan();
   im.writer = std::make_unique<dds::Publication<helimap_msg_ScanBatch>>(ctx_.participant, dds::topics::kScanBatch, qos);
   if (im.opt.source == Options::Source::kCapture) {
     im.capture.open(im.opt.capture_file, std::ios::binary);
-    if (!im.capture) throw config::ConfigError("scanner_driver: cannot open capture_file '" + im.opt.capture_file + "'");
+    if (!im.capture)
+      throw config::ConfigError("scanner_driver: cannot open capture_file '" + im.opt.capture_file + "'");
   }
   exec.every(std::chrono::milliseconds(5), [this] {
     auto& i = *impl_;
@@ -439,7 +457,9 @@ runtime::ComponentSpec spec() {
   runtime::ComponentSpec s;
   s.name = "scanner_driver";
   s.executable = "helimap-scanner-driver";
-  s.summary = "Reads the laser rangefinder (PIC ASCII or binary frames; serial, pty, capture or simulated) and publishes ScanBatch.";
+  s.summary =
+      "Reads the laser rangefinder (PIC ASCII or binary frames; serial, pty, capture or simulated) and publishes "
+      "ScanBatch.";
   s.needs_vehicle_id = true;
   s.describe = [options](config::Schema& sc) { describe(sc, *options); };
   s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {

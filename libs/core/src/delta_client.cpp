@@ -4,11 +4,16 @@ namespace helimap::core {
 
 const char* toString(AckResult r) {
   switch (r) {
-    case AckResult::kApplied: return "applied";
-    case AckResult::kDuplicate: return "duplicate";
-    case AckResult::kGap: return "gap";
-    case AckResult::kStaleToken: return "stale_token";
-    case AckResult::kInvalid: return "invalid";
+    case AckResult::kApplied:
+      return "applied";
+    case AckResult::kDuplicate:
+      return "duplicate";
+    case AckResult::kGap:
+      return "gap";
+    case AckResult::kStaleToken:
+      return "stale_token";
+    case AckResult::kInvalid:
+      return "invalid";
   }
   return "?";
 }
@@ -16,17 +21,28 @@ const char* toString(AckResult r) {
 const char* toString(ClientActions::Event e) {
   using E = ClientActions::Event;
   switch (e) {
-    case E::kRequested: return "requested";
-    case E::kGranted: return "granted";
-    case E::kSent: return "sent";
-    case E::kApplied: return "applied";
-    case E::kDuplicate: return "duplicate";
-    case E::kGap: return "gap";
-    case E::kStaleToken: return "stale_token";
-    case E::kInvalid: return "invalid";
-    case E::kLeaseExpired: return "lease_expired";
-    case E::kRequestTimeout: return "request_timeout";
-    case E::kAckTimeout: return "ack_timeout";
+    case E::kRequested:
+      return "requested";
+    case E::kGranted:
+      return "granted";
+    case E::kSent:
+      return "sent";
+    case E::kApplied:
+      return "applied";
+    case E::kDuplicate:
+      return "duplicate";
+    case E::kGap:
+      return "gap";
+    case E::kStaleToken:
+      return "stale_token";
+    case E::kInvalid:
+      return "invalid";
+    case E::kLeaseExpired:
+      return "lease_expired";
+    case E::kRequestTimeout:
+      return "request_timeout";
+    case E::kAckTimeout:
+      return "ack_timeout";
   }
   return "?";
 }
@@ -124,10 +140,18 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
     out.result = AckResult::kStaleToken;
   } else {
     switch (shared.apply(d.vehicle, d.base_version, d.version, d.leaves)) {
-      case DeltaResult::kApplied: out.result = AckResult::kApplied; break;
-      case DeltaResult::kDuplicate: out.result = AckResult::kDuplicate; break;
-      case DeltaResult::kGap: out.result = AckResult::kGap; break;
-      case DeltaResult::kInvalid: out.result = AckResult::kInvalid; break;
+      case DeltaResult::kApplied:
+        out.result = AckResult::kApplied;
+        break;
+      case DeltaResult::kDuplicate:
+        out.result = AckResult::kDuplicate;
+        break;
+      case DeltaResult::kGap:
+        out.result = AckResult::kGap;
+        break;
+      case DeltaResult::kInvalid:
+        out.result = AckResult::kInvalid;
+        break;
     }
   }
   out.applied_version = shared.vehicleVersion(d.vehicle);

@@ -15,7 +15,8 @@ void FlightPlan::validate() const {
     if (!s.target.allFinite() || !s.center.allFinite()) throw std::invalid_argument(at + "non-finite position");
     if (s.kind != FlightStep::Kind::kHover && !(s.speed_mps > 0 && s.speed_mps < 100))
       throw std::invalid_argument(at + "speed_mps must be in (0, 100)");
-    if (s.kind == FlightStep::Kind::kHover && !(s.duration_s >= 0)) throw std::invalid_argument(at + "duration_s must be >= 0");
+    if (s.kind == FlightStep::Kind::kHover && !(s.duration_s >= 0))
+      throw std::invalid_argument(at + "duration_s must be >= 0");
     if (s.kind == FlightStep::Kind::kOrbit && !(s.radius_m > 0 && s.turns > 0))
       throw std::invalid_argument(at + "orbit needs radius_m > 0 and turns > 0");
   }

@@ -6,8 +6,7 @@ namespace helimap::core {
 
 std::optional<Pose> interpolate(const StampedPose& a, const StampedPose& b, int64_t t_ns,
                                 int64_t max_extrapolation_ns) {
-  if (t_ns < a.stamp_ns - max_extrapolation_ns || t_ns > b.stamp_ns + max_extrapolation_ns)
-    return std::nullopt;
+  if (t_ns < a.stamp_ns - max_extrapolation_ns || t_ns > b.stamp_ns + max_extrapolation_ns) return std::nullopt;
   const int64_t span = b.stamp_ns - a.stamp_ns;
   const double s = span > 0 ? static_cast<double>(t_ns - a.stamp_ns) / static_cast<double>(span) : 0.0;
   Pose p;

@@ -80,8 +80,7 @@ uint8_t KdTree::chooseSplit(const Box& b) const {
     return s[a] >= dbl ? a : kLeaf;
   }
   // FlatZ: z competes with a weight, so cells become thin in z first.
-  std::array<std::pair<double, uint8_t>, 3> c{
-      {{s.x(), 0}, {s.y(), 1}, {s.z() * opt_.flat_z_weight, 2}}};
+  std::array<std::pair<double, uint8_t>, 3> c{{{s.x(), 0}, {s.y(), 1}, {s.z() * opt_.flat_z_weight, 2}}};
   std::sort(c.begin(), c.end(), [](auto& l, auto& r) { return l.first > r.first; });
   for (const auto& [w, a] : c)
     if (s[a] >= dbl) return a;
@@ -124,8 +123,8 @@ void KdTree::markAll(uint32_t n, int32_t value, AddMode mode) {
     int32_t nv;
     if (mode == AddMode::kAdd) {
       const int64_t s = int64_t(nd.value) + value;
-      nv = static_cast<int32_t>(std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(),
-                                                    std::numeric_limits<int32_t>::max()));
+      nv = static_cast<int32_t>(
+          std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(), std::numeric_limits<int32_t>::max()));
     } else {
       nv = value;
     }
@@ -141,14 +140,12 @@ void KdTree::markAll(uint32_t n, int32_t value, AddMode mode) {
   refreshParent(n);
 }
 
-void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value,
-                 AddMode mode) {
+void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value, AddMode mode) {
   const double minc = opt_.min_cell_size_m;
   const double roundup = kCubeRootOneHalf * minc;
   const double rounddown = minc - roundup;
   // 3) the incoming box covers the node to within rounddown on every side.
-  if ((lo.array() < nb.lo.array() + rounddown).all() &&
-      (hi.array() >= nb.hi.array() - rounddown).all()) {
+  if ((lo.array() < nb.lo.array() + rounddown).all() && (hi.array() >= nb.hi.array() - rounddown).all()) {
     markAll(n, value, mode);
     return;
   }
@@ -175,8 +172,7 @@ void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int3
 }
 
 bool KdTree::growToContain(const Box& b) {
-  while (!((b.lo.array() >= root_box_.lo.array()).all() &&
-           (b.hi.array() <= root_box_.hi.array()).all())) {
+  while (!((b.lo.array() >= root_box_.lo.array()).all() && (b.hi.array() <= root_box_.hi.array()).all())) {
     if (!opt_.grow || grow_steps_ >= kMaxGrowSteps) return false;
     const int k = static_cast<int>(grow_steps_ % 6);
     const auto a = static_cast<uint8_t>(kGrowAxis[k]);
@@ -187,8 +183,7 @@ bool KdTree::growToContain(const Box& b) {
       nb.hi[a] += len;
     else
       nb.lo[a] -= len;
-    if ((nb.lo.array().abs() > 2 * kWorldLimit).any() || (nb.hi.array().abs() > 2 * kWorldLimit).any())
-      return false;
+    if ((nb.lo.array().abs() > 2 * kWorldLimit).any() || (nb.hi.array().abs() > 2 * kWorldLimit).any()) return false;
     const uint32_t c = allocPair();
     const Node old = pool_[root_];
     const Node fresh{opt_.init_value, 0, version_, kLeaf, {0, 0, 0}};
@@ -202,11 +197,12 @@ bool KdTree::growToContain(const Box& b) {
   return true;
 }
 
-bool KdTree::addBox(const Box& box, int32_t value) { return addBox(box, value, opt_.add_mode); }
+bool KdTree::addBox(const Box& box, int32_t value) {
+  return addBox(box, value, opt_.add_mode);
+}
 
 bool KdTree::addBox(const Box& box, int32_t value, AddMode mode) {
-  if (!box.valid() || (box.lo.array().abs() > kWorldLimit).any() ||
-      (box.hi.array().abs() > kWorldLimit).any()) {
+  if (!box.valid() || (box.lo.array().abs() > kWorldLimit).any() || (box.hi.array().abs() > kWorldLimit).any()) {
     ++rejected_;
     return false;
   }
@@ -278,8 +274,7 @@ size_t KdTree::conglomerateFull() {
 
 std::optional<Leaf> KdTree::leafAt(const Vec3& p) const {
   if (!p.allFinite()) return std::nullopt;
-  if (!((p.array() >= root_box_.lo.array()).all() && (p.array() <= root_box_.hi.array()).all()))
-    return std::nullopt;
+  if (!((p.array() >= root_box_.lo.array()).all() && (p.array() <= root_box_.hi.array()).all())) return std::nullopt;
   uint32_t n = root_;
   Box b = root_box_;
   while (pool_[n].axis != kLeaf) {
@@ -293,7 +288,10 @@ std::optional<Leaf> KdTree::leafAt(const Vec3& p) const {
 }
 
 void KdTree::leavesInBox(const Box& q, const std::function<void(const Leaf&)>& f) const {
-  struct It { uint32_t n; Box b; };
+  struct It {
+    uint32_t n;
+    Box b;
+  };
   std::vector<It> st{{root_, root_box_}};
   while (!st.empty()) {
     It it = st.back();
@@ -348,11 +346,10 @@ bool rayBox(const Vec3& o, const Vec3& d, const Box& b, double& t0, double& t1) 
 
 std::optional<RayHit> KdTree::raycast(const Vec3& origin, const Vec3& dir_in, double max_range,
                                       int32_t threshold) const {
-  if (!origin.allFinite() || !dir_in.allFinite() || dir_in.norm() == 0 || !(max_range >= 0))
-    return std::nullopt;
+  if (!origin.allFinite() || !dir_in.allFinite() || dir_in.norm() == 0 || !(max_range >= 0)) return std::nullopt;
   const Vec3 d = dir_in.normalized();
-  std::function<std::optional<RayHit>(uint32_t, const Box&)> visit =
-      [&](uint32_t n, const Box& b) -> std::optional<RayHit> {
+  std::function<std::optional<RayHit>(uint32_t, const Box&)> visit = [&](uint32_t n,
+                                                                         const Box& b) -> std::optional<RayHit> {
     double t0 = 0, t1 = max_range;
     if (!rayBox(origin, d, b, t0, t1)) return std::nullopt;
     const Node& nd = pool_[n];
@@ -382,7 +379,10 @@ std::optional<double> KdTree::clearance(const Vec3& p, double radius, int32_t th
   if (!p.allFinite() || !(radius >= 0)) return std::nullopt;
   double best2 = radius * radius;
   bool found = false;
-  struct It { uint32_t n; Box b; };
+  struct It {
+    uint32_t n;
+    Box b;
+  };
   std::vector<It> st{{root_, root_box_}};
   while (!st.empty()) {
     It it = st.back();
@@ -415,7 +415,10 @@ std::optional<double> KdTree::clearance(const Vec3& p, double radius, int32_t th
 }
 
 void KdTree::changedSince(uint32_t v, const std::function<void(const Leaf&)>& f) const {
-  struct It { uint32_t n; Box b; };
+  struct It {
+    uint32_t n;
+    Box b;
+  };
   std::vector<It> st{{root_, root_box_}};
   while (!st.empty()) {
     It it = st.back();
@@ -436,7 +439,10 @@ void KdTree::forEachLeaf(const std::function<void(const Leaf&)>& f) const {
 }
 
 void KdTree::forEachCoarse(double cs, const std::function<void(const Leaf&)>& f) const {
-  struct It { uint32_t n; Box b; };
+  struct It {
+    uint32_t n;
+    Box b;
+  };
   std::vector<It> st{{root_, root_box_}};
   while (!st.empty()) {
     It it = st.back();

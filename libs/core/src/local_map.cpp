@@ -20,20 +20,26 @@ inline int positiveMod(long a, int n) {
 
 inline int32_t saturatingAdd(int32_t a, int32_t b) {
   const int64_t s = static_cast<int64_t>(a) + b;
-  return static_cast<int32_t>(std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(),
-                                                  std::numeric_limits<int32_t>::max()));
+  return static_cast<int32_t>(
+      std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(), std::numeric_limits<int32_t>::max()));
 }
 
 }  // namespace
 
 const char* toString(SampleResult r) {
   switch (r) {
-    case SampleResult::kHit: return "hit";
-    case SampleResult::kMiss: return "miss";
-    case SampleResult::kRejectedNonFinite: return "non_finite";
-    case SampleResult::kRejectedRangeLow: return "range_below_min";
-    case SampleResult::kRejectedAngle: return "angle_outside_fov";
-    case SampleResult::kOutsideGrid: return "outside_grid";
+    case SampleResult::kHit:
+      return "hit";
+    case SampleResult::kMiss:
+      return "miss";
+    case SampleResult::kRejectedNonFinite:
+      return "non_finite";
+    case SampleResult::kRejectedRangeLow:
+      return "range_below_min";
+    case SampleResult::kRejectedAngle:
+      return "angle_outside_fov";
+    case SampleResult::kOutsideGrid:
+      return "outside_grid";
   }
   return "unknown";
 }
@@ -44,22 +50,20 @@ void LocalMapOptions::validate() const {
       throw std::invalid_argument("local map: dims[" + std::to_string(i) + "] must be in [1, 4096], got " +
                                   std::to_string(dims[i]));
   const double cells = double(dims[0]) * dims[1] * dims[2];
-  if (cells > 512.0 * 1024 * 1024)
-    throw std::invalid_argument("local map: more than 2^29 cells");
+  if (cells > 512.0 * 1024 * 1024) throw std::invalid_argument("local map: more than 2^29 cells");
   if (!(cell_size_m > 0) || !std::isfinite(cell_size_m))
     throw std::invalid_argument("local map: cell_size_m must be > 0");
-  if (!desired_offset_m.allFinite())
-    throw std::invalid_argument("local map: desired_offset_m must be finite");
-  if (!(max_deviation_m >= 0))
-    throw std::invalid_argument("local map: max_deviation_m must be >= 0");
-  if (rule == UpdateRule::kClamped &&
-      !(clamped.min < 0 && clamped.max > 0 && clamped.hit > 0 && clamped.miss < 0))
+  if (!desired_offset_m.allFinite()) throw std::invalid_argument("local map: desired_offset_m must be finite");
+  if (!(max_deviation_m >= 0)) throw std::invalid_argument("local map: max_deviation_m must be >= 0");
+  if (rule == UpdateRule::kClamped && !(clamped.min < 0 && clamped.max > 0 && clamped.hit > 0 && clamped.miss < 0))
     throw std::invalid_argument("local map: clamped needs min < 0 < max, hit > 0 > miss");
   if (thesis_compat && traversal != Traversal::kBresenham)
     throw std::invalid_argument("local map: thesis_compat needs traversal bresenham");
 }
 
-LocalMap::LocalMap(const LocalMapOptions& options) { reinitialize(options); }
+LocalMap::LocalMap(const LocalMapOptions& options) {
+  reinitialize(options);
+}
 
 void LocalMap::reinitialize(const LocalMapOptions& options) {
   options.validate();
@@ -314,7 +318,8 @@ namespace {
 // the clipped segment crosses but the last, and last_fn(storage, end_inside)
 // for the last. Returns the number of cells visited (0: misses the grid).
 template <class FreeFn, class LastFn>
-size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const Idx3& origin_idx, FreeFn&& free_fn, LastFn&& last_fn) {
+size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const Idx3& origin_idx, FreeFn&& free_fn,
+                 LastFn&& last_fn) {
   double t0, t1;
   if (!clipSegment(a, b, n, t0, t1)) return 0;
   const bool end_inside = t1 >= 1.0;
@@ -426,27 +431,51 @@ void bresenham3d(int x1, int y1, int z1, int x2, int y2, int z2, F&& free_fn) {
     for (;;) {
       if (x == x2) return;
       free_fn(x, y, z);
-      if (yd >= 0) { y += sy; yd -= ax; }
-      if (zd >= 0) { z += sz; zd -= ax; }
-      x += sx; yd += ay; zd += az;
+      if (yd >= 0) {
+        y += sy;
+        yd -= ax;
+      }
+      if (zd >= 0) {
+        z += sz;
+        zd -= ax;
+      }
+      x += sx;
+      yd += ay;
+      zd += az;
     }
   } else if (ay >= std::max(ax, az)) {
     int xd = ax - (ay >> 1), zd = az - (ay >> 1);
     for (;;) {
       if (y == y2) return;
       free_fn(x, y, z);
-      if (xd >= 0) { x += sx; xd -= ay; }
-      if (zd >= 0) { z += sz; zd -= ay; }
-      y += sy; xd += ax; zd += az;
+      if (xd >= 0) {
+        x += sx;
+        xd -= ay;
+      }
+      if (zd >= 0) {
+        z += sz;
+        zd -= ay;
+      }
+      y += sy;
+      xd += ax;
+      zd += az;
     }
   } else {
     int xd = ax - (az >> 1), yd = ay - (az >> 1);
     for (;;) {
       if (z == z2) return;
       free_fn(x, y, z);
-      if (xd >= 0) { x += sx; xd -= az; }
-      if (yd >= 0) { y += sy; yd -= az; }
-      z += sz; xd += ax; yd += ay;
+      if (xd >= 0) {
+        x += sx;
+        xd -= az;
+      }
+      if (yd >= 0) {
+        y += sy;
+        yd -= az;
+      }
+      z += sz;
+      xd += ax;
+      yd += ay;
     }
   }
 }
@@ -489,25 +518,41 @@ void LocalMap::traceThesis(const Vec3& before, const Vec3& dir, double range, bo
   double z = (offset_[2] + range * dir[2]) / cs;
   // map_clip_line3d (C.6)
   if (x < 0) {
-    y += (0 - x) * dir[1] / dir[0]; z += (0 - x) * dir[2] / dir[0]; x = 0; clip = 1;
+    y += (0 - x) * dir[1] / dir[0];
+    z += (0 - x) * dir[2] / dir[0];
+    x = 0;
+    clip = 1;
   } else if (x >= n[0]) {
-    y += (n[0] - x) * dir[1] / dir[0]; z += (n[0] - x) * dir[2] / dir[0]; x = n[0] - 1; clip = 1;
+    y += (n[0] - x) * dir[1] / dir[0];
+    z += (n[0] - x) * dir[2] / dir[0];
+    x = n[0] - 1;
+    clip = 1;
   }
   if (y < 0) {
-    x += (0 - y) * dir[0] / dir[1]; z += (0 - y) * dir[2] / dir[1]; y = 0; clip = 1;
+    x += (0 - y) * dir[0] / dir[1];
+    z += (0 - y) * dir[2] / dir[1];
+    y = 0;
+    clip = 1;
   } else if (y >= n[1]) {
-    x += (n[1] - y) * dir[0] / dir[1]; z += (n[1] - y) * dir[2] / dir[1]; y = n[1] - 1; clip = 1;
+    x += (n[1] - y) * dir[0] / dir[1];
+    z += (n[1] - y) * dir[2] / dir[1];
+    y = n[1] - 1;
+    clip = 1;
   }
   if (z < 0) {
-    x += (0 - z) * dir[0] / dir[2]; y += (0 - z) * dir[1] / dir[2]; z = 0; clip = 1;
+    x += (0 - z) * dir[0] / dir[2];
+    y += (0 - z) * dir[1] / dir[2];
+    z = 0;
+    clip = 1;
   } else if (z >= n[2]) {
-    x += (n[2] - z) * dir[0] / dir[2]; y += (n[2] - z) * dir[1] / dir[2]; z = n[2] - 1; clip = 1;
+    x += (n[2] - z) * dir[0] / dir[2];
+    y += (n[2] - z) * dir[1] / dir[2];
+    z = n[2] - 1;
+    clip = 1;
   }
   if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
   const int xi = thesisRound(x - 0.5), yi = thesisRound(y - 0.5), zi = thesisRound(z - 0.5);
-  auto inside = [&](int a, int b, int c) {
-    return a >= 0 && a < n[0] && b >= 0 && b < n[1] && c >= 0 && c < n[2];
-  };
+  auto inside = [&](int a, int b, int c) { return a >= 0 && a < n[0] && b >= 0 && b < n[1] && c >= 0 && c < n[2]; };
   bresenham3d(hx, hy, hz, xi, yi, zi, [&](int a, int b, int c) {
     if (inside(a, b, c)) visitFree(storageIndex({a, b, c}));
   });
@@ -552,8 +597,7 @@ void LocalMap::integrate(std::span<const SensorSample> samples, const SensorLimi
       const bool miss = s.no_return || s.range_m >= lim.max_range_m;
       const double range = miss ? lim.max_range_m : s.range_m;
       const double ce = std::cos(s.elevation_rad);
-      const Vec3 beam_sensor(ce * std::cos(s.azimuth_rad), ce * std::sin(s.azimuth_rad),
-                             std::sin(s.elevation_rad));
+      const Vec3 beam_sensor(ce * std::cos(s.azimuth_rad), ce * std::sin(s.azimuth_rad), std::sin(s.elevation_rad));
       const Vec3 dir = s.sensor_pose.orientation * beam_sensor;
       const Vec3 o = s.sensor_pose.position;
       const uint64_t outside_before = stats_.outside_grid;
@@ -612,7 +656,8 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
     seeds.reserve(changed_list_.size());
     for (uint32_t s : changed_list_) {
       if (!(observed_[s] & 2)) continue;  // left the grid since
-      const int sx = static_cast<int>(s / stride[0]), sy = static_cast<int>((s / stride[1]) % n[1]), sz = static_cast<int>(s % n[2]);
+      const int sx = static_cast<int>(s / stride[0]), sy = static_cast<int>((s / stride[1]) % n[1]),
+                sz = static_cast<int>(s % n[2]);
       const int x = positiveMod(long(sx) - origin_idx_[0], n[0]), y = positiveMod(long(sy) - origin_idx_[1], n[1]),
                 z = positiveMod(long(sz) - origin_idx_[2], n[2]);
       seeds.push_back(static_cast<uint32_t>(li(x, y, z)));
@@ -661,7 +706,8 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
   };
   if (only_changed) {
     for (uint32_t l : seeds) {
-      const int z = static_cast<int>(l % n[2]), y = static_cast<int>((l / n[2]) % n[1]), x = static_cast<int>(l / (size_t(n[1]) * n[2]));
+      const int z = static_cast<int>(l % n[2]), y = static_cast<int>((l / n[2]) % n[1]),
+                x = static_cast<int>(l / (size_t(n[1]) * n[2]));
       grow(x, y, z);
     }
   } else {

@@ -17,8 +17,8 @@ void LockArbiter::grantNext(int64_t now, std::vector<LockEvent>& ev) {
   ++grants_;
   ev.push_back({LockEvent::Kind::kGranted, w.requester, w.request_id, holder_->token, holder_->expiry_ns, 0});
   for (size_t i = 0; i < queue_.size(); ++i)
-    ev.push_back({LockEvent::Kind::kQueued, queue_[i].requester, queue_[i].request_id, 0, 0,
-                  static_cast<uint32_t>(i + 1)});
+    ev.push_back(
+        {LockEvent::Kind::kQueued, queue_[i].requester, queue_[i].request_id, 0, 0, static_cast<uint32_t>(i + 1)});
 }
 
 std::vector<LockEvent> LockArbiter::request(uint32_t requester, uint64_t request_id, int64_t lease_ns, bool renew,
@@ -49,8 +49,8 @@ std::vector<LockEvent> LockArbiter::request(uint32_t requester, uint64_t request
   if (!holder_) {
     grantNext(now, ev);
   } else {
-    ev.push_back({LockEvent::Kind::kQueued, requester, request_id, 0, 0,
-                  static_cast<uint32_t>(it - queue_.begin() + 1)});
+    ev.push_back(
+        {LockEvent::Kind::kQueued, requester, request_id, 0, 0, static_cast<uint32_t>(it - queue_.begin() + 1)});
   }
   return ev;
 }
@@ -63,8 +63,9 @@ std::vector<LockEvent> LockArbiter::release(uint32_t requester, uint64_t token, 
     grantNext(now, ev);
   } else {
     // a release for a lease it no longer holds: drop a queued request of it
-    queue_.erase(std::remove_if(queue_.begin(), queue_.end(), [&](const Waiting& w) { return w.requester == requester; }),
-                 queue_.end());
+    queue_.erase(
+        std::remove_if(queue_.begin(), queue_.end(), [&](const Waiting& w) { return w.requester == requester; }),
+        queue_.end());
   }
   return ev;
 }

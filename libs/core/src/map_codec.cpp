@@ -92,13 +92,14 @@ std::vector<uint8_t> encodeMap(const KdTree& tree, const std::string& metadata) 
 }
 
 DecodedMap decodeMap(std::span<const uint8_t> bytes) {
-  if (bytes.size() < 8 + 4 + 4 + 8 + 4) throw MapFormatError("map file truncated: " + std::to_string(bytes.size()) + " bytes");
+  if (bytes.size() < 8 + 4 + 4 + 8 + 4)
+    throw MapFormatError("map file truncated: " + std::to_string(bytes.size()) + " bytes");
   if (std::memcmp(bytes.data(), kMagic, 8) != 0) throw MapFormatError("not a helimap map file (bad magic)");
   Reader r{bytes, 8};
   const auto version = r.get<uint32_t>("version");
   if (version > kMapFormatVersion)
-    throw MapFormatError("map file format version " + std::to_string(version) +
-                         " is newer than this build reads (" + std::to_string(kMapFormatVersion) + ")");
+    throw MapFormatError("map file format version " + std::to_string(version) + " is newer than this build reads (" +
+                         std::to_string(kMapFormatVersion) + ")");
   if (version == 0) throw MapFormatError("map file format version 0 is invalid");
   const uint32_t stored_crc = [&] {
     uint32_t c;

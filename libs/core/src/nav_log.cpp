@@ -19,7 +19,8 @@ NavLog parseNavLog(const std::string& text, const std::string& name) {
     if (line.empty() || line[0] == '#') continue;
     if (!header) {
       if (line != "t,north,east,down,roll,pitch,yaw") {
-        log.errors.push_back(name + ":" + std::to_string(ln) + ": expected the header t,north,east,down,roll,pitch,yaw");
+        log.errors.push_back(name + ":" + std::to_string(ln) +
+                             ": expected the header t,north,east,down,roll,pitch,yaw");
         return log;
       }
       header = true;

@@ -18,7 +18,9 @@ LocalPipeline::LocalPipeline(const LocalStageOptions& o) : opt_(o), map_(o.local
   if (opt_.update_rate < 1) opt_.update_rate = 1;
 }
 
-bool LocalPipeline::pushPose(const StampedPose& p) { return poses_.push(p); }
+bool LocalPipeline::pushPose(const StampedPose& p) {
+  return poses_.push(p);
+}
 
 bool LocalPipeline::posesCover(int64_t t_ns) const {
   return !poses_.empty() && t_ns <= poses_.newestStamp() + static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
@@ -41,8 +43,8 @@ void LocalPipeline::handOnWindow(const BoxSink& window, bool changed_only) {
   if (window) window(boxes_);
 }
 
-BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits,
-                                     const BoxSink& evicted, const BoxSink& window) {
+BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const Pose& mount,
+                                     const SensorLimits& limits, const BoxSink& evicted, const BoxSink& window) {
   BatchCounts c;
   const int64_t extrap = static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
   const int64_t gap = static_cast<int64_t>(opt_.max_pose_gap_ms * 1e6);
@@ -104,8 +106,10 @@ GlobalPipeline::GlobalPipeline(const GlobalStageOptions& o) : opt_(o), tree_(o.t
 size_t GlobalPipeline::apply(std::span<const ValuedBox> boxes) {
   size_t ok = 0;
   for (const auto& b : boxes) {
-    if (tree_.addBox(b.box, b.value)) ++ok;
-    else ++stats_.bad_boxes;
+    if (tree_.addBox(b.box, b.value))
+      ++ok;
+    else
+      ++stats_.bad_boxes;
   }
   stats_.boxes += ok;
   return ok;
@@ -151,7 +155,8 @@ VehicleMapper::VehicleMapper(const LocalStageOptions& local, const GlobalStageOp
   window_ = [this](std::span<const ValuedBox> b) { global_.applyWindow(b); };
 }
 
-BatchCounts VehicleMapper::integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits) {
+BatchCounts VehicleMapper::integrate(std::span<const TimedSample> samples, const Pose& mount,
+                                     const SensorLimits& limits) {
   return local_.integrate(samples, mount, limits, evicted_, window_);
 }
 

@@ -1,8 +1,8 @@
 #include "helimap/core/planner.hpp"
 
-#include <cmath>
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <limits>
 #include <queue>
 #include <stdexcept>
@@ -18,7 +18,8 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   int n[3];
   for (int i = 0; i < 3; ++i) n[i] = std::max(1, static_cast<int>(std::ceil((hi[i] - lo[i]) / r)));
   const size_t cells = size_t(n[0]) * n[1] * n[2];
-  if (cells > o.max_cells) throw std::invalid_argument("plan: the search grid would have " + std::to_string(cells) + " cells");
+  if (cells > o.max_cells)
+    throw std::invalid_argument("plan: the search grid would have " + std::to_string(cells) + " cells");
   auto idx = [&](int x, int y, int z) { return (size_t(x) * n[1] + y) * n[2] + z; };
   // 0 free, 1 obstacle (occupied, or unknown when blocked)
   std::vector<uint8_t> blocked(cells, o.unknown_is_free ? 0 : 1);
@@ -70,7 +71,8 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   using Item = std::pair<float, uint32_t>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> open;
   auto h = [&](int x, int y, int z) {
-    return static_cast<float>(std::sqrt(double((x - g[0]) * (x - g[0]) + (y - g[1]) * (y - g[1]) + (z - g[2]) * (z - g[2]))));
+    return static_cast<float>(
+        std::sqrt(double((x - g[0]) * (x - g[0]) + (y - g[1]) * (y - g[1]) + (z - g[2]) * (z - g[2]))));
   };
   const uint32_t si = static_cast<uint32_t>(idx(s[0], s[1], s[2])), gi = static_cast<uint32_t>(idx(g[0], g[1], g[2]));
   cost[si] = 0;
@@ -80,7 +82,8 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
     const auto [f, k] = open.top();
     open.pop();
     if (k == gi) break;
-    const int z = static_cast<int>(k % n[2]), y = static_cast<int>((k / n[2]) % n[1]), x = static_cast<int>(k / (size_t(n[1]) * n[2]));
+    const int z = static_cast<int>(k % n[2]), y = static_cast<int>((k / n[2]) % n[1]),
+              x = static_cast<int>(k / (size_t(n[1]) * n[2]));
     if (f - h(x, y, z) > cost[k] + 1e-4f) continue;  // stale
     ++plan.expanded;
     for (int dx = -1; dx <= 1; ++dx)
@@ -102,7 +105,8 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   if (parent[gi] == UINT32_MAX && gi != si) return std::nullopt;
   std::vector<Vec3> cellsPath;
   for (uint32_t k = gi;; k = parent[k]) {
-    const int z = static_cast<int>(k % n[2]), y = static_cast<int>((k / n[2]) % n[1]), x = static_cast<int>(k / (size_t(n[1]) * n[2]));
+    const int z = static_cast<int>(k % n[2]), y = static_cast<int>((k / n[2]) % n[1]),
+              x = static_cast<int>(k / (size_t(n[1]) * n[2]));
     cellsPath.push_back(lo + r * Vec3(x + 0.5, y + 0.5, z + 0.5));
     if (k == si) break;
   }
@@ -128,7 +132,8 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
     plan.waypoints.push_back(cellsPath[j]);
     i = j;
   }
-  for (size_t k = 1; k < plan.waypoints.size(); ++k) plan.length_m += (plan.waypoints[k] - plan.waypoints[k - 1]).norm();
+  for (size_t k = 1; k < plan.waypoints.size(); ++k)
+    plan.length_m += (plan.waypoints[k] - plan.waypoints[k - 1]).norm();
   return plan;
 }
 

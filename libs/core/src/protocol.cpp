@@ -8,15 +8,24 @@ namespace helimap::core {
 
 const char* toString(RawRecord::Reason r) {
   switch (r) {
-    case RawRecord::Reason::kNone: return "none";
-    case RawRecord::Reason::kBadLine: return "bad_line";
-    case RawRecord::Reason::kLineTooLong: return "line_too_long";
-    case RawRecord::Reason::kBadCrc: return "bad_crc";
-    case RawRecord::Reason::kBadStatus: return "bad_status";
-    case RawRecord::Reason::kSensorError: return "sensor_error";
-    case RawRecord::Reason::kAngleJump: return "angle_jump";
-    case RawRecord::Reason::kRangeCount: return "range_count";
-    case RawRecord::Reason::kRangeSpike: return "range_spike";
+    case RawRecord::Reason::kNone:
+      return "none";
+    case RawRecord::Reason::kBadLine:
+      return "bad_line";
+    case RawRecord::Reason::kLineTooLong:
+      return "line_too_long";
+    case RawRecord::Reason::kBadCrc:
+      return "bad_crc";
+    case RawRecord::Reason::kBadStatus:
+      return "bad_status";
+    case RawRecord::Reason::kSensorError:
+      return "sensor_error";
+    case RawRecord::Reason::kAngleJump:
+      return "angle_jump";
+    case RawRecord::Reason::kRangeCount:
+      return "range_count";
+    case RawRecord::Reason::kRangeSpike:
+      return "range_spike";
   }
   return "unknown";
 }
@@ -103,17 +112,23 @@ std::string encodeAscii(bool no_return, uint8_t a, uint16_t rc) {
 uint16_t crc16Ccitt(std::span<const uint8_t> data, uint16_t crc) {
   for (uint8_t b : data) {
     crc ^= static_cast<uint16_t>(b) << 8;
-    for (int i = 0; i < 8; ++i) crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x1021) : static_cast<uint16_t>(crc << 1);
+    for (int i = 0; i < 8; ++i)
+      crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x1021) : static_cast<uint16_t>(crc << 1);
   }
   return crc;
 }
 
 std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t a, uint16_t rc, uint8_t status) {
-  std::array<uint8_t, kFrameSize> f{kFrameSync0, kFrameSync1,
-                                    static_cast<uint8_t>(seq & 0xff), static_cast<uint8_t>(seq >> 8),
+  std::array<uint8_t, kFrameSize> f{kFrameSync0,
+                                    kFrameSync1,
+                                    static_cast<uint8_t>(seq & 0xff),
+                                    static_cast<uint8_t>(seq >> 8),
                                     a,
-                                    static_cast<uint8_t>(rc & 0xff), static_cast<uint8_t>(rc >> 8),
-                                    status, 0, 0};
+                                    static_cast<uint8_t>(rc & 0xff),
+                                    static_cast<uint8_t>(rc >> 8),
+                                    status,
+                                    0,
+                                    0};
   const uint16_t crc = crc16Ccitt(std::span<const uint8_t>(f.data(), 8));
   f[8] = static_cast<uint8_t>(crc & 0xff);
   f[9] = static_cast<uint8_t>(crc >> 8);
@@ -155,7 +170,8 @@ void BinaryParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& 
     r.angle_count = f[4];
     r.range_count = static_cast<uint16_t>(f[5] | (f[6] << 8));
     switch (f[7]) {
-      case kFrameOk: break;
+      case kFrameOk:
+        break;
       case kFrameNoReturn:
         r.kind = RawRecord::Kind::kNoReturn;  // the angle is present in binary frames
         break;
@@ -192,7 +208,8 @@ void LaserCalibration::validate() const {
   need(sweep_pattern == "triangle", "sweep_pattern", "must be 'triangle'");
   need(std::isfinite(mount_tilt_down_rad), "mount_tilt_down_rad", "must be finite");
   need(sweep_min_count < angle_counts && sweep_max_count < angle_counts, "sweep_max_count", "must be < angle_counts");
-  need(sweep_min_count < 0 || sweep_max_count < 0 || sweep_min_count < sweep_max_count, "sweep_min_count", "must be < sweep_max_count");
+  need(sweep_min_count < 0 || sweep_max_count < 0 || sweep_min_count < sweep_max_count, "sweep_min_count",
+       "must be < sweep_max_count");
 }
 
 // ---- plausibility and recovery ------------------------------------------------
@@ -320,8 +337,7 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
     for (auto it = q_.rbegin(); it != q_.rend(); ++it) {
       if (it->kind != RawRecord::Kind::kSample) continue;
       const int h = it->range_count;
-      const bool spike = opt_.reject_spikes && have_prev_ &&
-                         std::abs(h - int(prev_range_)) > opt_.range_spike_counts &&
+      const bool spike = opt_.reject_spikes && have_prev_ && std::abs(h - int(prev_range_)) > opt_.range_spike_counts &&
                          std::abs(h - int(r.range_count)) > opt_.range_spike_counts &&
                          std::abs(int(prev_range_) - int(r.range_count)) <= opt_.range_spike_counts;
       if (spike) {

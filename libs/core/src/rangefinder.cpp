@@ -6,12 +6,13 @@
 
 namespace helimap::core {
 
-RangefinderSim::RangefinderSim(const RangefinderModel& m, const World& world)
-    : m_(m), world_(world), rng_(m.seed) {
+RangefinderSim::RangefinderSim(const RangefinderModel& m, const World& world) : m_(m), world_(world), rng_(m.seed) {
   m_.cal.validate();
 }
 
-Pose RangefinderSim::mountPose() const { return sensorMount(m_.cal); }
+Pose RangefinderSim::mountPose() const {
+  return sensorMount(m_.cal);
+}
 
 double RangefinderSim::servoAngle(uint64_t i) const {
   const double sps = m_.cal.samples_per_sweep;
@@ -56,7 +57,8 @@ std::vector<LidarPoint> lidarScan(const LidarModel& m, const World& w, const Pos
   std::vector<LidarPoint> out;
   out.reserve(size_t(m.beams) * m.azimuths);
   for (int b = 0; b < m.beams; ++b) {
-    const double el = m.beams == 1 ? 0 : m.min_elevation_rad + (m.max_elevation_rad - m.min_elevation_rad) * b / (m.beams - 1);
+    const double el =
+        m.beams == 1 ? 0 : m.min_elevation_rad + (m.max_elevation_rad - m.min_elevation_rad) * b / (m.beams - 1);
     for (int a = 0; a < m.azimuths; ++a) {
       const double az = -M_PI + 2 * M_PI * a / m.azimuths;
       const Vec3 d = sp.orientation * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));

@@ -61,7 +61,8 @@ std::vector<uint8_t> encodeWindowFrame(const WindowFrame& f) {
 }
 
 WindowFrame decodeWindowFrame(std::span<const uint8_t> bytes) {
-  if (bytes.size() < 16 || std::memcmp(bytes.data(), kMagic, 8) != 0) throw MapFormatError("not a helimap window frame");
+  if (bytes.size() < 16 || std::memcmp(bytes.data(), kMagic, 8) != 0)
+    throw MapFormatError("not a helimap window frame");
   uint32_t crc;
   std::memcpy(&crc, bytes.data() + bytes.size() - 4, 4);
   const auto body = bytes.first(bytes.size() - 4);
@@ -83,7 +84,8 @@ WindowFrame decodeWindowFrame(std::span<const uint8_t> bytes) {
     if (f.dims[i] < 1 || f.dims[i] > 4096) throw MapFormatError("window frame: dimension out of range");
     n *= static_cast<size_t>(f.dims[i]);
   }
-  if (n > kMaxCells || (body.size() - pos) != n * 4) throw MapFormatError("window frame: cell count does not match its size");
+  if (n > kMaxCells || (body.size() - pos) != n * 4)
+    throw MapFormatError("window frame: cell count does not match its size");
   f.cells.resize(n);
   std::memcpy(f.cells.data(), body.data() + pos, n * 4);
   return f;

@@ -54,8 +54,7 @@ bool World::solid(const Vec3& p) const {
     const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
     const double px = p.x() - b.center_n, py = p.y() - b.center_e;
     const double u = c * px + s * py, v = -s * px + c * py;
-    if (std::abs(u) <= b.length / 2 && std::abs(v) <= b.width / 2 && p.z() >= ground_down - b.height)
-      return true;
+    if (std::abs(u) <= b.length / 2 && std::abs(v) <= b.width / 2 && p.z() >= ground_down - b.height) return true;
   }
   return false;
 }
@@ -103,8 +102,8 @@ Box World::bounds() const {
 void World::validate() const {
   if (!std::isfinite(ground_down)) throw std::invalid_argument("world: ground.down must be finite");
   for (const auto& b : buildings) {
-    if (!(b.length > 0 && b.width > 0 && b.height > 0) || !std::isfinite(b.center_n) ||
-        !std::isfinite(b.center_e) || !std::isfinite(b.yaw_rad))
+    if (!(b.length > 0 && b.width > 0 && b.height > 0) || !std::isfinite(b.center_n) || !std::isfinite(b.center_e) ||
+        !std::isfinite(b.yaw_rad))
       throw std::invalid_argument("world: building '" + b.name + "' needs finite center/yaw and positive size");
   }
 }

@@ -9,9 +9,7 @@
 namespace helimap::dds {
 
 DdsError::DdsError(const std::string& call, dds_return_t rc)
-    : std::runtime_error(call + " failed: " + dds_strretcode(-rc) + " (" + std::to_string(rc) +
-                         ")"),
-      rc_(rc) {}
+    : std::runtime_error(call + " failed: " + dds_strretcode(-rc) + " (" + std::to_string(rc) + ")"), rc_(rc) {}
 
 dds_return_t check(dds_return_t rc, const char* call) {
   if (rc < 0) throw DdsError(call, rc);
@@ -32,15 +30,18 @@ Entity::~Entity() {
 }
 
 Qos::Qos() : q_(dds_create_qos()) {}
-Qos::Qos(const Qos& o) : q_(dds_create_qos()) { dds_copy_qos(q_, o.q_); }
+Qos::Qos(const Qos& o) : q_(dds_create_qos()) {
+  dds_copy_qos(q_, o.q_);
+}
 Qos& Qos::operator=(const Qos& o) {
   if (this != &o) dds_copy_qos(q_, o.q_);
   return *this;
 }
-Qos::~Qos() { dds_delete_qos(q_); }
+Qos::~Qos() {
+  dds_delete_qos(q_);
+}
 
-Qos Qos::sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease,
-                      int depth) {
+Qos Qos::sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease, int depth) {
   Qos q;
   dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
   dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, depth);
@@ -55,9 +56,9 @@ Qos Qos::state(int depth, std::chrono::milliseconds lease, std::chrono::millisec
   dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, depth);
   dds_qset_durability(q.q_, DDS_DURABILITY_TRANSIENT_LOCAL);
   // Late joiners get the durability_service depth, not the history depth
-  // (DDS_NOTES.md): set both.
-  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, depth, DDS_LENGTH_UNLIMITED,
-                              DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  // (docs/dds.md): set both.
+  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, depth, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED);
   q.livelinessAutomatic(lease);
   return q;
 }
@@ -75,8 +76,8 @@ Qos Qos::diagnostics() {
   dds_qset_reliability(q.q_, DDS_RELIABILITY_RELIABLE, DDS_MSECS(50));
   dds_qset_history(q.q_, DDS_HISTORY_KEEP_LAST, 4);
   dds_qset_durability(q.q_, DDS_DURABILITY_TRANSIENT_LOCAL);
-  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
-                              DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  dds_qset_durability_service(q.q_, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED);
   return q;
 }
 
@@ -91,8 +92,7 @@ Qos& Qos::livelinessAutomatic(std::chrono::nanoseconds lease) {
 }
 
 Participant::Participant(dds_domainid_t domain)
-    : Entity(check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant")),
-      domain_(domain) {}
+    : Entity(check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant")), domain_(domain) {}
 
 bool waitFor(const std::function<bool()>& pred, std::chrono::milliseconds timeout) {
   const auto end = std::chrono::steady_clock::now() + timeout;
@@ -129,7 +129,9 @@ void Executor::every(std::chrono::nanoseconds period, std::function<void()> f) {
   timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f)});
 }
 
-void Executor::requestStop() { dds_set_guardcondition(guard_, true); }
+void Executor::requestStop() {
+  dds_set_guardcondition(guard_, true);
+}
 
 bool Executor::stopRequested() const {
   bool t = false;
@@ -144,8 +146,7 @@ void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
   const auto wait = std::max<clock::duration>(next - clock::now(), clock::duration::zero());
   dds_attach_t triggered[32];
   const dds_return_t n = check(
-      dds_waitset_wait(waitset_, triggered, 32,
-                       std::chrono::duration_cast<std::chrono::nanoseconds>(wait).count()),
+      dds_waitset_wait(waitset_, triggered, 32, std::chrono::duration_cast<std::chrono::nanoseconds>(wait).count()),
       "dds_waitset_wait");
   for (int i = 0; i < n && i < 32; ++i) {
     const auto e = static_cast<dds_entity_t>(triggered[i]);
@@ -195,6 +196,8 @@ void installShutdownSignals(std::function<void(int)> on_signal) {
   }).detach();
 }
 
-int64_t nowNs() { return dds_time(); }
+int64_t nowNs() {
+  return dds_time();
+}
 
 }  // namespace helimap::dds

@@ -1,7 +1,7 @@
 #include "helimap/interchange/interchange.hpp"
 
-#include "helimap/io/files.hpp"
 #include "helimap/io/colour.hpp"
+#include "helimap/io/files.hpp"
 
 #include <octomap/OcTree.h>
 
@@ -49,7 +49,8 @@ void writePly(const core::KdTree& t, const std::string& path, bool boxes, int32_
   if (boxes) {
     static const int faces[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
     for (size_t i = 0; i < occ.size(); ++i)
-      for (const auto& f : faces) o << "4 " << i * 8 + f[0] << " " << i * 8 + f[1] << " " << i * 8 + f[2] << " " << i * 8 + f[3] << "\n";
+      for (const auto& f : faces)
+        o << "4 " << i * 8 + f[0] << " " << i * 8 + f[1] << " " << i * 8 + f[2] << " " << i * 8 + f[3] << "\n";
   }
   io::atomicWriteFile(path, o.str());
 }
@@ -70,10 +71,12 @@ void writeBt(const core::KdTree& t, const std::string& path, double res, size_t 
     for (int x = a[0]; x < b[0]; ++x)
       for (int y = a[1]; y < b[1]; ++y)
         for (int z = a[2]; z < b[2]; ++z) {
-          if (++voxels > max_voxels) throw std::runtime_error("writeBt: more than " + std::to_string(max_voxels) + " voxels");
+          if (++voxels > max_voxels)
+            throw std::runtime_error("writeBt: more than " + std::to_string(max_voxels) + " voxels");
           const octomap::point3d p(float((x + 0.5) * res), float((y + 0.5) * res), float((z + 0.5) * res));
           octomap::OcTreeKey k;
-          if (!ot.coordToKeyChecked(p, k)) throw std::runtime_error("writeBt: a leaf lies outside OctoMap's ±2^15 * res range");
+          if (!ot.coordToKeyChecked(p, k))
+            throw std::runtime_error("writeBt: a leaf lies outside OctoMap's ±2^15 * res range");
           ot.setNodeValue(k, occ ? ot.getClampingThresMaxLog() : ot.getClampingThresMinLog(), true);
         }
   });
@@ -156,7 +159,8 @@ BtMap readBt(const std::string& path, size_t max_bytes) {
         for (const auto& [i, c] : inner) node(c, depth + 1);
       };
       node({core::Vec3::Constant(-half), core::Vec3::Constant(half)}, 0);
-      if (pos != b.size()) throw BtFormatError(path + ": " + std::to_string(b.size() - pos) + " trailing bytes after the tree");
+      if (pos != b.size())
+        throw BtFormatError(path + ": " + std::to_string(b.size() - pos) + " trailing bytes after the tree");
       return m;
     } else {
       throw BtFormatError(path + ": unknown header line '" + l.substr(0, 40) + "'");
@@ -167,7 +171,8 @@ BtMap readBt(const std::string& path, size_t max_bytes) {
 
 size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value, int32_t free_value) {
   size_t n = 0;
-  for (const auto& l : bt.leaves) n += into.addBox(l.box, l.occupied ? occ_value : free_value, core::AddMode::kSet) ? 1 : 0;
+  for (const auto& l : bt.leaves)
+    n += into.addBox(l.box, l.occupied ? occ_value : free_value, core::AddMode::kSet) ? 1 : 0;
   into.conglomerate();
   return n;
 }

@@ -9,8 +9,12 @@
 namespace helimap::config {
 
 namespace {
-std::array<double, 3> arr(const core::Vec3& v) { return {v.x(), v.y(), v.z()}; }
-core::Vec3 vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+std::array<double, 3> arr(const core::Vec3& v) {
+  return {v.x(), v.y(), v.z()};
+}
+core::Vec3 vec(const std::array<double, 3>& a) {
+  return {a[0], a[1], a[2]};
+}
 }  // namespace
 
 void describe(Schema& s, core::LocalMapOptions& o) {
@@ -93,26 +97,30 @@ void describe(Schema& s, core::NavNoise& o) {
 
 core::LaserCalibration loadCalibration(const std::string& path, std::vector<std::string>* warnings) {
   core::LaserCalibration c;
-  loadFile(path, [&](Schema& s) {
-    s.field("angle0_rad", c.angle0_rad, "angle of count 0 (about body z, + starboard)");
-    s.field("angle_res_rad", c.angle_res_rad, "rad per angle count");
-    s.field("angle_counts", c.angle_counts, "number of angle counts", {2, 65536});
-    s.field("min_range_m", c.min_range_m, "range of count 0", {0, 1e4});
-    s.field("range_res_m", c.range_res_m, "m per range count", {1e-6, 100});
-    s.field("max_count", c.max_count, "largest valid range count", {1, 65535});
-    s.field("max_range_m", c.max_range_m, "beyond: no return", {0, 1e5});
-    s.field("sample_rate_hz", c.sample_rate_hz, "samples per second", {1, 1e7});
-    s.field("sweep_rate_hz", c.sweep_rate_hz, "sweeps per second", {1e-3, 1e4});
-    s.field("samples_per_sweep", c.samples_per_sweep, "samples in one sweep (one direction)", {2, 1e7});
-    s.field("sweep_pattern", c.sweep_pattern, "triangle");
-    s.field("sweep_min_count", c.sweep_min_count, "angle count at one end of the sweep (-1: 0)", {-1, 65535});
-    s.field("sweep_max_count", c.sweep_max_count, "angle count at the other end (-1: angle_counts - 1)", {-1, 65535});
-    s.field("mount_tilt_down_rad", c.mount_tilt_down_rad, "beam tilt below the body x-y plane", {-1.6, 1.6});
-    s.field("mount_offset_m", c.mount_offset_m, "sensor offset on the body (FRD)");
-    s.field("mount_rpy_rad", c.mount_rpy_rad, "sensor rotation on the body");
-    s.ignore("generated");
-    s.ignoreIf([](const std::string& k) { return k.size() > 4 && k.compare(k.size() - 4, 4, "_deg") == 0; });
-  }, warnings);
+  loadFile(
+      path,
+      [&](Schema& s) {
+        s.field("angle0_rad", c.angle0_rad, "angle of count 0 (about body z, + starboard)");
+        s.field("angle_res_rad", c.angle_res_rad, "rad per angle count");
+        s.field("angle_counts", c.angle_counts, "number of angle counts", {2, 65536});
+        s.field("min_range_m", c.min_range_m, "range of count 0", {0, 1e4});
+        s.field("range_res_m", c.range_res_m, "m per range count", {1e-6, 100});
+        s.field("max_count", c.max_count, "largest valid range count", {1, 65535});
+        s.field("max_range_m", c.max_range_m, "beyond: no return", {0, 1e5});
+        s.field("sample_rate_hz", c.sample_rate_hz, "samples per second", {1, 1e7});
+        s.field("sweep_rate_hz", c.sweep_rate_hz, "sweeps per second", {1e-3, 1e4});
+        s.field("samples_per_sweep", c.samples_per_sweep, "samples in one sweep (one direction)", {2, 1e7});
+        s.field("sweep_pattern", c.sweep_pattern, "triangle");
+        s.field("sweep_min_count", c.sweep_min_count, "angle count at one end of the sweep (-1: 0)", {-1, 65535});
+        s.field("sweep_max_count", c.sweep_max_count, "angle count at the other end (-1: angle_counts - 1)",
+                {-1, 65535});
+        s.field("mount_tilt_down_rad", c.mount_tilt_down_rad, "beam tilt below the body x-y plane", {-1.6, 1.6});
+        s.field("mount_offset_m", c.mount_offset_m, "sensor offset on the body (FRD)");
+        s.field("mount_rpy_rad", c.mount_rpy_rad, "sensor rotation on the body");
+        s.ignore("generated");
+        s.ignoreIf([](const std::string& k) { return k.size() > 4 && k.compare(k.size() - 4, 4, "_deg") == 0; });
+      },
+      warnings);
   try {
     c.validate();
   } catch (const std::invalid_argument& e) {
@@ -206,14 +214,16 @@ core::World loadWorld(const std::string& path) {
 
 FlightFile loadFlightPlan(const std::string& path) {
   const YAML::Node root = loadYaml(path);
-  onlyKeys(root, path, "", {"start", "start_yaw_deg", "max_accel_mps2", "max_yaw_rate_dps", "steps", "nav_noise", "name"});
+  onlyKeys(root, path, "",
+           {"start", "start_yaw_deg", "max_accel_mps2", "max_yaw_rate_dps", "steps", "nav_noise", "name"});
   FlightFile f;
   auto& p = f.plan;
   const auto st = nums(root["start"], path, "start", 3);
   p.start = {st[0], st[1], st[2]};
   if (root["start_yaw_deg"]) p.start_yaw_rad = num(root["start_yaw_deg"], path, "start_yaw_deg") * M_PI / 180;
   if (root["max_accel_mps2"]) p.max_accel_mps2 = num(root["max_accel_mps2"], path, "max_accel_mps2");
-  if (root["max_yaw_rate_dps"]) p.max_yaw_rate_rps = num(root["max_yaw_rate_dps"], path, "max_yaw_rate_dps") * M_PI / 180;
+  if (root["max_yaw_rate_dps"])
+    p.max_yaw_rate_rps = num(root["max_yaw_rate_dps"], path, "max_yaw_rate_dps") * M_PI / 180;
   const YAML::Node steps = root["steps"];
   if (!steps || !steps.IsSequence() || steps.size() == 0)
     throw ConfigError(path + ": key 'steps': expected a non-empty list");
@@ -256,19 +266,24 @@ FlightFile loadFlightPlan(const std::string& path) {
       fs.kind = core::FlightStep::Kind::kLand;
       fs.speed_mps = (a && a.IsMap() && a["speed_mps"]) ? num(a["speed_mps"], path, k + "speed_mps") : 1.5;
     } else {
-      throw ConfigError(path + ": key '" + at + kind + "': unknown step (expected takeoff, waypoint, hover, orbit, land)");
+      throw ConfigError(path + ": key '" + at + kind +
+                        "': unknown step (expected takeoff, waypoint, hover, orbit, land)");
     }
     p.steps.push_back(fs);
   }
   if (const YAML::Node nn = root["nav_noise"]) {
     if (!nn.IsMap()) throw ConfigError(path + ": key 'nav_noise': expected a map");
-    onlyKeys(nn, path, "nav_noise.", {"position_sigma_m", "attitude_sigma_rad", "drift_rate_mps", "seed", "gps_dropouts"});
-    if (nn["position_sigma_m"]) f.noise.position_sigma_m = num(nn["position_sigma_m"], path, "nav_noise.position_sigma_m");
-    if (nn["attitude_sigma_rad"]) f.noise.attitude_sigma_rad = num(nn["attitude_sigma_rad"], path, "nav_noise.attitude_sigma_rad");
+    onlyKeys(nn, path, "nav_noise.",
+             {"position_sigma_m", "attitude_sigma_rad", "drift_rate_mps", "seed", "gps_dropouts"});
+    if (nn["position_sigma_m"])
+      f.noise.position_sigma_m = num(nn["position_sigma_m"], path, "nav_noise.position_sigma_m");
+    if (nn["attitude_sigma_rad"])
+      f.noise.attitude_sigma_rad = num(nn["attitude_sigma_rad"], path, "nav_noise.attitude_sigma_rad");
     if (nn["drift_rate_mps"]) f.noise.drift_rate_mps = num(nn["drift_rate_mps"], path, "nav_noise.drift_rate_mps");
     if (nn["seed"]) f.noise.seed = static_cast<uint64_t>(num(nn["seed"], path, "nav_noise.seed"));
     if (const YAML::Node d = nn["gps_dropouts"]) {
-      if (!d.IsSequence()) throw ConfigError(path + ": key 'nav_noise.gps_dropouts': expected a list of [start_s, duration_s]");
+      if (!d.IsSequence())
+        throw ConfigError(path + ": key 'nav_noise.gps_dropouts': expected a list of [start_s, duration_s]");
       for (size_t i = 0; i < d.size(); ++i) {
         const auto v = nums(d[i], path, "nav_noise.gps_dropouts[" + std::to_string(i) + "]", 2);
         f.noise.gps_dropouts.push_back({v[0], v[1]});

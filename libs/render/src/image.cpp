@@ -45,7 +45,8 @@ void Image::line(double x0, double y0, double x1, double y1, Rgb c, int width) {
   const int steps = std::max(1, static_cast<int>(len * 2));
   for (int i = 0; i <= steps; ++i) {
     const double t = double(i) / steps;
-    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))), y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
+    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))),
+              y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
     for (int dy = -(width / 2); dy <= width / 2; ++dy)
       for (int dx = -(width / 2); dx <= width / 2; ++dx) set(x + dx, y + dy, c);
   }
@@ -63,7 +64,8 @@ void Image::text(int x, int y, const std::string& s, Rgb c, int scale) {
       if (g.c == u) {
         for (int r = 0; r < 7; ++r)
           for (int b = 0; b < 5; ++b)
-            if (g.rows[r] & (1 << (4 - b))) rect(cx + b * scale, y + r * scale, cx + (b + 1) * scale, y + (r + 1) * scale, c);
+            if (g.rows[r] & (1 << (4 - b)))
+              rect(cx + b * scale, y + r * scale, cx + (b + 1) * scale, y + (r + 1) * scale, c);
         break;
       }
     cx += 6 * scale;
@@ -81,8 +83,8 @@ void Image::writePng(const std::string& path) const {
     throw std::runtime_error("libpng failed writing '" + path + "'");
   }
   png_init_io(png, f);
-  png_set_IHDR(png, info, static_cast<png_uint_32>(w_), static_cast<png_uint_32>(h_), 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
-               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_IHDR(png, info, static_cast<png_uint_32>(w_), static_cast<png_uint_32>(h_), 8, PNG_COLOR_TYPE_RGB,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   for (int y = 0; y < h_; ++y) png_write_row(png, const_cast<png_bytep>(px_.data() + size_t(y) * w_ * 3));
   png_write_end(png, nullptr);
@@ -114,14 +116,16 @@ void decorate(Image& img, const Frame& f, const RenderOptions& o) {
       core::Vec3 p[4];
       const double hl = b.length / 2, hw = b.width / 2;
       const double u[4] = {hl, hl, -hl, -hl}, v[4] = {hw, -hw, -hw, hw};
-      for (int k = 0; k < 4; ++k) p[k] = core::Vec3(b.center_n + c * u[k] - s * v[k], b.center_e + s * u[k] + c * v[k], 0);
-      for (int k = 0; k < 4; ++k) img.line(f.col(p[k].y()), f.row(p[k].x()), f.col(p[(k + 1) % 4].y()), f.row(p[(k + 1) % 4].x()), kOutline, 1);
+      for (int k = 0; k < 4; ++k)
+        p[k] = core::Vec3(b.center_n + c * u[k] - s * v[k], b.center_e + s * u[k] + c * v[k], 0);
+      for (int k = 0; k < 4; ++k)
+        img.line(f.col(p[k].y()), f.row(p[k].x()), f.col(p[(k + 1) % 4].y()), f.row(p[(k + 1) % 4].x()), kOutline, 1);
     }
   // flight paths
   for (const auto& path : o.paths)
     for (size_t i = 1; i < path.points.size(); ++i)
-      img.line(f.col(path.points[i - 1].y()), f.row(path.points[i - 1].x()), f.col(path.points[i].y()), f.row(path.points[i].x()),
-               path.color, 2);
+      img.line(f.col(path.points[i - 1].y()), f.row(path.points[i - 1].x()), f.col(path.points[i].y()),
+               f.row(path.points[i].x()), path.color, 2);
   // frame
   img.line(kMargin, kMargin, kMargin + f.mw, kMargin, kInk);
   img.line(kMargin, kMargin + f.mh, kMargin + f.mw, kMargin + f.mh, kInk);
@@ -162,7 +166,7 @@ void decorate(Image& img, const Frame& f, const RenderOptions& o) {
 Image renderTopDown(const core::KdTree& map, const RenderOptions& o) {
   const Frame f = makeFrame(o);
   Image img(f.mw + 2 * kMargin + kLegendW, f.mh + 2 * kMargin + 10);
-  std::vector<float> top(size_t(f.mw) * f.mh, NAN);  // highest occupied (height above ground)
+  std::vector<float> top(size_t(f.mw) * f.mh, NAN);    // highest occupied (height above ground)
   std::vector<uint8_t> state(size_t(f.mw) * f.mh, 0);  // 0 unknown, 1 free, 2 occupied
   map.leavesInBox(o.region, [&](const core::Leaf& l) {
     if (l.value == 0) return;

@@ -21,7 +21,8 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
   const auto log = core::parseNavLog(ss.str(), nav_csv);
   sum.nav_errors.assign(log.errors.begin(), log.errors.begin() + std::min<size_t>(log.errors.size(), 10));
   sum.nav_rejected = log.errors.size();
-  if (log.rows.empty()) throw std::runtime_error(nav_csv + ": no valid pose" + (log.errors.empty() ? "" : " (" + log.errors[0] + ")"));
+  if (log.rows.empty())
+    throw std::runtime_error(nav_csv + ": no valid pose" + (log.errors.empty() ? "" : " (" + log.errors[0] + ")"));
   core::LocalStageOptions ls;
   ls.local_map = opt.local_map;
   ls.update_rate = opt.update_rate;
@@ -40,8 +41,10 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
     p.stamp_ns = static_cast<int64_t>(std::llround(r.t * 1e9));
     p.pose.position = core::Vec3(r.n, r.e, r.d);
     p.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
-    if (mapper.pushPose(p)) ++sum.nav_rows;
-    else ++sum.nav_rejected;
+    if (mapper.pushPose(p))
+      ++sum.nav_rows;
+    else
+      ++sum.nav_rejected;
   }
   std::ifstream laser(laser_capture, std::ios::binary);
   if (!laser) throw std::runtime_error(laser_capture + ": cannot open the laser capture");
@@ -66,10 +69,14 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
     for (size_t i = 0; i < c.by_result.size(); ++i) {
       const auto r = static_cast<core::SampleResult>(i);
       if (!c.by_result[i]) continue;
-      if (r == core::SampleResult::kHit) sum.hits += c.by_result[i];
-      else if (r == core::SampleResult::kMiss) sum.misses += c.by_result[i];
-      else if (r == core::SampleResult::kOutsideGrid) sum.outside_grid += c.by_result[i];
-      else sum.rejected[core::toString(r)] += c.by_result[i];
+      if (r == core::SampleResult::kHit)
+        sum.hits += c.by_result[i];
+      else if (r == core::SampleResult::kMiss)
+        sum.misses += c.by_result[i];
+      else if (r == core::SampleResult::kOutsideGrid)
+        sum.outside_grid += c.by_result[i];
+      else
+        sum.rejected[core::toString(r)] += c.by_result[i];
     }
     batch.clear();
   };

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <mutex>
 #include <sstream>
 
 namespace helimap::runtime {
@@ -18,8 +19,7 @@ void Logger::log(LogLevel l, const std::string& msg) {
   std::fflush(stderr);
 }
 
-void Logger::throttled(LogLevel l, const std::string& key, const std::string& msg,
-                       std::chrono::milliseconds period) {
+void Logger::throttled(LogLevel l, const std::string& key, const std::string& msg, std::chrono::milliseconds period) {
   const auto now = std::chrono::steady_clock::now();
   uint64_t suppressed = 0;
   {
@@ -79,15 +79,19 @@ void usage(const ComponentSpec& s) {
             << "Exit status: 0 clean, 1 runtime failure, 2 bad command line or config.\n";
 }
 
-
 }  // namespace
 
 bool parseLogLevel(const std::string& l, LogLevel& out) {
-  if (l == "debug") out = LogLevel::kDebug;
-  else if (l == "info") out = LogLevel::kInfo;
-  else if (l == "warn") out = LogLevel::kWarn;
-  else if (l == "error") out = LogLevel::kError;
-  else return false;
+  if (l == "debug")
+    out = LogLevel::kDebug;
+  else if (l == "info")
+    out = LogLevel::kInfo;
+  else if (l == "warn")
+    out = LogLevel::kWarn;
+  else if (l == "error")
+    out = LogLevel::kError;
+  else
+    return false;
   return true;
 }
 
@@ -113,8 +117,8 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
     char* end = nullptr;
     const long n = std::strtol(v.c_str(), &end, 10);
     if (v.empty() || *end != '\0' || n < lo || n > hi) {
-      std::cerr << spec.executable << ": " << flag << " expects an integer in [" << lo << ", " << hi
-                << "], got '" << v << "'\n";
+      std::cerr << spec.executable << ": " << flag << " expects an integer in [" << lo << ", " << hi << "], got '" << v
+                << "'\n";
       std::exit(2);
     }
     return n;
@@ -183,9 +187,12 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
   // static: the signal thread outlives this frame
   static std::atomic<dds::Executor*> exec_ptr{nullptr};
   static std::atomic<bool> stop_early{false};
-  dds::installShutdownSignals([](int) {
-    stop_early = true;
-    if (auto* e = exec_ptr.load()) e->requestStop();
+  static std::once_flag signals_once;  // one signal thread per process, whatever runs here
+  std::call_once(signals_once, [] {
+    dds::installShutdownSignals([](int) {
+      stop_early = true;
+      if (auto* e = exec_ptr.load()) e->requestStop();
+    });
   });
   const std::string host_name = specs.size() == 1 ? specs[0].name : std::string("container");
   Logger host_log(host_name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
@@ -198,7 +205,8 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
     for (const auto& spec : specs) {
       Slot sl;
       sl.spec = &spec;
-      sl.log = std::make_unique<Logger>(spec.name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
+      sl.log = std::make_unique<Logger>(
+          spec.name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
       sl.ctx = std::make_unique<Context>(Context{participant, spec.name, ho.vehicle_id, *sl.log, [&](int code) {
                                                    exit_code = code;
                                                    exec.requestStop();

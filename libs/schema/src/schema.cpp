@@ -12,8 +12,8 @@ namespace helimap::config {
 struct Schema::Impl {
   enum class Mode { Load, Dump } mode = Mode::Load;
   std::string file;
-  std::string prefix;   // "a.b." for nested keys
-  YAML::Node node;      // the map at this level (Load)
+  std::string prefix;  // "a.b." for nested keys
+  YAML::Node node;     // the map at this level (Load)
   std::set<std::string> known;
   std::vector<std::function<bool(const std::string&)>> ignore_preds;
   std::shared_ptr<std::vector<std::string>> warnings = std::make_shared<std::vector<std::string>>();
@@ -48,8 +48,11 @@ void scalar(Schema::Impl& im, const char* key, T& v, const char* doc, Range r, c
   }
   const YAML::Node n = im.node[key];
   if (!n) return;  // keep the default
-  if (!n.IsScalar()) im.fail(key, std::string("expected ") + type + rangeText(r) + ", got a " +
-                                      (n.IsMap() ? "map" : n.IsSequence() ? "list" : "null"));
+  if (!n.IsScalar())
+    im.fail(key, std::string("expected ") + type + rangeText(r) + ", got a " +
+                     (n.IsMap()        ? "map"
+                      : n.IsSequence() ? "list"
+                                       : "null"));
   T parsed{};
   try {
     parsed = n.as<T>();
@@ -61,8 +64,7 @@ void scalar(Schema::Impl& im, const char* key, T& v, const char* doc, Range r, c
   }
   if constexpr (std::is_arithmetic_v<T>) {
     const double d = static_cast<double>(parsed);
-    if (d < r.min || d > r.max)
-      im.fail(key, std::string("expected ") + type + rangeText(r) + ", got " + n.Scalar());
+    if (d < r.min || d > r.max) im.fail(key, std::string("expected ") + type + rangeText(r) + ", got " + n.Scalar());
   }
   v = parsed;
 }
@@ -111,8 +113,8 @@ Schema& Schema::field(const char* key, std::array<double, 3>& v, const char* doc
   auto& im = *impl_;
   im.known.insert(key);
   if (im.mode == Impl::Mode::Dump) {
-    *im.out << im.pad() << key << ": [" << v[0] << ", " << v[1] << ", " << v[2] << "]  # " << doc
-            << rangeText(r) << "\n";
+    *im.out << im.pad() << key << ": [" << v[0] << ", " << v[1] << ", " << v[2] << "]  # " << doc << rangeText(r)
+            << "\n";
     return *this;
   }
   const YAML::Node n = im.node[key];
@@ -126,8 +128,7 @@ Schema& Schema::field(const char* key, std::array<double, 3>& v, const char* doc
       im.fail(key, "expected a list of 3 numbers, element " + std::to_string(i) + " is not one");
     }
     if (!std::isfinite(p[i]) || p[i] < r.min || p[i] > r.max)
-      im.fail(key, "element " + std::to_string(i) + " out of range: expected a finite number" +
-                       rangeText(r));
+      im.fail(key, "element " + std::to_string(i) + " out of range: expected a finite number" + rangeText(r));
   }
   v = p;
   return *this;
@@ -154,8 +155,7 @@ Schema& Schema::field(const char* key, std::vector<std::string>& v, const char* 
   return *this;
 }
 
-void Schema::choiceImpl(const char* key, std::string& v, const char* doc,
-                        const std::vector<std::string>& names) {
+void Schema::choiceImpl(const char* key, std::string& v, const char* doc, const std::vector<std::string>& names) {
   auto& im = *impl_;
   im.known.insert(key);
   std::string list;
@@ -185,7 +185,9 @@ Schema& Schema::ignoreIf(const std::function<bool(const std::string&)>& pred) {
   return *this;
 }
 
-const std::vector<std::string>& Schema::warnings() const { return *impl_->warnings; }
+const std::vector<std::string>& Schema::warnings() const {
+  return *impl_->warnings;
+}
 
 namespace {
 void checkUnknown(Schema::Impl& im) {
@@ -236,8 +238,8 @@ Schema& Schema::section(const char* key, const std::function<void(Schema&)>& f) 
 }
 
 namespace {
-void loadNode(const YAML::Node& root, const std::string& name,
-              const std::function<void(Schema&)>& describe, std::vector<std::string>* warnings) {
+void loadNode(const YAML::Node& root, const std::string& name, const std::function<void(Schema&)>& describe,
+              std::vector<std::string>* warnings) {
   auto im = std::make_shared<Schema::Impl>();
   im->file = name;
   if (!root || root.IsNull()) {
@@ -263,8 +265,8 @@ void loadFile(const std::string& path, const std::function<void(Schema&)>& descr
   loadString(ss.str(), path, describe, warnings);
 }
 
-void loadString(const std::string& text, const std::string& name,
-                const std::function<void(Schema&)>& describe, std::vector<std::string>* warnings) {
+void loadString(const std::string& text, const std::string& name, const std::function<void(Schema&)>& describe,
+                std::vector<std::string>* warnings) {
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -275,8 +277,8 @@ void loadString(const std::string& text, const std::string& name,
 }
 
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
-                           const std::function<void(Schema&)>& describe,
-                           std::vector<std::string>* warnings, const std::string& section) {
+                           const std::function<void(Schema&)>& describe, std::vector<std::string>* warnings,
+                           const std::string& section) {
   YAML::Node root(YAML::NodeType::Map);
   std::string name = path.empty() ? std::string("<defaults>") : path;
   if (!path.empty()) {
@@ -299,8 +301,7 @@ void loadFileWithOverrides(const std::string& path, const std::vector<std::strin
   }
   for (const auto& o : overrides) {
     const auto eq = o.find('=');
-    if (eq == std::string::npos || eq == 0)
-      throw ConfigError("--set '" + o + "': expected KEY=VALUE");
+    if (eq == std::string::npos || eq == 0) throw ConfigError("--set '" + o + "': expected KEY=VALUE");
     const std::string key = o.substr(0, eq);
     YAML::Node value;
     try {

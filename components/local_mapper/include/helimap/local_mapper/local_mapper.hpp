@@ -19,14 +19,16 @@ struct Options {
   int update_rate = 4;                 // publish a snapshot every N integrated batches
   int32_t conglomerate_tolerance = 0;  // local conglomeration before sending (§9.1.2)
   bool publish_evicted = true;         // hand cells leaving the grid to the global map
-  bool snapshot_changed_only = true;   // snapshots carry the cells changed since the last one (false: the whole window, as the thesis)
+  bool snapshot_changed_only =
+      true;  // snapshots carry the cells changed since the last one (false: the whole window, as the thesis)
   double max_extrapolation_ms = 50;    // never extrapolate a pose further
   double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
   double nav_deadline_ms = 250;        // a missed deadline stops integration
   double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
   core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
-  std::string frames_dir;              // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl report draws them)
+  std::string frames_dir;  // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl
+                           // report draws them)
   double frame_period_s = 2.0;
 };
 

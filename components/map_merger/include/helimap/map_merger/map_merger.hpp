@@ -22,12 +22,12 @@
 namespace helimap::map_merger {
 
 struct Options {
-  core::KdTreeOptions tree;        // the shared tree (and the mirrors' lattice)
+  core::KdTreeOptions tree;  // the shared tree (and the mirrors' lattice)
   std::string state_dir = "out/state";
   double save_interval_s = 5.0;
   double max_lease_s = 10.0;
   double conglomerate_period_s = 1.0;
-  double publish_period_s = 1.0;   // SharedMapDelta and MapStats
+  double publish_period_s = 1.0;  // SharedMapDelta and MapStats
   bool lock_log = true;
 };
 

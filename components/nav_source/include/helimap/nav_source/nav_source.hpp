@@ -1,6 +1,6 @@
 // nav_source: publishes the vehicle's NavState from a simulated flight (with
 // the estimate's noise and GPS-dropout drift) or from a recorded nav log
-// (DESIGN.md §4.4), paced on the mission clock or as fast as possible.
+// (docs/formats.md), paced on the mission clock or as fast as possible.
 // Non-finite or discontinuous poses are rejected (counted) and never published.
 #pragma once
 
@@ -16,15 +16,15 @@ namespace helimap::nav_source {
 struct Options {
   enum class Source { kSim, kLog };
   Source source = Source::kSim;
-  std::string flight_plan;       // source: sim
-  std::string nav_log;           // source: log (nav.csv)
-  double log_t0_s = 0.0;         // mission time of t = 0 in the log
-  double rate_hz = 100.0;        // sim: publish rate
-  bool paced = true;             // false: as fast as possible
-  double start_delay_s = 0.0;    // flight t=0 at this mission time (sim)
-  double max_jump_m = 5.0;       // a position step larger than this between samples is a discontinuity
-  double max_speed_mps = 60.0;   // ... or faster than this
-  double linger_s = 1.0;         // after the last pose: stay alive (late joiners), then exit
+  std::string flight_plan;      // source: sim
+  std::string nav_log;          // source: log (nav.csv)
+  double log_t0_s = 0.0;        // mission time of t = 0 in the log
+  double rate_hz = 100.0;       // sim: publish rate
+  bool paced = true;            // false: as fast as possible
+  double start_delay_s = 0.0;   // flight t=0 at this mission time (sim)
+  double max_jump_m = 5.0;      // a position step larger than this between samples is a discontinuity
+  double max_speed_mps = 60.0;  // ... or faster than this
+  double linger_s = 1.0;        // after the last pose: stay alive (late joiners), then exit
   bool exit_at_end = true;
 };
 

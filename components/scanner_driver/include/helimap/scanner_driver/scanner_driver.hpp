@@ -30,18 +30,18 @@ struct Options {
   double capture_t0_s = 0.0;            // mission time of line 0 of the capture
   bool exit_at_end = true;              // capture or simulated flight over: exit 0
   std::string calibration = "config/laser_calib.yaml";
-  double batch_rate_hz = 20.0;          // thesis: 25 samples at 20 Hz
+  double batch_rate_hz = 20.0;  // thesis: 25 samples at 20 Hz
   uint32_t sensor_id = 0;
   core::ScanFilterOptions filter;
   // simulation (source: sim)
   std::string world = "config/worlds/urban.yaml";
-  std::string flight_plan;              // the vehicle's flight (true poses)
-  double sim_max_range_m = 19.812;      // 65 ft overcast; 13.7 m in sunlight
+  std::string flight_plan;          // the vehicle's flight (true poses)
+  double sim_max_range_m = 19.812;  // 65 ft overcast; 13.7 m in sunlight
   double sim_range_sigma_m = 0.05;
   double sim_spurious_prob = 0.002;
   double sim_dropout_prob = 0.01;
   uint64_t sim_seed = 7;
-  double sim_start_delay_s = 0.0;       // flight t=0 at mission time 0 + delay
+  double sim_start_delay_s = 0.0;  // flight t=0 at mission time 0 + delay
 };
 
 void describe(config::Schema& s, Options& o);

@@ -37,11 +37,11 @@ struct LockRequestOut {
   int64_t lease_ns;
 };
 struct DeltaOut {
-  uint64_t seq;            // (incarnation << 32 | per-incarnation counter)
-  uint64_t token;          // the lease's fencing token
-  uint64_t base_version;   // 0: the leaves cover the whole map
-  uint64_t version;        // the map version the leaves bring the site to
-  uint32_t since_tree;     // leaves changed after this tree version (0: all)
+  uint64_t seq;           // (incarnation << 32 | per-incarnation counter)
+  uint64_t token;         // the lease's fencing token
+  uint64_t base_version;  // 0: the leaves cover the whole map
+  uint64_t version;       // the map version the leaves bring the site to
+  uint32_t since_tree;    // leaves changed after this tree version (0: all)
 };
 struct ReleaseOut {
   uint64_t token;
@@ -63,8 +63,17 @@ struct ClientActions {
   std::optional<DeltaOut> delta;
   std::optional<ReleaseOut> release;
   enum class Event : uint8_t {
-    kRequested, kGranted, kSent, kApplied, kDuplicate, kGap, kStaleToken, kInvalid,
-    kLeaseExpired, kRequestTimeout, kAckTimeout
+    kRequested,
+    kGranted,
+    kSent,
+    kApplied,
+    kDuplicate,
+    kGap,
+    kStaleToken,
+    kInvalid,
+    kLeaseExpired,
+    kRequestTimeout,
+    kAckTimeout
   };
   std::vector<Event> events;
   int64_t lock_wait_ns = 0;  // with kGranted: how long the request waited

@@ -1,6 +1,6 @@
 // Geometry shared by the core: vectors, boxes, rotations, stamped poses.
 // Frames: world = NED (x north, y east, z down); body = FRD.
-// body->NED = Rz(yaw) * Ry(pitch) * Rx(roll) (DESIGN.md §3). Units: m, rad, ns.
+// body->NED = Rz(yaw) * Ry(pitch) * Rx(roll) (docs/conventions.md). Units: m, rad, ns.
 #pragma once
 
 #include <Eigen/Core>
@@ -35,9 +35,7 @@ struct Box {
   [[nodiscard]] bool intersects(const Box& o) const {
     return (lo.array() < o.hi.array()).all() && (o.lo.array() < hi.array()).all();
   }
-  [[nodiscard]] bool valid() const {
-    return lo.allFinite() && hi.allFinite() && (lo.array() < hi.array()).all();
-  }
+  [[nodiscard]] bool valid() const { return lo.allFinite() && hi.allFinite() && (lo.array() < hi.array()).all(); }
   // Squared distance from p to the box (0 inside).
   [[nodiscard]] double squaredDistance(const Vec3& p) const {
     const Vec3 d = (lo - p).cwiseMax(p - hi).cwiseMax(Vec3::Zero());

@@ -25,8 +25,8 @@
 
 #include "helimap/core/geometry.hpp"
 
-#include <cstdint>
 #include <algorithm>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -168,8 +168,7 @@ class KdTree {
                                               int32_t threshold = 0) const;
   // Distance from p to the nearest leaf with value > threshold within radius;
   // nullopt when none is that close.
-  [[nodiscard]] std::optional<double> clearance(const Vec3& p, double radius_m,
-                                                int32_t threshold = 0) const;
+  [[nodiscard]] std::optional<double> clearance(const Vec3& p, double radius_m, int32_t threshold = 0) const;
   // Leaves changed after version v (what the merger and the ground link consume).
   void changedSince(uint32_t v, const std::function<void(const Leaf&)>& f) const;
   void forEachLeaf(const std::function<void(const Leaf&)>& f) const;
@@ -187,7 +186,7 @@ class KdTree {
   [[nodiscard]] uint32_t growSteps() const { return grow_steps_; }
   [[nodiscard]] int depth() const;
 
-  // Serialisation (see map_file.hpp for files): nodes in pre-order.
+  // Serialisation (see core/map_codec.hpp for files): nodes in pre-order.
   struct Snapshot {
     KdTreeOptions options;
     Box root_box;

@@ -44,13 +44,13 @@ struct ClampedParams {
 };
 
 struct LocalMapOptions {
-  Idx3 dims{80, 80, 12};                 // cells along x (north), y (east), z (down)
-  double cell_size_m = 0.5;              // cube edge
+  Idx3 dims{80, 80, 12};                   // cells along x (north), y (east), z (down)
+  double cell_size_m = 0.5;                // cube edge
   Vec3 desired_offset_m{20.0, 20.0, 3.0};  // desired sensor position from the grid's min corner
-  double max_deviation_m = 1.0;          // move when the sensor strays this far (thesis §6.3)
+  double max_deviation_m = 1.0;            // move when the sensor strays this far (thesis §6.3)
   Traversal traversal = Traversal::kExact;
   UpdateRule rule = UpdateRule::kClamped;
-  int32_t hit_points = 3;                // thesis rule (appendix D.3 defaults)
+  int32_t hit_points = 3;  // thesis rule (appendix D.3 defaults)
   int32_t miss_points = -1;
   ClampedParams clamped;
   // true: the grid's corners lie on multiples of cell_size_m (cells line up with
@@ -68,7 +68,7 @@ struct LocalMapOptions {
 // What the sensor can measure; used to accept or reject samples.
 struct SensorLimits {
   double min_range_m = 0.5;
-  double max_range_m = 19.8;     // 65 ft overcast (thesis §2.2.1)
+  double max_range_m = 19.8;       // 65 ft overcast (thesis §2.2.1)
   double min_azimuth_rad = -1.40;  // ±80° field of view, with margin
   double max_azimuth_rad = 1.40;
   double min_elevation_rad = -1.58;
@@ -77,8 +77,8 @@ struct SensorLimits {
 
 // One range sample with the sensor's pose (world) at the sample's own stamp.
 struct SensorSample {
-  Pose sensor_pose;        // sensor frame -> NED (body pose composed with the mount)
-  double azimuth_rad = 0;  // about sensor z from sensor x, + to starboard
+  Pose sensor_pose;          // sensor frame -> NED (body pose composed with the mount)
+  double azimuth_rad = 0;    // about sensor z from sensor x, + to starboard
   double elevation_rad = 0;  // + towards sensor z (down)
   double range_m = 0;
   bool no_return = false;  // the sensor reported no return (a miss)
@@ -95,8 +95,8 @@ enum class SampleResult : uint8_t {
 const char* toString(SampleResult r);
 
 struct LocalMapStats {
-  uint64_t hits = 0, misses = 0, rejected_non_finite = 0, rejected_range_low = 0,
-           rejected_angle = 0, outside_grid = 0, cell_visits = 0, moves = 0, cells_evicted = 0;
+  uint64_t hits = 0, misses = 0, rejected_non_finite = 0, rejected_range_low = 0, rejected_angle = 0, outside_grid = 0,
+           cell_visits = 0, moves = 0, cells_evicted = 0;
 };
 
 // A box of equal-valued cells in grid indices [lo, hi) with its value.
@@ -190,9 +190,9 @@ class LocalMap {
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;
-  std::vector<uint32_t> marks_;    // clamped rule: per-batch mark (2*epoch [+1 hit])
-  std::vector<uint8_t> observed_;  // bit 0: observed since entering the grid; bit 1: changed since clearChanged()
-  std::vector<uint32_t> touched_;  // storage indices touched in this batch
+  std::vector<uint32_t> marks_;         // clamped rule: per-batch mark (2*epoch [+1 hit])
+  std::vector<uint8_t> observed_;       // bit 0: observed since entering the grid; bit 1: changed since clearChanged()
+  std::vector<uint32_t> touched_;       // storage indices touched in this batch
   std::vector<uint32_t> changed_list_;  // storage indices whose changed bit is set
   uint32_t epoch_ = 0;
   bool in_batch_ = false;

@@ -33,8 +33,8 @@ class LockArbiter {
   explicit LockArbiter(uint64_t first_token = 1, int64_t max_lease_ns = 30'000'000'000);
 
   // A request; a renewal when renew and token is the holder's current token.
-  std::vector<LockEvent> request(uint32_t requester, uint64_t request_id, int64_t lease_ns, bool renew,
-                                 uint64_t token, int64_t now_ns);
+  std::vector<LockEvent> request(uint32_t requester, uint64_t request_id, int64_t lease_ns, bool renew, uint64_t token,
+                                 int64_t now_ns);
   std::vector<LockEvent> release(uint32_t requester, uint64_t token, int64_t now_ns);
   // Expires an overdue lease and grants the next requester.
   std::vector<LockEvent> tick(int64_t now_ns);

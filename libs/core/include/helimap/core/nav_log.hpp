@@ -1,4 +1,4 @@
-// The nav log CSV (DESIGN.md §4.4): header t,north,east,down,roll,pitch,yaw;
+// The nav log CSV (docs/formats.md): header t,north,east,down,roll,pitch,yaw;
 // t in s on the laser capture's clock; down negative above ground; yaw wraps
 // at ±pi. Bad rows are reported with their line number and skipped, never loaded.
 #pragma once

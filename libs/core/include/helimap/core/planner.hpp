@@ -11,10 +11,10 @@
 namespace helimap::core {
 
 struct PlanOptions {
-  double resolution_m = 1.0;    // planning grid cell
-  double clearance_m = 1.0;     // keep this far from occupied cells
-  bool unknown_is_free = false;  // false: unknown space is blocked
-  double margin_box_m = 20.0;   // search box around start and goal
+  double resolution_m = 1.0;       // planning grid cell
+  double clearance_m = 1.0;        // keep this far from occupied cells
+  bool unknown_is_free = false;    // false: unknown space is blocked
+  double margin_box_m = 20.0;      // search box around start and goal
   int32_t occupied_threshold = 0;  // value > threshold is an obstacle
   size_t max_cells = 20'000'000;   // refuse larger grids
 };

@@ -1,4 +1,4 @@
-// Rangefinder wire protocols (DESIGN.md §4.1, §4.2; docs/protocols.md) as pure
+// Rangefinder wire protocols (docs/protocols.md) as pure
 // streaming parsers over byte spans. Feeding the same bytes in any chunking
 // gives the same records. Nothing here blocks, allocates without bound, or
 // throws on bad input: bad input becomes counted, rejected records.
@@ -16,20 +16,20 @@ namespace helimap::core {
 // One sample slot as it came off the wire.
 struct RawRecord {
   enum class Kind : uint8_t {
-    kSample,     // angle and range counts present
-    kNoReturn,   // '!' / status no-return: no range; the angle may be unknown
-    kRejected,   // the line or frame was unusable (reason set)
+    kSample,    // angle and range counts present
+    kNoReturn,  // '!' / status no-return: no range; the angle may be unknown
+    kRejected,  // the line or frame was unusable (reason set)
   };
   enum class Reason : uint8_t {
     kNone,
-    kBadLine,       // ASCII: not "AA RRR" nor "!"
-    kLineTooLong,   // ASCII: no line feed within the longest valid line
-    kBadCrc,        // binary: CRC mismatch (counted per false start)
-    kBadStatus,     // binary: unknown status byte
-    kSensorError,   // binary: the sensor flagged an error
-    kAngleJump,     // plausibility: angle inconsistent with the sweep
-    kRangeCount,    // plausibility: range count above the calibrated maximum
-    kRangeSpike,    // plausibility: isolated range far from both neighbours
+    kBadLine,      // ASCII: not "AA RRR" nor "!"
+    kLineTooLong,  // ASCII: no line feed within the longest valid line
+    kBadCrc,       // binary: CRC mismatch (counted per false start)
+    kBadStatus,    // binary: unknown status byte
+    kSensorError,  // binary: the sensor flagged an error
+    kAngleJump,    // plausibility: angle inconsistent with the sweep
+    kRangeCount,   // plausibility: range count above the calibrated maximum
+    kRangeSpike,   // plausibility: isolated range far from both neighbours
   };
   uint64_t index = 0;  // sample slot: ASCII line number / binary sequence (unwrapped)
   Kind kind = Kind::kSample;
@@ -69,8 +69,7 @@ inline constexpr uint8_t kFrameSync0 = 0xA5, kFrameSync1 = 0x5A;
 enum FrameStatus : uint8_t { kFrameOk = 0, kFrameNoReturn = 1, kFrameSensorError = 2 };
 
 uint16_t crc16Ccitt(std::span<const uint8_t> data, uint16_t crc = 0xFFFF);
-std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t angle_count, uint16_t range_count,
-                                            uint8_t status);
+std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t angle_count, uint16_t range_count, uint8_t status);
 
 class BinaryParser {
  public:
@@ -86,15 +85,15 @@ class BinaryParser {
   uint64_t bad_crc_ = 0, lost_ = 0, skipped_ = 0;
 };
 
-// ---- laser calibration (DESIGN.md §4.3) ----------------------------------------
+// ---- laser calibration (docs/formats.md) ----------------------------------------
 struct LaserCalibration {
   double angle0_rad = -1.3963;      // angle of count 0
   double angle_res_rad = 0.010951;  // rad per count (256 counts over 160°+margin)
   int angle_counts = 256;
   double min_range_m = 0.0;
-  double range_res_m = 0.05588;     // 2.2 in per count (thesis §2.3)
-  int max_count = 1023;             // 10-bit counter as read by the PIC (appendix B)
-  double max_range_m = 19.812;      // 65 ft
+  double range_res_m = 0.05588;  // 2.2 in per count (thesis §2.3)
+  int max_count = 1023;          // 10-bit counter as read by the PIC (appendix B)
+  double max_range_m = 19.812;   // 65 ft
   double sample_rate_hz = 500.0;
   double sweep_rate_hz = 2.0;
   int samples_per_sweep = 250;
@@ -115,11 +114,11 @@ struct LaserCalibration {
 
 // ---- plausibility and '!' angle recovery --------------------------------------
 struct ScanFilterOptions {
-  int max_angle_step_counts = 6;   // per sample slot; the sweep moves ~1 count/slot
-  int range_spike_counts = 120;    // ~6.7 m: an isolated jump beyond this is a spike
+  int max_angle_step_counts = 6;  // per sample slot; the sweep moves ~1 count/slot
+  int range_spike_counts = 120;   // ~6.7 m: an isolated jump beyond this is a spike
   bool reject_spikes = true;
-  int max_pending = 25;            // '!' records held back for their right neighbour (25 = one batch, 50 ms);
-                                   // beyond, the sweep model and the left neighbour decide (bounded latency)
+  int max_pending = 25;  // '!' records held back for their right neighbour (25 = one batch, 50 ms);
+                         // beyond, the sweep model and the left neighbour decide (bounded latency)
 };
 
 // Applies the plausibility checks and recovers the angle of '!' records from
@@ -143,13 +142,13 @@ class ScanFilter {
   bool have_last_ = false;
   RawRecord last_valid_;
   int dir_ = 1;
-  double amin_ = 0, amax_ = 255;  // sweep extremes (counts), from the calibration
+  double amin_ = 0, amax_ = 255;          // sweep extremes (counts), from the calibration
   double phase_sin_ = 0, phase_cos_ = 0;  // circular mean of the sweep phase
   bool have_phase_ = false;
   bool held_ = false;       // the last valid sample waits for its right neighbour
   bool have_prev_ = false;  // a confirmed range before the held sample
   uint16_t prev_range_ = 0;
-  int jumps_ = 0;           // consecutive angle jumps (3 re-lock the sweep)
+  int jumps_ = 0;  // consecutive angle jumps (3 re-lock the sweep)
 };
 
 }  // namespace helimap::core

@@ -26,7 +26,7 @@ struct RangefinderModel {
 };
 
 struct SimSample {
-  uint64_t index;          // sample slot since the start (t = index / rate)
+  uint64_t index;  // sample slot since the start (t = index / rate)
   bool no_return;
   uint8_t angle_count;
   uint16_t range_count;
@@ -63,7 +63,6 @@ struct LidarPoint {
 };
 
 // One full revolution from the sensor pose.
-std::vector<LidarPoint> lidarScan(const LidarModel& m, const World& w, const Pose& sensor_pose,
-                                  std::mt19937_64& rng);
+std::vector<LidarPoint> lidarScan(const LidarModel& m, const World& w, const Pose& sensor_pose, std::mt19937_64& rng);
 
 }  // namespace helimap::core

@@ -1,4 +1,4 @@
-// The simulated world (DESIGN.md §4.5): a ground plane and box buildings
+// The simulated world (docs/formats.md): a ground plane and box buildings
 // standing on it, rotated about the vertical. Exact ray casting; ground truth
 // for the evaluator. NED metres; yaw from north towards east.
 #pragma once
@@ -23,8 +23,7 @@ struct World {
   std::vector<Building> buildings;
 
   // Distance along the unit direction to the first surface within max_range.
-  [[nodiscard]] std::optional<double> raycast(const Vec3& origin, const Vec3& dir_unit,
-                                              double max_range) const;
+  [[nodiscard]] std::optional<double> raycast(const Vec3& origin, const Vec3& dir_unit, double max_range) const;
   // True when the box touches a building or the ground surface.
   [[nodiscard]] bool touches(const Box& b) const;
   // Inside a building's volume or below ground.

@@ -4,8 +4,8 @@
 //  * Every handle deletes itself (RAII, move-only).
 //  * Every negative return code becomes a DdsError naming the call and carrying
 //    dds_strretcode(); nothing here returns an error code.
-//  * QoS profiles are named after the topic classes of DESIGN.md §5 and are read
-//    back by tests (tests/integration/test_dds_qos.cpp).
+//  * QoS profiles are named after the topic classes of docs/architecture.md and are read
+//    back by tests (tests/integration/test_dds.cpp, "every topic's QoS profile").
 //  * Thread safety: entities may be used from one thread at a time, except
 //    Executor::requestStop(), which any thread (or the signal thread) may call.
 #pragma once
@@ -63,8 +63,7 @@ class Qos {
   // Sensor streams (ScanBatch): reliable keep-last(depth), volatile, deadline and
   // an automatic liveliness lease. keep-last so a stalled reader never blocks a
   // driver that reads a serial line.
-  static Qos sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease,
-                          int depth = 64);
+  static Qos sensorStream(std::chrono::milliseconds deadline, std::chrono::milliseconds lease, int depth = 64);
   // State-like topics (NavState, snapshots, stats): reliable, transient-local,
   // keep-last(depth) with the writer's durability_service depth set to the same
   // depth (a late joiner gets `depth` samples per instance), liveliness lease.
@@ -100,14 +99,12 @@ struct TopicTraits;
 template <class T>
 class Topic : public Entity {
  public:
-  Topic(const Participant& p, const std::string& name, const Qos& qos)
-      : Entity(create(p, name, qos)), name_(name) {}
+  Topic(const Participant& p, const std::string& name, const Qos& qos) : Entity(create(p, name, qos)), name_(name) {}
   [[nodiscard]] const std::string& name() const { return name_; }
 
  private:
   static dds_entity_t create(const Participant& p, const std::string& name, const Qos& qos) {
-    return check(dds_create_topic(p.handle(), TopicTraits<T>::descriptor(), name.c_str(),
-                                  qos.get(), nullptr),
+    return check(dds_create_topic(p.handle(), TopicTraits<T>::descriptor(), name.c_str(), qos.get(), nullptr),
                  "dds_create_topic");
   }
   std::string name_;
@@ -120,8 +117,7 @@ template <class T>
 class Writer : public Entity {
  public:
   Writer(const Participant& p, const Topic<T>& t, const Qos& qos)
-      : Entity(check(dds_create_writer(p.handle(), t.handle(), qos.get(), nullptr),
-                     "dds_create_writer")) {}
+      : Entity(check(dds_create_writer(p.handle(), t.handle(), qos.get(), nullptr), "dds_create_writer")) {}
   void write(const T& sample) const { check(dds_write(h_, &sample), "dds_write"); }
   void dispose(const T& sample) const { check(dds_dispose(h_, &sample), "dds_dispose"); }
   [[nodiscard]] uint32_t matchedReaders() const {
@@ -148,10 +144,9 @@ template <class T>
 class Reader : public Entity {
  public:
   Reader(const Participant& p, const Topic<T>& t, const Qos& qos)
-      : Entity(check(dds_create_reader(p.handle(), t.handle(), qos.get(), nullptr),
-                     "dds_create_reader")) {
-    check(dds_set_status_mask(h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS |
-                                      DDS_REQUESTED_DEADLINE_MISSED_STATUS),
+      : Entity(check(dds_create_reader(p.handle(), t.handle(), qos.get(), nullptr), "dds_create_reader")) {
+    check(dds_set_status_mask(
+              h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS | DDS_REQUESTED_DEADLINE_MISSED_STATUS),
           "dds_set_status_mask");
   }
 
@@ -184,8 +179,7 @@ class Reader : public Entity {
   }
   [[nodiscard]] uint32_t deadlineMissedChange() const {
     dds_requested_deadline_missed_status_t st{};
-    check(dds_get_requested_deadline_missed_status(h_, &st),
-          "dds_get_requested_deadline_missed_status");
+    check(dds_get_requested_deadline_missed_status(h_, &st), "dds_get_requested_deadline_missed_status");
     return static_cast<uint32_t>(st.total_count_change);
   }
   [[nodiscard]] uint32_t matchedWriters() const {
@@ -233,7 +227,7 @@ class Executor {
   Executor& operator=(const Executor&) = delete;
 
   struct ReaderHandlers {
-    std::function<void()> on_data;                             // call reader.take() inside
+    std::function<void()> on_data;                               // call reader.take() inside
     std::function<void(const LivelinessChange&)> on_liveliness;  // optional
     std::function<void(uint32_t)> on_deadline_missed;            // optional
   };

@@ -8,11 +8,11 @@
 #include <span>
 #include <vector>
 
-#define HELIMAP_DDS_TOPIC(T)                                                     \
-  template <>                                                                    \
-  struct TopicTraits<helimap_msg_##T> {                                          \
+#define HELIMAP_DDS_TOPIC(T)                                                              \
+  template <>                                                                             \
+  struct TopicTraits<helimap_msg_##T> {                                                   \
     static const dds_topic_descriptor_t* descriptor() { return &helimap_msg_##T##_desc; } \
-    static constexpr const char* kDefaultName = "helimap/" #T;                  \
+    static constexpr const char* kDefaultName = "helimap/" #T;                            \
   };
 
 namespace helimap::dds {
@@ -61,19 +61,33 @@ inline constexpr const char* kDiagnostics = "helimap/diagnostics";
 // (docs/architecture.md has the table and the reasons).
 namespace profiles {
 // ScanBatch: reliable keep-last 64, deadline 500 ms, liveliness 1 s.
-inline Qos scan() { return Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000)); }
+inline Qos scan() {
+  return Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000));
+}
 // NavState: transient-local depth 1, liveliness 300 ms (writers add a 200 ms deadline).
-inline Qos nav(int depth = 1) { return Qos::state(depth, std::chrono::milliseconds(300)); }
+inline Qos nav(int depth = 1) {
+  return Qos::state(depth, std::chrono::milliseconds(300));
+}
 // LocalMapSnapshot: transient-local depth 64, max_blocking 2 s.
-inline Qos snapshot() { return Qos::state(64, std::chrono::milliseconds(1000), std::chrono::milliseconds(2000)); }
+inline Qos snapshot() {
+  return Qos::state(64, std::chrono::milliseconds(1000), std::chrono::milliseconds(2000));
+}
 // MapDelta and DeltaAck: reliable keep-all, max_blocking 5 s.
-inline Qos delta() { return Qos::reliableAll(std::chrono::milliseconds(5000)); }
+inline Qos delta() {
+  return Qos::reliableAll(std::chrono::milliseconds(5000));
+}
 // LockRequest, LockGrant, LockRelease: reliable keep-all, max_blocking 200 ms.
-inline Qos lock() { return Qos::reliableAll(std::chrono::milliseconds(200)); }
+inline Qos lock() {
+  return Qos::reliableAll(std::chrono::milliseconds(200));
+}
 // MapStats: transient-local depth 1.
-inline Qos stats() { return Qos::state(1, std::chrono::milliseconds(5000)); }
+inline Qos stats() {
+  return Qos::state(1, std::chrono::milliseconds(5000));
+}
 // SharedMapDelta: transient-local depth 4, max_blocking 2 s.
-inline Qos sharedDelta() { return Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000)); }
+inline Qos sharedDelta() {
+  return Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000));
+}
 }  // namespace profiles
 
 }  // namespace helimap::dds

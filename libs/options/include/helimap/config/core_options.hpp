@@ -19,7 +19,7 @@ void describe(Schema& s, core::KdTreeOptions& o);
 void describe(Schema& s, core::ScanFilterOptions& o);
 void describe(Schema& s, core::NavNoise& o);  // without the dropout list (see loadFlightPlan)
 
-// Laser calibration YAML (DESIGN.md §4.3): keys ending in _deg and anything
+// Laser calibration YAML (docs/formats.md): keys ending in _deg and anything
 // under `generated:` are ignored with a warning; other unknown keys are errors.
 core::LaserCalibration loadCalibration(const std::string& path, std::vector<std::string>* warnings = nullptr);
 core::World loadWorld(const std::string& path);

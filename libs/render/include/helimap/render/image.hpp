@@ -15,8 +15,8 @@
 
 namespace helimap::render {
 
-using io::Rgb;
 using io::ramp;
+using io::Rgb;
 
 class Image {
  public:
@@ -68,6 +68,5 @@ Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptio
 // The local map's window (thesis Figures 8-5 to 8-11): the grid's columns,
 // occupied cells by height, free, unknown, and the sensor's position.
 Image renderLocalWindow(const core::WindowFrame& frame, const std::string& title, int px_per_cell = 6);
-
 
 }  // namespace helimap::render

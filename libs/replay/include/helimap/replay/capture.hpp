@@ -1,5 +1,5 @@
 // Simulated recordings: a flight flown through the world with the thesis'
-// rangefinder, written as the nav log CSV (DESIGN.md §4.4, the nav estimate)
+// rangefinder, written as the nav log CSV (docs/formats.md, the nav estimate)
 // and the laser capture (PIC ASCII lines or binary frames, §4.1/§4.2).
 #pragma once
 
@@ -13,9 +13,9 @@ namespace helimap::replay {
 
 struct Capture {
   std::string nav_csv;
-  std::string laser;  // bytes
-  std::vector<core::NavSample> truth;     // true body poses at nav_rate_hz
-  std::vector<core::SimSample> samples;   // what the laser measured, with the truth
+  std::string laser;                     // bytes
+  std::vector<core::NavSample> truth;    // true body poses at nav_rate_hz
+  std::vector<core::SimSample> samples;  // what the laser measured, with the truth
 };
 
 Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& noise, const core::World& world,

@@ -29,14 +29,14 @@ struct Options {
   double laser_t0_s = 0.0;             // nav time of the capture's first sample
   double max_extrapolation_ms = 50;
   double max_pose_gap_ms = 250;
-  size_t batch = 25;                   // samples per local update (thesis: 25 at 20 Hz)
+  size_t batch = 25;  // samples per local update (thesis: 25 at 20 Hz)
 };
 
 struct Summary {
   uint64_t lines = 0, hits = 0, misses = 0, recovered_angles = 0, no_pose = 0, outside_grid = 0;
   std::map<std::string, uint64_t> rejected;  // by reason
   uint64_t nav_rows = 0, nav_rejected = 0;
-  std::vector<std::string> nav_errors;       // first few, with line numbers
+  std::vector<std::string> nav_errors;  // first few, with line numbers
   size_t leaves = 0, nodes = 0, memory_bytes = 0;
   double seconds = 0, mission_s = 0;
 };

@@ -19,6 +19,7 @@
 #include "helimap/dds/dds.hpp"
 #include "helimap/dds/types.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -28,7 +29,6 @@
 #include <mutex>
 #include <string>
 #include <vector>
-#include <algorithm>
 
 namespace helimap::config {
 class Schema;
@@ -88,8 +88,7 @@ class Health {
   [[nodiscard]] const std::map<std::string, uint64_t>& countersAll() const { return counters_; }
   // Fills a Diagnostics sample (strings point into this object: publish before
   // changing it). Resets the timing window.
-  void fill(helimap_msg_Diagnostics& d, std::vector<helimap_msg_Counter>& rej,
-            std::vector<helimap_msg_Counter>& cnt);
+  void fill(helimap_msg_Diagnostics& d, std::vector<helimap_msg_Counter>& rej, std::vector<helimap_msg_Counter>& cnt);
 
  private:
   uint64_t samples_in_ = 0, samples_out_ = 0;
@@ -106,8 +105,10 @@ class Percentiles {
  public:
   explicit Percentiles(size_t capacity = 20000) : cap_(capacity) {}
   void add(double v) {
-    if (v_.size() < cap_) v_.push_back(v);
-    else v_[next_++ % cap_] = v;
+    if (v_.size() < cap_)
+      v_.push_back(v);
+    else
+      v_[next_++ % cap_] = v;
     ++n_;
   }
   [[nodiscard]] double at(double q) const {
@@ -156,9 +157,9 @@ class Component {
 
 // What a process main() hands the runner.
 struct ComponentSpec {
-  std::string name;         // "local_mapper"
-  std::string executable;   // "helimap-local-mapper"
-  std::string summary;      // one line for --help
+  std::string name;        // "local_mapper"
+  std::string executable;  // "helimap-local-mapper"
+  std::string summary;     // one line for --help
   // Binds the component's Options to the schema (load and --print-config).
   std::function<void(config::Schema&)> describe;
   // Builds the component after the options are loaded.

@@ -1,5 +1,5 @@
 // The mission clock: every process of a mission stamps with ns since the
-// mission epoch (DESIGN.md §3). The launcher sets HELIMAP_MISSION_EPOCH_NS
+// mission epoch (docs/conventions.md). The launcher sets HELIMAP_MISSION_EPOCH_NS
 // (CLOCK_REALTIME ns) for all its processes; a process started by hand uses
 // its own start time.
 #pragma once
@@ -29,6 +29,8 @@ inline int64_t missionEpochNs() {
 }
 
 // ns since the mission epoch, now.
-inline int64_t missionNowNs() { return realtimeNs() - missionEpochNs(); }
+inline int64_t missionNowNs() {
+  return realtimeNs() - missionEpochNs();
+}
 
 }  // namespace helimap::runtime

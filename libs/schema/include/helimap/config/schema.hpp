@@ -49,8 +49,7 @@ class Schema {
 
   // An enum given by name: choices maps names to values.
   template <class E>
-  Schema& choice(const char* key, E& v, const char* doc,
-                 std::initializer_list<std::pair<const char*, E>> choices) {
+  Schema& choice(const char* key, E& v, const char* doc, std::initializer_list<std::pair<const char*, E>> choices) {
     std::vector<std::string> names;
     std::string current;
     for (auto& [n, e] : choices) {
@@ -75,8 +74,7 @@ class Schema {
   [[nodiscard]] const std::vector<std::string>& warnings() const;
 
  private:
-  void choiceImpl(const char* key, std::string& v, const char* doc,
-                  const std::vector<std::string>& names);
+  void choiceImpl(const char* key, std::string& v, const char* doc, const std::vector<std::string>& names);
   std::shared_ptr<Impl> impl_;
 };
 
@@ -84,16 +82,15 @@ class Schema {
 void loadFile(const std::string& path, const std::function<void(Schema&)>& describe,
               std::vector<std::string>* warnings = nullptr);
 // Loads YAML text (name is used in messages).
-void loadString(const std::string& text, const std::string& name,
-                const std::function<void(Schema&)>& describe,
+void loadString(const std::string& text, const std::string& name, const std::function<void(Schema&)>& describe,
                 std::vector<std::string>* warnings = nullptr);
 // Loads `path` (empty: no file, defaults only), then applies overrides
 // "a.b.key=value" (value parsed as YAML), then fills through describe.
 // section: when not empty, the options are the map under that top-level key
 // (one file holding several components' options, e.g. config/thesis.yaml).
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
-                           const std::function<void(Schema&)>& describe,
-                           std::vector<std::string>* warnings = nullptr, const std::string& section = {});
+                           const std::function<void(Schema&)>& describe, std::vector<std::string>* warnings = nullptr,
+                           const std::string& section = {});
 // Renders the current values (defaults) as commented YAML.
 std::string dump(const std::function<void(Schema&)>& describe);
 
