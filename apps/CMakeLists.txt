@@ -8,7 +8,7 @@ function(helimap_app name)
   helimap_layer(${name} app)
 endfunction()
 
-foreach(app scanner_driver nav_source local_mapper global_mapper map_merger)
+foreach(app scanner_driver nav_source local_mapper global_mapper map_merger map_replica)
   string(REPLACE "_" "-" exe "helimap-${app}")
   helimap_app(${exe} SOURCES ${app}_main.cpp LINKS helimap_${app})
 endforeach()
@@ -31,6 +31,7 @@ endif()
 helimap_app(helimap-replay SOURCES replay_main.cpp LINKS helimap_replay helimap_options helimap_io)
 helimap_app(helimap-sim-capture SOURCES sim_capture_main.cpp LINKS helimap_replay helimap_options helimap_io)
 helimap_app(helimap-mapctl SOURCES mapctl_main.cpp mapctl_report.cpp
-            LINKS helimap_io helimap_interchange helimap_render helimap_options)
+            LINKS helimap_io helimap_interchange helimap_render helimap_options helimap_live helimap_runtime)
 helimap_app(helimap-container SOURCES container_main.cpp
-            LINKS helimap_scanner_driver helimap_nav_source helimap_local_mapper helimap_global_mapper helimap_map_merger)
+            LINKS helimap_scanner_driver helimap_nav_source helimap_local_mapper helimap_global_mapper helimap_map_merger
+                  helimap_map_replica)

@@ -4,6 +4,7 @@
 #include "helimap/global_mapper/global_mapper.hpp"
 #include "helimap/local_mapper/local_mapper.hpp"
 #include "helimap/map_merger/map_merger.hpp"
+#include "helimap/map_replica/map_replica.hpp"
 #include "helimap/nav_source/nav_source.hpp"
 #include "helimap/scanner_driver/scanner_driver.hpp"
 
@@ -17,7 +18,8 @@ using namespace helimap;
 namespace {
 
 std::vector<runtime::ComponentSpec> registry() {
-  return {scanner_driver::spec(), nav_source::spec(), local_mapper::spec(), global_mapper::spec(), map_merger::spec()};
+  return {scanner_driver::spec(), nav_source::spec(), local_mapper::spec(), global_mapper::spec(), map_merger::spec(),
+          map_replica::spec()};
 }
 
 void usage(std::ostream& o) {

@@ -3,7 +3,10 @@
 #include "helimap/core/flight.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/planner.hpp"
+#include "helimap/core/map_query.hpp"
 #include "helimap/core/shared_map_codec.hpp"
+#include "helimap/live/live.hpp"
+#include "helimap/runtime/component.hpp"
 #include "helimap/interchange/interchange.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
@@ -11,6 +14,7 @@
 #include "mapctl.hpp"
 
 #include <cstring>
+#include <optional>
 
 #include <cmath>
 #include <cstdio>
@@ -28,6 +32,9 @@ const char* kUsageHead =
     "usage: helimap-mapctl COMMAND [ARGS] [--json]\n\nCommands (MAP is a saved map: vehicleN.hmap or shared.hmap; NED "
     "metres):\n";
 const char* kUsageTail =
+    "Live: at, box, ray, clearance and plan take --live instead of MAP and ask a running system over DDS\n"
+    "(--map N: 0 the shared map (the merger), N vehicle N's local window (its local mapper);\n"
+    "--timeout-ms T, default 3000). Set CYCLONEDDS_URI, and HELIMAP_DOMAIN as the mission's.\n"
     "Options: --json prints one JSON object instead of text.\n"
     "Exit: 0 ok, 1 no result (no path / no obstacle) or an unreadable file, 2 bad arguments.\n";
 
@@ -158,53 +165,190 @@ int cmdInfo(const Args& a) {
   return 0;
 }
 
+
+
+
+// at / box / ray / clearance: on a saved map (MAP first), or with --live on a
+// running system's map (--map N: 0 the shared map, N vehicle N's local window).
+struct Target {
+  bool live = false;
+  uint32_t map_id = 0;
+  size_t first = 0;  // index of the first number in a.pos
+  std::optional<core::KdTree> tree;
+};
+
+Target target(const Args& a, size_t numbers, const char* synopsis) {
+  Target t;
+  t.live = a.opt.count("--live") > 0;
+  if (t.live) {
+    if (a.pos.size() != numbers) usageError(std::string(synopsis) + " (with --live: no MAP)");
+    const double m = optNum(a, "--map", 0);
+    if (m < 0 || m > 1e6 || m != std::floor(m)) usageError("--map expects a map id (0: shared, N: vehicle N's window)");
+    t.map_id = static_cast<uint32_t>(m);
+  } else {
+    if (a.pos.size() != numbers + 1) usageError(synopsis);
+    t.first = 1;
+    t.tree = load(a.pos[0]);
+  }
+  return t;
+}
+
+struct Answered {
+  core::QueryAnswer a;
+  uint64_t version = 0;
+  double latency_ms = -1;
+};
+
+Answered run(const Args& args, const Target& t, const core::QueryRequest& r) {
+  Answered out;
+  if (!t.live) {
+    out.a = core::answer(*t.tree, r);
+    return out;
+  }
+  dds::Participant p(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()));
+  live::QueryClient c(p);
+  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(optNum(args, "--timeout-ms", 3000)));
+  c.waitForServer(timeout);
+  const auto res = c.call(t.map_id, r, timeout);
+  out.a = res.answer;
+  out.version = res.map_version;
+  out.latency_ms = std::chrono::duration<double, std::milli>(res.latency).count();
+  return out;
+}
+
+// An error reply or a timeout: exit 1 (no result) or 2 (the request was refused as bad).
+int reportError(const Args& a, const Answered& r) {
+  if (r.a.error == core::QueryError::kOk) return -1;
+  if (a.json)
+    std::cout << "{\"error\":" << static_cast<int>(r.a.error) << ",\"error_text\":\"" << r.a.error_text << "\"}\n";
+  else
+    std::cerr << "helimap-mapctl: " << r.a.error_text << "\n";
+  return r.a.error == core::QueryError::kBadRequest ? 2 : 1;
+}
+
+std::string liveJson(const Answered& r) {
+  if (r.latency_ms < 0) return "";
+  char s[96];
+  std::snprintf(s, sizeof s, ",\"map_version\":%llu,\"latency_ms\":%.3f", static_cast<unsigned long long>(r.version), r.latency_ms);
+  return s;
+}
+
 int cmdAt(const Args& a) {
-  if (a.pos.size() != 4) usageError("at MAP X Y Z");
-  const auto t = load(a.pos[0]);
-  const auto p = vec(a, 1, "at");
-  const auto l = t.leafAt(p);
+  const auto t = target(a, 3, "at MAP X Y Z");
+  core::QueryRequest q;
+  q.kind = core::QueryKind::kPoint;
+  q.point = vec(a, t.first, "at");
+  const auto r = run(a, t, q);
+  if (int e = reportError(a, r); e >= 0) return e;
+  const auto& p = q.point;
   if (a.json)
     std::cout << "{\"point\":[" << p.x() << "," << p.y() << "," << p.z()
-              << "],\"value\":" << (l ? std::to_string(l->value) : "null") << ",\"class\":\""
-              << (l ? cls(l->value) : "outside") << "\",\"leaf\":" << (l ? boxJson(l->box) : "null") << "}\n";
-  else if (l)
-    std::cout << cls(l->value) << " (value " << l->value << ") in leaf " << boxText(l->box) << "\n";
+              << "],\"value\":" << (r.a.found ? std::to_string(r.a.value) : "null") << ",\"class\":\""
+              << (r.a.found ? cls(r.a.value) : "outside") << "\",\"leaf\":" << (r.a.found ? boxJson(r.a.cell) : "null")
+              << liveJson(r) << "}\n";
+  else if (r.a.found)
+    std::cout << cls(r.a.value) << " (value " << r.a.value << ") in " << (t.live && t.map_id ? "cell " : "leaf ")
+              << boxText(r.a.cell) << "\n";
   else
     std::cout << "outside the map\n";
-  return l ? 0 : 1;
+  return r.a.found ? 0 : 1;
+}
+
+int cmdBox(const Args& a) {
+  const auto t = target(a, 6, "box MAP X0 Y0 Z0 X1 Y1 Z1");
+  core::QueryRequest q;
+  q.kind = core::QueryKind::kBox;
+  q.point = vec(a, t.first, "box");
+  q.point2 = vec(a, t.first + 3, "box");
+  const auto r = run(a, t, q);
+  if (int e = reportError(a, r); e >= 0) return e;
+  if (a.json)
+    std::cout << "{\"occupied\":" << r.a.occupied << ",\"free\":" << r.a.free << ",\"unknown\":" << r.a.unknown
+              << ",\"occupied_volume_m3\":" << r.a.occupied_volume_m3 << liveJson(r) << "}\n";
+  else
+    std::cout << (t.live && t.map_id ? "cells" : "leaves") << " in the box: " << r.a.occupied << " occupied ("
+              << r.a.occupied_volume_m3 << " m^3), " << r.a.free << " free, " << r.a.unknown << " unknown\n";
+  return 0;
 }
 
 int cmdRay(const Args& a) {
-  if (a.pos.size() != 7) usageError("ray MAP X Y Z DX DY DZ");
-  const auto t = load(a.pos[0]);
-  const auto o = vec(a, 1, "ray"), d = vec(a, 4, "ray");
-  if (d.norm() == 0) usageError("ray: the direction must not be zero");
-  const auto h = t.raycast(o, d, optNum(a, "--max-range", 100));
+  const auto t = target(a, 6, "ray MAP X Y Z DX DY DZ");
+  core::QueryRequest q;
+  q.kind = core::QueryKind::kRay;
+  q.point = vec(a, t.first, "ray");
+  q.point2 = vec(a, t.first + 3, "ray");
+  q.range_m = optNum(a, "--max-range", 100);
+  const auto r = run(a, t, q);
+  if (int e = reportError(a, r); e >= 0) return e;
   if (a.json)
-    std::cout << "{\"hit\":" << (h ? "true" : "false")
-              << ",\"distance_m\":" << (h ? std::to_string(h->distance_m) : "null")
-              << ",\"leaf\":" << (h ? boxJson(h->leaf.box) : "null")
-              << ",\"value\":" << (h ? std::to_string(h->leaf.value) : "null") << "}\n";
-  else if (h)
-    std::cout << "obstacle at " << h->distance_m << " m: leaf " << boxText(h->leaf.box) << " (value " << h->leaf.value
-              << ")\n";
+    std::cout << "{\"hit\":" << (r.a.found ? "true" : "false")
+              << ",\"distance_m\":" << (r.a.found ? std::to_string(r.a.distance_m) : "null")
+              << ",\"leaf\":" << (r.a.found ? boxJson(r.a.cell) : "null")
+              << ",\"value\":" << (r.a.found ? std::to_string(r.a.value) : "null") << liveJson(r) << "}\n";
+  else if (r.a.found)
+    std::cout << "obstacle at " << r.a.distance_m << " m: " << boxText(r.a.cell) << " (value " << r.a.value << ")\n";
   else
-    std::cout << "no obstacle within " << optNum(a, "--max-range", 100) << " m\n";
-  return h ? 0 : 1;
+    std::cout << "no obstacle within " << q.range_m << " m\n";
+  return r.a.found ? 0 : 1;
 }
 
 int cmdClearance(const Args& a) {
-  if (a.pos.size() != 4) usageError("clearance MAP X Y Z");
-  const auto t = load(a.pos[0]);
-  const double r = optNum(a, "--radius", 20);
-  const auto c = t.clearance(vec(a, 1, "clearance"), r);
+  const auto t = target(a, 3, "clearance MAP X Y Z");
+  core::QueryRequest q;
+  q.kind = core::QueryKind::kClearance;
+  q.point = vec(a, t.first, "clearance");
+  q.range_m = optNum(a, "--radius", 20);
+  const auto r = run(a, t, q);
+  if (int e = reportError(a, r); e >= 0) return e;
   if (a.json)
-    std::cout << "{\"clearance_m\":" << (c ? std::to_string(*c) : "null") << ",\"radius_m\":" << r << "}\n";
-  else if (c)
-    std::cout << "nearest obstacle " << *c << " m away\n";
+    std::cout << "{\"clearance_m\":" << (r.a.found ? std::to_string(r.a.distance_m) : "null")
+              << ",\"radius_m\":" << q.range_m << liveJson(r) << "}\n";
+  else if (r.a.found)
+    std::cout << "nearest obstacle " << r.a.distance_m << " m away\n";
   else
-    std::cout << "no obstacle within " << r << " m\n";
-  return c ? 0 : 1;
+    std::cout << "no obstacle within " << q.range_m << " m\n";
+  return r.a.found ? 0 : 1;
+}
+
+// Query latency of a running system: N requests of each kind, percentiles.
+int cmdQueryBench(const Args& a) {
+  if (!a.opt.count("--live")) usageError("query-bench needs --live");
+  if (a.pos.size() != 3) usageError("query-bench --live [--map N] X Y Z [--count N]");
+  const auto t = target(a, 3, "query-bench --live X Y Z");
+  const auto p0 = vec(a, 0, "query-bench");
+  const int n = static_cast<int>(optNum(a, "--count", 500));
+  if (n < 1 || n > 1000000) usageError("--count expects 1..1000000");
+  dds::Participant p(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()));
+  live::QueryClient c(p);
+  if (!c.waitForServer(std::chrono::seconds(5))) {
+    std::cerr << "helimap-mapctl: no query server matched in 5 s\n";
+    return 1;
+  }
+  std::cout << "{\"map_id\":" << t.map_id << ",\"count\":" << n << ",\"kinds\":[";
+  bool first = true, bad = false;
+  for (auto kind : {core::QueryKind::kPoint, core::QueryKind::kRay, core::QueryKind::kClearance, core::QueryKind::kBox}) {
+    std::vector<double> ms;
+    size_t errors = 0, timeouts = 0;
+    for (int i = 0; i < n; ++i) {
+      core::QueryRequest q;
+      q.kind = kind;
+      q.point = p0 + core::Vec3(0.1 * (i % 10), 0.1 * (i % 7), 0);
+      q.point2 = kind == core::QueryKind::kBox ? q.point + core::Vec3(4, 4, 2) : core::Vec3(1, 0.1 * (i % 5), 0);
+      q.range_m = 15;
+      const auto r = c.call(t.map_id, q, std::chrono::milliseconds(1000));
+      if (r.timed_out) ++timeouts;
+      else if (r.answer.error != core::QueryError::kOk) ++errors;
+      ms.push_back(std::chrono::duration<double, std::milli>(r.latency).count());
+    }
+    std::sort(ms.begin(), ms.end());
+    auto at = [&](double q) { return ms[std::min(ms.size() - 1, static_cast<size_t>(q * (ms.size() - 1) + 0.5))]; };
+    std::printf("%s{\"kind\":\"%s\",\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"errors\":%zu,\"timeouts\":%zu}",
+                first ? "" : ",", core::toString(kind), at(0.5), at(0.99), ms.back(), errors, timeouts);
+    first = false;
+    bad = bad || timeouts > 0;
+  }
+  std::cout << "]}\n";
+  return bad ? 1 : 0;
 }
 
 int cmdExport(const Args& a) {
@@ -261,7 +405,36 @@ int cmdDiff(const Args& a) {
   return 0;
 }
 
+int cmdPlanLive(const Args& a) {
+  const auto t = target(a, 6, "plan --live SX SY SZ GX GY GZ");
+  core::QueryRequest q;
+  q.kind = core::QueryKind::kPath;
+  q.point = vec(a, 0, "plan");
+  q.point2 = vec(a, 3, "plan");
+  q.clearance_m = optNum(a, "--clearance", 1.0);
+  if (a.opt.count("--unknown")) {
+    const std::string u = a.opt.at("--unknown");
+    if (u != "blocked" && u != "free") usageError("--unknown expects blocked or free");
+    q.unknown_is_free = u == "free";
+  }
+  const auto r = run(a, t, q);
+  if (int e = reportError(a, r); e >= 0) return e;
+  if (a.json) {
+    std::cout << "{\"found\":" << (r.a.found ? "true" : "false") << ",\"length_m\":" << r.a.distance_m << ",\"waypoints\":[";
+    for (size_t i = 0; i < r.a.path.size(); ++i)
+      std::cout << (i ? "," : "") << "[" << r.a.path[i].x() << "," << r.a.path[i].y() << "," << r.a.path[i].z() << "]";
+    std::cout << "]" << liveJson(r) << "}\n";
+  } else if (r.a.found) {
+    std::cout << "path of " << r.a.distance_m << " m, " << r.a.path.size() << " waypoints:\n";
+    for (const auto& w : r.a.path) std::printf("  %.2f %.2f %.2f\n", w.x(), w.y(), w.z());
+  } else {
+    std::cout << "no path through known-free space with " << q.clearance_m << " m clearance\n";
+  }
+  return r.a.found ? 0 : 1;
+}
+
 int cmdPlan(const Args& a) {
+  if (a.opt.count("--live")) return cmdPlanLive(a);
   if (a.pos.size() != 7) usageError("plan MAP SX SY SZ GX GY GZ");
   const auto t = load(a.pos[0]);
   core::PlanOptions po;
@@ -339,6 +512,7 @@ struct Command {
 const Command kCommands[] = {
     {"info", "MAP", "bounds, leaves, nodes, memory, per-vehicle contributions", cmdInfo},
     {"at", "MAP X Y Z", "occupancy at a point and the leaf box holding it", cmdAt},
+    {"box", "MAP X0 Y0 Z0 X1 Y1 Z1", "occupied / free / unknown leaves (cells) in a box", cmdBox},
     {"ray", "MAP X Y Z DX DY DZ [--max-range R]", "first occupied leaf along a ray (line of sight)", cmdRay},
     {"clearance", "MAP X Y Z [--radius R]", "distance to the nearest occupied leaf within R (default 20 m)",
      cmdClearance},
@@ -355,6 +529,8 @@ const Command kCommands[] = {
     {"report", "OUT_DIR [--vehicles 1,2,3] [--world W.yaml] [--flights 'F{vehicle}.yaml']",
      "after a mission: exports (CSV, PLY, .bt), pictures, local-window frames and report.json from OUT_DIR/state",
      cmdReport},
+    {"query-bench", "--live [--map N] X Y Z [--count N]",
+     "round-trip latency of live queries (point, ray, clearance, box) near X Y Z: p50/p99/max as JSON", cmdQueryBench},
 };
 
 void usage(std::ostream& o) {
@@ -376,7 +552,7 @@ int main(int argc, char** argv) {
     const std::string s = argv[i];
     if (s == "--json")
       a.json = true;
-    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt")
+    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt" || s == "--live")
       a.opt[s] = "1";
     else if (s == "--help") {
       usage(std::cout);

@@ -1,5 +1,5 @@
 add_library(helimap_local_mapper STATIC src/local_mapper.cpp)
 target_include_directories(helimap_local_mapper PUBLIC include)
-target_link_libraries(helimap_local_mapper PUBLIC helimap_runtime helimap_options helimap_core helimap_io)
+target_link_libraries(helimap_local_mapper PUBLIC helimap_live helimap_runtime helimap_options helimap_core helimap_io)
 target_compile_options(helimap_local_mapper PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_local_mapper process)

@@ -16,9 +16,11 @@ add_library(helimap_core STATIC
   src/shared_map_codec.cpp
   src/window_frame.cpp
   src/pipeline.cpp
-  src/delta_client.cpp)
+  src/delta_client.cpp
+  src/map_query.cpp
+  src/map_replica.cpp)
 target_include_directories(helimap_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
 target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})
-set_target_properties(helimap_core PROPERTIES EXPORT_NAME core POSITION_INDEPENDENT_CODE ON)
+set_target_properties(helimap_core PROPERTIES EXPORT_NAME core)
 helimap_layer(helimap_core core)

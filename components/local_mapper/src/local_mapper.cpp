@@ -2,6 +2,7 @@
 
 #include "helimap/core/window_frame.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <filesystem>
@@ -99,6 +100,10 @@ void LocalMapper::configure(dds::Executor& exec) {
             },
             nullptr});
   exec.add(*scan_reader_, {[this] { onScan(); }, nullptr, nullptr});
+  // live queries on this vehicle's window (map id = vehicle id)
+  queries_ = std::make_unique<live::QueryServer>(
+      p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
+      [this] { return snap_seq_; });
   if (!opt_.frames_dir.empty())
     exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
   exec.every(std::chrono::milliseconds(10), [this] {
@@ -232,6 +237,8 @@ bool LocalMapper::integrate(const Pending& p) {
     health_.set("latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
     health_.set("latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
   }
+  health_.set("queries", queries_->counters().requests);
+  health_.set("query_errors", queries_->counters().errors);
   health_.set("local_map_moves", pipeline_.map().stats().moves);
   health_.set("cell_visits", pipeline_.map().stats().cell_visits);
   return true;

@@ -4,6 +4,7 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/shared_map_codec.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <cstring>
@@ -30,7 +31,12 @@ struct MapMerger::Impl {
   std::string state_path, token_path, log_path;
   FILE* log = nullptr;
   bool dirty = false;
-  uint32_t published_version = 0;
+  uint32_t published_version = 0;  // shared tree version of the last SharedMapDelta (0: none since start)
+  uint32_t epoch = 0;              // bumped and saved at every start: versions of two starts never compare
+  std::string epoch_path;
+  std::unique_ptr<live::SnapshotServer> snapshots;
+  std::unique_ptr<live::QueryServer> queries;
+  uint64_t packedVersion() const { return (static_cast<uint64_t>(epoch) << 32) | shared.shared().version(); }
   uint64_t lock_waits = 0, rejected = 0;
   runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
@@ -226,6 +232,13 @@ struct MapMerger::Impl {
       }
     }
     arbiter = core::LockArbiter(next, static_cast<int64_t>(opt.max_lease_s * 1e9));
+    try {
+      if (auto e = io::readFile(epoch_path, 64)) epoch = static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10));
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot read the epoch file: ") + e.what());
+    }
+    ++epoch;
+    io::atomicWriteFile(epoch_path, std::to_string(epoch) + "\n");  // durable before any version of it is published
   }
 
   void publish() {
@@ -240,19 +253,23 @@ struct MapMerger::Impl {
       b.value = l.value;
       leaves.push_back(b);
     });
-    if (!leaves.empty()) {
+    if (!leaves.empty() || published_version == 0) {
+      // base 0: the leaves are the whole map (the first delta of this epoch)
       helimap_msg_SharedMapDelta d{};
-      d.version = t.version();
+      d.version = packedVersion();
+      d.base_version = published_version == 0 ? 0 : (static_cast<uint64_t>(epoch) << 32) | published_version;
+      d.map_id = 0;
       d.stamp_ns = now();
       dds::borrow(d.leaves, leaves);
       sd_writer->write(d);
       published_version = t.version();
+      health.count("shared_deltas");
     }
     std::vector<helimap_msg_VehicleContribution> vc;
     for (const auto& [v, c] : shared.contributions()) vc.push_back({v, c.deltas, c.leaves, c.version});
     helimap_msg_MapStats s{};
     s.map_id = 0;
-    s.version = t.version();
+    s.version = packedVersion();
     s.stamp_ns = now();
     s.leaves = t.leafCount();
     s.nodes = t.nodeCount();
@@ -262,6 +279,9 @@ struct MapMerger::Impl {
     dds::borrow(s.contributions, vc);
     stats_writer->write(s);
     health.set("shared_leaves", t.leafCount());
+    health.set("snapshot_requests", snapshots->counters().requests);
+    health.set("queries", queries->counters().requests);
+    health.set("query_errors", queries->counters().errors);
     health.set("lock_waits", lock_waits);
   }
 };
@@ -277,6 +297,7 @@ void MapMerger::configure(dds::Executor& exec) {
   im.state_path = im.opt.state_dir + "/shared.hmap";
   im.token_path = im.opt.state_dir + "/lock_token";
   im.log_path = im.opt.state_dir + "/lock_log.csv";
+  im.epoch_path = im.opt.state_dir + "/epoch";
   im.load();
   if (im.opt.lock_log) {
     const bool fresh = !std::filesystem::exists(im.log_path);
@@ -296,6 +317,14 @@ void MapMerger::configure(dds::Executor& exec) {
   const auto statq = dds::profiles::stats();
   im.stats_writer = std::make_unique<dds::Publication<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
 
+  // the live map: snapshots for late joiners, queries on the shared map (map 0)
+  im.snapshots = std::make_unique<live::SnapshotServer>(p, exec, 0, [this] {
+    auto& i = *impl_;
+    return std::make_pair(core::encodeMap(i.shared.shared(), "map=shared\n"), i.packedVersion());
+  });
+  im.queries = std::make_unique<live::QueryServer>(
+      p, exec, 0, [this](const core::QueryRequest& r) { return core::answer(impl_->shared.shared(), r); },
+      [this] { return impl_->packedVersion(); });
   exec.add(*im.req_reader, {[this] { impl_->onRequest(); }, nullptr, nullptr});
   exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});
   exec.add(*im.delta_reader, {[this] { impl_->onDelta(); }, nullptr, nullptr});

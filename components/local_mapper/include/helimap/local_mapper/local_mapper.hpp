@@ -8,6 +8,7 @@
 
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/pipeline.hpp"
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/component.hpp"
 
 #include <deque>
@@ -73,6 +74,7 @@ class LocalMapper : public runtime::Component {
   std::unique_ptr<dds::Subscription<helimap_msg_ScanBatch>> scan_reader_;
   std::unique_ptr<dds::Subscription<helimap_msg_NavState>> nav_reader_;
   std::unique_ptr<dds::Publication<helimap_msg_LocalMapSnapshot>> snap_writer_;
+  std::unique_ptr<live::QueryServer> queries_;
 };
 
 // The component's description for a process main or helimap-container: its

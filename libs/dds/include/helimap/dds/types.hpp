@@ -27,6 +27,10 @@ HELIMAP_DDS_TOPIC(LockRelease)
 HELIMAP_DDS_TOPIC(SharedMapDelta)
 HELIMAP_DDS_TOPIC(MapStats)
 HELIMAP_DDS_TOPIC(Diagnostics)
+HELIMAP_DDS_TOPIC(MapSnapshotRequest)
+HELIMAP_DDS_TOPIC(MapSnapshotChunk)
+HELIMAP_DDS_TOPIC(MapQueryRequest)
+HELIMAP_DDS_TOPIC(MapQueryReply)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -55,6 +59,10 @@ inline constexpr const char* kLockRelease = "helimap/lock/release";
 inline constexpr const char* kSharedMapDelta = "helimap/shared_map_delta";
 inline constexpr const char* kMapStats = "helimap/map_stats";
 inline constexpr const char* kDiagnostics = "helimap/diagnostics";
+inline constexpr const char* kSnapshotRequest = "helimap/map/snapshot/request";
+inline constexpr const char* kSnapshotReply = "helimap/map/snapshot/reply";
+inline constexpr const char* kQueryRequest = "helimap/map/query/request";
+inline constexpr const char* kQueryReply = "helimap/map/query/reply";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree
@@ -88,6 +96,9 @@ inline Qos stats() {
 inline Qos sharedDelta() {
   return Qos::state(4, std::chrono::milliseconds(5000), std::chrono::milliseconds(2000));
 }
+// Snapshot and query requests and replies: reliable keep-all, volatile,
+// max_blocking 2 s (a reply is never dropped for a slow reader).
+inline Qos service() { return Qos::reliableAll(std::chrono::milliseconds(2000)); }
 }  // namespace profiles
 
 }  // namespace helimap::dds

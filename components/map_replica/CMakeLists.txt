@@ -1,0 +1,5 @@
+add_library(helimap_map_replica STATIC src/map_replica.cpp)
+target_include_directories(helimap_map_replica PUBLIC include)
+target_link_libraries(helimap_map_replica PUBLIC helimap_live helimap_runtime helimap_core helimap_io)
+target_compile_options(helimap_map_replica PRIVATE ${HELIMAP_WARNINGS})
+helimap_layer(helimap_map_replica process)

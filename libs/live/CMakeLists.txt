@@ -1,0 +1,6 @@
+# The live map over DDS: query client and server, snapshot server, replica client.
+add_library(helimap_live STATIC src/live.cpp)
+target_include_directories(helimap_live PUBLIC include)
+target_link_libraries(helimap_live PUBLIC helimap_dds helimap_core)
+target_compile_options(helimap_live PRIVATE ${HELIMAP_WARNINGS})
+helimap_layer(helimap_live live)

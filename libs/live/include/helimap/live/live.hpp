@@ -1,0 +1,143 @@
+// The live map over DDS: the thin adapters around core::MapReplica and
+// core::answer (map_query.hpp). Used by the processes (the merger serves
+// snapshots and shared-map queries, the local mapper local-window queries),
+// by helimap-mapctl --live, and by users' planners.
+//
+//   QueryClient   call(map_id, request, timeout): one request/reply round trip
+//   QueryServer   answers the requests addressed to one map id
+//   SnapshotServer answers snapshot requests with the chunked encoding
+//   ReplicaClient keeps a core::MapReplica from a snapshot + SharedMapDelta,
+//                 resynchronising by itself on a gap
+//
+// Topics, QoS and the wire rules are in docs/live-map.md.
+#pragma once
+
+#include "helimap/core/map_query.hpp"
+#include "helimap/core/map_replica.hpp"
+#include "helimap/dds/dds.hpp"
+#include "helimap/dds/types.hpp"
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace helimap::live {
+
+// A random id for this client (64 bits; collisions are negligible).
+uint64_t newClientId();
+
+// What a call returned: the answer (error kOk or the server's error), or a
+// timeout (error kNotReady, "no answer ...").
+struct CallResult {
+  core::QueryAnswer answer;
+  uint64_t map_version = 0;
+  bool timed_out = false;
+  std::chrono::nanoseconds latency{0};
+};
+
+class QueryClient {
+ public:
+  explicit QueryClient(const dds::Participant& p);
+  ~QueryClient();
+  // Waits until a server's request reader and reply writer have matched (up to timeout).
+  bool waitForServer(std::chrono::milliseconds timeout);
+  // One request to map `map_id` (0: the shared map; N: vehicle N's local window).
+  CallResult call(uint32_t map_id, const core::QueryRequest& r, std::chrono::milliseconds timeout);
+  [[nodiscard]] uint64_t clientId() const { return id_; }
+  // Requests sent again because no answer came in time (see call()).
+  [[nodiscard]] uint64_t resends() const { return resends_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  uint64_t id_;
+  uint64_t next_request_ = 0;
+  uint64_t resends_ = 0;
+};
+
+// Counters a server reports into its component's Diagnostics.
+struct ServerCounters {
+  uint64_t requests = 0, errors = 0;
+};
+
+class QueryServer {
+ public:
+  using AnswerFn = std::function<core::QueryAnswer(const core::QueryRequest&)>;
+  using VersionFn = std::function<uint64_t()>;
+  QueryServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, AnswerFn answer, VersionFn version);
+  ~QueryServer();
+  [[nodiscard]] const ServerCounters& counters() const { return counters_; }
+
+ private:
+  void onRequest();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  uint32_t map_id_;
+  AnswerFn answer_;
+  VersionFn version_;
+  ServerCounters counters_;
+};
+
+class SnapshotServer {
+ public:
+  // encode(): the map's encoding and its version, taken when a request arrives.
+  using EncodeFn = std::function<std::pair<std::vector<uint8_t>, uint64_t>()>;
+  SnapshotServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, EncodeFn encode,
+                 size_t chunk_bytes = 256 * 1024);
+  ~SnapshotServer();
+  [[nodiscard]] const ServerCounters& counters() const { return counters_; }
+
+ private:
+  void onRequest();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  uint32_t map_id_;
+  EncodeFn encode_;
+  size_t chunk_bytes_;
+  ServerCounters counters_;
+};
+
+struct ReplicaOptions {
+  uint32_t map_id = 0;
+  std::chrono::milliseconds snapshot_timeout{5000};  // ask again when a snapshot takes longer
+  uint32_t max_chunk_bytes = 0;                      // 0: the server's default
+};
+
+struct ReplicaCounters {
+  uint64_t snapshot_requests = 0, snapshots_loaded = 0, bad_snapshots = 0, deltas = 0, resyncs = 0;
+};
+
+// Keeps an exact replica of a map on an executor (its handlers run there).
+class ReplicaClient {
+ public:
+  ReplicaClient(const dds::Participant& p, dds::Executor& exec, const ReplicaOptions& o = {});
+  ~ReplicaClient();
+  [[nodiscard]] const core::MapReplica& replica() const { return replica_; }
+  [[nodiscard]] bool ready() const { return replica_.ready(); }
+  [[nodiscard]] const ReplicaCounters& counters() const { return counters_; }
+  // Called after each change of the replica (snapshot loaded or delta applied).
+  void onChange(std::function<void()> f) { on_change_ = std::move(f); }
+
+ private:
+  void requestSnapshot();
+  void onDelta();
+  void onChunk();
+  void tick();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  ReplicaOptions opt_;
+  core::MapReplica replica_;
+  core::SnapshotAssembler assembler_;
+  ReplicaCounters counters_;
+  uint64_t client_id_, request_id_ = 0;
+  std::chrono::steady_clock::time_point requested_at_{};
+  bool waiting_ = false;
+  std::function<void()> on_change_;
+};
+
+// Conversions between the wire and the core (exposed for tests and tools).
+core::QueryRequest fromWire(const helimap_msg_MapQueryRequest& m);
+void toWire(const core::QueryRequest& r, helimap_msg_MapQueryRequest& m);
+
+}  // namespace helimap::live
