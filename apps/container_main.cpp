@@ -18,8 +18,8 @@ using namespace helimap;
 namespace {
 
 std::vector<runtime::ComponentSpec> registry() {
-  return {scanner_driver::spec(), nav_source::spec(), local_mapper::spec(), global_mapper::spec(), map_merger::spec(),
-          map_replica::spec()};
+  return {scanner_driver::spec(), nav_source::spec(), local_mapper::spec(),
+          global_mapper::spec(),  map_merger::spec(), map_replica::spec()};
 }
 
 void usage(std::ostream& o) {

@@ -2,15 +2,15 @@
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/flight.hpp"
 #include "helimap/core/map_codec.hpp"
-#include "helimap/core/planner.hpp"
 #include "helimap/core/map_query.hpp"
+#include "helimap/core/planner.hpp"
 #include "helimap/core/shared_map_codec.hpp"
-#include "helimap/live/live.hpp"
-#include "helimap/runtime/component.hpp"
 #include "helimap/interchange/interchange.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
+#include "helimap/live/live.hpp"
 #include "helimap/render/image.hpp"
+#include "helimap/runtime/component.hpp"
 #include "mapctl.hpp"
 
 #include <cstring>
@@ -165,9 +165,6 @@ int cmdInfo(const Args& a) {
   return 0;
 }
 
-
-
-
 // at / box / ray / clearance: on a saved map (MAP first), or with --live on a
 // running system's map (--map N: 0 the shared map, N vehicle N's local window).
 struct Target {
@@ -229,7 +226,8 @@ int reportError(const Args& a, const Answered& r) {
 std::string liveJson(const Answered& r) {
   if (r.latency_ms < 0) return "";
   char s[96];
-  std::snprintf(s, sizeof s, ",\"map_version\":%llu,\"latency_ms\":%.3f", static_cast<unsigned long long>(r.version), r.latency_ms);
+  std::snprintf(s, sizeof s, ",\"map_version\":%llu,\"latency_ms\":%.3f", static_cast<unsigned long long>(r.version),
+                r.latency_ms);
   return s;
 }
 
@@ -326,7 +324,8 @@ int cmdQueryBench(const Args& a) {
   }
   std::cout << "{\"map_id\":" << t.map_id << ",\"count\":" << n << ",\"kinds\":[";
   bool first = true, bad = false;
-  for (auto kind : {core::QueryKind::kPoint, core::QueryKind::kRay, core::QueryKind::kClearance, core::QueryKind::kBox}) {
+  for (auto kind :
+       {core::QueryKind::kPoint, core::QueryKind::kRay, core::QueryKind::kClearance, core::QueryKind::kBox}) {
     std::vector<double> ms;
     size_t errors = 0, timeouts = 0;
     for (int i = 0; i < n; ++i) {
@@ -336,8 +335,10 @@ int cmdQueryBench(const Args& a) {
       q.point2 = kind == core::QueryKind::kBox ? q.point + core::Vec3(4, 4, 2) : core::Vec3(1, 0.1 * (i % 5), 0);
       q.range_m = 15;
       const auto r = c.call(t.map_id, q, std::chrono::milliseconds(1000));
-      if (r.timed_out) ++timeouts;
-      else if (r.answer.error != core::QueryError::kOk) ++errors;
+      if (r.timed_out)
+        ++timeouts;
+      else if (r.answer.error != core::QueryError::kOk)
+        ++errors;
       ms.push_back(std::chrono::duration<double, std::milli>(r.latency).count());
     }
     std::sort(ms.begin(), ms.end());
@@ -420,7 +421,8 @@ int cmdPlanLive(const Args& a) {
   const auto r = run(a, t, q);
   if (int e = reportError(a, r); e >= 0) return e;
   if (a.json) {
-    std::cout << "{\"found\":" << (r.a.found ? "true" : "false") << ",\"length_m\":" << r.a.distance_m << ",\"waypoints\":[";
+    std::cout << "{\"found\":" << (r.a.found ? "true" : "false") << ",\"length_m\":" << r.a.distance_m
+              << ",\"waypoints\":[";
     for (size_t i = 0; i < r.a.path.size(); ++i)
       std::cout << (i ? "," : "") << "[" << r.a.path[i].x() << "," << r.a.path[i].y() << "," << r.a.path[i].z() << "]";
     std::cout << "]" << liveJson(r) << "}\n";
@@ -552,7 +554,8 @@ int main(int argc, char** argv) {
     const std::string s = argv[i];
     if (s == "--json")
       a.json = true;
-    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt" || s == "--live")
+    else if (s == "--include-free" || s == "--csv" || s == "--ply" || s == "--ply-points" || s == "--bt" ||
+             s == "--live")
       a.opt[s] = "1";
     else if (s == "--help") {
       usage(std::cout);

@@ -268,18 +268,35 @@ TEST_CASE("local conglomeration exports every known cell once, as boxes of equal
   }
 }
 
-TEST_CASE("a-priori seeding fills entering cells, seeded cells are not exported until observed", "[unit][local_map]") {
+TEST_CASE("a-priori seeding fills the prior layer of entering cells, never the own evidence that is exported",
+          "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   LocalMap m(o);
   m.follow(Vec3(5.5, 5.5, 1.5));
   auto seed = [](const Box& b) { return b.lo.x() >= 10.0 ? 500 : 0; };
   m.follow(Vec3(8.5, 5.5, 1.5), {}, seed);
   // cells with world x >= 10 entered (grid x 7..9) and carry the prior
-  CHECK(m.at({9, 0, 0}) == 500);
-  CHECK(m.at({6, 0, 0}) == 0);
+  CHECK(m.prior({9, 0, 0}) == 500);
+  CHECK(m.fused({9, 0, 0}) == 500);
+  CHECK(m.at({9, 0, 0}) == 0);
+  CHECK(m.prior({6, 0, 0}) == 0);
   CHECK_FALSE(m.observed({9, 0, 0}));
   CHECK(m.conglomerate(0, true).empty());
-  CHECK_FALSE(m.conglomerate(0, false).empty());
+  CHECK(m.conglomerate(0, false).empty());  // nothing of the prior is ever handed on
+  // the own sensor observes a seeded cell: from then on the cell is its own evidence only
+  const Box c = m.cellBox({9, 2, 0});
+  m.beginBatch();
+  m.insertSegment(c.center() - Vec3(3, 0, 0), c.center() + Vec3(3, 0, 0), false);  // a free pass through it
+  m.endBatch();
+  CHECK(m.observed({9, 2, 0}));
+  CHECK(m.at({9, 2, 0}) < 0);  // own miss, not 500 + miss
+  CHECK(m.fused({9, 2, 0}) == m.at({9, 2, 0}));
+  CHECK(m.fused({9, 0, 0}) == 500);  // still unobserved
+  // a shared-map change refreshes the prior of the cells it covers
+  CHECK(m.setPrior(m.cellBox({8, 1, 1}), -300) == 1);
+  CHECK(m.fused({8, 1, 1}) == -300);
+  CHECK(m.conglomerate(0, false).size() >= 1);  // only the observed cell(s)
+  for (const auto& b : m.conglomerate(0, false)) CHECK(b.value < 0);
 }
 
 TEST_CASE("reinitialize changes dimensions and cell size while running", "[unit][local_map]") {

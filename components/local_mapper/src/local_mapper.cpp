@@ -1,5 +1,6 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 
+#include "helimap/core/map_codec.hpp"
 #include "helimap/core/window_frame.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/live/live.hpp"
@@ -26,6 +27,12 @@ void describe(config::Schema& s, Options& o) {
   s.section("limits", [&](config::Schema& l) { config::describe(l, o.limits); });
   s.field("frames_dir", o.frames_dir, "write a frame of the local window here every frame_period_s (empty: none)");
   s.field("frame_period_s", o.frame_period_s, "period of the local-window pictures", {0.1, 3600});
+  s.choice("readback", o.readback, "what the window knows before its laser sees it (its prior layer, never exported)",
+           {{"off", Options::Readback::kOff},
+            {"shared", Options::Readback::kShared},
+            {"prior", Options::Readback::kPrior},
+            {"both", Options::Readback::kBoth}});
+  s.field("prior_file", o.prior_file, "a saved map (.hmap) read as the prior (readback prior or both)");
 }
 
 void LocalMapper::deactivate() {
@@ -100,6 +107,34 @@ void LocalMapper::configure(dds::Executor& exec) {
             },
             nullptr});
   exec.add(*scan_reader_, {[this] { onScan(); }, nullptr, nullptr});
+  // read-back: the shared map (a live replica) and/or a prior map file seed the window's prior layer
+  using RB = Options::Readback;
+  if (opt_.readback == RB::kPrior || opt_.readback == RB::kBoth) {
+    if (opt_.prior_file.empty())
+      throw std::runtime_error("readback " + std::string(opt_.readback == RB::kPrior ? "prior" : "both") +
+                               " needs prior_file");
+    const auto bytes = io::readFile(opt_.prior_file);
+    if (!bytes) throw std::runtime_error(opt_.prior_file + ": no such prior map file");
+    try {
+      prior_map_ = core::decodeMap(*bytes).tree;
+    } catch (const core::MapFormatError& e) {
+      throw std::runtime_error(opt_.prior_file + ": not a usable prior map: " + e.what());
+    }
+    ctx_.log.info("prior map " + opt_.prior_file + ": " + std::to_string(prior_map_->leafCount()) + " leaves");
+  }
+  if (opt_.readback == RB::kShared || opt_.readback == RB::kBoth) {
+    replica_ = std::make_unique<live::ReplicaClient>(p, exec);
+    replica_->onApplied([this](std::span<const core::DeltaLeaf> leaves) {
+      if (!pipeline_.map().placed()) return;
+      for (const auto& l : leaves) {
+        if (opt_.readback == Options::Readback::kBoth && l.value == 0) continue;  // the file's prior stays
+        pipeline_.setPrior(l.box, l.value);
+      }
+      health_.count("readback_deltas");
+    });
+    replica_->onSnapshot([this] { refreshWindowPrior(); });
+  }
+  if (opt_.readback != RB::kOff) pipeline_.setSeed([this](const core::Box& b) { return priorValue(b); });
   // live queries on this vehicle's window (map id = vehicle id)
   queries_ = std::make_unique<live::QueryServer>(
       p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
@@ -114,6 +149,31 @@ void LocalMapper::configure(dds::Executor& exec) {
                  "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
     processPending();
   });
+}
+
+int32_t LocalMapper::priorValue(const core::Box& b) const {
+  const core::Vec3 c = b.center();
+  if (replica_ && replica_->ready())
+    if (const auto l = replica_->replica().tree().leafAt(c); l && l->value != 0) return l->value;
+  if (prior_map_)
+    if (const auto l = prior_map_->leafAt(c)) return l->value;
+  return 0;
+}
+
+void LocalMapper::refreshWindowPrior() {
+  const auto& m = pipeline_.map();
+  if (!m.placed()) return;
+  const auto& d = m.options().dims;
+  size_t n = 0;
+  for (int x = 0; x < d[0]; ++x)
+    for (int y = 0; y < d[1]; ++y)
+      for (int z = 0; z < d[2]; ++z) {
+        const core::Box b = m.cellBox({x, y, z});
+        n += pipeline_.setPrior(b, priorValue(b));
+      }
+  health_.count("readback_refreshes");
+  window_seeded_ = true;
+  (void)n;
 }
 
 void LocalMapper::setNavLost(bool lost, const std::string& why) {
@@ -237,6 +297,7 @@ bool LocalMapper::integrate(const Pending& p) {
     health_.set("latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
     health_.set("latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
   }
+  if (opt_.readback != Options::Readback::kOff && !window_seeded_ && pipeline_.map().placed()) refreshWindowPrior();
   health_.set("queries", queries_->counters().requests);
   health_.set("query_errors", queries_->counters().errors);
   health_.set("local_map_moves", pipeline_.map().stats().moves);

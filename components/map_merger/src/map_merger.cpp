@@ -233,7 +233,8 @@ struct MapMerger::Impl {
     }
     arbiter = core::LockArbiter(next, static_cast<int64_t>(opt.max_lease_s * 1e9));
     try {
-      if (auto e = io::readFile(epoch_path, 64)) epoch = static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10));
+      if (auto e = io::readFile(epoch_path, 64))
+        epoch = static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10));
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the epoch file: ") + e.what());
     }

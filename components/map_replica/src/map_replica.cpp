@@ -58,7 +58,8 @@ void MapReplica::save() {
   if (opt_.save_file.empty() || !client_->ready() || client_->replica().version() == saved_version_) return;
   try {
     const auto& r = client_->replica();
-    io::atomicWriteFile(opt_.save_file, core::encodeMap(r.tree(), "replica_version=" + std::to_string(r.version()) + "\n"));
+    io::atomicWriteFile(opt_.save_file,
+                        core::encodeMap(r.tree(), "replica_version=" + std::to_string(r.version()) + "\n"));
     saved_version_ = r.version();
   } catch (const std::exception& e) {
     ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("cannot save the replica: ") + e.what());
@@ -67,10 +68,10 @@ void MapReplica::save() {
 
 void MapReplica::deactivate() {
   const auto& r = client_->replica();
-  ctx_.log.info(std::string("replica ") + (r.ready() ? "at version " + std::to_string(r.version()) : "without a snapshot") +
-                ": " + std::to_string(client_->counters().snapshots_loaded) + " snapshots, " +
-                std::to_string(r.stats().applied) + " deltas applied, " + std::to_string(client_->counters().resyncs) +
-                " resyncs");
+  ctx_.log.info(
+      std::string("replica ") + (r.ready() ? "at version " + std::to_string(r.version()) : "without a snapshot") +
+      ": " + std::to_string(client_->counters().snapshots_loaded) + " snapshots, " + std::to_string(r.stats().applied) +
+      " deltas applied, " + std::to_string(client_->counters().resyncs) + " resyncs");
   save();
 }
 

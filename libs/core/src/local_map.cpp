@@ -70,6 +70,7 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   opt_ = options;
   const size_t n = size_t(opt_.dims[0]) * opt_.dims[1] * opt_.dims[2];
   cells_.assign(n, 0);
+  prior_.assign(n, 0);
   observed_.assign(n, 0);
   marks_.assign(opt_.rule == UpdateRule::kClamped ? n : 0, 0);
   touched_.clear();
@@ -107,6 +108,25 @@ Box LocalMap::toWorld(const CellBox& b) const {
   const Vec3 o = origin();
   const double c = opt_.cell_size_m;
   return {o + c * Vec3(b.lo[0], b.lo[1], b.lo[2]), o + c * Vec3(b.hi[0], b.hi[1], b.hi[2])};
+}
+
+size_t LocalMap::setPrior(const Box& world, int32_t value) {
+  if (!placed_ || !world.lo.allFinite() || !world.hi.allFinite()) return 0;
+  const Vec3 o = origin();
+  Idx3 lo, hi;
+  for (int i = 0; i < 3; ++i) {
+    lo[i] = static_cast<int>(std::max(0.0, std::floor((world.lo[i] - o[i]) / opt_.cell_size_m + 1e-9)));
+    hi[i] = static_cast<int>(std::min<double>(opt_.dims[i], std::ceil((world.hi[i] - o[i]) / opt_.cell_size_m - 1e-9)));
+    if (lo[i] >= hi[i]) return 0;
+  }
+  size_t n = 0;
+  for (int x = lo[0]; x < hi[0]; ++x)
+    for (int y = lo[1]; y < hi[1]; ++y)
+      for (int z = lo[2]; z < hi[2]; ++z) {
+        prior_[storageIndex({x, y, z})] = value;
+        ++n;
+      }
+  return n;
 }
 
 std::optional<int32_t> LocalMap::valueAt(const Vec3& p) const {
@@ -197,6 +217,7 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
           }
           cells_[s] = 0;
         }
+        prior_[s] = 0;
         observed_[s] = 0;
         if (clamped) marks_[s] = 0;
         if (seed) {
@@ -210,9 +231,10 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
     }
   }
   origin_idx_[axis] = static_cast<int>(o_new);
+  // a-priori knowledge goes to the prior layer, never into the own evidence
   for (const auto& [st, g] : entering) {
     const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
-    cells_[st] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
+    prior_[st] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
   }
 }
 

@@ -8,11 +8,16 @@ namespace helimap::core {
 
 const char* toString(QueryKind k) {
   switch (k) {
-    case QueryKind::kPoint: return "point";
-    case QueryKind::kBox: return "box";
-    case QueryKind::kRay: return "ray";
-    case QueryKind::kClearance: return "clearance";
-    case QueryKind::kPath: return "path";
+    case QueryKind::kPoint:
+      return "point";
+    case QueryKind::kBox:
+      return "box";
+    case QueryKind::kRay:
+      return "ray";
+    case QueryKind::kClearance:
+      return "clearance";
+    case QueryKind::kPath:
+      return "path";
   }
   return "?";
 }
@@ -26,7 +31,9 @@ QueryAnswer fail(QueryError e, std::string text) {
   return a;
 }
 
-bool finiteIn(const Vec3& v, double lim) { return v.allFinite() && v.cwiseAbs().maxCoeff() <= lim; }
+bool finiteIn(const Vec3& v, double lim) {
+  return v.allFinite() && v.cwiseAbs().maxCoeff() <= lim;
+}
 
 }  // namespace
 
@@ -39,11 +46,13 @@ std::optional<std::string> validate(const QueryRequest& r, const QueryLimits& li
   if (uses2 && !finiteIn(r.point2, lim.max_abs_coord_m))
     return "point2 must be finite and within " + std::to_string(static_cast<long>(lim.max_abs_coord_m)) + " m";
   switch (r.kind) {
-    case QueryKind::kPoint: break;
+    case QueryKind::kPoint:
+      break;
     case QueryKind::kBox: {
       const Vec3 d = r.point2 - r.point;
       if ((d.array() <= 0).any()) return "box: point2 must exceed point on every axis";
-      if (d.prod() > lim.max_box_volume_m3) return "box: larger than " + std::to_string(static_cast<long>(lim.max_box_volume_m3)) + " m^3";
+      if (d.prod() > lim.max_box_volume_m3)
+        return "box: larger than " + std::to_string(static_cast<long>(lim.max_box_volume_m3)) + " m^3";
       break;
     }
     case QueryKind::kRay:
@@ -51,13 +60,15 @@ std::optional<std::string> validate(const QueryRequest& r, const QueryLimits& li
       [[fallthrough]];
     case QueryKind::kClearance:
       if (!std::isfinite(r.range_m) || r.range_m <= 0 || r.range_m > lim.max_range_m)
-        return std::string(toString(r.kind)) + ": range_m must be in (0, " + std::to_string(static_cast<long>(lim.max_range_m)) + "]";
+        return std::string(toString(r.kind)) + ": range_m must be in (0, " +
+               std::to_string(static_cast<long>(lim.max_range_m)) + "]";
       break;
     case QueryKind::kPath:
       if (!std::isfinite(r.clearance_m) || r.clearance_m < 0 || r.clearance_m > lim.max_clearance_m)
         return "path: clearance_m must be in [0, " + std::to_string(static_cast<long>(lim.max_clearance_m)) + "]";
       if ((r.point2 - r.point).norm() > lim.max_path_span_m)
-        return "path: start and goal farther apart than " + std::to_string(static_cast<long>(lim.max_path_span_m)) + " m";
+        return "path: start and goal farther apart than " + std::to_string(static_cast<long>(lim.max_path_span_m)) +
+               " m";
       break;
   }
   return std::nullopt;
@@ -151,7 +162,7 @@ QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits
       Idx3 g;
       a.found = index(r.point, g);
       if (a.found) {
-        a.value = map.at(g);
+        a.value = map.fused(g);
         a.cell = map.cellBox(g);
       }
       break;
@@ -165,7 +176,7 @@ QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits
       for (int x = lo[0]; x < hi[0]; ++x)
         for (int y = lo[1]; y < hi[1]; ++y)
           for (int z = lo[2]; z < hi[2]; ++z) {
-            const int32_t v = map.at({x, y, z});
+            const int32_t v = map.fused({x, y, z});
             if (v > 0) {
               ++a.occupied;
               a.occupied_volume_m3 += cs * cs * cs;
@@ -214,7 +225,7 @@ QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits
       double entry = t;
       for (;;) {
         if (entry > r.range_m) break;
-        const int32_t v = map.at(g);
+        const int32_t v = map.fused(g);
         if (v > 0) {
           a.found = true;
           a.value = v;
@@ -241,7 +252,7 @@ QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits
       for (int x = std::max(0, c[0] - rc); x < std::min(dims[0], c[0] + rc + 1); ++x)
         for (int y = std::max(0, c[1] - rc); y < std::min(dims[1], c[1] + rc + 1); ++y)
           for (int z = std::max(0, c[2] - rc); z < std::min(dims[2], c[2] + rc + 1); ++z) {
-            if (map.at({x, y, z}) <= 0) continue;
+            if (map.fused({x, y, z}) <= 0) continue;
             const Box b = map.cellBox({x, y, z});
             const Vec3 n = r.point.cwiseMax(b.lo).cwiseMin(b.hi);  // nearest point of the cell
             best = std::min(best, (n - r.point).norm());
@@ -251,7 +262,8 @@ QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits
       break;
     }
     case QueryKind::kPath:
-      return fail(QueryError::kUnsupported, "path queries are answered on the shared map (map 0), not on a local window");
+      return fail(QueryError::kUnsupported,
+                  "path queries are answered on the shared map (map 0), not on a local window");
   }
   return a;
 }

@@ -5,7 +5,9 @@
 namespace helimap::core {
 
 namespace {
-uint32_t epochOf(uint64_t v) { return static_cast<uint32_t>(v >> 32); }
+uint32_t epochOf(uint64_t v) {
+  return static_cast<uint32_t>(v >> 32);
+}
 }  // namespace
 
 void MapReplica::invalidate() {
@@ -63,7 +65,8 @@ ReplicaResult MapReplica::loadSnapshot(KdTree tree, uint64_t version) {
 std::vector<std::span<const uint8_t>> chunkBytes(std::span<const uint8_t> bytes, size_t max_bytes) {
   std::vector<std::span<const uint8_t>> out;
   if (max_bytes == 0) max_bytes = 1;
-  for (size_t at = 0; at < bytes.size(); at += max_bytes) out.push_back(bytes.subspan(at, std::min(max_bytes, bytes.size() - at)));
+  for (size_t at = 0; at < bytes.size(); at += max_bytes)
+    out.push_back(bytes.subspan(at, std::min(max_bytes, bytes.size() - at)));
   if (out.empty()) out.push_back(bytes);
   return out;
 }

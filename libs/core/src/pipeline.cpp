@@ -28,10 +28,13 @@ bool LocalPipeline::posesCover(int64_t t_ns) const {
 
 void LocalPipeline::follow(const Vec3& p, const BoxSink& evicted) {
   boxes_.clear();
-  map_.follow(p, [&](const Box& b, int32_t v, bool changed) {
-    if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
-    boxes_.push_back({b, v});
-  });
+  map_.follow(
+      p,
+      [&](const Box& b, int32_t v, bool changed) {
+        if (opt_.snapshot_changed_only && !changed) return;  // the global map has it already
+        boxes_.push_back({b, v});
+      },
+      seed_);
   if (opt_.hand_on_evicted && evicted && !boxes_.empty()) evicted(boxes_);
 }
 

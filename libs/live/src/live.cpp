@@ -115,7 +115,8 @@ CallResult QueryClient::call(uint32_t map_id, const core::QueryRequest& r, std::
       q.free = a.free;
       q.unknown = a.unknown;
       q.occupied_volume_m3 = a.occupied_volume_m3;
-      for (const auto& w : dds::view<helimap_msg_PathPoint>(a.path)) q.path.emplace_back(w.ned_m[0], w.ned_m[1], w.ned_m[2]);
+      for (const auto& w : dds::view<helimap_msg_PathPoint>(a.path))
+        q.path.emplace_back(w.ned_m[0], w.ned_m[1], w.ned_m[2]);
       out.map_version = a.map_version;
     });
     if (got) break;
@@ -134,8 +135,8 @@ CallResult QueryClient::call(uint32_t map_id, const core::QueryRequest& r, std::
   if (!got) {
     out.timed_out = true;
     out.answer.error = core::QueryError::kNotReady;
-    out.answer.error_text = "no answer from map " + std::to_string(map_id) + " within " + std::to_string(timeout.count()) +
-                            " ms (is its server running?)";
+    out.answer.error_text = "no answer from map " + std::to_string(map_id) + " within " +
+                            std::to_string(timeout.count()) + " ms (is its server running?)";
   }
   return out;
 }
@@ -277,7 +278,10 @@ void ReplicaClient::onDelta() {
     leaves.clear();
     for (const auto& b : dds::view<helimap_msg_MapBox>(d.leaves)) leaves.push_back({coreBox(b), b.value});
     const auto r = replica_.apply(d.base_version, d.version, leaves);
-    if (r == core::ReplicaResult::kApplied) changed = true;
+    if (r == core::ReplicaResult::kApplied) {
+      changed = true;
+      if (on_applied_) on_applied_(leaves);
+    }
     if (r == core::ReplicaResult::kGap) {
       // missed samples or a new epoch: start over from a snapshot, keeping what follows
       ++counters_.resyncs;
@@ -317,6 +321,7 @@ void ReplicaClient::onChunk() {
       ++counters_.bad_snapshots;
     }
   });
+  if (loaded && on_snapshot_) on_snapshot_();
   if (loaded && on_change_) on_change_();
 }
 

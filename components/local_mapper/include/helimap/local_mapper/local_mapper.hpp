@@ -12,6 +12,7 @@
 #include "helimap/runtime/component.hpp"
 
 #include <deque>
+#include <optional>
 
 namespace helimap::local_mapper {
 
@@ -31,6 +32,10 @@ struct Options {
   std::string frames_dir;  // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl
                            // report draws them)
   double frame_period_s = 2.0;
+  // Read-back: what the window knows before its own laser sees it (its prior
+  // layer; never exported, never in the deltas).
+  enum class Readback { kOff, kShared, kPrior, kBoth } readback = Readback::kOff;
+  std::string prior_file;  // a saved map (.hmap) loaded at start as the prior (readback prior / both)
 };
 
 void describe(config::Schema& s, Options& o);
@@ -75,6 +80,11 @@ class LocalMapper : public runtime::Component {
   std::unique_ptr<dds::Subscription<helimap_msg_NavState>> nav_reader_;
   std::unique_ptr<dds::Publication<helimap_msg_LocalMapSnapshot>> snap_writer_;
   std::unique_ptr<live::QueryServer> queries_;
+  std::unique_ptr<live::ReplicaClient> replica_;
+  std::optional<core::KdTree> prior_map_;
+  bool window_seeded_ = false;
+  int32_t priorValue(const core::Box& b) const;
+  void refreshWindowPrior();
 };
 
 // The component's description for a process main or helimap-container: its

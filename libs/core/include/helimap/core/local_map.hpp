@@ -117,6 +117,10 @@ class LocalMap {
   // Called for each non-zero cell leaving the grid (world box, value, whether
   // it changed since clearChanged()) before it is cleared, and for each cell
   // entering it (world box) to give its a-priori value (return 0 for none).
+  // A-priori values go to the prior layer (prior(), fused()), never into the
+  // cell's own evidence (at()): what the map hands on and exports is only what
+  // its own sensor observed, so shared knowledge read back is never counted
+  // twice.
   using EvictFn = std::function<void(const Box&, int32_t, bool changed)>;
   using SeedFn = std::function<int32_t(const Box&)>;
 
@@ -147,8 +151,19 @@ class LocalMap {
   [[nodiscard]] Idx3 originIndex() const { return origin_idx_; }
   // Sensor offset in the grid (the thesis' x_offset, y_offset, z_offset), m.
   [[nodiscard]] Vec3 sensorOffset() const { return offset_; }
-  // Value at grid index (0 <= idx < dims).
+  // Own evidence at grid index (0 <= idx < dims).
   [[nodiscard]] int32_t at(const Idx3& grid_idx) const { return cells_[storageIndex(grid_idx)]; }
+  // The a-priori value (read back from the shared map or a prior map file).
+  [[nodiscard]] int32_t prior(const Idx3& grid_idx) const { return prior_[storageIndex(grid_idx)]; }
+  // What the vehicle knows: its own evidence where its sensor observed the
+  // cell since it entered the window, else the prior.
+  [[nodiscard]] int32_t fused(const Idx3& grid_idx) const {
+    const size_t s = storageIndex(grid_idx);
+    return (observed_[s] & 1) ? cells_[s] : prior_[s];
+  }
+  // Sets the prior of every cell of the window inside `world` (a changed leaf
+  // of the shared map). Returns the cells set.
+  size_t setPrior(const Box& world, int32_t value);
   int32_t& ref(const Idx3& grid_idx) { return cells_[storageIndex(grid_idx)]; }
   // Value at a world point; nullopt outside the grid.
   [[nodiscard]] std::optional<int32_t> valueAt(const Vec3& p) const;
@@ -190,6 +205,7 @@ class LocalMap {
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;
+  std::vector<int32_t> prior_;          // a-priori layer, same layout
   std::vector<uint32_t> marks_;         // clamped rule: per-batch mark (2*epoch [+1 hit])
   std::vector<uint8_t> observed_;       // bit 0: observed since entering the grid; bit 1: changed since clearChanged()
   std::vector<uint32_t> touched_;       // storage indices touched in this batch

@@ -15,7 +15,14 @@
 namespace helimap::core {
 
 enum class QueryKind : uint8_t { kPoint = 0, kBox = 1, kRay = 2, kClearance = 3, kPath = 4 };
-enum class QueryError : int32_t { kOk = 0, kBadRequest = 1, kUnknownMap = 2, kUnsupported = 3, kNotReady = 4, kTooBig = 5 };
+enum class QueryError : int32_t {
+  kOk = 0,
+  kBadRequest = 1,
+  kUnknownMap = 2,
+  kUnsupported = 3,
+  kNotReady = 4,
+  kTooBig = 5
+};
 const char* toString(QueryKind k);
 
 struct QueryRequest {
@@ -41,11 +48,11 @@ struct QueryAnswer {
 
 // What one request may cost at most.
 struct QueryLimits {
-  double max_abs_coord_m = 1e5;     // every coordinate
-  double max_range_m = 1000;        // ray range, clearance radius
-  double max_box_volume_m3 = 1e6;   // box statistics
-  double max_clearance_m = 50;      // path margin
-  double max_path_span_m = 2000;    // start to goal
+  double max_abs_coord_m = 1e5;    // every coordinate
+  double max_range_m = 1000;       // ray range, clearance radius
+  double max_box_volume_m3 = 1e6;  // box statistics
+  double max_clearance_m = 50;     // path margin
+  double max_path_span_m = 2000;   // start to goal
   size_t max_path_cells = 4'000'000;
 };
 
@@ -54,8 +61,9 @@ std::optional<std::string> validate(const QueryRequest& r, const QueryLimits& li
 
 // Answers on a kd-tree (value > 0 occupied, < 0 free, 0 unknown).
 QueryAnswer answer(const KdTree& map, const QueryRequest& r, const QueryLimits& lim = {});
-// Answers on a local window: point, box, ray, clearance (a path is
-// kUnsupported: plan on the shared map).
+// Answers on a local window's fused view (own evidence where its sensor
+// observed, else the prior read back from the shared map): point, box, ray,
+// clearance (a path is kUnsupported: plan on the shared map).
 QueryAnswer answer(const LocalMap& map, const QueryRequest& r, const QueryLimits& lim = {});
 
 }  // namespace helimap::core

@@ -120,6 +120,12 @@ class LocalPipeline {
   // the last update) go to `window`.
   void finish(const BoxSink& window);
 
+  // A-priori values for cells entering the window (the shared map read back,
+  // a prior map file); they go to the window's prior layer only.
+  void setSeed(LocalMap::SeedFn seed) { seed_ = std::move(seed); }
+  // Refreshes the prior of the window's cells inside `world`.
+  size_t setPrior(const Box& world, int32_t value) { return map_.setPrior(world, value); }
+
   [[nodiscard]] const LocalMap& map() const { return map_; }
   [[nodiscard]] const PoseBuffer& poses() const { return poses_; }
   [[nodiscard]] const LocalStageOptions& options() const { return opt_; }
@@ -132,6 +138,7 @@ class LocalPipeline {
   LocalStageOptions opt_;
   LocalMap map_;
   PoseBuffer poses_;
+  LocalMap::SeedFn seed_;
   uint64_t updates_ = 0;
   std::vector<SensorSample> samples_;
   std::vector<SampleResult> results_;

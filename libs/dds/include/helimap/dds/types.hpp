@@ -98,7 +98,9 @@ inline Qos sharedDelta() {
 }
 // Snapshot and query requests and replies: reliable keep-all, volatile,
 // max_blocking 2 s (a reply is never dropped for a slow reader).
-inline Qos service() { return Qos::reliableAll(std::chrono::milliseconds(2000)); }
+inline Qos service() {
+  return Qos::reliableAll(std::chrono::milliseconds(2000));
+}
 }  // namespace profiles
 
 }  // namespace helimap::dds

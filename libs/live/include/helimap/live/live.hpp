@@ -118,6 +118,10 @@ class ReplicaClient {
   [[nodiscard]] const ReplicaCounters& counters() const { return counters_; }
   // Called after each change of the replica (snapshot loaded or delta applied).
   void onChange(std::function<void()> f) { on_change_ = std::move(f); }
+  // Called with the leaves of each delta applied (not for snapshots).
+  void onApplied(std::function<void(std::span<const core::DeltaLeaf>)> f) { on_applied_ = std::move(f); }
+  // Called after a snapshot was loaded.
+  void onSnapshot(std::function<void()> f) { on_snapshot_ = std::move(f); }
 
  private:
   void requestSnapshot();
@@ -133,7 +137,8 @@ class ReplicaClient {
   uint64_t client_id_, request_id_ = 0;
   std::chrono::steady_clock::time_point requested_at_{};
   bool waiting_ = false;
-  std::function<void()> on_change_;
+  std::function<void()> on_change_, on_snapshot_;
+  std::function<void(std::span<const core::DeltaLeaf>)> on_applied_;
 };
 
 // Conversions between the wire and the core (exposed for tests and tools).

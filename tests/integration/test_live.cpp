@@ -1,0 +1,181 @@
+// The live map over DDS: replicas of the shared map that join before, during
+// and after a mission and one that is paused all equal the merger's map cell
+// for cell; map queries on the shared map and a local window, bad requests
+// answered with an error.
+#include "helpers.hpp"
+
+#include "helimap/core/map_codec.hpp"
+#include "helimap/io/files.hpp"
+#include "helimap/io/map_files.hpp"
+#include "helimap/live/live.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <iostream>
+#include <random>
+#include <regex>
+
+using namespace helimap;
+using namespace std::chrono_literals;
+using testing::Child;
+namespace fs = std::filesystem;
+
+namespace {
+
+core::KdTree loadTree(const std::string& path) {
+  const auto b = io::readFile(path);
+  REQUIRE(b);
+  return core::decodeMap(*b).tree;
+}
+
+std::vector<std::string> vehicle(const std::string& exe, const std::vector<std::string>& extra) {
+  std::vector<std::string> a{testing::binDir() + "/" + exe, "--vehicle-id", "1"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+double percentile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
+}
+
+}  // namespace
+
+TEST_CASE("live map: replicas joining before, during and after a mission, and a paused one, equal the shared map, and queries answer live", "[integration][live][slow]") {
+  const std::string out = "/tmp/helimap_it_live_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  fs::create_directories(out);
+  const std::string bin = testing::binDir();
+  auto replica = [&](const std::string& name) {
+    return std::make_unique<Child>(std::vector<std::string>{bin + "/helimap-map-replica", "--set", "save_file=" + out + "/" + name + ".hmap"});
+  };
+  Child merger({bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + out + "/state", "--set",
+                "publish_period_s=0.5"});
+  auto before = replica("before");
+  auto paused = replica("paused");
+  Child gm(vehicle("helimap-global-mapper", {"--config", "config/global_mapper.yaml", "--set", "state_dir=" + out + "/state",
+                                             "--set", "delta_period_s=0.3", "--set", "lease_s=1.0"}));
+  Child lm(vehicle("helimap-local-mapper", {"--config", "config/local_mapper.yaml"}));
+  Child nav(vehicle("helimap-nav-source", {"--config", "config/nav_source.yaml", "--set", "flight_plan=tests/data/flight1.yaml",
+                                          "--set", "start_delay_s=1.0"}));
+  Child drv(vehicle("helimap-scanner-driver", {"--config", "config/scanner_driver.yaml", "--set",
+                                              "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"}));
+
+  dds::Participant p(testing::testDomain());
+  live::QueryClient client(p);
+  REQUIRE(client.waitForServer(15s));
+  std::this_thread::sleep_for(5s);  // flying
+  auto during = replica("during");
+  paused->signal(SIGSTOP);  // misses the deltas of the rest of the flight (the topic keeps 4)
+
+  // queries while the mission flies: the local window (map 1) and the shared map (map 0)
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<double> local_ms, shared_ms;
+  for (int i = 0; i < 200; ++i) {
+    core::QueryRequest q;
+    q.kind = i % 2 ? core::QueryKind::kRay : core::QueryKind::kPoint;
+    q.point = core::Vec3(50 + 5 * u(rng), -40 + 5 * u(rng), -8);
+    q.point2 = core::Vec3(u(rng), u(rng), 0.1 * u(rng)) + core::Vec3(0, 0, 1e-3);
+    q.range_m = 15;
+    const auto a = client.call(1, q, 2000ms);
+    REQUIRE_FALSE(a.timed_out);
+    CHECK(a.answer.error == core::QueryError::kOk);
+    local_ms.push_back(std::chrono::duration<double, std::milli>(a.latency).count());
+    const auto b = client.call(0, q, 2000ms);
+    REQUIRE_FALSE(b.timed_out);
+    CHECK(b.answer.error == core::QueryError::kOk);
+    shared_ms.push_back(std::chrono::duration<double, std::milli>(b.latency).count());
+  }
+  std::cout << "query latency during the mission (point and ray, 200 each): local window p50 " << percentile(local_ms, 0.5)
+            << " ms p99 " << percentile(local_ms, 0.99) << " ms; shared map p50 " << percentile(shared_ms, 0.5) << " ms p99 "
+            << percentile(shared_ms, 0.99) << " ms" << std::endl;
+
+  // bad requests: an error reply naming the problem, and the servers keep answering
+  auto expectError = [&](uint32_t map, core::QueryRequest q, core::QueryError want, const char* text) {
+    const auto a = client.call(map, q, 2000ms);
+    INFO("map " << map << " kind " << static_cast<int>(q.kind) << ": " << a.answer.error_text);
+    REQUIRE_FALSE(a.timed_out);
+    CHECK(a.answer.error == want);
+    CHECK_THAT(a.answer.error_text, Catch::Contains(text));
+  };
+  for (uint32_t map : {0u, 1u}) {
+    core::QueryRequest nan;
+    nan.point = core::Vec3(std::nan(""), 0, 0);
+    expectError(map, nan, core::QueryError::kBadRequest, "finite");
+    core::QueryRequest huge;
+    huge.kind = core::QueryKind::kBox;
+    huge.point = core::Vec3(-5e4, -5e4, -100);
+    huge.point2 = core::Vec3(5e4, 5e4, 100);
+    expectError(map, huge, core::QueryError::kBadRequest, "larger than");
+    core::QueryRequest zero;
+    zero.kind = core::QueryKind::kRay;
+    zero.range_m = 10;
+    expectError(map, zero, core::QueryError::kBadRequest, "direction");
+    core::QueryRequest kind;
+    kind.kind = static_cast<core::QueryKind>(9);
+    expectError(map, kind, core::QueryError::kBadRequest, "unknown query kind");
+    core::QueryRequest far;
+    far.point = core::Vec3(1e30, 0, 0);
+    expectError(map, far, core::QueryError::kBadRequest, "within");
+  }
+  core::QueryRequest path;
+  path.kind = core::QueryKind::kPath;
+  path.point = core::Vec3(60, -60, -9);
+  path.point2 = core::Vec3(56, -25, -9);
+  path.clearance_m = 1;
+  path.unknown_is_free = true;
+  expectError(1, path, core::QueryError::kUnsupported, "shared map");
+  const auto planned = client.call(0, path, 5000ms);
+  REQUIRE_FALSE(planned.timed_out);
+  CHECK(planned.answer.error == core::QueryError::kOk);
+  CHECK(planned.answer.found);
+  CHECK(planned.answer.path.size() >= 2);
+  const auto unknown = client.call(77, core::QueryRequest{}, 300ms);
+  CHECK(unknown.timed_out);
+  CHECK_THAT(unknown.answer.error_text, Catch::Contains("no answer from map 77"));
+
+  REQUIRE(nav.wait(120s) == 0);  // the flight is over
+  paused->signal(SIGCONT);          // ~15 s of deltas later: far more than the topic keeps
+  REQUIRE(drv.wait(20s) == 0);
+  lm.signal(SIGTERM);
+  REQUIRE(lm.wait(20s) == 0);
+  gm.signal(SIGTERM);  // its final delta is acknowledged before it exits
+  REQUIRE(gm.wait(20s) == 0);
+  auto after = replica("after");
+  std::this_thread::sleep_for(4s);  // the last shared deltas (every 0.5 s), and the late joiner's snapshot
+
+  // the live answers equal the map the merger holds
+  std::vector<std::pair<core::Vec3, core::QueryAnswer>> answers;
+  for (int i = 0; i < 100; ++i) {
+    core::QueryRequest q;
+    q.point = core::Vec3(50 + 25 * u(rng), -40 + 25 * u(rng), -9 + 3 * u(rng));
+    answers.emplace_back(q.point, client.call(0, q, 2000ms).answer);
+  }
+  for (auto* r : {before.get(), during.get(), paused.get(), after.get()}) r->signal(SIGTERM);
+  for (auto* r : {before.get(), during.get(), paused.get(), after.get()}) REQUIRE(r->wait(20s) == 0);
+  merger.signal(SIGTERM);
+  REQUIRE(merger.wait(20s) == 0);
+  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
+  INFO(merger.output().substr(merger.output().size() > 3000 ? merger.output().size() - 3000 : 0));
+  size_t occupied = 0;
+  shared.forEachLeaf([&](const core::Leaf& l) { occupied += l.value > 0; });
+  CHECK(occupied > 50);
+  for (const char* name : {"before", "during", "paused", "after"}) {
+    INFO("replica " << name);
+    const core::KdTree t = loadTree(out + "/" + name + ".hmap");
+    CHECK(t.sameFunction(shared));
+  }
+  const std::regex resyncs("([0-9]+) resyncs");
+  std::smatch m;
+  const std::string plog = paused->output();
+  INFO(plog);
+  REQUIRE(std::regex_search(plog, m, resyncs));
+  CHECK(std::stoi(m[1]) >= 1);  // it saw the gap and resynchronised by itself
+  for (const auto& [pt, a] : answers) {
+    const auto l = shared.leafAt(pt);
+    CHECK(a.found == l.has_value());
+    if (l) CHECK(a.value == l->value);
+  }
+}
