@@ -35,3 +35,5 @@ helimap_app(helimap-mapctl SOURCES mapctl_main.cpp mapctl_report.cpp
 helimap_app(helimap-container SOURCES container_main.cpp
             LINKS helimap_scanner_driver helimap_nav_source helimap_local_mapper helimap_global_mapper helimap_map_merger
                   helimap_map_replica)
+# The user guide's example of a planner asking the live map (run by tests/integration/test_live.cpp).
+helimap_app(helimap-example-live-query SOURCES ${PROJECT_SOURCE_DIR}/examples/live_query.cpp LINKS helimap_live)

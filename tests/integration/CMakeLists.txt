@@ -28,6 +28,7 @@ target_compile_options(helimap_integration_tests PRIVATE ${HELIMAP_WARNINGS})
 target_compile_definitions(helimap_integration_tests PRIVATE
   HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(helimap_integration_tests helimap-test-probe helimap-launch helimap-scanner-driver
-  helimap-nav-source helimap-local-mapper helimap-global-mapper helimap-map-merger helimap-container helimap-mapctl helimap-test-evolution-probe helimap-map-replica)
+  helimap-nav-source helimap-local-mapper helimap-global-mapper helimap-map-merger helimap-container helimap-mapctl helimap-test-evolution-probe helimap-map-replica
+  helimap-example-live-query)
 catch_discover_tests(helimap_integration_tests TEST_PREFIX "integration: "
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests PROPERTIES LABELS integration TIMEOUT 400 SKIP_RETURN_CODE 77)

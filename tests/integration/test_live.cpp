@@ -42,25 +42,31 @@ double percentile(std::vector<double> v, double q) {
 
 }  // namespace
 
-TEST_CASE("live map: replicas joining before, during and after a mission, and a paused one, equal the shared map, and queries answer live", "[integration][live][slow]") {
+TEST_CASE(
+    "live map: replicas joining before, during and after a mission, and a paused one, equal the shared map, and "
+    "queries answer live",
+    "[integration][live][slow]") {
   const std::string out = "/tmp/helimap_it_live_" + std::to_string(::getpid());
   fs::remove_all(out);
   fs::create_directories(out);
   const std::string bin = testing::binDir();
   auto replica = [&](const std::string& name) {
-    return std::make_unique<Child>(std::vector<std::string>{bin + "/helimap-map-replica", "--set", "save_file=" + out + "/" + name + ".hmap"});
+    return std::make_unique<Child>(
+        std::vector<std::string>{bin + "/helimap-map-replica", "--set", "save_file=" + out + "/" + name + ".hmap"});
   };
-  Child merger({bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + out + "/state", "--set",
-                "publish_period_s=0.5"});
+  Child merger({bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
+                "state_dir=" + out + "/state", "--set", "publish_period_s=0.5"});
   auto before = replica("before");
   auto paused = replica("paused");
-  Child gm(vehicle("helimap-global-mapper", {"--config", "config/global_mapper.yaml", "--set", "state_dir=" + out + "/state",
-                                             "--set", "delta_period_s=0.3", "--set", "lease_s=1.0"}));
+  Child gm(
+      vehicle("helimap-global-mapper", {"--config", "config/global_mapper.yaml", "--set", "state_dir=" + out + "/state",
+                                        "--set", "delta_period_s=0.3", "--set", "lease_s=1.0"}));
   Child lm(vehicle("helimap-local-mapper", {"--config", "config/local_mapper.yaml"}));
-  Child nav(vehicle("helimap-nav-source", {"--config", "config/nav_source.yaml", "--set", "flight_plan=tests/data/flight1.yaml",
-                                          "--set", "start_delay_s=1.0"}));
-  Child drv(vehicle("helimap-scanner-driver", {"--config", "config/scanner_driver.yaml", "--set",
-                                              "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"}));
+  Child nav(vehicle("helimap-nav-source", {"--config", "config/nav_source.yaml", "--set",
+                                           "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"}));
+  Child drv(
+      vehicle("helimap-scanner-driver", {"--config", "config/scanner_driver.yaml", "--set",
+                                         "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"}));
 
   dds::Participant p(testing::testDomain());
   live::QueryClient client(p);
@@ -88,9 +94,9 @@ TEST_CASE("live map: replicas joining before, during and after a mission, and a 
     CHECK(b.answer.error == core::QueryError::kOk);
     shared_ms.push_back(std::chrono::duration<double, std::milli>(b.latency).count());
   }
-  std::cout << "query latency during the mission (point and ray, 200 each): local window p50 " << percentile(local_ms, 0.5)
-            << " ms p99 " << percentile(local_ms, 0.99) << " ms; shared map p50 " << percentile(shared_ms, 0.5) << " ms p99 "
-            << percentile(shared_ms, 0.99) << " ms" << std::endl;
+  std::cout << "query latency during the mission (point and ray, 200 each): local window p50 "
+            << percentile(local_ms, 0.5) << " ms p99 " << percentile(local_ms, 0.99) << " ms; shared map p50 "
+            << percentile(shared_ms, 0.5) << " ms p99 " << percentile(shared_ms, 0.99) << " ms" << std::endl;
 
   // bad requests: an error reply naming the problem, and the servers keep answering
   auto expectError = [&](uint32_t map, core::QueryRequest q, core::QueryError want, const char* text) {
@@ -132,12 +138,17 @@ TEST_CASE("live map: replicas joining before, during and after a mission, and a 
   CHECK(planned.answer.error == core::QueryError::kOk);
   CHECK(planned.answer.found);
   CHECK(planned.answer.path.size() >= 2);
+  // the user guide's example, built by the project, asks the same live map
+  Child example({testing::binDir() + "/helimap-example-live-query", "52", "-20", "-9", "-1", "0", "0"});
+  REQUIRE(example.wait(15s) == 0);
+  CHECK_THAT(example.output(),
+             Catch::Matches("(obstacle [0-9.]+ m ahead|clear for 30 m) \\(map version [0-9]+\\)\\s*"));
   const auto unknown = client.call(77, core::QueryRequest{}, 300ms);
   CHECK(unknown.timed_out);
   CHECK_THAT(unknown.answer.error_text, Catch::Contains("no answer from map 77"));
 
   REQUIRE(nav.wait(120s) == 0);  // the flight is over
-  paused->signal(SIGCONT);          // ~15 s of deltas later: far more than the topic keeps
+  paused->signal(SIGCONT);       // ~15 s of deltas later: far more than the topic keeps
   REQUIRE(drv.wait(20s) == 0);
   lm.signal(SIGTERM);
   REQUIRE(lm.wait(20s) == 0);

@@ -25,23 +25,29 @@ std::vector<std::string> proc(const std::string& exe, int v, std::vector<std::st
 }
 }  // namespace
 
-TEST_CASE("read-back: another vehicle's wall appears in a vehicle's window before its own laser sees it, never in its own map", "[integration][live][readback][slow]") {
+TEST_CASE(
+    "read-back: another vehicle's wall appears in a vehicle's window before its own laser sees it, never in its own "
+    "map",
+    "[integration][live][readback][slow]") {
   const std::string out = "/tmp/helimap_it_rb_" + std::to_string(::getpid());
   fs::remove_all(out);
   const std::string state = "state_dir=" + out + "/state";
-  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", state, "--set",
-                "publish_period_s=0.5"});
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", state,
+                "--set", "publish_period_s=0.5"});
   std::vector<std::unique_ptr<Child>> ps;
   auto add = [&](std::vector<std::string> a) { ps.push_back(std::make_unique<Child>(std::move(a))); };
   // vehicle 1 faces office_a's north face; 2 (read-back on) and 3 (off) hover at the same place facing away
   for (int v : {1, 2, 3}) {
     const std::string plan = v == 1 ? "tests/data/hover.yaml" : "tests/data/hover_north.yaml";
-    add(proc("helimap-local-mapper", v, {"--config", "config/local_mapper.yaml", "--set",
-                                         std::string("readback=") + (v == 2 ? "shared" : "off")}));
+    add(proc(
+        "helimap-local-mapper", v,
+        {"--config", "config/local_mapper.yaml", "--set", std::string("readback=") + (v == 2 ? "shared" : "off")}));
     if (v != 3)
-      add(proc("helimap-global-mapper", v, {"--config", "config/global_mapper.yaml", "--set", state, "--set", "delta_period_s=0.3"}));
+      add(proc("helimap-global-mapper", v,
+               {"--config", "config/global_mapper.yaml", "--set", state, "--set", "delta_period_s=0.3"}));
     add(proc("helimap-nav-source", v, {"--config", "config/nav_source.yaml", "--set", "flight_plan=" + plan}));
-    add(proc("helimap-scanner-driver", v, {"--config", "config/scanner_driver.yaml", "--set", "sim.flight_plan=" + plan}));
+    add(proc("helimap-scanner-driver", v,
+             {"--config", "config/scanner_driver.yaml", "--set", "sim.flight_plan=" + plan}));
   }
   dds::Participant p(testing::testDomain());
   live::QueryClient client(p);
@@ -49,24 +55,28 @@ TEST_CASE("read-back: another vehicle's wall appears in a vehicle's window befor
   // the wall as the shared map has it: a ray south from the hover point
   core::QueryRequest ray;
   ray.kind = core::QueryKind::kRay;
-  ray.point = core::Vec3(52, -20, -9.5);
+  ray.point = core::Vec3(52, -20.25, -9.25);  // a cell centre: no ray along a cell boundary
   ray.point2 = core::Vec3(-1, 0, 0);
   ray.range_m = 15;
   live::CallResult shared;
-  REQUIRE(dds::waitFor([&] {
-    shared = client.call(0, ray, 1000ms);
-    return shared.answer.error == core::QueryError::kOk && shared.answer.found;
-  }, 40s));
+  REQUIRE(dds::waitFor(
+      [&] {
+        shared = client.call(0, ray, 1000ms);
+        return shared.answer.error == core::QueryError::kOk && shared.answer.found;
+      },
+      40s));
   const core::Vec3 wall = shared.answer.cell.center();
   INFO("wall cell " << wall.transpose() << " at " << shared.answer.distance_m << " m");
   // vehicle 2's window knows it (read back), vehicle 3's does not
   core::QueryRequest at;
   at.point = wall;
   live::CallResult v2, v3;
-  REQUIRE(dds::waitFor([&] {
-    v2 = client.call(2, at, 1000ms);
-    return v2.answer.error == core::QueryError::kOk && v2.answer.found && v2.answer.value > 0;
-  }, 10s));
+  REQUIRE(dds::waitFor(
+      [&] {
+        v2 = client.call(2, at, 1000ms);
+        return v2.answer.error == core::QueryError::kOk && v2.answer.found && v2.answer.value > 0;
+      },
+      10s));
   v3 = client.call(3, at, 1000ms);
   REQUIRE(v3.answer.error == core::QueryError::kOk);
   CHECK(v3.answer.value == 0);  // unknown without read-back: its own laser never looked there
