@@ -81,3 +81,28 @@ TEST_CASE("the simulated rangefinder sweeps ±80° along a triangle at 2 sweeps/
   const auto s = sim.sample(125, body);  // straight ahead, nothing there
   CHECK(s.no_return);
 }
+
+TEST_CASE("a route spliced into a flight: the same past, no jump, the waypoints flown (also lower than the start), then it ends", "[unit][sim]") {
+  FlightPlan p;
+  p.start = Vec3(30, -75, -1);
+  FlightStep t;
+  t.kind = FlightStep::Kind::kTakeoff;
+  t.target = Vec3(0, 0, -10);
+  t.speed_mps = 2;
+  p.steps.push_back(t);
+  FlightStep h;
+  h.kind = FlightStep::Kind::kHover;
+  h.duration_s = 150;
+  p.steps.push_back(h);
+  const auto tr = simulateFlight(p, 100);
+  const int64_t at = 20'000'000'000;
+  const std::vector<Vec3> route{Vec3(45, -50, -9), Vec3(30, 22, -9)};  // 1 m lower than it hovers
+  const auto s = spliceRoute(tr, at, route, 4, p, 100, 3);
+  REQUIRE(s.size() > 100);
+  for (size_t i = 0; i < s.size() && s[i].stamp_ns <= at; ++i) CHECK(s[i].pose.position == tr[i].pose.position);
+  double worst = 0;
+  for (size_t i = 1; i < s.size(); ++i) worst = std::max(worst, (s[i].pose.position - s[i - 1].pose.position).norm());
+  CHECK(worst < 0.1);  // 100 Hz at ~4 m/s: no jump anywhere
+  CHECK((s.back().pose.position - route.back()).norm() < 0.5);
+  CHECK(s.back().stamp_ns < at + 60'000'000'000LL);  // flown and hovered 3 s, then over (not an hour of hover)
+}

@@ -22,6 +22,14 @@ void MapReplica::configure(dds::Executor& exec) {
   ro.map_id = opt_.map_id;
   ro.snapshot_timeout = std::chrono::milliseconds(static_cast<int64_t>(opt_.snapshot_timeout_s * 1000));
   client_ = std::make_unique<live::ReplicaClient>(ctx_.participant, exec, ro);
+  client_->onSnapshot([this] {
+    const auto& c = client_->counters();
+    char b[200];
+    std::snprintf(b, sizeof b, "snapshot loaded: %llu bytes, version %llu, %.1f ms from the request", 
+                  static_cast<unsigned long long>(c.last_snapshot_bytes),
+                  static_cast<unsigned long long>(client_->replica().version()), c.last_snapshot_ms);
+    ctx_.log.info(b);
+  });
   client_->onChange([this] {
     const auto& r = client_->replica();
     health_.set("version", r.version());

@@ -1,5 +1,7 @@
 #include "helimap/nav_source/nav_source.hpp"
 
+#include <algorithm>
+
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <cmath>
@@ -21,6 +23,7 @@ void describe(config::Schema& s, Options& o) {
   s.field("max_speed_mps", o.max_speed_mps, "reject a step implying more than this speed", {0.1, 1e6});
   s.field("linger_s", o.linger_s, "stay alive this long after the last pose", {0, 3600});
   s.field("exit_at_end", o.exit_at_end, "exit 0 after the last pose (and the linger)");
+  s.field("follow_route", o.follow_route, "sim: fly the vehicle's Route (helimap/route) from its start time on");
 }
 
 NavSource::NavSource(runtime::Context ctx, Options o) : Component(std::move(ctx)), opt_(std::move(o)) {}
@@ -31,6 +34,9 @@ void NavSource::configure(dds::Executor& exec) {
     const auto f = config::loadFlightPlan(opt_.flight_plan);
     const auto truth = core::simulateFlight(f.plan, opt_.rate_hz);
     samples_ = core::addNavError(truth, f.noise);
+    truth_ = truth;
+    plan_ = f.plan;
+    noise_ = f.noise;
     const int64_t delay = static_cast<int64_t>(opt_.start_delay_s * 1e9);
     for (auto& s : samples_) s.stamp_ns += delay;
   } else {
@@ -58,6 +64,39 @@ void NavSource::configure(dds::Executor& exec) {
   wq.deadline(std::chrono::milliseconds(200));
   writer_ = std::make_unique<dds::Publication<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos, wq);
   exec.every(std::chrono::milliseconds(opt_.paced ? 5 : 1), [this] { tick(); });
+  if (opt_.follow_route && opt_.source == Options::Source::kSim) {
+    route_reader_ = std::make_unique<dds::Subscription<helimap_msg_Route>>(ctx_.participant, dds::topics::kRoute,
+                                                                           dds::profiles::route());
+    exec.add(*route_reader_, {[this] { onRoute(); }, nullptr, nullptr});
+  }
+}
+
+void NavSource::onRoute() {
+  route_reader_->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
+    if (r.vehicle_id != ctx_.vehicle_id || r.seq <= route_seq_) return;
+    std::vector<core::Vec3> wp;
+    for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
+    if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
+        std::any_of(wp.begin(), wp.end(), [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+      health_.reject("bad_route");
+      return;
+    }
+    route_seq_ = r.seq;
+    const int64_t delay = static_cast<int64_t>(opt_.start_delay_s * 1e9);
+    // the same splice as the simulated laser's: the same trajectory in both
+    truth_ = core::spliceRoute(truth_, r.start_stamp_ns - delay, wp, r.speed_mps, plan_, opt_.rate_hz, r.hover_s);
+    auto est = core::addNavError(truth_, noise_);
+    for (auto& s : est) s.stamp_ns += delay;
+    // keep what was published; the rest comes from the new trajectory
+    const int64_t last = next_ > 0 ? samples_[next_ - 1].stamp_ns : -1;
+    samples_.resize(next_);
+    for (const auto& s : est)
+      if (s.stamp_ns > last) samples_.push_back(s);
+    end_seen_ns_ = -1;
+    health_.count("routes");
+    ctx_.log.info("route " + std::to_string(r.seq) + ": " + std::to_string(wp.size()) + " waypoints from t=" +
+                  std::to_string(r.start_stamp_ns * 1e-9));
+  });
 }
 
 void NavSource::activate() {

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -42,6 +43,7 @@ void describe(config::Schema& s, Options& o) {
     m.field("dropout_prob", o.sim_dropout_prob, "probability of no return although in range", {0, 1});
     m.field("seed", o.sim_seed, "random seed");
     m.field("start_delay_s", o.sim_start_delay_s, "flight t=0 at this mission time", {0, 1e6});
+    m.field("follow_route", o.sim_follow_route, "fly the vehicle's Route (helimap/route) from its start time on");
   });
 }
 
@@ -122,7 +124,36 @@ struct ScannerDriver::Impl {
   int sim_master = -1;
   std::string sim_slave;
   core::World world;
-  std::vector<core::NavSample> truth;
+  // the true trajectory the simulated laser flies; replaced (under the mutex)
+  // when a Route arrives (sim.follow_route), read by the simulation thread
+  std::shared_ptr<const std::vector<core::NavSample>> truth;
+  std::mutex truth_mu;
+  core::FlightPlan plan;
+  uint64_t route_seq = 0;
+  std::unique_ptr<dds::Subscription<helimap_msg_Route>> route_reader;
+  std::shared_ptr<const std::vector<core::NavSample>> currentTruth() {
+    std::lock_guard<std::mutex> g(truth_mu);
+    return truth;
+  }
+  void onRoute() {
+    route_reader->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
+      if (r.vehicle_id != ctx.vehicle_id || r.seq <= route_seq) return;
+      std::vector<core::Vec3> wp;
+      for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
+      if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
+          std::any_of(wp.begin(), wp.end(), [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+        health.reject("bad_route");
+        return;
+      }
+      route_seq = r.seq;
+      const int64_t delay = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
+      auto next = std::make_shared<const std::vector<core::NavSample>>(
+          core::spliceRoute(*currentTruth(), r.start_stamp_ns - delay, wp, r.speed_mps, plan, 100.0, r.hover_s));
+      std::lock_guard<std::mutex> g(truth_mu);
+      truth = std::move(next);
+      health.count("routes");
+    });
+  }
 
   Impl(runtime::Context& c, runtime::Health& h, Options o) : ctx(c), health(h), opt(std::move(o)) {}
 
@@ -334,7 +365,8 @@ struct ScannerDriver::Impl {
     if (opt.flight_plan.empty())
       throw config::ConfigError("scanner_driver: sim.flight_plan is required with source: sim");
     const auto f = config::loadFlightPlan(opt.flight_plan);
-    truth = core::simulateFlight(f.plan, 100.0);
+    plan = f.plan;
+    truth = std::make_shared<const std::vector<core::NavSample>>(core::simulateFlight(f.plan, 100.0));
     sim_master = posix_openpt(O_RDWR | O_NOCTTY);
     if (sim_master < 0 || grantpt(sim_master) != 0 || unlockpt(sim_master) != 0)
       throw std::runtime_error(std::string("cannot create a pseudo-terminal: ") + std::strerror(errno));
@@ -359,10 +391,13 @@ struct ScannerDriver::Impl {
     sim_thread = std::thread([this, m] {
       core::RangefinderSim sim(m, world);
       const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
-      const int64_t t_end = t_start + truth.back().stamp_ns;
       uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowNs()) / period_ns);
       std::string out;
+      int64_t t_end = 0;
       while (!sim_stop) {
+        const auto tp = currentTruth();  // a route may have replaced it
+        const auto& truth = *tp;
+        t_end = t_start + truth.back().stamp_ns;
         const int64_t now = runtime::missionNowNs();
         out.clear();
         while (static_cast<int64_t>(i) * period_ns <= now) {
@@ -431,6 +466,11 @@ void ScannerDriver::configure(dds::Executor& exec) {
     im.capture.open(im.opt.capture_file, std::ios::binary);
     if (!im.capture)
       throw config::ConfigError("scanner_driver: cannot open capture_file '" + im.opt.capture_file + "'");
+  }
+  if (im.opt.source == Options::Source::kSim && im.opt.sim_follow_route) {
+    im.route_reader = std::make_unique<dds::Subscription<helimap_msg_Route>>(ctx_.participant, dds::topics::kRoute,
+                                                                             dds::profiles::route());
+    exec.add(*im.route_reader, {[this] { impl_->onRoute(); }, nullptr, nullptr});
   }
   exec.every(std::chrono::milliseconds(5), [this] {
     auto& i = *impl_;

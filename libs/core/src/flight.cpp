@@ -137,8 +137,9 @@ std::vector<NavSample> simulateFlight(const FlightPlan& plan, double rate_hz, do
     if (done && v.norm() < 0.05) break;
     v += acc * dt;
     p += v * dt;
-    if (p.z() > plan.start.z()) {  // never below the ground it started on
-      p.z() = plan.start.z();
+    const double ground = std::isfinite(plan.ground_down) ? plan.ground_down : plan.start.z();
+    if (p.z() > ground) {  // never below the ground it started on
+      p.z() = ground;
       v.z() = std::min(0.0, v.z());
     }
   }
@@ -170,6 +171,40 @@ std::vector<NavSample> addNavError(const std::vector<NavSample>& truth, const Na
     e.pose.orientation = (s.pose.orientation * Quat(rotationFromRpy(da.x(), da.y(), da.z()))).normalized();
     e.degraded = dropout;
     out.push_back(e);
+  }
+  return out;
+}
+
+std::vector<NavSample> spliceRoute(const std::vector<NavSample>& traj, int64_t t_ns, const std::vector<Vec3>& waypoints,
+                                   double speed_mps, const FlightPlan& base, double rate_hz, double hover_s) {
+  if (traj.empty() || waypoints.empty()) return traj;
+  size_t i = 0;
+  while (i + 1 < traj.size() && traj[i + 1].stamp_ns <= t_ns) ++i;
+  const NavSample& at = traj[i];
+  FlightPlan p;
+  p.start = at.pose.position;
+  const Vec3 fwd = at.pose.orientation * Vec3(1, 0, 0);
+  p.start_yaw_rad = std::atan2(fwd.y(), fwd.x());
+  p.max_accel_mps2 = base.max_accel_mps2;
+  p.max_yaw_rate_rps = base.max_yaw_rate_rps;
+  p.ground_down = std::isfinite(base.ground_down) ? base.ground_down : base.start.z();  // in the air: the same ground
+  for (const auto& w : waypoints) {
+    FlightStep st;
+    st.kind = FlightStep::Kind::kWaypoint;
+    st.target = w;
+    st.speed_mps = speed_mps;
+    p.steps.push_back(st);
+  }
+  FlightStep h;
+  h.kind = FlightStep::Kind::kHover;
+  h.duration_s = hover_s;
+  p.steps.push_back(h);
+  std::vector<NavSample> out(traj.begin(), traj.begin() + static_cast<long>(i) + 1);
+  const auto tail = simulateFlight(p, rate_hz, hover_s + 3600);
+  for (size_t k = 1; k < tail.size(); ++k) {
+    NavSample s = tail[k];
+    s.stamp_ns += at.stamp_ns;
+    out.push_back(s);
   }
   return out;
 }

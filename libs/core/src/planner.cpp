@@ -13,8 +13,10 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   if (!(o.resolution_m > 0) || !(o.clearance_m >= 0) || !start.allFinite() || !goal.allFinite())
     throw std::invalid_argument("plan: resolution must be > 0, clearance >= 0, start and goal finite");
   const double r = o.resolution_m;
-  const Vec3 lo = start.cwiseMin(goal) - Vec3::Constant(o.margin_box_m);
-  const Vec3 hi = start.cwiseMax(goal) + Vec3::Constant(o.margin_box_m);
+  const double vm = o.vertical_margin_m >= 0 ? o.vertical_margin_m : o.margin_box_m;
+  const Vec3 m(o.margin_box_m, o.margin_box_m, vm);
+  const Vec3 lo = start.cwiseMin(goal) - m;
+  const Vec3 hi = start.cwiseMax(goal) + m;
   int n[3];
   for (int i = 0; i < 3; ++i) n[i] = std::max(1, static_cast<int>(std::ceil((hi[i] - lo[i]) / r)));
   const size_t cells = size_t(n[0]) * n[1] * n[2];

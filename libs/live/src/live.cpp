@@ -312,6 +312,8 @@ void ReplicaClient::onChunk() {
       auto d = core::decodeMap(*bytes);
       const auto r = replica_.loadSnapshot(std::move(d.tree), c.version);
       ++counters_.snapshots_loaded;
+      counters_.last_snapshot_bytes = bytes->size();
+      counters_.last_snapshot_ms = std::chrono::duration<double, std::milli>(Clock::now() - requested_at_).count();
       loaded = true;
       if (r == core::ReplicaResult::kGap) {
         ++counters_.resyncs;

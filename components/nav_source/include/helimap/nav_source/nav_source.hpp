@@ -26,6 +26,7 @@ struct Options {
   double max_speed_mps = 60.0;  // ... or faster than this
   double linger_s = 1.0;        // after the last pose: stay alive (late joiners), then exit
   bool exit_at_end = true;
+  bool follow_route = false;    // sim: fly the vehicle's Route (helimap/route) from its start time on
 };
 
 void describe(config::Schema& s, Options& o);
@@ -48,6 +49,13 @@ class NavSource : public runtime::Component {
   core::NavSample last_{};
   int64_t end_seen_ns_ = -1;
   std::unique_ptr<dds::Publication<helimap_msg_NavState>> writer_;
+  // follow_route: the true trajectory and the plan it came from, and the route reader
+  std::vector<core::NavSample> truth_;
+  core::FlightPlan plan_;
+  core::NavNoise noise_;
+  uint64_t route_seq_ = 0;
+  void onRoute();
+  std::unique_ptr<dds::Subscription<helimap_msg_Route>> route_reader_;
 };
 
 // The component's description for a process main or helimap-container: its

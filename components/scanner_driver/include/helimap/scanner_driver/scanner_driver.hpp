@@ -42,6 +42,7 @@ struct Options {
   double sim_dropout_prob = 0.01;
   uint64_t sim_seed = 7;
   double sim_start_delay_s = 0.0;  // flight t=0 at mission time 0 + delay
+  bool sim_follow_route = false;   // fly the vehicle's Route from its start time on
 };
 
 void describe(config::Schema& s, Options& o);

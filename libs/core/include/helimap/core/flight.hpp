@@ -6,6 +6,8 @@
 // NED metres, radians, ns. Deterministic for a given seed.
 #pragma once
 
+#include <cmath>
+
 #include "helimap/core/geometry.hpp"
 
 #include <cstdint>
@@ -29,6 +31,7 @@ struct FlightStep {
 
 struct FlightPlan {
   Vec3 start = Vec3::Zero();  // on the ground
+  double ground_down = NAN;   // the ground the flight never goes below (NaN: start's z)
   double start_yaw_rad = 0;
   double max_accel_mps2 = 2.0;
   double max_yaw_rate_rps = 0.8;
@@ -57,6 +60,14 @@ struct NavSample {
 // Flies the plan and returns the true trajectory sampled at rate_hz, from t=0
 // to landing (or max_duration_s).
 std::vector<NavSample> simulateFlight(const FlightPlan& plan, double rate_hz, double max_duration_s = 3600);
+
+// A trajectory that follows `traj` until t_ns (relative to its first sample),
+// then flies `waypoints` from wherever it is at t_ns (at speed_mps, with the
+// base plan's acceleration and yaw-rate limits) and hovers at the last one for
+// hover_s. Deterministic: every process that splices the same route at the
+// same t_ns gets the same trajectory (the nav source and the simulated laser).
+std::vector<NavSample> spliceRoute(const std::vector<NavSample>& traj, int64_t t_ns, const std::vector<Vec3>& waypoints,
+                                   double speed_mps, const FlightPlan& base, double rate_hz, double hover_s = 3600);
 
 // The nav estimate of a true trajectory.
 std::vector<NavSample> addNavError(const std::vector<NavSample>& truth, const NavNoise& noise);

@@ -15,6 +15,7 @@ struct PlanOptions {
   double clearance_m = 1.0;        // keep this far from occupied cells
   bool unknown_is_free = false;    // false: unknown space is blocked
   double margin_box_m = 20.0;      // search box around start and goal
+  double vertical_margin_m = -1;   // ... its vertical margin (< 0: margin_box_m); small: plan at the flight's altitude
   int32_t occupied_threshold = 0;  // value > threshold is an obstacle
   size_t max_cells = 20'000'000;   // refuse larger grids
 };

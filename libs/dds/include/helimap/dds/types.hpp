@@ -31,6 +31,7 @@ HELIMAP_DDS_TOPIC(MapSnapshotRequest)
 HELIMAP_DDS_TOPIC(MapSnapshotChunk)
 HELIMAP_DDS_TOPIC(MapQueryRequest)
 HELIMAP_DDS_TOPIC(MapQueryReply)
+HELIMAP_DDS_TOPIC(Route)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -63,6 +64,7 @@ inline constexpr const char* kSnapshotRequest = "helimap/map/snapshot/request";
 inline constexpr const char* kSnapshotReply = "helimap/map/snapshot/reply";
 inline constexpr const char* kQueryRequest = "helimap/map/query/request";
 inline constexpr const char* kQueryReply = "helimap/map/query/reply";
+inline constexpr const char* kRoute = "helimap/route";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree
@@ -101,6 +103,9 @@ inline Qos sharedDelta() {
 inline Qos service() {
   return Qos::reliableAll(std::chrono::milliseconds(2000));
 }
+// Route: transient-local depth 1 (the latest route is state: a late or
+// restarted nav source gets it at once).
+inline Qos route() { return Qos::state(1, std::chrono::milliseconds(5000)); }
 }  // namespace profiles
 
 }  // namespace helimap::dds

@@ -1,0 +1,5 @@
+add_library(helimap_planner STATIC src/planner.cpp)
+target_include_directories(helimap_planner PUBLIC include)
+target_link_libraries(helimap_planner PUBLIC helimap_live helimap_runtime helimap_core)
+target_compile_options(helimap_planner PRIVATE ${HELIMAP_WARNINGS})
+helimap_layer(helimap_planner process)
