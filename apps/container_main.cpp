@@ -5,8 +5,8 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 #include "helimap/map_merger/map_merger.hpp"
 #include "helimap/map_replica/map_replica.hpp"
-#include "helimap/planner/planner.hpp"
 #include "helimap/nav_source/nav_source.hpp"
+#include "helimap/planner/planner.hpp"
 #include "helimap/scanner_driver/scanner_driver.hpp"
 
 #include <cstdlib>

@@ -18,8 +18,11 @@ int main(int argc, char** argv) {
   q.point2 = {std::atof(argv[4]), std::atof(argv[5]), std::atof(argv[6])};
   q.range_m = 30;
   const auto r = map.call(0, q, std::chrono::milliseconds(500));  // map 0: the shared map
-  if (r.timed_out || r.answer.error != core::QueryError::kOk) return std::fprintf(stderr, "%s\n", r.answer.error_text.c_str()), 1;
-  if (r.answer.found) std::printf("obstacle %.1f m ahead (map version %llu)\n", r.answer.distance_m, (unsigned long long)r.map_version);
-  else std::printf("clear for 30 m (map version %llu)\n", (unsigned long long)r.map_version);
+  if (r.timed_out || r.answer.error != core::QueryError::kOk)
+    return std::fprintf(stderr, "%s\n", r.answer.error_text.c_str()), 1;
+  if (r.answer.found)
+    std::printf("obstacle %.1f m ahead (map version %llu)\n", r.answer.distance_m, (unsigned long long)r.map_version);
+  else
+    std::printf("clear for 30 m (map version %llu)\n", (unsigned long long)r.map_version);
   return 0;
 }

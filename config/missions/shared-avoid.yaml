@@ -19,7 +19,7 @@ site:
     set: ["state_dir={out}/state", "publish_period_s=0.5"]
   - name: planner
     exe: helimap-planner
-    args: ["--vehicle-id", "2", "--set", "goal_ned_m=[30, 22, -9]", "--set", "depart_after_s=40",
+    args: ["--vehicle-id", "2", "--set", "goal_ned_m=[30, 22, -9]", "--set", "depart_after_s=50",
            "--set", "clearance_m=3", "--set", "speed_mps=4"]
 per_vehicle:
   - name: global_mapper

@@ -82,7 +82,10 @@ TEST_CASE("the simulated rangefinder sweeps ±80° along a triangle at 2 sweeps/
   CHECK(s.no_return);
 }
 
-TEST_CASE("a route spliced into a flight: the same past, no jump, the waypoints flown (also lower than the start), then it ends", "[unit][sim]") {
+TEST_CASE(
+    "a route spliced into a flight: the same past, no jump, the waypoints flown (also lower than the start), then it "
+    "ends",
+    "[unit][sim]") {
   FlightPlan p;
   p.start = Vec3(30, -75, -1);
   FlightStep t;

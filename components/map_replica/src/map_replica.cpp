@@ -25,7 +25,7 @@ void MapReplica::configure(dds::Executor& exec) {
   client_->onSnapshot([this] {
     const auto& c = client_->counters();
     char b[200];
-    std::snprintf(b, sizeof b, "snapshot loaded: %llu bytes, version %llu, %.1f ms from the request", 
+    std::snprintf(b, sizeof b, "snapshot loaded: %llu bytes, version %llu, %.1f ms from the request",
                   static_cast<unsigned long long>(c.last_snapshot_bytes),
                   static_cast<unsigned long long>(client_->replica().version()), c.last_snapshot_ms);
     ctx_.log.info(b);

@@ -75,9 +75,11 @@ void NavSource::onRoute() {
   route_reader_->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
     if (r.vehicle_id != ctx_.vehicle_id || r.seq <= route_seq_) return;
     std::vector<core::Vec3> wp;
-    for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
+    for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints))
+      wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
     if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
-        std::any_of(wp.begin(), wp.end(), [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+        std::any_of(wp.begin(), wp.end(),
+                    [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
       health_.reject("bad_route");
       return;
     }
@@ -94,8 +96,8 @@ void NavSource::onRoute() {
       if (s.stamp_ns > last) samples_.push_back(s);
     end_seen_ns_ = -1;
     health_.count("routes");
-    ctx_.log.info("route " + std::to_string(r.seq) + ": " + std::to_string(wp.size()) + " waypoints from t=" +
-                  std::to_string(r.start_stamp_ns * 1e-9));
+    ctx_.log.info("route " + std::to_string(r.seq) + ": " + std::to_string(wp.size()) +
+                  " waypoints from t=" + std::to_string(r.start_stamp_ns * 1e-9));
   });
 }
 

@@ -19,8 +19,11 @@ void describe(config::Schema& s, Options& o) {
   s.field("hover_s", o.hover_s, "hover at the goal this long, then the flight ends", {0, 3600});
   s.field("plan_resolution_m", o.plan_resolution_m, "A* grid cell", {0.1, 20});
   s.field("plan_margin_m", o.plan_margin_m, "the search box around start and goal (horizontally)", {1, 1000});
-  s.field("plan_vertical_m", o.plan_vertical_m, "the search box's vertical margin (small: plan at the flight's altitude)", {0, 1000});
+  s.field("plan_vertical_m", o.plan_vertical_m,
+          "the search box's vertical margin (small: plan at the flight's altitude)", {0, 1000});
   s.field("unknown_is_free", o.unknown_is_free, "plan through unknown space");
+  s.field("obstacle_band_m", o.obstacle_band_m,
+          "an obstacle this far above or below the flight's altitude blocks its column", {0, 1000});
 }
 
 Planner::Planner(runtime::Context ctx, Options o) : Component(std::move(ctx)), opt_(std::move(o)) {}
@@ -28,8 +31,8 @@ Planner::Planner(runtime::Context ctx, Options o) : Component(std::move(ctx)), o
 void Planner::configure(dds::Executor& exec) {
   auto& p = ctx_.participant;
   replica_ = std::make_unique<live::ReplicaClient>(p, exec);
-  nav_reader_ = std::make_unique<dds::Subscription<helimap_msg_NavState>>(p, dds::topics::kNavState, dds::profiles::nav(),
-                                                                          dds::profiles::nav(16));
+  nav_reader_ = std::make_unique<dds::Subscription<helimap_msg_NavState>>(p, dds::topics::kNavState,
+                                                                          dds::profiles::nav(), dds::profiles::nav(16));
   route_writer_ = std::make_unique<dds::Publication<helimap_msg_Route>>(p, dds::topics::kRoute, dds::profiles::route());
   exec.add(*nav_reader_, {[this] { onNav(); }, nullptr, nullptr});
   exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.replan_period_s * 1000)), [this] { tick(); });
@@ -61,6 +64,8 @@ bool Planner::blocked(const std::vector<core::Vec3>& route, size_t from, core::V
     const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / step)));
     for (int k = 0; k <= n; ++k) {
       const core::Vec3 p = a + (b - a) * (static_cast<double>(k) / n);
+      // right next to the vehicle: its own sensor's noise, not an obstacle ahead
+      if (position_ && (p - *position_).norm() < opt_.clearance_m) continue;
       if (t.clearance(p, margin)) {
         if (where) *where = p;
         return true;
@@ -124,7 +129,8 @@ void Planner::tick() {
     return;
   }
   std::ostringstream m;
-  m << "route blocked by the shared map near (" << where.transpose() << "); vehicle at (" << position_->transpose() << ")";
+  m << "route blocked by the shared map near (" << where.transpose() << "); vehicle at (" << position_->transpose()
+    << ")";
   ctx_.log.info(m.str());
   health_.count("blocked");
   core::PlanOptions po;
@@ -133,6 +139,8 @@ void Planner::tick() {
   po.unknown_is_free = opt_.unknown_is_free;
   po.margin_box_m = opt_.plan_margin_m;
   po.vertical_margin_m = opt_.plan_vertical_m;
+  po.start_free_radius_m = opt_.clearance_m;
+  po.obstacle_band_m = opt_.obstacle_band_m;
   try {
     const auto plan = core::planPath(replica_->replica().tree(), *position_, goal, po);
     if (!plan) {

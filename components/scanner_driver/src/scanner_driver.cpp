@@ -10,10 +10,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <mutex>
 #include <fstream>
 #include <limits>
 #include <map>
+#include <mutex>
 
 namespace helimap::scanner_driver {
 
@@ -139,9 +139,11 @@ struct ScannerDriver::Impl {
     route_reader->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
       if (r.vehicle_id != ctx.vehicle_id || r.seq <= route_seq) return;
       std::vector<core::Vec3> wp;
-      for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
+      for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints))
+        wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
       if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
-          std::any_of(wp.begin(), wp.end(), [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+          std::any_of(wp.begin(), wp.end(),
+                      [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
         health.reject("bad_route");
         return;
       }

@@ -26,13 +26,23 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   // 0 free, 1 obstacle (occupied, or unknown when blocked)
   std::vector<uint8_t> blocked(cells, o.unknown_is_free ? 0 : 1);
   std::vector<uint8_t> occupied(cells, 0);
-  const Box region{lo, lo + r * Vec3(n[0], n[1], n[2])};
+  Box region{lo, lo + r * Vec3(n[0], n[1], n[2])};
+  const bool band = o.obstacle_band_m > 0;
+  if (band) {
+    region.lo.z() -= o.obstacle_band_m;
+    region.hi.z() += o.obstacle_band_m;
+  }
   map.leavesInBox(region, [&](const Leaf& l) {
     int a[3], b[3];
     for (int i = 0; i < 3; ++i) {
       a[i] = std::max(0, static_cast<int>(std::floor((l.box.lo[i] - lo[i]) / r)));
       b[i] = std::min(n[i], static_cast<int>(std::ceil((l.box.hi[i] - lo[i]) / r)));
     }
+    if (band && l.value > o.occupied_threshold) {  // an obstacle in the band blocks the whole column of the slab
+      a[2] = 0;
+      b[2] = n[2];
+    }
+    if (a[2] >= b[2]) return;
     for (int x = a[0]; x < b[0]; ++x)
       for (int y = a[1]; y < b[1]; ++y)
         for (int z = a[2]; z < b[2]; ++z) {
@@ -66,6 +76,17 @@ std::optional<Plan> planPath(const KdTree& map, const Vec3& start, const Vec3& g
   int s[3], g[3];
   cellOf(start, s);
   cellOf(goal, g);
+  // where the vehicle is, it can be: a free ball around the start (what its own
+  // sensor reports right next to it is noise, and it must be able to leave)
+  if (o.start_free_radius_m > 0) {
+    const int k = static_cast<int>(std::ceil(o.start_free_radius_m / r));
+    for (int x = std::max(0, s[0] - k); x <= std::min(n[0] - 1, s[0] + k); ++x)
+      for (int y = std::max(0, s[1] - k); y <= std::min(n[1] - 1, s[1] + k); ++y)
+        for (int z = std::max(0, s[2] - k); z <= std::min(n[2] - 1, s[2] + k); ++z)
+          if (std::sqrt(double((x - s[0]) * (x - s[0]) + (y - s[1]) * (y - s[1]) + (z - s[2]) * (z - s[2]))) * r <=
+              o.start_free_radius_m)
+            blocked[idx(x, y, z)] = 0;
+  }
   if (blocked[idx(s[0], s[1], s[2])] || blocked[idx(g[0], g[1], g[2])]) return std::nullopt;
   // A* over 26-neighbours
   std::vector<float> cost(cells, std::numeric_limits<float>::infinity());

@@ -26,7 +26,7 @@ struct Options {
   double max_speed_mps = 60.0;  // ... or faster than this
   double linger_s = 1.0;        // after the last pose: stay alive (late joiners), then exit
   bool exit_at_end = true;
-  bool follow_route = false;    // sim: fly the vehicle's Route (helimap/route) from its start time on
+  bool follow_route = false;  // sim: fly the vehicle's Route (helimap/route) from its start time on
 };
 
 void describe(config::Schema& s, Options& o);

@@ -18,16 +18,17 @@ namespace helimap::planner {
 
 struct Options {
   std::array<double, 3> goal_ned_m{0, 0, -9};
-  double depart_after_s = 5.0;     // first route this long after the first pose (the shared map fills meanwhile)
+  double depart_after_s = 5.0;  // first route this long after the first pose (the shared map fills meanwhile)
   double speed_mps = 4.0;
-  double clearance_m = 3.0;        // kept from every occupied cell of the shared map
+  double clearance_m = 3.0;  // kept from every occupied cell of the shared map
   double replan_period_s = 0.5;
-  double route_delay_s = 0.5;      // a route is flown from this long after it is published
-  double hover_s = 3.0;            // at the goal, then the flight ends
+  double route_delay_s = 0.5;  // a route is flown from this long after it is published
+  double hover_s = 3.0;        // at the goal, then the flight ends
   double plan_resolution_m = 1.0;
-  double plan_margin_m = 40.0;     // the search box around start and goal (horizontally)
-  double plan_vertical_m = 0.5;    // ... and vertically: plan at the flight's altitude (a laser maps walls in a band)
-  bool unknown_is_free = true;     // plan through unknown space (the laser clears it as the vehicle flies)
+  double plan_margin_m = 40.0;   // the search box around start and goal (horizontally)
+  double plan_vertical_m = 0.5;  // ... and vertically: plan at the flight's altitude (a laser maps walls in a band)
+  bool unknown_is_free = true;   // plan through unknown space (the laser clears it as the vehicle flies)
+  double obstacle_band_m = 4.0;  // an obstacle this far above or below the flight's altitude blocks its column
 };
 
 void describe(config::Schema& s, Options& o);

@@ -15,7 +15,12 @@ struct PlanOptions {
   double clearance_m = 1.0;        // keep this far from occupied cells
   bool unknown_is_free = false;    // false: unknown space is blocked
   double margin_box_m = 20.0;      // search box around start and goal
-  double vertical_margin_m = -1;   // ... its vertical margin (< 0: margin_box_m); small: plan at the flight's altitude
+  double start_free_radius_m = 0;  // cells this close to the start count as free (the vehicle is there)
+  double vertical_margin_m = -1;
+  // > 0: an occupied cell within this far above or below the search box blocks
+  // its whole column (a laser maps walls in a band; plan at the flight's
+  // altitude without slipping through a wall above or below the band)
+  double obstacle_band_m = 0;      // ... its vertical margin (< 0: margin_box_m); small: plan at the flight's altitude
   int32_t occupied_threshold = 0;  // value > threshold is an obstacle
   size_t max_cells = 20'000'000;   // refuse larger grids
 };

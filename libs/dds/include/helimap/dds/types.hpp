@@ -105,7 +105,9 @@ inline Qos service() {
 }
 // Route: transient-local depth 1 (the latest route is state: a late or
 // restarted nav source gets it at once).
-inline Qos route() { return Qos::state(1, std::chrono::milliseconds(5000)); }
+inline Qos route() {
+  return Qos::state(1, std::chrono::milliseconds(5000));
+}
 }  // namespace profiles
 
 }  // namespace helimap::dds

@@ -106,8 +106,8 @@ struct ReplicaOptions {
 
 struct ReplicaCounters {
   uint64_t snapshot_requests = 0, snapshots_loaded = 0, bad_snapshots = 0, deltas = 0, resyncs = 0;
-  uint64_t last_snapshot_bytes = 0;      // the encoding of the last snapshot loaded
-  double last_snapshot_ms = 0;           // request -> loaded (transfer, check, decode)
+  uint64_t last_snapshot_bytes = 0;  // the encoding of the last snapshot loaded
+  double last_snapshot_ms = 0;       // request -> loaded (transfer, check, decode)
 };
 
 // Keeps an exact replica of a map on an executor (its handlers run there).
