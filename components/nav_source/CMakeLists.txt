@@ -1,5 +1,5 @@
 add_library(helimap_nav_source STATIC src/nav_source.cpp)
 target_include_directories(helimap_nav_source PUBLIC include)
-target_link_libraries(helimap_nav_source PUBLIC helimap_runtime helimap_options helimap_core helimap_io)
+target_link_libraries(helimap_nav_source PUBLIC helimap_live helimap_runtime helimap_options helimap_core helimap_io)
 target_compile_options(helimap_nav_source PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_nav_source process)

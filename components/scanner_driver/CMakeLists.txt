@@ -1,5 +1,5 @@
 add_library(helimap_scanner_driver STATIC src/scanner_driver.cpp)
 target_include_directories(helimap_scanner_driver PUBLIC include)
-target_link_libraries(helimap_scanner_driver PUBLIC helimap_runtime helimap_options helimap_core helimap_io)
+target_link_libraries(helimap_scanner_driver PUBLIC helimap_live helimap_runtime helimap_options helimap_core helimap_io)
 target_compile_options(helimap_scanner_driver PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_scanner_driver process)

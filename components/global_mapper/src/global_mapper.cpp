@@ -372,17 +372,10 @@ void GlobalMapper::deactivate() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "global_mapper";
-  s.executable = "helimap-global-mapper";
-  s.summary = "Keeps the vehicle's kd-tree global map, saves it, and sends MapDelta to the merger under a lease.";
-  s.needs_vehicle_id = true;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<GlobalMapper>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<GlobalMapper, Options>(
+      "global_mapper", "helimap-global-mapper",
+      "Keeps the vehicle's kd-tree global map, saves it, and sends MapDelta to the merger under a lease.", true,
+      &describe);
 }
 
 }  // namespace helimap::global_mapper

@@ -335,18 +335,10 @@ void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox>
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "local_mapper";
-  s.executable = "helimap-local-mapper";
-  s.summary =
-      "Integrates ScanBatch samples into the local certainty grid with per-sample poses; publishes LocalMapSnapshot.";
-  s.needs_vehicle_id = true;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<LocalMapper>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<LocalMapper, Options>(
+      "local_mapper", "helimap-local-mapper",
+      "Integrates ScanBatch samples into the local certainty grid with per-sample poses; publishes LocalMapSnapshot.",
+      true, &describe);
 }
 
 }  // namespace helimap::local_mapper

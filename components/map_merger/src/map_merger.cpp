@@ -367,17 +367,9 @@ void MapMerger::deactivate() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "map_merger";
-  s.executable = "helimap-map-merger";
-  s.summary = "The site's shared map of all vehicles and the locking arbiter that guards it.";
-  s.needs_vehicle_id = false;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<MapMerger>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<MapMerger, Options>(
+      "map_merger", "helimap-map-merger",
+      "The site's shared map of all vehicles and the locking arbiter that guards it.", false, &describe);
 }
 
 }  // namespace helimap::map_merger

@@ -84,17 +84,10 @@ void MapReplica::deactivate() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "map_replica";
-  s.executable = "helimap-map-replica";
-  s.summary = "An exact replica of the shared map from a snapshot plus the delta stream; serves queries on it.";
-  s.needs_vehicle_id = false;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<MapReplica>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<MapReplica, Options>(
+      "map_replica", "helimap-map-replica",
+      "An exact replica of the shared map from a snapshot plus the delta stream; serves queries on it.", false,
+      &describe);
 }
 
 }  // namespace helimap::map_replica

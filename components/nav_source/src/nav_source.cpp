@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <cmath>
@@ -74,15 +75,12 @@ void NavSource::configure(dds::Executor& exec) {
 void NavSource::onRoute() {
   route_reader_->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
     if (r.vehicle_id != ctx_.vehicle_id || r.seq <= route_seq_) return;
-    std::vector<core::Vec3> wp;
-    for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints))
-      wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
-    if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
-        std::any_of(wp.begin(), wp.end(),
-                    [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+    const auto route = live::routeFromWire(r);
+    if (!route) {
       health_.reject("bad_route");
       return;
     }
+    const auto& wp = route->waypoints;
     route_seq_ = r.seq;
     const int64_t delay = static_cast<int64_t>(opt_.start_delay_s * 1e9);
     // the same splice as the simulated laser's: the same trajectory in both
@@ -157,17 +155,9 @@ void NavSource::tick() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "nav_source";
-  s.executable = "helimap-nav-source";
-  s.summary = "Publishes the vehicle's NavState from a simulated flight or a recorded nav.csv.";
-  s.needs_vehicle_id = true;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<NavSource>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<NavSource, Options>(
+      "nav_source", "helimap-nav-source",
+      "Publishes the vehicle's NavState from a simulated flight or a recorded nav.csv.", true, &describe);
 }
 
 }  // namespace helimap::nav_source

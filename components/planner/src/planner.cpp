@@ -156,17 +156,10 @@ void Planner::tick() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "planner";
-  s.executable = "helimap-planner";
-  s.summary = "Flies its vehicle to a goal on the live shared map: direct route, replanned around what the map shows.";
-  s.needs_vehicle_id = true;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<Planner>(ctx, *options);
-  };
-  return s;
+  return runtime::makeSpec<Planner, Options>(
+      "planner", "helimap-planner",
+      "Flies its vehicle to a goal on the live shared map: direct route, replanned around what the map shows.", true,
+      &describe);
 }
 
 }  // namespace helimap::planner

@@ -1,5 +1,6 @@
 #include "helimap/scanner_driver/scanner_driver.hpp"
 
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <fcntl.h>
@@ -138,15 +139,12 @@ struct ScannerDriver::Impl {
   void onRoute() {
     route_reader->take([&](const helimap_msg_Route& r, const dds_sample_info_t&) {
       if (r.vehicle_id != ctx.vehicle_id || r.seq <= route_seq) return;
-      std::vector<core::Vec3> wp;
-      for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints))
-        wp.emplace_back(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
-      if (wp.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400) ||
-          std::any_of(wp.begin(), wp.end(),
-                      [](const core::Vec3& v) { return !v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5; })) {
+      const auto route = live::routeFromWire(r);
+      if (!route) {
         health.reject("bad_route");
         return;
       }
+      const auto& wp = route->waypoints;
       route_seq = r.seq;
       const int64_t delay = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
       auto next = std::make_shared<const std::vector<core::NavSample>>(
@@ -495,19 +493,11 @@ void ScannerDriver::deactivate() {
 }
 
 runtime::ComponentSpec spec() {
-  auto options = std::make_shared<Options>();
-  runtime::ComponentSpec s;
-  s.name = "scanner_driver";
-  s.executable = "helimap-scanner-driver";
-  s.summary =
+  return runtime::makeSpec<ScannerDriver, Options>(
+      "scanner_driver", "helimap-scanner-driver",
       "Reads the laser rangefinder (PIC ASCII or binary frames; serial, pty, capture or simulated) and publishes "
-      "ScanBatch.";
-  s.needs_vehicle_id = true;
-  s.describe = [options](config::Schema& sc) { describe(sc, *options); };
-  s.make = [options](runtime::Context& ctx) -> std::unique_ptr<runtime::Component> {
-    return std::make_unique<ScannerDriver>(ctx, *options);
-  };
-  return s;
+      "ScanBatch.",
+      true, &describe);
 }
 
 }  // namespace helimap::scanner_driver

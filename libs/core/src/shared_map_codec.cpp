@@ -1,5 +1,6 @@
 #include "helimap/core/shared_map_codec.hpp"
 
+#include "helimap/core/bytes.hpp"
 #include "helimap/core/map_codec.hpp"
 
 #include <cstring>
@@ -7,21 +8,12 @@
 namespace helimap::core {
 
 namespace {
-constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'S'};
-template <class T>
-void put(std::vector<uint8_t>& b, T v) {
-  uint8_t t[sizeof(T)];
-  std::memcpy(t, &v, sizeof(T));
-  b.insert(b.end(), t, t + sizeof(T));
-}
+using bytes::put;
 template <class T>
 T get(std::span<const uint8_t> b, size_t& pos) {
-  if (b.size() - pos < sizeof(T)) throw MapFormatError("shared map file truncated");
-  T v;
-  std::memcpy(&v, b.data() + pos, sizeof(T));
-  pos += sizeof(T);
-  return v;
+  return bytes::get<T>(b, pos, "shared map file");
 }
+constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'S'};
 }  // namespace
 
 std::vector<uint8_t> encodeShared(const SharedMap& m, uint64_t next_token) {

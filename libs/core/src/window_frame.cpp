@@ -1,5 +1,6 @@
 #include "helimap/core/window_frame.hpp"
 
+#include "helimap/core/bytes.hpp"
 #include "helimap/core/map_codec.hpp"
 
 #include <cmath>
@@ -8,23 +9,14 @@
 namespace helimap::core {
 
 namespace {
+using bytes::put;
+template <class T>
+T get(std::span<const uint8_t> b, size_t& pos) {
+  return bytes::get<T>(b, pos, "window frame");
+}
 constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'W'};
 constexpr size_t kMaxCells = size_t(1) << 28;
 
-template <class T>
-void put(std::vector<uint8_t>& b, T v) {
-  uint8_t t[sizeof(T)];
-  std::memcpy(t, &v, sizeof(T));
-  b.insert(b.end(), t, t + sizeof(T));
-}
-template <class T>
-T get(std::span<const uint8_t> b, size_t& pos) {
-  if (b.size() - pos < sizeof(T)) throw MapFormatError("window frame truncated");
-  T v;
-  std::memcpy(&v, b.data() + pos, sizeof(T));
-  pos += sizeof(T);
-  return v;
-}
 }  // namespace
 
 WindowFrame captureWindow(const LocalMap& map, uint32_t vehicle_id, int64_t stamp_ns) {

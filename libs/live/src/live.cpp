@@ -36,6 +36,18 @@ uint64_t newClientId() {
   return id ? id : 1;
 }
 
+std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r) {
+  RouteIn out{r.vehicle_id, r.seq, r.start_stamp_ns, r.speed_mps, r.hover_s, {}};
+  for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) {
+    const core::Vec3 v(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
+    if (!v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5) return std::nullopt;
+    out.waypoints.push_back(v);
+  }
+  if (out.waypoints.empty() || !(r.speed_mps > 0 && r.speed_mps < 50) || !(r.hover_s >= 0 && r.hover_s < 86400))
+    return std::nullopt;
+  return out;
+}
+
 core::QueryRequest fromWire(const helimap_msg_MapQueryRequest& m) {
   core::QueryRequest r;
   r.kind = static_cast<core::QueryKind>(m.kind);

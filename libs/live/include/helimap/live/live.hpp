@@ -20,6 +20,7 @@
 #include <chrono>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace helimap::live {
@@ -142,6 +143,17 @@ class ReplicaClient {
   std::function<void()> on_change_, on_snapshot_;
   std::function<void(std::span<const core::DeltaLeaf>)> on_applied_;
 };
+
+// A Route sample, checked: finite waypoints within 100 km, 0 < speed < 50 m/s,
+// 0 <= hover < 1 day, at least one waypoint. nullopt when it fails any check.
+struct RouteIn {
+  uint32_t vehicle_id;
+  uint64_t seq;
+  int64_t start_stamp_ns;
+  double speed_mps, hover_s;
+  std::vector<core::Vec3> waypoints;
+};
+std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r);
 
 // Conversions between the wire and the core (exposed for tests and tools).
 core::QueryRequest fromWire(const helimap_msg_MapQueryRequest& m);

@@ -167,6 +167,22 @@ struct ComponentSpec {
   bool needs_vehicle_id = true;
 };
 
+// The spec of component class C with options O: its own O (shared by the
+// schema and the factory), bound by describe(schema, options).
+template <class C, class O>
+ComponentSpec makeSpec(std::string name, std::string executable, std::string summary, bool needs_vehicle_id,
+                       void (*describe)(config::Schema&, O&)) {
+  auto options = std::make_shared<O>();
+  ComponentSpec s;
+  s.name = std::move(name);
+  s.executable = std::move(executable);
+  s.summary = std::move(summary);
+  s.needs_vehicle_id = needs_vehicle_id;
+  s.describe = [options, describe](config::Schema& sc) { describe(sc, *options); };
+  s.make = [options](Context& ctx) -> std::unique_ptr<Component> { return std::make_unique<C>(ctx, *options); };
+  return s;
+}
+
 // Parses the command line (--config FILE, --set key=value, --vehicle-id N,
 // --domain N, --log-level L, --print-config, --help), loads the options, runs
 // the component until SIGINT/SIGTERM or request_exit, and returns the exit
