@@ -4,6 +4,8 @@
 // read-back does not know it; and vehicle 2's own map and deltas never carry it.
 #include "helpers.hpp"
 
+#include "helimap/core/map_codec.hpp"
+#include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
 #include "helimap/live/live.hpp"
 
@@ -11,6 +13,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <regex>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -105,4 +108,87 @@ TEST_CASE(
   size_t occ2 = 0;
   m2.forEachLeaf([&](const core::Leaf& l) { occ2 += l.value > 0 && l.box.center().x() < 46; });
   CHECK(occ2 == 0);  // nothing of office_a's north face (x < 46) in vehicle 2's own map
+}
+
+TEST_CASE(
+    "target verification: an obstacle of the prior seen through is cleared and reported, one it lacked is reported "
+    "new, and mapctl diff shows both",
+    "[integration][live][readback][slow]") {
+  const std::string out = "/tmp/helimap_it_verify_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  fs::create_directories(out);
+  // the a-priori map: a fake obstacle in the open between the vehicle and office_a, and no office_a at all
+  core::KdTreeOptions o;
+  o.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
+  o.min_cell_size_m = 0.5;
+  core::KdTree prior(o);
+  const core::Box fake{core::Vec3(48, -21.5, -10.5), core::Vec3(49.5, -18.5, -8.5)};
+  REQUIRE(prior.addBox(fake, 2000));
+  io::atomicWriteFile(out + "/prior.hmap", core::encodeMap(prior, "test prior\n"));
+  // handed to the vehicle as an OctoMap file (what another tool would give it)
+  Child bt({testing::binDir() + "/helimap-mapctl", "export", out + "/prior.hmap", "--bt", out + "/prior.bt"});
+  REQUIRE(bt.wait(30s) == 0);
+
+  dds::Participant p(testing::testDomain());
+  dds::Subscription<helimap_msg_MapChangeEvent> events(p, dds::topics::kMapChanges, dds::profiles::delta());
+  const std::string state = "state_dir=" + out + "/state";
+  Child lm(proc(
+      "helimap-local-mapper", 1,
+      {"--config", "config/local_mapper.yaml", "--set", "readback=prior", "--set", "prior_file=" + out + "/prior.bt"}));
+  Child gm(proc("helimap-global-mapper", 1,
+                {"--config", "config/global_mapper.yaml", "--set", state, "--set", "send_deltas=false"}));
+  Child nav(proc("helimap-nav-source", 1,
+                 {"--config", "config/nav_source.yaml", "--set", "flight_plan=tests/data/hover.yaml"}));
+  Child drv(proc("helimap-scanner-driver", 1,
+                 {"--config", "config/scanner_driver.yaml", "--set", "sim.flight_plan=tests/data/hover.yaml"}));
+  size_t vanished_in_fake = 0, new_on_wall = 0, other = 0;
+  REQUIRE(dds::waitFor(
+      [&] {
+        events.take([&](const helimap_msg_MapChangeEvent& e, const dds_sample_info_t&) {
+          const core::Vec3 c(0.5 * (e.cell.lo_m[0] + e.cell.hi_m[0]), 0.5 * (e.cell.lo_m[1] + e.cell.hi_m[1]),
+                             0.5 * (e.cell.lo_m[2] + e.cell.hi_m[2]));
+          if (e.kind == helimap_msg_CHANGE_VANISHED_OBSTACLE && e.prior_value > 0 && c.x() > fake.lo.x() &&
+              c.x() < fake.hi.x())
+            ++vanished_in_fake;
+          else if (e.kind == helimap_msg_CHANGE_NEW_OBSTACLE && e.prior_value == 0 && c.x() < 47 && c.x() > 43)
+            ++new_on_wall;
+          else
+            ++other;
+        });
+        return vanished_in_fake >= 3 && new_on_wall >= 10;
+      },
+      40s));
+  // the fused view no longer sees the vanished obstacle where it was seen through
+  live::QueryClient client(p);
+  REQUIRE(client.waitForServer(10s));
+  core::QueryRequest ray;
+  ray.kind = core::QueryKind::kRay;
+  ray.point = core::Vec3(52, -20.25, -9.25);
+  ray.point2 = core::Vec3(-1, 0, 0);
+  ray.range_m = 15;
+  live::CallResult r;
+  const bool cleared = dds::waitFor(
+      [&] {
+        r = client.call(1, ray, 1000ms);
+        return r.answer.error == core::QueryError::kOk && r.answer.found && r.answer.distance_m > 5.0;
+      },
+      20s);
+  CHECK(cleared);  // not the fake obstacle (at 2.5-4 m) once seen through there: the real wall (~6 m)
+  std::cout << "verification: " << vanished_in_fake << " vanished cells of the fake obstacle, " << new_on_wall
+            << " new cells of office_a's face, " << other << " other events; ray hits at " << r.answer.distance_m
+            << " m" << std::endl;
+  for (Child* c : {&drv, &nav, &lm, &gm}) c->signal(SIGTERM);
+  for (Child* c : {&drv, &nav, &lm, &gm}) c->wait(20s);
+  // helimap-mapctl diff of the prior against what the vehicle mapped shows both changes
+  Child diff(
+      {testing::binDir() + "/helimap-mapctl", "diff", out + "/prior.hmap", out + "/state/vehicle1.hmap", "--json"});
+  REQUIRE(diff.wait(30s) == 0);
+  const std::string d = diff.output();
+  INFO(d);
+  const std::regex a("\"occupied_only_in_a\":([0-9]+)"), b("\"occupied_only_in_b\":([0-9]+)");
+  std::smatch ma, mb;
+  REQUIRE(std::regex_search(d, ma, a));
+  REQUIRE(std::regex_search(d, mb, b));
+  CHECK(std::stoul(ma[1]) > 0);  // vanished: occupied only in the prior
+  CHECK(std::stoul(mb[1]) > 0);  // new: occupied only in the vehicle's map
 }

@@ -1,6 +1,7 @@
 // Local map (thesis chapter 6): moving, traversal, update rules, rejection,
 // conglomeration, seeding.
 #include "helimap/core/local_map.hpp"
+#include "helimap/core/prior_verify.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -311,4 +312,48 @@ TEST_CASE("reinitialize changes dimensions and cell size while running", "[unit]
   CHECK(m.cellCount() == 1600);
   o.dims = {0, 1, 1};
   CHECK_THROWS_AS(m.reinitialize(o), std::invalid_argument);
+}
+
+TEST_CASE(
+    "prior verification: seen-through prior obstacles vanish, unexpected hits are new, agreement is counted, each once",
+    "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  // the prior says: an obstacle at grid x 9 (world x >= 10 after the move), nothing elsewhere
+  auto seed = [](const Box& b) { return b.lo.x() >= 10.0 ? 2000 : 0; };
+  m.follow(Vec3(8.5, 5.5, 1.5), {}, seed);
+  PriorVerifier v;
+  std::vector<ChangeEvent> ev;
+  const Box through = m.cellBox({9, 3, 1});
+  for (int i = 0; i < 4; ++i) {  // four free passes through the prior obstacle
+    m.beginBatch();
+    m.insertSegment(through.center() - Vec3(6, 0, 0), through.center() + Vec3(2, 0, 0), false);
+    m.endBatch();
+  }
+  const Box fresh = m.cellBox({4, 6, 1});
+  const Box agree = m.cellBox({9, 7, 1});
+  for (int i = 0; i < 3; ++i) {  // hits where the prior had nothing, and where it had the obstacle
+    m.beginBatch();
+    m.insertSegment(fresh.center() - Vec3(3, 0, 0), fresh.center(), true);
+    m.insertSegment(agree.center() - Vec3(3, 0, 0), agree.center(), true);
+    m.endBatch();
+  }
+  v.check(m, ev);
+  size_t vanished = 0, fresh_n = 0;
+  for (const auto& e : ev) {
+    if (e.kind == ChangeKind::kVanished) {
+      ++vanished;
+      CHECK(e.prior == 2000);
+      CHECK(e.own <= -800);
+    }
+    if (e.kind == ChangeKind::kNew && e.cell.center().isApprox(fresh.center())) ++fresh_n;
+  }
+  CHECK(vanished >= 1);
+  CHECK(fresh_n == 1);
+  CHECK(v.confirmed() >= 1);
+  CHECK(m.fused({9, 3, 1}) < 0);  // the fused view cleared it
+  ev.clear();
+  v.check(m, ev);  // the same state again: nothing new to report
+  CHECK(ev.empty());
 }

@@ -2,6 +2,7 @@
 
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/window_frame.hpp"
+#include "helimap/io/bt_reader.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
@@ -32,7 +33,12 @@ void describe(config::Schema& s, Options& o) {
             {"shared", Options::Readback::kShared},
             {"prior", Options::Readback::kPrior},
             {"both", Options::Readback::kBoth}});
-  s.field("prior_file", o.prior_file, "a saved map (.hmap) read as the prior (readback prior or both)");
+  s.field("prior_file", o.prior_file,
+          "a saved map (.hmap) or an OctoMap file (.bt) read as the prior (readback prior or both)");
+  s.field("verify_new_threshold", o.verify_new_threshold,
+          "own evidence this high where the prior had no obstacle: a new obstacle", {1, 1e9});
+  s.field("verify_vanished_threshold", o.verify_vanished_threshold,
+          "own evidence this low where the prior had one: it vanished", {-1e9, -1});
 }
 
 void LocalMapper::deactivate() {
@@ -72,6 +78,9 @@ core::LocalStageOptions stage(const Options& o) {
   l.hand_on_evicted = o.publish_evicted;
   l.max_extrapolation_ms = o.max_extrapolation_ms;
   l.max_pose_gap_ms = o.max_pose_gap_ms;
+  l.verify_prior = o.readback != Options::Readback::kOff;
+  l.verify.new_threshold = o.verify_new_threshold;
+  l.verify.vanished_threshold = o.verify_vanished_threshold;
   return l;
 }
 }  // namespace
@@ -113,12 +122,26 @@ void LocalMapper::configure(dds::Executor& exec) {
     if (opt_.prior_file.empty())
       throw std::runtime_error("readback " + std::string(opt_.readback == RB::kPrior ? "prior" : "both") +
                                " needs prior_file");
-    const auto bytes = io::readFile(opt_.prior_file);
-    if (!bytes) throw std::runtime_error(opt_.prior_file + ": no such prior map file");
-    try {
-      prior_map_ = core::decodeMap(*bytes).tree;
-    } catch (const core::MapFormatError& e) {
-      throw std::runtime_error(opt_.prior_file + ": not a usable prior map: " + e.what());
+    if (opt_.prior_file.size() > 3 && opt_.prior_file.compare(opt_.prior_file.size() - 3, 3, ".bt") == 0) {
+      // an OctoMap file: our own validating reader, into a tree on the global maps' lattice
+      try {
+        const auto bt = io::readBt(opt_.prior_file);
+        core::KdTreeOptions to;
+        to.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
+        to.min_cell_size_m = std::max(bt.resolution, 0.05);
+        prior_map_.emplace(to);
+        io::importBt(bt, *prior_map_);
+      } catch (const io::BtFormatError& e) {
+        throw std::runtime_error(opt_.prior_file + ": not a usable prior map: " + e.what());
+      }
+    } else {
+      const auto bytes = io::readFile(opt_.prior_file);
+      if (!bytes) throw std::runtime_error(opt_.prior_file + ": no such prior map file");
+      try {
+        prior_map_ = core::decodeMap(*bytes).tree;
+      } catch (const core::MapFormatError& e) {
+        throw std::runtime_error(opt_.prior_file + ": not a usable prior map: " + e.what());
+      }
     }
     ctx_.log.info("prior map " + opt_.prior_file + ": " + std::to_string(prior_map_->leafCount()) + " leaves");
   }
@@ -134,7 +157,11 @@ void LocalMapper::configure(dds::Executor& exec) {
     });
     replica_->onSnapshot([this] { refreshWindowPrior(); });
   }
-  if (opt_.readback != RB::kOff) pipeline_.setSeed([this](const core::Box& b) { return priorValue(b); });
+  if (opt_.readback != RB::kOff) {
+    pipeline_.setSeed([this](const core::Box& b) { return priorValue(b); });
+    changes_writer_ = std::make_unique<dds::Publication<helimap_msg_MapChangeEvent>>(p, dds::topics::kMapChanges,
+                                                                                     dds::profiles::delta());
+  }
   // live queries on this vehicle's window (map id = vehicle id)
   queries_ = std::make_unique<live::QueryServer>(
       p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
@@ -300,6 +327,25 @@ bool LocalMapper::integrate(const Pending& p) {
   if (opt_.readback != Options::Readback::kOff && !window_seeded_ && pipeline_.map().placed()) refreshWindowPrior();
   health_.set("queries", queries_->counters().requests);
   health_.set("query_errors", queries_->counters().errors);
+  if (changes_writer_) {
+    for (const auto& e : pipeline_.takeEvents()) {
+      helimap_msg_MapChangeEvent m{};
+      m.vehicle_id = ctx_.vehicle_id;
+      m.seq = ++change_seq_;
+      m.stamp_ns = runtime::missionNowNs();
+      m.kind =
+          e.kind == core::ChangeKind::kNew ? helimap_msg_CHANGE_NEW_OBSTACLE : helimap_msg_CHANGE_VANISHED_OBSTACLE;
+      for (int i = 0; i < 3; ++i) {
+        m.cell.lo_m[i] = static_cast<float>(e.cell.lo[i]);
+        m.cell.hi_m[i] = static_cast<float>(e.cell.hi[i]);
+      }
+      m.cell.value = e.own;
+      m.prior_value = e.prior;
+      changes_writer_->write(m);
+      health_.count(e.kind == core::ChangeKind::kNew ? "changes_new" : "changes_vanished");
+    }
+    health_.set("changes_confirmed_cells", pipeline_.confirmedCells());
+  }
   health_.set("local_map_moves", pipeline_.map().stats().moves);
   health_.set("cell_visits", pipeline_.map().stats().cell_visits);
   return true;

@@ -655,6 +655,17 @@ void LocalMap::forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) 
       }
 }
 
+void LocalMap::forEachChanged(const std::function<void(const Idx3&)>& f) const {
+  const auto& n = opt_.dims;
+  for (uint32_t s : changed_list_) {
+    if (!(observed_[s] & 2)) continue;  // left the grid since
+    const int sx = static_cast<int>(s / (size_t(n[1]) * n[2])), sy = static_cast<int>((s / n[2]) % n[1]),
+              sz = static_cast<int>(s % n[2]);
+    f({positiveMod(long(sx) - origin_idx_[0], n[0]), positiveMod(long(sy) - origin_idx_[1], n[1]),
+       positiveMod(long(sz) - origin_idx_[2], n[2])});
+  }
+}
+
 void LocalMap::clearChanged() {
   for (uint32_t s : changed_list_) observed_[s] &= 1;
   changed_list_.clear();

@@ -14,7 +14,8 @@ Pose sensorMount(const LaserCalibration& cal) {
 
 // ---- local stage -----------------------------------------------------------
 
-LocalPipeline::LocalPipeline(const LocalStageOptions& o) : opt_(o), map_(o.local_map), poses_(o.pose_capacity) {
+LocalPipeline::LocalPipeline(const LocalStageOptions& o)
+    : opt_(o), map_(o.local_map), poses_(o.pose_capacity), verifier_(o.verify) {
   if (opt_.update_rate < 1) opt_.update_rate = 1;
 }
 
@@ -39,6 +40,7 @@ void LocalPipeline::follow(const Vec3& p, const BoxSink& evicted) {
 }
 
 void LocalPipeline::handOnWindow(const BoxSink& window, bool changed_only) {
+  if (opt_.verify_prior) verifier_.check(map_, events_);  // before the changed marks are cleared
   boxes_.clear();
   for (const auto& b : map_.conglomerate(opt_.conglomerate_tolerance, true, changed_only))
     boxes_.push_back({map_.toWorld(b), b.value});

@@ -35,7 +35,11 @@ struct Options {
   // Read-back: what the window knows before its own laser sees it (its prior
   // layer; never exported, never in the deltas).
   enum class Readback { kOff, kShared, kPrior, kBoth } readback = Readback::kOff;
-  std::string prior_file;  // a saved map (.hmap) loaded at start as the prior (readback prior / both)
+  std::string
+      prior_file;  // a saved map (.hmap) or OctoMap file (.bt) loaded at start as the prior (readback prior / both)
+  // target verification (with read-back): change events on helimap/map/changes
+  int32_t verify_new_threshold = 1200;
+  int32_t verify_vanished_threshold = -800;
 };
 
 void describe(config::Schema& s, Options& o);
@@ -81,6 +85,8 @@ class LocalMapper : public runtime::Component {
   std::unique_ptr<dds::Publication<helimap_msg_LocalMapSnapshot>> snap_writer_;
   std::unique_ptr<live::QueryServer> queries_;
   std::unique_ptr<live::ReplicaClient> replica_;
+  std::unique_ptr<dds::Publication<helimap_msg_MapChangeEvent>> changes_writer_;
+  uint64_t change_seq_ = 0;
   std::optional<core::KdTree> prior_map_;
   bool window_seeded_ = false;
   int32_t priorValue(const core::Box& b) const;

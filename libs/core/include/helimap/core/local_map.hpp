@@ -182,6 +182,8 @@ class LocalMap {
   [[nodiscard]] std::vector<CellBox> conglomerate(int32_t tolerance, bool only_observed = false,
                                                   bool only_changed = false) const;
   void clearChanged();
+  // Calls f(grid index) for every cell changed since clearChanged() still in the grid.
+  void forEachChanged(const std::function<void(const Idx3&)>& f) const;
   [[nodiscard]] Box toWorld(const CellBox& b) const;
   // Whether the cell was observed by this map's sensor since it entered.
   [[nodiscard]] bool observed(const Idx3& grid_idx) const { return (observed_[storageIndex(grid_idx)] & 1) != 0; }

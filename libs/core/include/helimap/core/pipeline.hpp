@@ -24,12 +24,14 @@
 #include "helimap/core/geometry.hpp"
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
+#include "helimap/core/prior_verify.hpp"
 #include "helimap/core/protocol.hpp"
 
 #include <array>
 #include <cstdint>
 #include <functional>
 #include <span>
+#include <utility>
 #include <vector>
 
 namespace helimap::core {
@@ -85,6 +87,8 @@ struct LocalStageOptions {
   double max_extrapolation_ms = 50;    // never extrapolate a pose further
   double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
   size_t pose_capacity = 4096;         // poses kept (at 100 Hz: 40 s)
+  bool verify_prior = false;           // compare own evidence with the prior layer at every window update
+  VerifyOptions verify;
 };
 
 // Counts of one integrate() call, by outcome.
@@ -128,6 +132,9 @@ class LocalPipeline {
 
   [[nodiscard]] const LocalMap& map() const { return map_; }
   [[nodiscard]] const PoseBuffer& poses() const { return poses_; }
+  // The change events found since the last call (verify_prior).
+  std::vector<ChangeEvent> takeEvents() { return std::exchange(events_, {}); }
+  [[nodiscard]] uint64_t confirmedCells() const { return verifier_.confirmed(); }
   [[nodiscard]] const LocalStageOptions& options() const { return opt_; }
   [[nodiscard]] uint64_t updates() const { return updates_; }
 
@@ -139,6 +146,8 @@ class LocalPipeline {
   LocalMap map_;
   PoseBuffer poses_;
   LocalMap::SeedFn seed_;
+  PriorVerifier verifier_;
+  std::vector<ChangeEvent> events_;
   uint64_t updates_ = 0;
   std::vector<SensorSample> samples_;
   std::vector<SampleResult> results_;

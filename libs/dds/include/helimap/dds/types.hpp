@@ -32,6 +32,7 @@ HELIMAP_DDS_TOPIC(MapSnapshotChunk)
 HELIMAP_DDS_TOPIC(MapQueryRequest)
 HELIMAP_DDS_TOPIC(MapQueryReply)
 HELIMAP_DDS_TOPIC(Route)
+HELIMAP_DDS_TOPIC(MapChangeEvent)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -65,6 +66,7 @@ inline constexpr const char* kSnapshotReply = "helimap/map/snapshot/reply";
 inline constexpr const char* kQueryRequest = "helimap/map/query/request";
 inline constexpr const char* kQueryReply = "helimap/map/query/reply";
 inline constexpr const char* kRoute = "helimap/route";
+inline constexpr const char* kMapChanges = "helimap/map/changes";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree

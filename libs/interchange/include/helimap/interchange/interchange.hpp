@@ -3,6 +3,7 @@
 #pragma once
 
 #include "helimap/core/kd_tree.hpp"
+#include "helimap/io/bt_reader.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -19,24 +20,11 @@ void writePly(const core::KdTree& t, const std::string& path, bool boxes, int32_
 // OctoMap's voxels at their centres; max_voxels bounds the work.
 void writeBt(const core::KdTree& t, const std::string& path, double res_m = 0, size_t max_voxels = 50'000'000);
 
-struct BtLeaf {
-  core::Box box;
-  bool occupied;
-};
-struct BtMap {
-  double resolution = 0;
-  std::vector<BtLeaf> leaves;
-};
-class BtFormatError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-// Reads a .bt with our own validating parser (header, resolution, the binary
-// tree checked against the file length and OctoMap's depth limit of 16) and
-// never hands a hostile file to anything else. Memory is bounded by the file
-// size. Throws BtFormatError naming what is wrong.
-BtMap readBt(const std::string& path, size_t max_bytes = size_t(1) << 30);
-// Adds a .bt as an a-priori map: occupied leaves get occ_value, free leaves free_value.
-size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value = 3476, int32_t free_value = -1992);
+// Reading .bt files (our own validating parser, no liboctomap) lives in
+// libs/io (helimap/io/bt_reader.hpp), so processes can load an OctoMap prior.
+using io::BtFormatError;
+using io::BtMap;
+using io::importBt;
+using io::readBt;
 
 }  // namespace helimap::interchange

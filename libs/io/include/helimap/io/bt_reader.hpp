@@ -1,0 +1,34 @@
+// OctoMap binary trees (.bt), read by helimap's own validating parser (no
+// liboctomap: a hostile file is never handed to anything else), and imported
+// into a kd-tree as an a-priori map. Writing .bt is libs/interchange's.
+#pragma once
+
+#include "helimap/core/kd_tree.hpp"
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace helimap::io {
+
+struct BtLeaf {
+  core::Box box;
+  bool occupied;
+};
+struct BtMap {
+  double resolution = 0;
+  std::vector<BtLeaf> leaves;
+};
+class BtFormatError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+// Reads a .bt with our own validating parser (header, resolution, the binary
+// tree checked against the file length and OctoMap's depth limit of 16) and
+// never hands a hostile file to anything else. Memory is bounded by the file
+// size. Throws BtFormatError naming what is wrong.
+BtMap readBt(const std::string& path, size_t max_bytes = size_t(1) << 30);
+// Adds a .bt as an a-priori map: occupied leaves get occ_value, free leaves free_value.
+size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value = 3476, int32_t free_value = -1992);
+
+}  // namespace helimap::io
