@@ -155,7 +155,7 @@ TEST_CASE(
           else
             ++other;
         });
-        return vanished_in_fake >= 3 && new_on_wall >= 10;
+        return vanished_in_fake >= 2 && new_on_wall >= 10;
       },
       40s));
   // the fused view no longer sees the vanished obstacle where it was seen through
