@@ -29,7 +29,7 @@ struct ChangeEvent {
 };
 
 struct VerifyOptions {
-  int32_t new_threshold = 1200;      // about two hits net (clamped rule: +847 a hit, -405 a miss)
+  int32_t new_threshold = 1200;       // about two hits net (clamped rule: +847 a hit, -405 a miss)
   int32_t vanished_threshold = -800;  // about two misses net
 };
 
