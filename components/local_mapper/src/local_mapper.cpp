@@ -191,16 +191,14 @@ void LocalMapper::refreshWindowPrior() {
   const auto& m = pipeline_.map();
   if (!m.placed()) return;
   const auto& d = m.options().dims;
-  size_t n = 0;
   for (int x = 0; x < d[0]; ++x)
     for (int y = 0; y < d[1]; ++y)
       for (int z = 0; z < d[2]; ++z) {
         const core::Box b = m.cellBox({x, y, z});
-        n += pipeline_.setPrior(b, priorValue(b));
+        pipeline_.setPrior(b, priorValue(b));
       }
   health_.count("readback_refreshes");
   window_seeded_ = true;
-  (void)n;
 }
 
 void LocalMapper::setNavLost(bool lost, const std::string& why) {

@@ -51,15 +51,15 @@ void Planner::onNav() {
   });
 }
 
-// Is the route from waypoint `from` on within clearance of anything occupied?
-bool Planner::blocked(const std::vector<core::Vec3>& route, size_t from, core::Vec3* where) const {
+// Is the route within clearance of anything occupied?
+bool Planner::blocked(const std::vector<core::Vec3>& route, core::Vec3* where) const {
   if (!replica_->ready()) return false;
   const auto& t = replica_->replica().tree();
   const double step = std::max(0.25, opt_.plan_resolution_m / 2);
   // hysteresis: a route the planner made keeps clearance_m on its grid; it is
   // blocked only when something comes closer than clearance_m - one grid cell
   const double margin = std::max(0.0, opt_.clearance_m - opt_.plan_resolution_m);
-  for (size_t i = from; i + 1 < route.size(); ++i) {
+  for (size_t i = 0; i + 1 < route.size(); ++i) {
     const core::Vec3 a = route[i], b = route[i + 1];
     const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / step)));
     for (int k = 0; k <= n; ++k) {
@@ -124,7 +124,7 @@ void Planner::tick() {
     ahead.insert(ahead.end(), route_.begin() + static_cast<long>(nearest) + 1, route_.end());
   }
   core::Vec3 where;
-  if (!blocked(ahead, 0, &where)) {
+  if (!blocked(ahead, &where)) {
     if (route_.empty()) publish(ahead, helimap_msg_ROUTE_DIRECT);
     return;
   }

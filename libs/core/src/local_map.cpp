@@ -687,14 +687,7 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
   std::vector<uint32_t> seeds;
   if (only_changed) {
     seeds.reserve(changed_list_.size());
-    for (uint32_t s : changed_list_) {
-      if (!(observed_[s] & 2)) continue;  // left the grid since
-      const int sx = static_cast<int>(s / stride[0]), sy = static_cast<int>((s / stride[1]) % n[1]),
-                sz = static_cast<int>(s % n[2]);
-      const int x = positiveMod(long(sx) - origin_idx_[0], n[0]), y = positiveMod(long(sy) - origin_idx_[1], n[1]),
-                z = positiveMod(long(sz) - origin_idx_[2], n[2]);
-      seeds.push_back(static_cast<uint32_t>(li(x, y, z)));
-    }
+    forEachChanged([&](const Idx3& g) { seeds.push_back(static_cast<uint32_t>(li(g[0], g[1], g[2]))); });
     std::sort(seeds.begin(), seeds.end());
   }
   std::vector<uint8_t> used(cells_.size(), 0);  // by local index

@@ -41,7 +41,7 @@ class Planner : public runtime::Component {
  private:
   void onNav();
   void tick();
-  bool blocked(const std::vector<core::Vec3>& route, size_t from, core::Vec3* where) const;
+  bool blocked(const std::vector<core::Vec3>& route, core::Vec3* where) const;
   void publish(const std::vector<core::Vec3>& route, uint8_t reason);
 
   Options opt_;
