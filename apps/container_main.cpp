@@ -2,6 +2,7 @@
 // participant and one executor (ROS 2's component container in spirit).
 #include "helimap/config/schema.hpp"
 #include "helimap/global_mapper/global_mapper.hpp"
+#include "helimap/ground_station/ground_station.hpp"
 #include "helimap/local_mapper/local_mapper.hpp"
 #include "helimap/map_merger/map_merger.hpp"
 #include "helimap/map_replica/map_replica.hpp"
@@ -19,8 +20,8 @@ using namespace helimap;
 namespace {
 
 std::vector<runtime::ComponentSpec> registry() {
-  return {scanner_driver::spec(), nav_source::spec(), local_mapper::spec(),
-          global_mapper::spec(),  map_merger::spec(), map_replica::spec()};
+  return {scanner_driver::spec(), nav_source::spec(),  local_mapper::spec(),  global_mapper::spec(),
+          map_merger::spec(),     map_replica::spec(), ground_station::spec()};
 }
 
 void usage(std::ostream& o) {

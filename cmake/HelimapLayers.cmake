@@ -3,7 +3,8 @@
 #   rank 0  core                          pure algorithms (std + Eigen)
 #   rank 1  schema, dds, io               YAML schema; the Cyclone wrapper; files
 #   rank 2  options, interchange, render, replay
-#   rank 3  runtime, live                 component base, process host; the live map over DDS
+#   rank 3  runtime, live, web            component base, process host; the live map over DDS;
+#                                         the ground link's web server (Foxglove WebSocket protocol)
 #   rank 4  process                       scanner_driver, nav_source, local_mapper, ...
 #   rank 5  applib                        libraries of the tools (the launcher's mission plan)
 #   rank 6  app                           executables
@@ -25,6 +26,7 @@ set(_HELIMAP_RANK_render 2)
 set(_HELIMAP_RANK_replay 2)
 set(_HELIMAP_RANK_runtime 3)
 set(_HELIMAP_RANK_live 3)
+set(_HELIMAP_RANK_web 3)
 set(_HELIMAP_RANK_process 4)
 set(_HELIMAP_RANK_applib 5)
 set(_HELIMAP_RANK_app 6)

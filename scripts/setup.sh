@@ -1,12 +1,23 @@
 #!/usr/bin/env bash
 # Installs the Debian packages helimap needs (when missing), then configures
 # and builds incrementally into build/. Used by scripts/demo.sh and
-# scripts/test.sh; safe to run again.
+# scripts/test.sh; safe to run again. --tests: also what the tests need
+# beyond the build (Chromium, Node and the npm packages of tests/web, from
+# its lock file).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+tests=0
+[ "${1:-}" = "--tests" ] && tests=1
 PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
-      liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git)
+      liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
+      libcivetweb-dev nlohmann-json3-dev libjs-three)
+if [ "$tests" = 1 ]; then
+  PKGS+=(chromium fonts-dejavu-core)
+  # the image may bring its own Node; a bare Debian 12 gets Debian's
+  command -v node >/dev/null || PKGS+=(nodejs)
+  command -v npm >/dev/null || PKGS+=(npm)
+fi
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -21,3 +32,10 @@ if [ ! -f build/build.ninja ]; then
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo
 fi
 cmake --build build -j "$(nproc)"
+if [ "$tests" = 1 ]; then
+  # the official Foxglove WebSocket client and puppeteer-core, pinned by package-lock.json
+  if [ ! -f tests/web/node_modules/.package-lock.json ] ||
+     [ tests/web/package-lock.json -nt tests/web/node_modules/.package-lock.json ]; then
+    (cd tests/web && npm ci --no-audit --no-fund)
+  fi
+fi

@@ -3,7 +3,7 @@
 # (unit and integration). Integration tests bind Cyclone DDS to loopback only.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --tests
 export CYCLONEDDS_URI="file://$PWD/config/dds/loopback.xml"
 cd build
 ctest --output-on-failure -j 2 --timeout 600 "$@"

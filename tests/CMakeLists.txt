@@ -24,6 +24,13 @@ target_compile_definitions(helimap_launch_tests PRIVATE HELIMAP_SOURCE_DIR="${PR
 helimap_layer(helimap_launch_tests test)
 catch_discover_tests(helimap_launch_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The ground link's pure parts (Foxglove protocol codec, scene tiles): libs/web.
+add_executable(helimap_web_tests unit/test_web.cpp)
+target_link_libraries(helimap_web_tests PRIVATE helimap_web Catch2::Catch2WithMain)
+helimap_layer(helimap_web_tests test)
+target_compile_options(helimap_web_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_web_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
 target_link_libraries(helimap_config_tests PRIVATE helimap_options Catch2::Catch2WithMain)
@@ -76,3 +83,10 @@ set_tests_properties("build: the layering check refuses an upward link and a pro
                      "build: an installed helimap is found by find_package and its core used without DDS"
                      "build: every C++ source and header is formatted by .clang-format"
                      PROPERTIES LABELS build RUN_SERIAL TRUE)
+
+# The ground station with real clients: the official Foxglove WebSocket client
+# (Node, npm) and the page in Debian's Chromium, headless (tests/web/).
+add_test(NAME "integration: helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/web/ground_test.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
+set_tests_properties("integration: helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
+                     PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 420 RUN_SERIAL TRUE)

@@ -346,6 +346,19 @@ bool LocalMapper::integrate(const Pending& p) {
   }
   health_.set("local_map_moves", pipeline_.map().stats().moves);
   health_.set("cell_visits", pipeline_.map().stats().cell_visits);
+  {
+    // the window's box for the ground view: signed millimetres (two's complement)
+    const auto& m = pipeline_.map();
+    const core::Vec3 lo = m.origin();
+    const auto& d = m.options().dims;
+    static const char* kLo[3] = {"window_lo_n_mm", "window_lo_e_mm", "window_lo_d_mm"};
+    static const char* kHi[3] = {"window_hi_n_mm", "window_hi_e_mm", "window_hi_d_mm"};
+    for (int i = 0; i < 3; ++i) {
+      const double hi = lo[i] + d[i] * m.options().cell_size_m;
+      health_.set(kLo[i], static_cast<uint64_t>(static_cast<int64_t>(std::llround(lo[i] * 1000))));
+      health_.set(kHi[i], static_cast<uint64_t>(static_cast<int64_t>(std::llround(hi * 1000))));
+    }
+  }
   return true;
 }
 

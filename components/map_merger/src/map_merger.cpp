@@ -31,6 +31,7 @@ struct MapMerger::Impl {
   std::string state_path, token_path, log_path;
   FILE* log = nullptr;
   bool dirty = false;
+  int64_t oldest_source_ns = -1;   // the oldest vehicle change applied since the last SharedMapDelta
   uint32_t published_version = 0;  // shared tree version of the last SharedMapDelta (0: none since start)
   uint32_t epoch = 0;              // bumped and saved at every start: versions of two starts never compare
   std::string epoch_path;
@@ -167,6 +168,7 @@ struct MapMerger::Impl {
       switch (r.result) {
         case core::AckResult::kApplied:
           dirty = true;
+          if (d.stamp_ns > 0 && (oldest_source_ns < 0 || d.stamp_ns < oldest_source_ns)) oldest_source_ns = d.stamp_ns;
           delta_age_us.add((runtime::missionNowNs() - d.stamp_ns) * 1e-3);
           health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
           health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
@@ -261,6 +263,8 @@ struct MapMerger::Impl {
       d.base_version = published_version == 0 ? 0 : (static_cast<uint64_t>(epoch) << 32) | published_version;
       d.map_id = 0;
       d.stamp_ns = now();
+      d.source_stamp_ns = oldest_source_ns > 0 ? oldest_source_ns : 0;
+      oldest_source_ns = -1;
       dds::borrow(d.leaves, leaves);
       sd_writer->write(d);
       published_version = t.version();

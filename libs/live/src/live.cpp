@@ -292,6 +292,7 @@ void ReplicaClient::onDelta() {
     const auto r = replica_.apply(d.base_version, d.version, leaves);
     if (r == core::ReplicaResult::kApplied) {
       changed = true;
+      last_source_stamp_ns_ = d.source_stamp_ns;
       if (on_applied_) on_applied_(leaves);
     }
     if (r == core::ReplicaResult::kGap) {

@@ -125,6 +125,9 @@ class ReplicaClient {
   void onApplied(std::function<void(std::span<const core::DeltaLeaf>)> f) { on_applied_ = std::move(f); }
   // Called after a snapshot was loaded.
   void onSnapshot(std::function<void()> f) { on_snapshot_ = std::move(f); }
+  // The source stamp (the oldest vehicle change, mission clock; 0 unknown) of
+  // the delta being applied: valid inside onApplied.
+  [[nodiscard]] int64_t lastSourceStampNs() const { return last_source_stamp_ns_; }
 
  private:
   void requestSnapshot();
@@ -140,6 +143,7 @@ class ReplicaClient {
   uint64_t client_id_, request_id_ = 0;
   std::chrono::steady_clock::time_point requested_at_{};
   bool waiting_ = false;
+  int64_t last_source_stamp_ns_ = 0;
   std::function<void()> on_change_, on_snapshot_;
   std::function<void(std::span<const core::DeltaLeaf>)> on_applied_;
 };
