@@ -8,6 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export CYCLONEDDS_URI="file://$PWD/config/dds/loopback.xml"
+echo "demo: while it flies, the live view is at http://127.0.0.1:8765/ (Foxglove: ws://127.0.0.1:8765/)"
 rc=0
 build/bin/helimap-launch config/missions/urban-3.yaml --out out "$@" || rc=$?
 # exit 4: the --max-duration given ran out; the maps are still worth a report

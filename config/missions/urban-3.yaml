@@ -15,6 +15,10 @@ site:
     exe: helimap-map-merger
     config: config/map_merger.yaml
     set: ["state_dir={out}/state"]
+  # the live view: http://127.0.0.1:8765/ in a browser, or Foxglove on ws://127.0.0.1:8765/
+  - name: ground
+    exe: helimap-ground
+    set: ["port=8765", "url_file={out}/ground.url"]
 per_vehicle:
   - name: global_mapper
     exe: helimap-global-mapper
