@@ -86,7 +86,7 @@ set_tests_properties("build: the layering check refuses an upward link and a pro
 
 # The ground station with real clients: the official Foxglove WebSocket client
 # (Node, npm) and the page in Debian's Chromium, headless (tests/web/).
-add_test(NAME "integration: helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
+add_test(NAME "integration:helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/web/ground_test.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
-set_tests_properties("integration: helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
+set_tests_properties("integration:helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
                      PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 420 RUN_SERIAL TRUE)

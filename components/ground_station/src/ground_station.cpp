@@ -110,7 +110,7 @@ struct GroundStation::Impl {
     bool has_delta = false;
     // rates from the diagnostics counters
     uint64_t last_samples = 0, last_leaves_sent = 0;
-    std::chrono::steady_clock::time_point rate_at{};
+    std::chrono::steady_clock::time_point samples_at{}, leaves_at{};
     double samples_per_s = 0, leaves_per_s = 0;
     bool waiting_lock = false;
   };
@@ -407,16 +407,15 @@ struct GroundStation::Impl {
       }
       auto& v = vehicles[m.vehicle_id];
       const auto now = std::chrono::steady_clock::now();
-      if (comp == "scanner_driver" || comp == "global_mapper") {
-        const uint64_t cur = comp == "scanner_driver" ? d.samples_out : d.counters["leaves_sent"];
-        uint64_t& last = comp == "scanner_driver" ? v.last_samples : v.last_leaves_sent;
-        double& rate = comp == "scanner_driver" ? v.samples_per_s : v.leaves_per_s;
-        const double dt = std::chrono::duration<double>(now - v.rate_at).count();
-        if (last && cur >= last && dt > 0 && dt < 10) rate = (cur - last) / dt;
+      // a rate from two diagnostics of the same component (each has its own clock here)
+      auto rate = [&](uint64_t cur, uint64_t& last, std::chrono::steady_clock::time_point& at, double& out) {
+        const double dt = std::chrono::duration<double>(now - at).count();
+        if (last && cur >= last && dt > 0 && dt < 10) out = (cur - last) / dt;
         last = cur;
-        if (comp == "global_mapper") v.rate_at = now;
-        if (comp == "scanner_driver" && v.last_leaves_sent == 0) v.rate_at = now;
-      }
+        at = now;
+      };
+      if (comp == "scanner_driver") rate(d.samples_out, v.last_samples, v.samples_at, v.samples_per_s);
+      if (comp == "global_mapper") rate(d.counters["leaves_sent"], v.last_leaves_sent, v.leaves_at, v.leaves_per_s);
       v.diag[comp] = std::move(d);
     });
   }
