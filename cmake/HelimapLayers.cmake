@@ -1,7 +1,7 @@
 # Layering of helimap's targets: every dependency arrow points down.
 #
 #   rank 0  core                          pure algorithms (std + Eigen)
-#   rank 1  schema, dds, io               YAML schema; the Cyclone wrapper; files
+#   rank 1  schema, dds, io, link         YAML schema; the Cyclone wrapper; files; the link's packed leaves (zstd)
 #   rank 2  options, interchange, render, replay
 #   rank 3  runtime, live, web            component base, process host; the live map over DDS;
 #                                         the ground link's web server (Foxglove WebSocket protocol)
@@ -20,6 +20,7 @@ set(_HELIMAP_RANK_core 0)
 set(_HELIMAP_RANK_schema 1)
 set(_HELIMAP_RANK_dds 1)
 set(_HELIMAP_RANK_io 1)
+set(_HELIMAP_RANK_link 1)
 set(_HELIMAP_RANK_options 2)
 set(_HELIMAP_RANK_interchange 2)
 set(_HELIMAP_RANK_render 2)

@@ -11,7 +11,7 @@ tests=0
 PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
       liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
-      libcivetweb-dev nlohmann-json3-dev libjs-three)
+      libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev)
 if [ "$tests" = 1 ]; then
   PKGS+=(chromium fonts-dejavu-core)
   # the image may bring its own Node; a bare Debian 12 gets Debian's

@@ -31,6 +31,13 @@ helimap_layer(helimap_web_tests test)
 target_compile_options(helimap_web_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_web_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The budgeted link: the planner, the bucket (core) and the packed leaves (zstd).
+add_executable(helimap_link_tests unit/test_link.cpp)
+target_link_libraries(helimap_link_tests PRIVATE helimap_link helimap_core Catch2::Catch2WithMain)
+helimap_layer(helimap_link_tests test)
+target_compile_options(helimap_link_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_link_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
 target_link_libraries(helimap_config_tests PRIVATE helimap_options Catch2::Catch2WithMain)

@@ -1,5 +1,5 @@
 add_library(helimap_map_merger STATIC src/map_merger.cpp)
 target_include_directories(helimap_map_merger PUBLIC include)
-target_link_libraries(helimap_map_merger PUBLIC helimap_live helimap_runtime helimap_options helimap_core helimap_io)
+target_link_libraries(helimap_map_merger PUBLIC helimap_live helimap_runtime helimap_options helimap_core helimap_io helimap_link)
 target_compile_options(helimap_map_merger PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_map_merger process)

@@ -8,10 +8,12 @@
 #include <catch2/catch.hpp>
 
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <regex>
 #include <set>
+#include <thread>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -329,64 +331,86 @@ std::string cyclone(const std::string& iface, const std::string& self, const std
 }
 }  // namespace
 
-TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger",
-          "[integration][mission][netns][slow]") {
+namespace {
+// Two hosts: network namespaces a (the vehicle) and b (the site) joined by a
+// veth pair with addresses that exist only inside them; removed at the end.
+struct TwoHosts {
+  std::string id, a, b, va, vb, xa, xb, epoch, ip, state;
+  bool ok = false;
+  TwoHosts() {
+    id = std::to_string(::getpid() % 100000);
+    a = "hmA" + id, b = "hmB" + id, va = "hva" + id, vb = "hvb" + id;
+    if (sh("ip netns add " + a) != 0 || sh("ip netns add " + b) != 0) return;
+    if (sh("ip link add " + va + " type veth peer name " + vb) != 0) return;
+    if (sh("ip link set " + va + " netns " + a) != 0 || sh("ip link set " + vb + " netns " + b) != 0) return;
+    if (sh("ip netns exec " + a + " ip addr add 10.213.0.1/24 dev " + va) != 0) return;
+    if (sh("ip netns exec " + b + " ip addr add 10.213.0.2/24 dev " + vb) != 0) return;
+    for (const auto& [ns, dev] : {std::pair{a, va}, std::pair{b, vb}}) {
+      if (sh("ip netns exec " + ns + " ip link set lo up") != 0) return;
+      if (sh("ip netns exec " + ns + " ip link set " + dev + " up") != 0) return;
+    }
+    xa = testing::writeFile("host_a_" + id + ".xml", cyclone(va, "10.213.0.1", "10.213.0.2"));
+    xb = testing::writeFile("host_b_" + id + ".xml", cyclone(vb, "10.213.0.2", "10.213.0.1"));
+    state = "/tmp/helimap_it_2hosts_" + id;
+    fs::remove_all(state);
+    epoch = std::to_string(
+        std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+            .count() +
+        500'000'000LL);
+    ip = fs::exists("/usr/sbin/ip") ? "/usr/sbin/ip" : (fs::exists("/sbin/ip") ? "/sbin/ip" : "/bin/ip");
+    ok = true;
+  }
+  ~TwoHosts() {
+    sh("ip netns del " + a);
+    sh("ip netns del " + b);
+  }
+  std::unique_ptr<Child> on(const std::string& ns, std::vector<std::string> argv) const {
+    return onWith(ns, ns == a ? xa : xb, std::move(argv));
+  }
+  std::unique_ptr<Child> onWith(const std::string& ns, const std::string& xml, std::vector<std::string> argv) const {
+    std::vector<std::string> full{ip, "netns", "exec", ns};
+    full.insert(full.end(), argv.begin(), argv.end());
+    return std::make_unique<Child>(full, std::vector<std::pair<std::string, std::string>>{
+                                             {"CYCLONEDDS_URI", "file://" + xml}, {"HELIMAP_MISSION_EPOCH_NS", epoch}});
+  }
+  // bytes the vehicle's end of the veth sent so far
+  [[nodiscard]] uint64_t vehicleTxBytes() const {
+    std::ifstream in;
+    const std::string tmp = state + "_tx";
+    std::system(("ip netns exec " + a + " cat /sys/class/net/" + va + "/statistics/tx_bytes > " + tmp).c_str());
+    in.open(tmp);
+    uint64_t v = 0;
+    in >> v;
+    return v;
+  }
+};
+void skipWithoutNetns() {
   if (::geteuid() != 0 || sh("ip netns list") != 0) {
     // not a pass: ctest reports it as skipped (SKIP_RETURN_CODE 77)
     std::cerr << "SKIPPED: needs root and iproute2 (ip netns)" << std::endl;
     std::_Exit(77);
   }
-  const std::string id = std::to_string(::getpid() % 100000);
-  const std::string a = "hmA" + id, b = "hmB" + id, va = "hva" + id, vb = "hvb" + id;
-  REQUIRE(sh("ip netns add " + a) == 0);
-  REQUIRE(sh("ip netns add " + b) == 0);
-  struct Cleanup {
-    std::string a, b;
-    ~Cleanup() {
-      sh("ip netns del " + a);
-      sh("ip netns del " + b);
-    }
-  } cleanup{a, b};
-  // the project's own test hosts: addresses that exist only inside these namespaces
-  REQUIRE(sh("ip link add " + va + " type veth peer name " + vb) == 0);
-  REQUIRE(sh("ip link set " + va + " netns " + a) == 0);
-  REQUIRE(sh("ip link set " + vb + " netns " + b) == 0);
-  REQUIRE(sh("ip netns exec " + a + " ip addr add 10.213.0.1/24 dev " + va) == 0);
-  REQUIRE(sh("ip netns exec " + b + " ip addr add 10.213.0.2/24 dev " + vb) == 0);
-  for (const auto& [ns, dev] : {std::pair{a, va}, std::pair{b, vb}}) {
-    REQUIRE(sh("ip netns exec " + ns + " ip link set lo up") == 0);
-    REQUIRE(sh("ip netns exec " + ns + " ip link set " + dev + " up") == 0);
-  }
-  const std::string xa = testing::writeFile("host_a.xml", cyclone(va, "10.213.0.1", "10.213.0.2"));
-  const std::string xb = testing::writeFile("host_b.xml", cyclone(vb, "10.213.0.2", "10.213.0.1"));
-  const std::string state = "/tmp/helimap_it_2hosts_" + id;
-  fs::remove_all(state);
-  const std::string epoch = std::to_string(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-          .count() +
-      500'000'000LL);
-  const std::string ip =
-      fs::exists("/usr/sbin/ip") ? "/usr/sbin/ip" : (fs::exists("/sbin/ip") ? "/sbin/ip" : "/bin/ip");
-  auto on = [&](const std::string& ns, const std::string& xml, std::vector<std::string> argv) {
-    std::vector<std::string> full{ip, "netns", "exec", ns};
-    full.insert(full.end(), argv.begin(), argv.end());
-    return std::make_unique<Child>(full, std::vector<std::pair<std::string, std::string>>{
-                                             {"CYCLONEDDS_URI", "file://" + xml}, {"HELIMAP_MISSION_EPOCH_NS", epoch}});
-  };
+}
+}  // namespace
+
+TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger",
+          "[integration][mission][netns][slow]") {
+  skipWithoutNetns();
+  TwoHosts h;
+  REQUIRE(h.ok);
   const std::string bin = testing::binDir();
-  auto merger =
-      on(b, xb,
-         {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
-  auto gm = on(a, xa,
-               {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
-                "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
-  auto lm = on(a, xa, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
-  auto nav = on(a, xa,
-                {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
-                 "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
-  auto drv = on(a, xa,
-                {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
-                 "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
+  const std::string& a = h.a;
+  const std::string& b = h.b;
+  const std::string& state = h.state;
+  auto merger = h.on(
+      b, {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
+  auto gm = h.on(a, {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1",
+                     "--set", "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
+  auto lm = h.on(a, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
+  auto nav = h.on(a, {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
+                      "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
+  auto drv = h.on(a, {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
+                      "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
   REQUIRE(nav->wait(120s) == 0);  // the flight is over
   REQUIRE(drv->wait(20s) == 0);
   CHECK(lm->stop() == 0);
@@ -400,4 +424,159 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
   INFO("local mapper: " << lm->output().substr(0, 3000) << "\ndriver: " << drv->output().substr(0, 2000));
   CHECK(occ > 10);
   CHECK(s.sameFunction(core::mergeOf({&v}, s.options())));
+}
+
+namespace {
+// One vehicle over a radio-sized link to the site: the global mapper under a
+// 57.6 kbit/s budget (7200 B/s) with packed leaves; the veth shaped to twice
+// the budget (tbf), so the budget and not the qdisc sets the rate. With
+// faults: 5 % of the UDP packets dropped each way (nftables) and a 30 s
+// partition in mid-flight. tc netem (delay, jitter, reordering) is used when
+// the kernel has it; this one's does not (sch_netem: "unknown qdisc kind").
+struct RadioFigures {
+  double flight_s = 0, converge_s = 0, wire_bytes_per_s = 0, payload = 0, raw = 0, pieces = 0, backlog_s = 0;
+  bool netem = false;
+};
+constexpr double kBudget = 7200;
+double secondsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+// A radio deployment's peering: only the vehicle's link process (the global
+// mapper, participant index 0) peers with the site; the vehicle's other
+// processes peer within the vehicle only, and the site knows the link
+// process's discovery port alone, so no other participant's discovery or
+// liveliness chatter crosses the radio (docs/dds.md).
+std::string radioXml(const std::string& iface, const std::string& index, const std::vector<std::string>& peers) {
+  std::string p;
+  for (const auto& x : peers) p += "<Peer address=\"" + x + "\"/>";
+  return "<?xml version=\"1.0\" encoding=\"UTF-8\"?><CycloneDDS xmlns=\"https://cdds.io/config\"><Domain id=\"any\">"
+         "<General><Interfaces><NetworkInterface name=\"" +
+         iface +
+         "\"/></Interfaces><AllowMulticast>false</AllowMulticast>"
+         "<MaxMessageSize>65500B</MaxMessageSize></General><Discovery><ParticipantIndex>" +
+         index + "</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers>" + p +
+         "</Peers></Discovery></Domain></CycloneDDS>";
+}
+RadioFigures radioFlight(TwoHosts& h, bool faults) {
+  RadioFigures f;
+  const std::string bin = testing::binDir();
+  // RTPS port mapping: SPDP unicast of participant 0 = 7400 + 250 * domain + 10
+  const std::string link_port = std::to_string(7400 + 250 * testing::testDomain() + 10);
+  const std::string x_link =
+      testing::writeFile("radio_link_" + h.id + ".xml", radioXml(h.va, "0", {"10.213.0.1", "10.213.0.2"}));
+  const std::string x_internal =
+      testing::writeFile("radio_internal_" + h.id + ".xml", radioXml(h.va, "auto", {"10.213.0.1"}));
+  const std::string x_site = testing::writeFile("radio_site_" + h.id + ".xml",
+                                                radioXml(h.vb, "auto", {"10.213.0.2", "10.213.0.1:" + link_port}));
+  for (const auto& [ns, dev] : {std::pair{h.a, h.va}, std::pair{h.b, h.vb}})
+    REQUIRE(sh("ip netns exec " + ns + " tc qdisc add dev " + dev + " root tbf rate 115200bit burst 16kb latency 3s") ==
+            0);
+  if (faults) {
+    // netem where the kernel has it: 200 ms +- 50 ms and reordering on top of the shaping
+    f.netem = sh("ip netns exec " + h.a + " tc qdisc add dev " + h.va +
+                 " parent 8001: handle 10: netem delay 200ms 50ms reorder 10% 50%") == 0;
+    REQUIRE(sh("command -v nft") == 0);
+    REQUIRE(sh("ip netns exec " + h.a + " nft add table inet loss") == 0);
+    for (const char* hook : {"output", "input"}) {
+      REQUIRE(sh("ip netns exec " + h.a + " nft add chain inet loss " + hook + " '{ type filter hook " + hook +
+                 " priority 0; }'") == 0);
+      REQUIRE(sh("ip netns exec " + h.a + " nft add rule inet loss " + hook +
+                 " meta l4proto udp numgen random mod 100 '<' 5 drop") == 0);
+    }
+  }
+  auto merger = h.onWith(
+      h.b, x_site,
+      {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + h.state + "/site"});
+  auto gm = h.onWith(h.a, x_link,
+                     {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1",
+                      "--set", "state_dir=" + h.state + "/vehicle", "--set", "delta_period_s=0.25", "--set",
+                      "link.budget_bytes_per_s=7200", "--set", "link.reserved_bytes_per_s=1500", "--set",
+                      "link.burst_s=2", "--set", "compress=true", "--set", "final_flush_s=300"});
+  std::this_thread::sleep_for(1s);  // the link process holds participant index 0
+  auto lm = h.onWith(h.a, x_internal,
+                     {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
+  std::this_thread::sleep_for(2s);  // discovery done before the count starts
+  const uint64_t tx0 = h.vehicleTxBytes();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto nav = h.onWith(h.a, x_internal,
+                      {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
+                       "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=0.5"});
+  auto drv = h.onWith(h.a, x_internal,
+                      {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
+                       "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=0.5"});
+  double heal_s = 0;
+  if (faults) {
+    std::this_thread::sleep_for(8s);
+    REQUIRE(sh("ip netns exec " + h.a + " nft add table inet part") == 0);
+    for (const char* hook : {"output", "input"}) {
+      REQUIRE(sh("ip netns exec " + h.a + " nft add chain inet part " + hook + " '{ type filter hook " + hook +
+                 " priority 0; }'") == 0);
+      REQUIRE(sh("ip netns exec " + h.a + " nft add rule inet part " + hook + " oifname != lo iifname != lo drop") ==
+              0);
+    }
+    std::this_thread::sleep_for(30s);
+    REQUIRE(sh("ip netns exec " + h.a + " nft delete table inet part") == 0);
+    heal_s = secondsSince(t0);
+  }
+  REQUIRE(nav->wait(180s) == 0);  // the flight is over: no more changes
+  f.flight_s = secondsSince(t0);
+  REQUIRE(drv->wait(20s) == 0);
+  CHECK(lm->stop() == 0);
+  CHECK(gm->stop(std::chrono::milliseconds(320000)) == 0);  // drains the backlog within the budget, then exits
+  const double done_s = secondsSince(t0);
+  const uint64_t tx1 = h.vehicleTxBytes();
+  CHECK_THAT(gm->output(), Catch::Contains("final delta acknowledged"));
+  CHECK(merger->stop() == 0);
+  f.converge_s = done_s - std::max(f.flight_s, heal_s);
+  f.wire_bytes_per_s = (tx1 - tx0) / done_s;
+  std::smatch m;
+  const std::string out = gm->output();
+  if (std::regex_search(out, m, std::regex("link: (\\d+) pieces, (\\d+) payload bytes for (\\d+) raw bytes"))) {
+    f.pieces = std::stod(m[1]);
+    f.payload = std::stod(m[2]);
+    f.raw = std::stod(m[3]);
+  }
+  // what was left to send when the changes stopped, at the budget's rate
+  const double needed = f.payload + f.pieces * 1000;  // the per-piece overhead the budget counts
+  const double rate = kBudget - 1500;                 // the budget less what it reserves for DDS itself
+  f.backlog_s = std::max(0.0, needed - rate * (std::max(f.flight_s, heal_s) - (faults ? 30 : 0))) / rate;
+  const core::KdTree v = io::loadAnyMap(h.state + "/vehicle/vehicle1.hmap");
+  const core::KdTree s = io::loadAnyMap(h.state + "/site/shared.hmap");
+  INFO("global mapper: " << out.substr(out.size() > 3000 ? out.size() - 3000 : 0));
+  std::ofstream(h.state + "_global_mapper.log") << out;
+  CHECK(s.sameFunction(core::mergeOf({&v}, s.options())));  // lossless in the end
+  std::cout << (faults ? "radio link with 5 % loss and a 30 s partition" : "radio link") << ": budget 7200 B/s; flight "
+            << f.flight_s << " s; wire (veth tx, vehicle -> site, all traffic) " << f.wire_bytes_per_s
+            << " B/s; payload " << f.payload << " B packed from " << f.raw << " B raw (ratio "
+            << (f.raw > 0 ? f.payload / f.raw : 0) << ") in " << f.pieces << " pieces; backlog at the end "
+            << f.backlog_s << " s of budget; converged " << f.converge_s << " s after "
+            << (faults ? "the partition healed / the flight ended" : "the flight ended")
+            << (faults ? (f.netem ? " (netem delay+reorder on)" : " (no netem in this kernel: no delay/reorder)") : "")
+            << std::endl;
+  return f;
+}
+}  // namespace
+
+TEST_CASE(
+    "two hosts over a 57.6 kbit/s radio: the deltas keep to the budget on the wire and the shared map "
+    "converges to the vehicle's",
+    "[integration][mission][netns][slow]") {
+  skipWithoutNetns();
+  TwoHosts h;
+  REQUIRE(h.ok);
+  const RadioFigures f = radioFlight(h, false);
+  CHECK(f.wire_bytes_per_s <= 1.10 * kBudget);
+  CHECK(f.payload < f.raw);                    // compressed
+  CHECK(f.converge_s <= f.backlog_s + 1 + 8);  // ceil(backlog / budget) + a few seconds
+}
+
+TEST_CASE(
+    "two hosts over a lossy radio with a 30 s partition: leases expire and recover, and the shared map "
+    "converges after it heals",
+    "[integration][mission][netns][slow]") {
+  skipWithoutNetns();
+  TwoHosts h;
+  REQUIRE(h.ok);
+  const RadioFigures f = radioFlight(h, true);
+  CHECK(f.converge_s < 120);
 }

@@ -3,6 +3,7 @@
 #include "helimap/core/delta_client.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/link/leaf_pack.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <map>
@@ -23,6 +24,20 @@ void describe(config::Schema& s, Options& o) {
   s.field("lock_timeout_s", o.lock_timeout_s, "drop a lock request not granted in this time", {0.1, 600});
   s.field("send_deltas", o.send_deltas, "send deltas to the merger");
   s.field("final_flush_s", o.final_flush_s, "at shutdown, wait this long for the last delta's ack", {0, 600});
+  s.section("link", [&](config::Schema& l) {
+    l.field("budget_bytes_per_s", o.link.budget_bytes_per_s,
+            "bytes per second the vehicle -> site deltas may use (0: no budget, every change at once)", {0, 1e10});
+    l.field("burst_s", o.link.burst_s, "the budget may be saved up for this long", {0.01, 600});
+    l.field("region_m", o.link.region_m, "edge of a dirty region (a multiple of the tree's min cell)", {0.01, 1000});
+    l.field("near_vehicle_m", o.link.near_vehicle_m, "occupied changes this close to the vehicle go first", {0, 1e5});
+    l.field("coarse_cell_m", o.link.coarse_cell_m, "free space first coarse (a region's mean), refined later",
+            {0.01, 1000});
+    l.field("overhead_bytes", o.link.overhead_bytes, "bytes counted per piece beyond its payload (headers, lock)",
+            {0, 1e6});
+    l.field("reserved_bytes_per_s", o.link.reserved_bytes_per_s,
+            "of the budget, left to what DDS sends anyway (discovery, liveliness)", {0, 1e10});
+  });
+  s.field("compress", o.compress, "send the leaves packed (byte-shuffled, zstd)");
 }
 
 namespace {
@@ -62,6 +77,17 @@ struct GlobalMapper::Impl {
   std::unique_ptr<dds::Subscription<helimap_msg_LockGrant>> grant_reader;
   std::unique_ptr<dds::Publication<helimap_msg_LockRelease>> rel_writer;
   std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_NavState>> nav_reader;
+
+  // the budgeted link (opt.link.budget_bytes_per_s > 0)
+  std::optional<core::LinkPlanner> planner;
+  std::optional<core::TokenBucket> bucket;
+  uint32_t marked_tree = 0;  // tree changes up to this version are in the planner
+  uint64_t mark_seq = 0;
+  double pack_ratio = 0.5;  // packed / raw bytes of the last piece (estimate for the next)
+  core::Vec3 position = core::Vec3::Zero();
+  uint64_t wire_bytes = 0;  // payload bytes handed to DDS (raw or packed)
+  bool budgeted() const { return opt.link.budget_bytes_per_s > 0; }
 
   static core::GlobalStageOptions stage(const Options& o) {
     core::GlobalStageOptions g;
@@ -74,7 +100,23 @@ struct GlobalMapper::Impl {
       : ctx(c), health(h), opt(std::move(o)), pipeline(stage(opt)) {}
 
   core::KdTree& tree() { return pipeline.tree(); }
-  core::MapVersion version() { return {incarnation, tree().version()}; }
+  core::MapVersion version() {
+    if (!budgeted()) return {incarnation, tree().version()};
+    // budgeted: versions count pieces; "changes" while regions wait and the bucket allows
+    const auto a = core::MapVersion::unpack(client ? client->acked() : 0);
+    const uint32_t acked = a.incarnation == incarnation ? a.tree : 0;
+    const bool more = planner && planner->pending() && bucket && bucket->canSend();
+    return {incarnation, acked + (more ? 1u : 0u)};
+  }
+  // the tree's changes since the last look go into the planner
+  void markChanges() {
+    if (!budgeted()) return;
+    const uint32_t v = tree().version();
+    if (v == marked_tree) return;
+    ++mark_seq;
+    tree().changedSince(marked_tree, [&](const core::Leaf& l) { planner->mark(l.box, mark_seq); });
+    marked_tree = v;
+  }
   // the client's timeouts run on this host's monotonic clock (never a remote one)
   static int64_t now() {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
@@ -122,6 +164,12 @@ struct GlobalMapper::Impl {
     co.lease_ns = static_cast<int64_t>(opt.lease_s * 1e9);
     co.lock_timeout_ns = static_cast<int64_t>(opt.lock_timeout_s * 1e9);
     client.emplace(co, incarnation, seq);
+    if (budgeted()) {
+      planner.emplace(opt.link);
+      bucket.emplace(opt.link.deltaRate(), opt.link.burst_s);
+      planner->markAll(tree(), ++mark_seq);  // the site's copy is unknown: everything, by priority
+      marked_tree = tree().version();
+    }
     save();  // the new incarnation is durable before any delta uses it
   }
 
@@ -150,7 +198,13 @@ struct GlobalMapper::Impl {
     });
   }
 
-  bool hasChanges() const { return client->hasChanges({incarnation, pipeline.tree().version()}); }
+  bool hasChanges() {
+    if (budgeted()) {
+      markChanges();
+      return (planner->pending() || planner->inFlightRegions() > 0) || client->acked() == 0;
+    }
+    return client->hasChanges({incarnation, pipeline.tree().version()});
+  }
   bool idle() const { return client->state() == core::DeltaClient::State::kIdle; }
 
   void carryOut(const core::ClientActions& a) {
@@ -168,23 +222,32 @@ struct GlobalMapper::Impl {
           break;
         case E::kApplied:
           health.count("deltas_applied");
+          if (planner) planner->commit();
           break;
         case E::kDuplicate:
           health.count("deltas_duplicate");
+          if (planner) planner->commit();  // the site had it already
           break;
         case E::kGap:
           health.count("deltas_gap");
+          if (planner) {
+            planner->restore();
+            if (client->acked() == 0) planner->markAll(tree(), ++mark_seq);  // the site lost us: everything
+          }
           break;
         case E::kStaleToken:
           ctx.log.warn("delta rejected: stale fencing token " + std::to_string(client->token()));
           health.count("deltas_stale_token");
+          if (planner) planner->restore();
           break;
         case E::kInvalid:
           health.count("deltas_invalid");
+          if (planner) planner->restore();
           break;
         case E::kLeaseExpired:
           ctx.log.warn("lease " + std::to_string(client->token()) + " expired before the delta was acknowledged");
           health.count("lease_expired");
+          if (planner) planner->restore();
           break;
         case E::kRequestTimeout:
           ctx.log.warn("lock not granted in time; retrying");
@@ -193,6 +256,7 @@ struct GlobalMapper::Impl {
         case E::kAckTimeout:
           ctx.log.warn("delta not acknowledged; retrying");
           health.count("lock_timeouts");
+          if (planner) planner->restore();
           break;
       }
     }
@@ -213,20 +277,51 @@ struct GlobalMapper::Impl {
   }
 
   void offer() {
-    if (opt.send_deltas) carryOut(client->tick(now(), version()));
+    if (!opt.send_deltas) return;
+    if (budgeted()) {
+      bucket->refill(now());
+      markChanges();
+    }
+    carryOut(client->tick(now(), version()));
   }
 
   void sendDelta(const core::DeltaOut& out) {
+    std::vector<core::DeltaLeaf> changed;
+    if (budgeted()) {
+      // the most urgent regions that fit what the bucket holds
+      bucket->refill(now());
+      const double room = std::max(0.0, bucket->tokens() - static_cast<double>(opt.link.overhead_bytes));
+      const double per_leaf = link::kRecordBytes * (opt.compress ? pack_ratio : 1.0);
+      const size_t max_leaves = std::max<size_t>(16, static_cast<size_t>(room / std::max(1.0, per_leaf)));
+      auto piece = planner->take(tree(), position, max_leaves);
+      changed = std::move(piece.leaves);
+      health.set("link_dirty_regions", planner->dirtyRegions());
+      health.count("link_coarse_regions", piece.coarse_regions);
+    } else {
+      tree().changedSince(out.since_tree, [&](const core::Leaf& l) { changed.push_back({l.box, l.value}); });
+    }
     std::vector<helimap_msg_MapBox> leaves;
-    tree().changedSince(out.since_tree, [&](const core::Leaf& l) {
-      helimap_msg_MapBox b{};
-      for (int i = 0; i < 3; ++i) {
-        b.lo_m[i] = static_cast<float>(l.box.lo[i]);
-        b.hi_m[i] = static_cast<float>(l.box.hi[i]);
+    std::vector<uint8_t> packed;
+    if (opt.compress && !changed.empty()) {
+      packed = link::packLeaves(changed);
+      pack_ratio = static_cast<double>(packed.size()) / (changed.size() * link::kRecordBytes);
+    } else {
+      leaves.reserve(changed.size());
+      for (const auto& l : changed) {
+        helimap_msg_MapBox b{};
+        for (int i = 0; i < 3; ++i) {
+          b.lo_m[i] = static_cast<float>(l.box.lo[i]);
+          b.hi_m[i] = static_cast<float>(l.box.hi[i]);
+        }
+        b.value = l.value;
+        leaves.push_back(b);
       }
-      b.value = l.value;
-      leaves.push_back(b);
-    });
+    }
+    const size_t payload = packed.empty() ? leaves.size() * link::kRecordBytes : packed.size();
+    wire_bytes += payload;
+    health.set("link_payload_bytes", wire_bytes);
+    health.count("leaves_raw_bytes", changed.size() * link::kRecordBytes);
+    if (bucket) bucket->take(static_cast<double>(payload + opt.link.overhead_bytes));
     helimap_msg_MapDelta d{};
     d.vehicle_id = ctx.vehicle_id;
     d.seq = out.seq;
@@ -237,9 +332,14 @@ struct GlobalMapper::Impl {
     d.stamp_ns = oldest_unsent_ns >= 0 ? oldest_unsent_ns : runtime::missionNowNs();
     oldest_unsent_ns = -1;
     dds::borrow(d.leaves, leaves);
+    if (!packed.empty()) {
+      d.leaf_encoding = 1;
+      d.packed_leaf_count = static_cast<uint32_t>(changed.size());
+      dds::borrow(d.packed_leaves, packed);
+    }
     delta_writer->write(d);
     health.count("deltas_sent");
-    health.count("leaves_sent", leaves.size());
+    health.count("leaves_sent", changed.size());
   }
 
   void onGrant() {
@@ -319,6 +419,18 @@ void GlobalMapper::configure(dds::Executor& exec) {
   const auto statq = dds::profiles::stats();
   im.stats_writer = std::make_unique<dds::Publication<helimap_msg_MapStats>>(p, dds::topics::kMapStats, statq);
 
+  if (im.budgeted()) {
+    // the vehicle's own position ranks the occupied changes near it first
+    im.nav_reader = std::make_unique<dds::Subscription<helimap_msg_NavState>>(
+        p, dds::topics::kNavState, dds::profiles::nav(), dds::profiles::nav(16));
+    exec.add(*im.nav_reader, {[this] {
+                                impl_->nav_reader->take([&](const helimap_msg_NavState& m, const dds_sample_info_t&) {
+                                  const core::Vec3 pos(m.position_ned_m[0], m.position_ned_m[1], m.position_ned_m[2]);
+                                  if (m.vehicle_id == ctx_.vehicle_id && pos.allFinite()) impl_->position = pos;
+                                });
+                              },
+                              nullptr, nullptr});
+  }
   im.exec = &exec;
   exec.add(*im.snap_reader, {[this] { impl_->onSnapshot(); }, nullptr, nullptr});
   exec.add(*im.grant_reader, {[this] { impl_->onGrant(); }, nullptr, nullptr});
@@ -362,6 +474,17 @@ void GlobalMapper::deactivate() {
         },
         std::chrono::milliseconds(static_cast<int64_t>(i.opt.final_flush_s * 1000)));
     ctx_.log.info(done ? "final delta acknowledged" : "final delta not acknowledged in time");
+  }
+  if (i.planner) {
+    const auto& st = i.planner->stats();
+    char b[320];
+    std::snprintf(b, sizeof b,
+                  "link: %llu pieces, %llu payload bytes for %llu raw bytes, %llu coarse regions refined later, "
+                  "%zu regions left",
+                  static_cast<unsigned long long>(st.pieces), static_cast<unsigned long long>(i.wire_bytes),
+                  static_cast<unsigned long long>(health_.counter("leaves_raw_bytes")),
+                  static_cast<unsigned long long>(st.coarse_sent), i.planner->dirtyRegions());
+    ctx_.log.info(b);
   }
   try {
     i.save();

@@ -4,6 +4,7 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/shared_map_codec.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/link/leaf_pack.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
@@ -161,6 +162,30 @@ struct MapMerger::Impl {
         leaves.push_back(
             {core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])},
              b.value});
+      if (d.leaf_encoding == 1) {
+        try {
+          auto packed = link::unpackLeaves(dds::view<uint8_t>(d.packed_leaves), d.packed_leaf_count);
+          leaves.insert(leaves.end(), packed.begin(), packed.end());
+          health.count("packed_bytes_in", d.packed_leaves._length);
+          health.count("packed_leaves_in", packed.size());
+        } catch (const link::PackError& e) {
+          ctx.log.throttled(runtime::LogLevel::kWarn, "packed",
+                            "delta of vehicle " + std::to_string(d.vehicle_id) + " refused: " + e.what());
+          health.reject("bad_packed_leaves");
+          core::AckOut bad{};
+          bad.result = core::AckResult::kInvalid;
+          bad.applied_version =
+              shared.contributions().count(d.vehicle_id) ? shared.contributions().at(d.vehicle_id).version : 0;
+          ack(d, bad);
+          return;
+        }
+      } else if (d.leaf_encoding != 0) {
+        health.reject("unknown_leaf_encoding");
+        core::AckOut bad{};
+        bad.result = core::AckResult::kInvalid;
+        ack(d, bad);
+        return;
+      }
       const auto r = core::applyDelta(arbiter, shared,
                                       {d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves}, now());
       emit(r.lock_events);

@@ -8,6 +8,7 @@
 #pragma once
 
 #include "helimap/config/core_options.hpp"
+#include "helimap/core/link_budget.hpp"
 #include "helimap/core/pipeline.hpp"
 #include "helimap/runtime/component.hpp"
 
@@ -25,6 +26,10 @@ struct Options {
   double lock_timeout_s = 5.0;  // give up a request not granted in this time, retry later
   bool send_deltas = true;      // false: no merger (a single vehicle)
   double final_flush_s = 5.0;   // at shutdown: wait this long for the last delta to be acknowledged
+  // the link to the site: budget_bytes_per_s 0 sends every change in one delta (the earlier protocol);
+  // > 0 sends pieces in priority order within the budget (core/link_budget.hpp, docs/protocols.md)
+  core::LinkBudgetOptions link;
+  bool compress = false;  // leaves packed (byte-shuffled, zstd) instead of raw MapBox records
 };
 
 void describe(config::Schema& s, Options& o);
