@@ -30,8 +30,6 @@ void describe(config::Schema& s, Options& o) {
     l.field("burst_s", o.link.burst_s, "the budget may be saved up for this long", {0.01, 600});
     l.field("region_m", o.link.region_m, "edge of a dirty region (a multiple of the tree's min cell)", {0.01, 1000});
     l.field("near_vehicle_m", o.link.near_vehicle_m, "occupied changes this close to the vehicle go first", {0, 1e5});
-    l.field("coarse_cell_m", o.link.coarse_cell_m, "free space first coarse (a region's mean), refined later",
-            {0.01, 1000});
     l.field("overhead_bytes", o.link.overhead_bytes, "bytes counted per piece beyond its payload (headers, lock)",
             {0, 1e6});
     l.field("reserved_bytes_per_s", o.link.reserved_bytes_per_s,
@@ -164,6 +162,7 @@ struct GlobalMapper::Impl {
     co.lease_ns = static_cast<int64_t>(opt.lease_s * 1e9);
     co.lock_timeout_ns = static_cast<int64_t>(opt.lock_timeout_s * 1e9);
     client.emplace(co, incarnation, seq);
+    health.set("link_budget_bytes_per_s", static_cast<uint64_t>(opt.link.budget_bytes_per_s));
     if (budgeted()) {
       planner.emplace(opt.link);
       bucket.emplace(opt.link.deltaRate(), opt.link.burst_s);

@@ -109,7 +109,10 @@ struct GroundStation::Impl {
     std::chrono::steady_clock::time_point delta_at{};
     bool has_delta = false;
     // rates from the diagnostics counters
-    uint64_t last_samples = 0, last_leaves_sent = 0;
+    uint64_t last_samples = 0, last_leaves_sent = 0, last_payload = 0;
+    double payload_per_s = 0;
+    uint64_t budget = 0;
+    std::chrono::steady_clock::time_point payload_at{};
     std::chrono::steady_clock::time_point samples_at{}, leaves_at{};
     double samples_per_s = 0, leaves_per_s = 0;
     bool waiting_lock = false;
@@ -288,8 +291,9 @@ struct GroundStation::Impl {
              {"deltas_applied", v.deltas_applied},
              {"delta_age_s", v.has_delta ? std::chrono::duration<double>(now - v.delta_at).count() : -1.0},
              {"delta_leaves_per_s", v.leaves_per_s},
-             // MapBox on the wire: 6 floats + int32 = 28 bytes a leaf (the delta's payload, before headers)
-             {"delta_bytes_per_s", v.leaves_per_s * 28},
+             // the deltas' payload (packed or 28-byte MapBox records), before headers
+             {"delta_bytes_per_s", v.last_payload ? v.payload_per_s : v.leaves_per_s * 28},
+             {"link_budget_bytes_per_s", v.budget},
              {"lock", lock_holder == id ? "holds" : (v.waiting_lock ? "waiting" : "idle")},
              {"diag_level", level},
              {"diag_message", msg},
@@ -415,7 +419,12 @@ struct GroundStation::Impl {
         at = now;
       };
       if (comp == "scanner_driver") rate(d.samples_out, v.last_samples, v.samples_at, v.samples_per_s);
-      if (comp == "global_mapper") rate(d.counters["leaves_sent"], v.last_leaves_sent, v.leaves_at, v.leaves_per_s);
+      if (comp == "global_mapper") {
+        rate(d.counters["leaves_sent"], v.last_leaves_sent, v.leaves_at, v.leaves_per_s);
+        if (d.counters.count("link_payload_bytes"))
+          rate(d.counters["link_payload_bytes"], v.last_payload, v.payload_at, v.payload_per_s);
+        v.budget = d.counters["link_budget_bytes_per_s"];
+      }
       v.diag[comp] = std::move(d);
     });
   }

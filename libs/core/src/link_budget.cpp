@@ -21,7 +21,6 @@ void LinkBudgetOptions::validate() const {
   if (!(burst_s > 0) || burst_s > 600) bad("burst_s", "expected (0, 600]");
   if (!(region_m > 0) || region_m > 1000) bad("region_m", "expected (0, 1000]");
   if (!(near_vehicle_m >= 0)) bad("near_vehicle_m", "expected >= 0");
-  if (!(coarse_cell_m > 0)) bad("coarse_cell_m", "expected > 0");
   if (!(reserved_bytes_per_s >= 0) || (budget_bytes_per_s > 0 && reserved_bytes_per_s >= 0.9 * budget_bytes_per_s))
     bad("reserved_bytes_per_s", "expected >= 0 and below 90 % of budget_bytes_per_s");
 }

@@ -13,8 +13,8 @@
 //
 // Priority (lower first): 0 a region with an occupied leaf within
 // near_vehicle_m of the vehicle; 1 any other region with an occupied leaf;
-// 2 a free/unknown-only region, sent coarse: its nodes no finer than
-// coarse_cell_m with their parents' mean (KdTree::forEachCoarse); 3 the same
+// 2 a free region, sent coarse: the whole region as one box with the
+// volume-weighted mean of its leaves (the parents' mean of §9.1.2); 3 the same
 // region refined to its leaves; 4 a region with unknown space only that the
 // site may hold something else for (it was sent before with a known value).
 // An unknown-only region never sent is clean at once: the site's copy of it
@@ -42,7 +42,6 @@ struct LinkBudgetOptions {
   double burst_s = 1.0;             // the bucket holds at most this many seconds of budget
   double region_m = 8.0;            // edge of a dirty region (a multiple of the tree's min cell)
   double near_vehicle_m = 30.0;     // occupied changes this close to the vehicle go first
-  double coarse_cell_m = 4.0;       // free space first as nodes of at most this size, refined later
   size_t overhead_bytes = 1000;     // counted per piece: RTPS/UDP/IP headers, lock request/grant/ack/release
   double reserved_bytes_per_s = 0;  // of the budget, left to what DDS sends anyway (discovery, liveliness)
   [[nodiscard]] double deltaRate() const { return budget_bytes_per_s - reserved_bytes_per_s; }
