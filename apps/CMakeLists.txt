@@ -20,7 +20,7 @@ target_include_directories(helimap_launch PUBLIC launch)
 target_link_libraries(helimap_launch PRIVATE yaml-cpp)
 target_compile_options(helimap_launch PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_launch applib)
-helimap_app(helimap-launch SOURCES launch/launch_main.cpp launch/supervisor.cpp LINKS helimap_launch)
+helimap_app(helimap-launch SOURCES launch/launch_main.cpp launch/supervisor.cpp LINKS helimap_launch helimap_dds)
 
 if(HELIMAP_BUILD_BENCH)
   find_package(octomap REQUIRED)

@@ -1,8 +1,10 @@
 // helimap-launch's supervisor: starts the planned processes (mission.hpp),
 // multiplexes their logs, restarts a crashed one by decideExit(), stops them
 // in reverse start order and writes summary.json.
+#include "helimap/dds/types.hpp"
 #include "log_mux.hpp"
 #include "mission.hpp"
+#include "status_line.hpp"
 #include "summary.hpp"
 
 #include <fcntl.h>
@@ -92,7 +94,18 @@ int run(const Mission& m, const std::string& bin_dir) {
   }
   LineMux mux;
 
-  auto say = [&](const std::string& msg) { std::cout << "[launch] " << msg << std::endl; };
+  // on a terminal, one status line under the logs, refreshed in place (HELIMAP_NO_STATUS=1: none)
+  const bool status_on = isatty(STDOUT_FILENO) && !std::getenv("HELIMAP_NO_STATUS");
+  std::string shown_status;
+  auto out = [&](const std::string& line) {
+    if (status_on) std::cout << "\r\033[K";
+    std::cout << line << "\n";
+    if (status_on && !shown_status.empty()) std::cout << shown_status;
+  };
+  auto say = [&](const std::string& msg) {
+    out("[launch] " + msg);
+    std::cout.flush();
+  };
 
   auto start = [&](Proc& p) -> bool {
     int fds[2];
@@ -141,11 +154,11 @@ int run(const Mission& m, const std::string& bin_dir) {
     for (;;) {
       const ssize_t n = read(p.fd, buf, sizeof buf);
       if (n > 0) {
-        for (const auto& l : mux.feed(p.label, buf, static_cast<size_t>(n))) std::cout << l << "\n";
+        for (const auto& l : mux.feed(p.label, buf, static_cast<size_t>(n))) out(l);
         continue;
       }
       if (n == 0 || final) {
-        for (const auto& l : mux.flush(p.label)) std::cout << l << "\n";
+        for (const auto& l : mux.flush(p.label)) out(l);
         if (n == 0) {
           close(p.fd);
           p.fd = -1;
@@ -242,8 +255,56 @@ int run(const Mission& m, const std::string& bin_dir) {
   const double t0 = nowS();
   double ended_at = -1;
   bool timed_out = false;
+  // the status line's readers: a participant of the mission's own domain
+  struct StatusReaders {
+    dds::Participant p;
+    dds::Subscription<helimap_msg_Diagnostics> diag;
+    dds::Subscription<helimap_msg_MapStats> stats;
+    dds::Subscription<helimap_msg_LockGrant> grants;
+    explicit StatusReaders(int d)
+        : p(d),
+          diag(p, dds::topics::kDiagnostics, dds::Qos::diagnostics()),
+          stats(p, dds::topics::kMapStats, dds::profiles::stats()),
+          grants(p, dds::topics::kLockGrant, dds::profiles::lock()) {}
+  };
+  std::unique_ptr<StatusReaders> readers;
+  if (status_on) {
+    try {
+      if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
+      readers = std::make_unique<StatusReaders>(std::stoi(domain));
+    } catch (const std::exception& e) {
+      say(std::string("no status line: ") + e.what());
+    }
+  }
+  Glance glance;
+  double status_at = 0;
+  auto refreshStatus = [&]() {
+    if (!readers || nowS() - status_at < 0.5) return;
+    status_at = nowS();
+    const double now = nowS();
+    readers->diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
+      if (d.component && std::string(d.component) == "scanner_driver")
+        glance.driverSamples(d.vehicle_id, d.samples_out, now);
+    });
+    readers->stats.take([&](const helimap_msg_MapStats& s, const dds_sample_info_t&) {
+      if (s.map_id == 0) {
+        glance.sharedLeaves(s.leaves);
+        for (const auto& c : dds::view<helimap_msg_VehicleContribution>(s.contributions))
+          glance.deltasApplied(c.vehicle_id, c.deltas_applied, now);
+      } else {
+        glance.vehicleLeaves(s.map_id, s.leaves);
+      }
+    });
+    readers->grants.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+      if (g.status == helimap_msg_LOCK_GRANTED) glance.lock(g.requester_id);
+      if (g.status == helimap_msg_LOCK_RELEASED || g.status == helimap_msg_LOCK_EXPIRED) glance.lock(0);
+    });
+    shown_status = glance.line(now - t0, now);
+    std::cout << "\r\033[K" << shown_status << std::flush;
+  };
   while (exit_code == 0 && !g_signal) {
     pump(0.1);
+    refreshStatus();
     for (auto& p : procs)
       if (p.state == Proc::State::kPending && p.restart_at >= 0 && nowS() >= p.restart_at) {
         p.restart_at = -1;
@@ -272,6 +333,11 @@ int run(const Mission& m, const std::string& bin_dir) {
         }))
       break;
   }
+  if (status_on && !shown_status.empty()) {
+    shown_status.clear();
+    std::cout << "\r\033[K";
+  }
+  readers.reset();
   if (g_signal) say(std::string("received ") + strsignal(g_signal) + ": stopping");
   if (timed_out) say("max_duration_s reached: stopping");
   if (!failure.empty()) say("error: " + failure + "; stopping the mission");

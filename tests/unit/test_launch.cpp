@@ -2,6 +2,7 @@
 // restart policy, without starting a process.
 #include "log_mux.hpp"
 #include "mission.hpp"
+#include "status_line.hpp"
 #include "summary.hpp"
 
 #include <catch2/catch.hpp>
@@ -103,4 +104,25 @@ TEST_CASE("summary: one entry per process", "[unit][launch]") {
   const std::string j = summaryJson("m", 1.5, {{"a.1", 1, 0.5, 0.25, 1024, "stopped"}});
   CHECK(j.find("\"name\": \"a.1\", \"restarts\": 1") != std::string::npos);
   CHECK(j.find("\"state\": \"stopped\"") != std::string::npos);
+}
+
+TEST_CASE("status line: rates, map sizes, delta age and the lock holder at a glance") {
+  Glance g;
+  CHECK_THAT(g.line(0, 0), Catch::Contains("lock free"));
+  g.driverSamples(2, 1000, 10.0);
+  g.driverSamples(2, 1500, 11.0);  // 500 samples in 1 s
+  g.vehicleLeaves(2, 36309);
+  g.deltasApplied(2, 7, 11.0);
+  g.sharedLeaves(1250000);
+  g.lock(2);
+  const std::string s = g.line(41.25, 12.5);
+  INFO(s);
+  CHECK_THAT(s, Catch::Contains("t   41.2 s"));
+  CHECK_THAT(s, Catch::Contains("heli2   500/s 36.3k lv delta 1.5 s ago"));
+  CHECK_THAT(s, Catch::Contains("shared 1.2M lv"));
+  CHECK_THAT(s, Catch::Contains("lock heli2"));
+  g.deltasApplied(2, 7, 20.0);  // no new delta: the age grows
+  CHECK_THAT(g.line(50, 20.0), Catch::Contains("delta 9.0 s ago"));
+  g.lock(0);
+  CHECK_THAT(g.line(50, 20.0), Catch::Contains("lock free"));
 }

@@ -7,6 +7,7 @@
 // Used by scripts/bench_radio.sh (docs/benchmarks.md).
 //
 // usage: node watch_walls.js URL WORLD.yaml OUT_DIR CHROMIUM [--max-s N]
+//        node watch_walls.js --draw WORLD.yaml OUT_DIR CHROMIUM   (the charts again from OUT_DIR/radio.json)
 'use strict';
 const { FoxgloveClient } = require('@foxglove/ws-protocol');
 const WebSocket = require('ws');
@@ -33,6 +34,12 @@ function distTo(b, n, e) {
 }
 
 const world = buildings(worldFile);
+if (url === '--draw') {
+  const r = JSON.parse(fs.readFileSync(path.join(outDir, 'radio.json'), 'utf8'));
+  const ids = [...new Set(r.samples.flatMap((s) => Object.keys(s.bytes)))];
+  draw(r, ids).then(() => process.exit(0));
+  return;
+}
 const tiles = new Map();
 let status = null;
 const samples = [];  // { t, bytes: {id: B/s}, budget: {id}, walls: {name: cells}, version }
@@ -100,7 +107,9 @@ async function draw(result, ids) {
     const c = document.getElementById('c'), g = c.getContext('2d');
     g.clearRect(0, 0, c.width, c.height); g.font = '13px sans-serif';
     const L = 70, B = 360, W = 800, H = 320, tmax = Math.max(...R.samples.map((s) => s.t), 1);
-    const series = kind === 'bytes' ? ids.map((id) => R.samples.map((s) => [s.t, s.bytes[id] || 0]))
+    // bytes: 5 s means (a piece lands in one 1 s sample: the raw series is spiky)
+    const mean5 = (xs) => xs.map(([t], i) => [t, xs.slice(Math.max(0, i - 4), i + 1).reduce((a, p) => a + p[1], 0) / Math.min(5, i + 1)]);
+    const series = kind === 'bytes' ? ids.map((id) => mean5(R.samples.map((s) => [s.t, s.bytes[id] || 0])))
                                     : names.map((n) => R.samples.map((s) => [s.t, s.walls[n] || 0]));
     let ymax = Math.max(1, ...series.flat().map((p) => p[1]));
     if (kind === 'bytes') ymax = Math.max(ymax, ...R.samples.map((s) => Math.max(0, ...Object.values(s.budget))));
@@ -120,11 +129,11 @@ async function draw(result, ids) {
       g.setLineDash([]); g.fillStyle = '#000'; g.fillText('budget ' + bud + ' B/s (dashed)', L + 10, B - (H * bud) / ymax - 6);
     }
     g.fillStyle = '#000'; g.font = 'bold 14px sans-serif';
-    g.fillText(kind === 'bytes' ? 'delta payload per vehicle, bytes/s (57.6 kbit/s budget)' : 'wall cells the ground view shows, per building', L, 20);
+    g.fillText(kind === 'bytes' ? 'delta payload per vehicle, bytes/s, 5 s means (57.6 kbit/s budget; 1500 B/s of it reserved for DDS, 1000 B per piece for headers)' : 'wall cells the ground view shows, per building', L, 20);
   }
   window.chart = chart;
   </script></body></html>`;
-  const file = path.join(outDir, 'radio-chart.html');
+  const file = path.resolve(outDir, 'radio-chart.html');
   fs.writeFileSync(file, html);
   const b = await puppeteer.launch({ executablePath: chromium, headless: true, args: ['--no-sandbox'] });
   const p = await b.newPage();
@@ -132,7 +141,7 @@ async function draw(result, ids) {
   await p.goto('file://' + file);
   for (const k of ['bytes', 'walls']) {
     await p.evaluate((x) => window.chart(x), k);
-    await (await p.$('#c')).screenshot({ path: path.join(outDir, `radio-${k}.png`) });
+    await (await p.$('#c')).screenshot({ path: path.resolve(outDir, `radio-${k}.png`) });
   }
   await b.close();
 }
