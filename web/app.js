@@ -5,10 +5,11 @@
 //   /helimap/vehicles  foxglove.SceneUpdate: arrows, trails, routes, windows
 //   /helimap/status    helimap.GroundStatus: the side panel
 //   /helimap/changes   helimap.MapChangeEvent: highlighted as they arrive
+//   /helimap/free      foxglove.SceneUpdate: free space, coarse (shown on request)
 //
 // URL parameters: view=3d|top, center=N,E (m), span=S (m shown top to bottom
 // in the top view), hmin, hmax (height slice, m above ground), panel=0,
-// vehicles=0 (the map alone), ws=URL.
+// vehicles=0 (the map alone), free=1 (free space shown), ws=URL.
 // window.helimap exposes what the page holds (the tests read it).
 'use strict';
 (function () {
@@ -46,7 +47,9 @@
   ned.quaternion.set(Math.SQRT1_2, Math.SQRT1_2, 0, 0);
   scene.add(ned);
   const mapGroup = new THREE.Group(), vehGroup = new THREE.Group(), changeGroup = new THREE.Group();
-  ned.add(mapGroup, vehGroup, changeGroup);
+  const freeGroup = new THREE.Group();
+  ned.add(mapGroup, vehGroup, changeGroup, freeGroup);
+  freeGroup.visible = params.get('free') === '1';
   vehGroup.visible = params.get('vehicles') !== '0';
 
   const persp = new THREE.PerspectiveCamera(50, 1, 0.5, 5000);
@@ -139,6 +142,32 @@
     controls.update();
   }
   function rebuildAll() { tiles.forEach((t, id) => buildTile(id)); }
+
+  // ---- free space: coarse translucent cubes, one mesh per tile ----
+  const freeTiles = new Map();
+  function onFree(u) {
+    const drop = (id) => {
+      const m = freeTiles.get(id);
+      if (m) { freeGroup.remove(m); m.material.dispose(); freeTiles.delete(id); }
+    };
+    for (const d of u.deletions || []) drop(d.id);
+    for (const e of u.entities || []) {
+      drop(e.id);
+      const cubes = e.cubes || [];
+      if (!cubes.length) continue;
+      const mesh = new THREE.InstancedMesh(unitBox, new THREE.MeshBasicMaterial({ color: 0x8cc0f0, transparent: true,
+        opacity: 0.08, depthWrite: false }), cubes.length);
+      const m = new THREE.Matrix4(), q = new THREE.Quaternion(), p = new THREE.Vector3(), s = new THREE.Vector3();
+      cubes.forEach((c, i) => {
+        p.set(c.pose.position.x, c.pose.position.y, c.pose.position.z);
+        s.set(c.size.x * 0.96, c.size.y * 0.96, c.size.z * 0.96);
+        mesh.setMatrixAt(i, m.compose(p, q, s));
+      });
+      mesh.instanceMatrix.needsUpdate = true;
+      freeTiles.set(e.id, mesh);
+      freeGroup.add(mesh);
+    }
+  }
 
   // ---- vehicles: arrows, lines and labels of their SceneEntities ----
   const vehicles = new Map();  // entity id -> Group
@@ -234,7 +263,8 @@
 
   // ---- the Foxglove WebSocket protocol ----
   const wsUrl = params.get('ws') || `ws://${location.host}/`;
-  const handlers = { '/helimap/map': onMap, '/helimap/vehicles': onVehicles, '/helimap/status': onStatus, '/helimap/changes': onChange };
+  const handlers = { '/helimap/map': onMap, '/helimap/vehicles': onVehicles, '/helimap/status': onStatus,
+    '/helimap/changes': onChange, '/helimap/free': onFree };
   let ws = null, retryMs = 250;
   const subs = new Map();  // subscription id -> topic
   function setConn(ok, text) {
@@ -246,6 +276,7 @@
   function clearState() {
     tiles.forEach((t, id) => { t.cubes = []; buildTile(id); });
     tiles.clear();
+    onFree({ deletions: [...freeTiles.keys()].map((id) => ({ id })) });
     countCubes();
   }
   function connect() {
@@ -292,6 +323,9 @@
   }
   document.getElementById('btn-3d').onclick = () => setView('3d');
   document.getElementById('btn-top').onclick = () => setView('top');
+  const freeBox = document.getElementById('free');
+  freeBox.checked = freeGroup.visible;
+  freeBox.onchange = () => { freeGroup.visible = freeBox.checked; };
   for (const id of ['hmin', 'hmax'])
     document.getElementById(id).onchange = (e) => { state[id] = parseFloat(e.target.value); rebuildAll(); };
   function drawScale() {

@@ -428,10 +428,10 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
 
 namespace {
 // One vehicle over a radio-sized link to the site: the global mapper under a
-// 57.6 kbit/s budget (7200 B/s) with packed leaves; the veth shaped to twice
-// the budget (tbf), so the budget and not the qdisc sets the rate. With
-// faults: 5 % of the UDP packets dropped each way (nftables) and a 30 s
-// partition in mid-flight. tc netem (delay, jitter, reordering) is used when
+// 57.6 kbit/s budget (7200 B/s) with packed leaves; the veth shaped (tbf) to
+// twice the budget in the clean run, so the budget and not the qdisc sets the
+// rate, and to the budget itself with faults: then also 5 % of the UDP packets
+// dropped each way (nftables) and a 30 s partition in mid-flight. tc netem (delay, jitter, reordering) is used when
 // the kernel has it; this one's does not (sch_netem: "unknown qdisc kind").
 struct RadioFigures {
   double flight_s = 0, converge_s = 0, wire_bytes_per_s = 0, payload = 0, raw = 0, pieces = 0, backlog_s = 0;
@@ -468,9 +468,11 @@ RadioFigures radioFlight(TwoHosts& h, bool faults) {
       testing::writeFile("radio_internal_" + h.id + ".xml", radioXml(h.va, "auto", {"10.213.0.1"}));
   const std::string x_site = testing::writeFile("radio_site_" + h.id + ".xml",
                                                 radioXml(h.vb, "auto", {"10.213.0.2", "10.213.0.1:" + link_port}));
+  // clean: shaped to twice the budget (the budget, not the qdisc, must set the rate); faults: to the budget
+  const std::string shaped = faults ? "57600bit" : "115200bit";
   for (const auto& [ns, dev] : {std::pair{h.a, h.va}, std::pair{h.b, h.vb}})
-    REQUIRE(sh("ip netns exec " + ns + " tc qdisc add dev " + dev + " root tbf rate 115200bit burst 16kb latency 3s") ==
-            0);
+    REQUIRE(sh("ip netns exec " + ns + " tc qdisc add dev " + dev + " root tbf rate " + shaped +
+               " burst 16kb latency 3s") == 0);
   if (faults) {
     // netem where the kernel has it: 200 ms +- 50 ms and reordering on top of the shaping
     f.netem = sh("ip netns exec " + h.a + " tc qdisc add dev " + h.va +
@@ -545,6 +547,17 @@ RadioFigures radioFlight(TwoHosts& h, bool faults) {
   INFO("global mapper: " << out.substr(out.size() > 3000 ? out.size() - 3000 : 0));
   std::ofstream(h.state + "_global_mapper.log") << out;
   CHECK(s.sameFunction(core::mergeOf({&v}, s.options())));  // lossless in the end
+  // no piece applied twice; what the arbiter saw, for the note
+  std::set<std::string> applied;
+  std::map<std::string, int> events;
+  for (const auto& r : readLockLog(h.state + "/site/lock_log.csv")) {
+    ++events[r.event];
+    if (r.event == "apply") CHECK(applied.insert(r.detail.substr(0, r.detail.find(' '))).second);
+  }
+  CHECK(applied.size() >= 1);
+  std::cout << "arbiter events:";
+  for (const auto& [e, n] : events) std::cout << " " << e << "=" << n;
+  std::cout << std::endl;
   std::cout << (faults ? "radio link with 5 % loss and a 30 s partition" : "radio link") << ": budget 7200 B/s; flight "
             << f.flight_s << " s; wire (veth tx, vehicle -> site, all traffic) " << f.wire_bytes_per_s
             << " B/s; payload " << f.payload << " B packed from " << f.raw << " B raw (ratio "

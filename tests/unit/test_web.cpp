@@ -202,3 +202,41 @@ TEST_CASE("scene: cubes are coloured by height and an update carries its source 
   // nothing changed: no update at all
   CHECK(scene.update(t, 7).empty());
 }
+
+TEST_CASE("scene: free space goes coarse, cubes only where the leaves are free and none is occupied") {
+  core::KdTreeOptions o;
+  o.initial_box = {core::Vec3(-64, -64, -32), core::Vec3(64, 64, 32)};
+  o.min_cell_size_m = 0.5;
+  o.add_mode = core::AddMode::kSet;
+  o.merge_across_sign = false;
+  core::KdTree t(o);
+  t.addBox({core::Vec3(0, 0, -8), core::Vec3(8, 8, 0)}, -400);        // 8 free cells of 4 m
+  t.addBox({core::Vec3(1, 1, -2), core::Vec3(1.5, 1.5, -1.5)}, 900);  // one occupied cell in one of them
+  web::SceneOptions so;
+  so.content = web::SceneOptions::Content::kFreeCoarse;
+  so.free_cell_m = 4;
+  so.id_prefix = "free";
+  web::MapScene free(so);
+  free.markAll();
+  const json u = json::parse(free.update(t, 1));
+  size_t cubes = 0;
+  for (const auto& e : u["entities"]) {
+    CHECK(e["id"].get<std::string>().rfind("free/", 0) == 0);
+    for (const auto& c : e["cubes"]) {
+      ++cubes;
+      CHECK(c["size"]["x"].get<double>() == Approx(4));
+      CHECK(c["color"]["a"].get<double>() < 0.5);  // faint
+      // never the cell with the occupied leaf
+      const double x = c["pose"]["position"]["x"], y = c["pose"]["position"]["y"], z = c["pose"]["position"]["z"];
+      CHECK_FALSE((x == Approx(2) && y == Approx(2) && z == Approx(-2)));
+    }
+  }
+  CHECK(cubes == 7);
+  // the occupied cell cleared: its coarse cell turns free on the next update
+  const uint32_t before = t.version();
+  t.addBox({core::Vec3(1, 1, -2), core::Vec3(1.5, 1.5, -1.5)}, -400);
+  t.changedSince(before, [&](const core::Leaf& l) { free.mark(l.box); });
+  const json v = json::parse(free.update(t, 2));
+  REQUIRE(v["entities"].size() == 1);
+  CHECK(free.cubes() == 8);
+}

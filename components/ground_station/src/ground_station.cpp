@@ -30,6 +30,7 @@ void describe(config::Schema& s, Options& o) {
   s.field("tile_m", o.tile_m, "edge of the map's scene tiles (north x east)", {1, 1000});
   s.field("ground_down_m", o.ground_down_m, "colour scale: height 0 at this NED down", {-1e4, 1e4});
   s.field("colour_span_m", o.colour_span_m, "colour scale: the height at its top", {0.1, 1e4});
+  s.field("free_cell_m", o.free_cell_m, "free space sent coarse, as cubes of this edge (0: not sent)", {0, 1000});
   s.field("trail_spacing_m", o.trail_spacing_m, "a trail point every this far", {0.01, 1000});
   s.field("trail_points", o.trail_points, "trail points kept per vehicle (the newest)", {2, 1000000});
   s.field("recent_changes", o.recent_changes, "change events a client is sent when it subscribes", {0, 100000});
@@ -37,7 +38,7 @@ void describe(config::Schema& s, Options& o) {
 }
 
 namespace {
-enum ChannelId : uint32_t { kMap = 1, kVehicles = 2, kStatus = 3, kChanges = 4, kTf = 5 };
+enum ChannelId : uint32_t { kMap = 1, kVehicles = 2, kStatus = 3, kChanges = 4, kTf = 5, kFree = 6 };
 
 std::vector<fg::Channel> channels() {
   const std::string obj = R"({"type":"object"})";
@@ -47,6 +48,7 @@ std::vector<fg::Channel> channels() {
       {kStatus, "/helimap/status", "json", "helimap.GroundStatus", obj, "jsonschema"},
       {kChanges, "/helimap/changes", "json", "helimap.MapChangeEvent", obj, "jsonschema"},
       {kTf, "/tf", "json", "foxglove.FrameTransform", obj, "jsonschema"},
+      {kFree, "/helimap/free", "json", "foxglove.SceneUpdate", obj, "jsonschema"},
   };
 }
 
@@ -122,7 +124,7 @@ struct GroundStation::Impl {
   runtime::Health& health;
   Options opt;
   std::mutex mu;  // the state below; the server's subscribe handler runs on its threads
-  web::MapScene scene;
+  web::MapScene scene, free_scene;
   std::map<uint32_t, Vehicle> vehicles;
   std::deque<std::string> changes;
   uint32_t lock_holder = 0;
@@ -145,7 +147,9 @@ struct GroundStation::Impl {
       : ctx(c),
         health(h),
         opt(std::move(o)),
-        scene(web::SceneOptions{opt.tile_m, 0, "ned", opt.ground_down_m, opt.colour_span_m}) {}
+        scene(web::SceneOptions{opt.tile_m, 0, "ned", opt.ground_down_m, opt.colour_span_m}),
+        free_scene(web::SceneOptions{opt.tile_m, 0, "ned", opt.ground_down_m, opt.colour_span_m,
+                                     web::SceneOptions::Content::kFreeCoarse, opt.free_cell_m, "free"}) {}
 
   static uint64_t nowNs() { return static_cast<uint64_t>(std::max<int64_t>(0, dds::nowNs())); }
 
@@ -485,6 +489,10 @@ struct GroundStation::Impl {
       }
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
+    if (replica->ready() && opt.free_cell_m > 0 && free_scene.pending()) {
+      const std::string u = free_scene.update(replica->replica().tree(), ns);
+      if (!u.empty()) server->publish(kFree, ns, u);
+    }
     server->publish(kVehicles, ns, vehiclesScene(ns));
     server->publish(kStatus, ns, status(ns));
     const auto c = server->counters();
@@ -522,6 +530,9 @@ struct GroundStation::Impl {
       case kTf:
         activate({tf(ns)}, ns);
         break;
+      case kFree:
+        activate({free_scene.full(ns)}, ns);
+        break;
       default:
         activate({}, ns);
     }
@@ -541,13 +552,17 @@ void GroundStation::configure(dds::Executor& exec) {
   im.replica = std::make_unique<live::ReplicaClient>(p, exec, ro);
   im.replica->onApplied([this](std::span<const core::DeltaLeaf> leaves) {
     std::lock_guard lk(impl_->mu);
-    for (const auto& l : leaves) impl_->scene.mark(l.box);
+    for (const auto& l : leaves) {
+      impl_->scene.mark(l.box);
+      if (impl_->opt.free_cell_m > 0) impl_->free_scene.mark(l.box);
+    }
     const int64_t src = impl_->replica->lastSourceStampNs();
     if (src > 0 && (impl_->pending_source_ns <= 0 || src < impl_->pending_source_ns)) impl_->pending_source_ns = src;
   });
   im.replica->onSnapshot([this] {
     std::lock_guard lk(impl_->mu);
     impl_->scene.markAll();
+    impl_->free_scene.markAll();
     ctx_.log.info("shared map snapshot loaded: version " + std::to_string(impl_->replica->replica().version()) + ", " +
                   std::to_string(impl_->replica->replica().tree().leafCount()) + " leaves");
   });

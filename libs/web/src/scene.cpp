@@ -53,20 +53,55 @@ void MapScene::markAll() {
 
 void MapScene::appendCube(std::string& out, const core::Box& b) const {
   const core::Vec3 c = b.center(), s = b.size();
-  const double height = opt_.ground_down_m - c.z();
-  const io::Rgb rgb = io::ramp(height / opt_.colour_span_m);
   if (!out.empty()) out += ',';
   appendf(out, "{\"pose\":{\"position\":{\"x\":%.4f,\"y\":%.4f,\"z\":%.4f}", c.x(), c.y(), c.z());
   out += ",\"orientation\":{\"x\":0,\"y\":0,\"z\":0,\"w\":1}}";
   appendf(out, ",\"size\":{\"x\":%.4f,\"y\":%.4f,\"z\":%.4f}", s.x(), s.y(), s.z());
+  if (opt_.content == SceneOptions::Content::kFreeCoarse) {
+    out += ",\"color\":{\"r\":0.55,\"g\":0.75,\"b\":0.95,\"a\":0.08}}";  // free: a faint blue
+    return;
+  }
+  const double height = opt_.ground_down_m - c.z();
+  const io::Rgb rgb = io::ramp(height / opt_.colour_span_m);
   appendf(out, ",\"color\":{\"r\":%.3f,\"g\":%.3f,\"b\":%.3f,\"a\":1}}", rgb.r / 255.0, rgb.g / 255.0, rgb.b / 255.0);
+}
+
+MapScene::Tile MapScene::build(const core::KdTree& tree, const Key& k) const {
+  const core::Box root = tree.rootBox();
+  const core::Box tb{core::Vec3(k.first * opt_.tile_m, k.second * opt_.tile_m, root.lo.z()),
+                     core::Vec3((k.first + 1) * opt_.tile_m, (k.second + 1) * opt_.tile_m, root.hi.z())};
+  Tile t;
+  if (opt_.content == SceneOptions::Content::kFreeCoarse) {
+    const double c = opt_.free_cell_m;
+    for (double x = tb.lo.x(); x < tb.hi.x() - 1e-9; x += c)
+      for (double y = tb.lo.y(); y < tb.hi.y() - 1e-9; y += c)
+        for (double z = std::floor(root.lo.z() / c) * c; z < root.hi.z() - 1e-9; z += c) {
+          const core::Box cell{core::Vec3(x, y, z), core::Vec3(x + c, y + c, z + c)};
+          const auto st = tree.statsInBox(cell);
+          if (!st || st->max > opt_.occupied_above || st->mean >= 0 || st->covered_volume < 0.5 * cell.volume())
+            continue;
+          appendCube(t.cubes_json, cell);
+          ++t.cubes;
+          t.volume += cell.volume();
+        }
+    return t;
+  }
+  tree.leavesInBox(tb, [&](const core::Leaf& l) {
+    if (l.value <= opt_.occupied_above) return;
+    const core::Vec3 ctr = l.box.center();
+    if (keyOf(ctr.x(), ctr.y()) != k) return;  // a leaf belongs to the tile of its centre
+    appendCube(t.cubes_json, l.box);
+    ++t.cubes;
+    t.volume += l.box.volume();
+  });
+  return t;
 }
 
 std::string MapScene::entity(const Key& k, const Tile& t, uint64_t stamp_ns, int64_t source_unix_ns) const {
   std::string e;
   e.reserve(t.cubes_json.size() + 320);
-  e += "{\"timestamp\":" + stampJson(stamp_ns) + ",\"frame_id\":\"" + opt_.frame_id + "\",\"id\":\"map/" +
-       std::to_string(k.first) + "_" + std::to_string(k.second) +
+  e += "{\"timestamp\":" + stampJson(stamp_ns) + ",\"frame_id\":\"" + opt_.frame_id + "\",\"id\":\"" + opt_.id_prefix +
+       "/" + std::to_string(k.first) + "_" + std::to_string(k.second) +
        "\",\"lifetime\":{\"sec\":0,\"nsec\":0},\"frame_locked\":false,\"metadata\":[{\"key\":\"cubes\",\"value\":\"" +
        std::to_string(t.cubes) + "\"}" +
        (source_unix_ns > 0 ? ",{\"key\":\"source_unix_ns\",\"value\":\"" + std::to_string(source_unix_ns) + "\"}"
@@ -79,6 +114,16 @@ std::string MapScene::entity(const Key& k, const Tile& t, uint64_t stamp_ns, int
 
 std::string MapScene::update(const core::KdTree& tree, uint64_t stamp_ns, int64_t source_unix_ns) {
   std::vector<Key> changed, deleted;
+  if (all_ && opt_.content == SceneOptions::Content::kFreeCoarse) {
+    // every tile of the tree's extent, rebuilt as if marked
+    const core::Box root = tree.rootBox();
+    const Key lo = keyOf(root.lo.x(), root.lo.y()),
+              hi = keyOf(std::nextafter(root.hi.x(), root.lo.x()), std::nextafter(root.hi.y(), root.lo.y()));
+    for (auto& [k, t] : tiles_) marked_.insert(k);
+    for (int32_t x = lo.first; x <= hi.first; ++x)
+      for (int32_t y = lo.second; y <= hi.second; ++y) marked_.insert({x, y});
+    all_ = false;
+  }
   if (all_) {
     std::map<Key, Tile> fresh;
     tree.forEachLeaf([&](const core::Leaf& l) {
@@ -95,19 +140,8 @@ std::string MapScene::update(const core::KdTree& tree, uint64_t stamp_ns, int64_
     tiles_ = std::move(fresh);
     all_ = false;
   } else {
-    const core::Box root = tree.rootBox();
     for (const Key& k : marked_) {
-      const core::Box tb{core::Vec3(k.first * opt_.tile_m, k.second * opt_.tile_m, root.lo.z()),
-                         core::Vec3((k.first + 1) * opt_.tile_m, (k.second + 1) * opt_.tile_m, root.hi.z())};
-      Tile t;
-      tree.leavesInBox(tb, [&](const core::Leaf& l) {
-        if (l.value <= opt_.occupied_above) return;
-        const core::Vec3 c = l.box.center();
-        if (keyOf(c.x(), c.y()) != k) return;  // a leaf belongs to the tile of its centre
-        appendCube(t.cubes_json, l.box);
-        ++t.cubes;
-        t.volume += l.box.volume();
-      });
+      Tile t = build(tree, k);
       auto it = tiles_.find(k);
       if (t.cubes == 0) {
         if (it != tiles_.end()) {
@@ -132,8 +166,8 @@ std::string MapScene::update(const core::KdTree& tree, uint64_t stamp_ns, int64_
   std::string out = "{\"deletions\":[";
   for (size_t i = 0; i < deleted.size(); ++i) {
     if (i) out += ',';
-    out += "{\"timestamp\":" + stampJson(stamp_ns) + ",\"type\":0,\"id\":\"map/" + std::to_string(deleted[i].first) +
-           "_" + std::to_string(deleted[i].second) + "\"}";
+    out += "{\"timestamp\":" + stampJson(stamp_ns) + ",\"type\":0,\"id\":\"" + opt_.id_prefix + "/" +
+           std::to_string(deleted[i].first) + "_" + std::to_string(deleted[i].second) + "\"}";
   }
   out += "],\"entities\":[";
   for (size_t i = 0; i < changed.size(); ++i) {

@@ -27,6 +27,7 @@ struct Options {
   double tile_m = 16;             // the map's scene tiles (north x east)
   double ground_down_m = 0;       // colour scale: height 0 at this NED down
   double colour_span_m = 30;      // colour scale: height at its top
+  double free_cell_m = 4;         // free space, coarse, on /helimap/free (0: not sent)
   double trail_spacing_m = 1.0;   // a trail point every this far
   int trail_points = 3000;        // per vehicle, the newest kept
   int recent_changes = 200;       // change events a new client is sent

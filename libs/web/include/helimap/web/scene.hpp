@@ -22,11 +22,18 @@
 namespace helimap::web {
 
 struct SceneOptions {
+  // kOccupied: the occupied leaves as they are. kFreeCoarse: free space as
+  // cubes of free_cell_m, each where the leaves inside are free on average and
+  // none is occupied (a coarse view: free space has too many leaves to send).
+  enum class Content : uint8_t { kOccupied, kFreeCoarse };
   double tile_m = 16;            // tile edge along north and east
   int32_t occupied_above = 0;    // a leaf is occupied when its value is above this
   std::string frame_id = "ned";  // the frame every entity is in
   double ground_down_m = 0;      // the colour scale's height 0 (NED down of the ground)
   double colour_span_m = 30;     // height above ground at the top of the colour scale
+  Content content = Content::kOccupied;
+  double free_cell_m = 4;         // kFreeCoarse: the cube edge (tile_m a multiple of it)
+  std::string id_prefix = "map";  // entity ids: "<prefix>/<ix>_<iy>"
 };
 
 // {"sec":..,"nsec":..} of a ns stamp.
@@ -66,6 +73,8 @@ class MapScene {
   [[nodiscard]] Key keyOf(double north, double east) const;
   [[nodiscard]] std::string entity(const Key& k, const Tile& t, uint64_t stamp_ns, int64_t source_unix_ns = 0) const;
   void appendCube(std::string& out, const core::Box& b) const;
+  // the tile's content from the tree (either kind)
+  [[nodiscard]] Tile build(const core::KdTree& tree, const Key& k) const;
 
   SceneOptions opt_;
   std::map<Key, Tile> tiles_;
