@@ -230,6 +230,10 @@
   function onStatus(s) {
     state.statusAt = performance.now();
     state.version = s.shared.version;
+    if (s.legend.ground_down_m !== undefined && s.legend.ground_down_m !== state.groundDown) {
+      state.groundDown = s.legend.ground_down_m;
+      rebuildAll();
+    }
     state.status = s;
     const v = document.getElementById('map-version');
     v.textContent = s.shared.ready ? `${s.shared.epoch}:${s.shared.tree_version}` : 'waiting for a snapshot';
@@ -277,6 +281,10 @@
     tiles.forEach((t, id) => { t.cubes = []; buildTile(id); });
     tiles.clear();
     onFree({ deletions: [...freeTiles.keys()].map((id) => ({ id })) });
+    vehicles.forEach((g) => vehGroup.remove(g));
+    vehicles.clear();
+    flashes.forEach((f) => changeGroup.remove(f.mesh));
+    flashes.length = 0;
     countCubes();
   }
   function connect() {

@@ -13,7 +13,7 @@ dds: config/dds/loopback.xml
 out_dir: out-radio
 restart: {max_restarts: 3, backoff_s: 0.5, backoff_max_s: 4.0}
 drain_s: 150.0
-stop_timeout_s: 15
+stop_timeout_s: 120
 max_duration_s: 900
 site:
   - name: map_merger

@@ -1,6 +1,7 @@
 // The vehicle -> site link under a budget: the planner's pieces (priority,
 // coarse first, lossless in the end, robust to lost pieces), the token
 // bucket, and the packed (zstd) form of the leaves.
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/link_budget.hpp"
 #include "helimap/link/leaf_pack.hpp"
 
@@ -166,4 +167,72 @@ TEST_CASE("link: packed leaves round-trip and bad packings are refused by name")
     } catch (const link::PackError&) {
     }
   }
+}
+
+TEST_CASE("link: a piece applied whose ack was lost travels again under a new number and is not lost") {
+  // the vehicle side as the global mapper runs it: DeltaClient + LinkPlanner, piece numbers from nextPiece()
+  constexpr int64_t kMs = 1'000'000;
+  core::KdTree vehicle(treeOptions());
+  core::SharedMap site(treeOptions(), treeOptions());
+  core::LockArbiter arbiter(1, 10'000 * kMs);
+  core::DeltaClientOptions co;
+  co.lease_ns = 1'000 * kMs;
+  co.lock_timeout_ns = 2'000 * kMs;
+  core::DeltaClient client(co, 1);
+  core::LinkBudgetOptions lo;
+  core::LinkPlanner planner(lo);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-60, 60);
+  int64_t now = 0;
+  uint32_t marked = 0;
+  uint64_t seq = 0, lost_acks = 0, duplicates = 0;
+  auto current = [&] {
+    const auto a = core::MapVersion::unpack(client.acked());
+    const uint32_t acked = a.incarnation == 1 ? a.tree : 0;
+    return core::MapVersion{1, planner.pending() ? planner.nextPiece(acked) : acked};
+  };
+  auto onEvents = [&](const core::ClientActions& a) {
+    for (auto e : a.events) {
+      using E = core::ClientActions::Event;
+      if (e == E::kApplied || e == E::kDuplicate) planner.commit();
+      if (e == E::kDuplicate) ++duplicates;
+      if (e == E::kAckTimeout || e == E::kGap || e == E::kStaleToken || e == E::kLeaseExpired || e == E::kInvalid)
+        planner.restore();
+    }
+    if (a.release) arbiter.release(1, a.release->token, now);
+  };
+  for (int round = 0; round < 400; ++round) {
+    now += 300 * kMs;
+    if (round < 120) {
+      const Vec3 p(std::floor(u(rng)), std::floor(u(rng)), -3);
+      vehicle.addBox({p, p + Vec3(1, 0.5, 2)}, rng() % 3 ? 900 : -400);
+      vehicle.conglomerate();
+    }
+    vehicle.changedSince(marked, [&](const core::Leaf& l) { planner.mark(l.box, ++seq); });
+    marked = vehicle.version();
+    arbiter.tick(now);
+    auto t = client.tick(now, current());
+    onEvents(t);
+    if (!t.request) continue;
+    const core::LockEvent* granted = nullptr;
+    auto ev = arbiter.request(1, t.request->request_id, t.request->lease_ns, false, 0, now);
+    for (const auto& e : ev)
+      if (e.kind == core::LockEvent::Kind::kGranted) granted = &e;
+    if (!granted) continue;
+    auto g = client.onGrant({core::GrantStatus::kGranted, granted->request_id, granted->token}, now, current());
+    if (!g.delta) continue;
+    auto piece = planner.take(vehicle, Vec3(0, 0, -3), 60);
+    planner.sentPiece(core::MapVersion::unpack(g.delta->version).tree);
+    const auto ack = core::applyDelta(
+        arbiter, site, {1, g.delta->seq, g.delta->token, g.delta->base_version, g.delta->version, piece.leaves}, now);
+    if (rng() % 4 == 0) {  // the ack is lost: the client times out and puts the regions back
+      ++lost_acks;
+      continue;
+    }
+    onEvents(client.onAck({g.delta->seq, ack.result, ack.applied_version}, now));
+  }
+  INFO(lost_acks << " acks lost, " << duplicates << " duplicates");
+  CHECK(lost_acks > 10);
+  CHECK_FALSE(planner.pending());
+  CHECK(core::mergeOf({&vehicle}, site.shared().options()).sameFunction(site.shared()));
 }

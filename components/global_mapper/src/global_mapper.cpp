@@ -104,7 +104,9 @@ struct GlobalMapper::Impl {
     const auto a = core::MapVersion::unpack(client ? client->acked() : 0);
     const uint32_t acked = a.incarnation == incarnation ? a.tree : 0;
     const bool more = planner && planner->pending() && bucket && bucket->canSend();
-    return {incarnation, acked + (more ? 1u : 0u)};
+    // a new piece always gets a number never sent before: a piece applied whose ack was lost
+    // must not come back as a DUPLICATE of new content (its regions were restored and resent)
+    return {incarnation, more ? planner->nextPiece(acked) : acked};
   }
   // the tree's changes since the last look go into the planner
   void markChanges() {
@@ -166,7 +168,8 @@ struct GlobalMapper::Impl {
     if (budgeted()) {
       planner.emplace(opt.link);
       bucket.emplace(opt.link.deltaRate(), opt.link.burst_s);
-      planner->markAll(tree(), ++mark_seq);  // the site's copy is unknown: everything, by priority
+      // the site's copy is unknown (it may hold an older incarnation's cells): everything, by priority
+      planner->markAll(tree(), ++mark_seq, true);
       marked_tree = tree().version();
     }
     save();  // the new incarnation is durable before any delta uses it
@@ -231,7 +234,8 @@ struct GlobalMapper::Impl {
           health.count("deltas_gap");
           if (planner) {
             planner->restore();
-            if (client->acked() == 0) planner->markAll(tree(), ++mark_seq);  // the site lost us: everything
+            // the site holds less than we thought (a merger restored older state): everything again
+            planner->markAll(tree(), ++mark_seq, true);
           }
           break;
         case E::kStaleToken:
@@ -321,6 +325,7 @@ struct GlobalMapper::Impl {
     health.set("link_payload_bytes", wire_bytes);
     health.count("leaves_raw_bytes", changed.size() * link::kRecordBytes);
     if (bucket) bucket->take(static_cast<double>(payload + opt.link.overhead_bytes));
+    if (planner) planner->sentPiece(core::MapVersion::unpack(out.version).tree);
     helimap_msg_MapDelta d{};
     d.vehicle_id = ctx.vehicle_id;
     d.seq = out.seq;
@@ -465,6 +470,11 @@ void GlobalMapper::deactivate() {
   i.onSnapshot();  // what is still queued
   i.pipeline.conglomerate();
   if (i.opt.send_deltas && i.exec && i.opt.final_flush_s > 0) {
+    try {
+      i.save();  // durable before a long flush (a budgeted backlog) that a stop timeout may cut short
+    } catch (const std::exception& e) {
+      ctx_.log.error(std::string("save before the final flush failed: ") + e.what());
+    }
     // the last changes reach the merger before we go (a clean stop loses nothing)
     const bool done = i.exec->spinUntil(
         [&] {

@@ -153,6 +153,16 @@ struct GroundStation::Impl {
 
   static uint64_t nowNs() { return static_cast<uint64_t>(std::max<int64_t>(0, dds::nowNs())); }
 
+  // the replica's figures, copied on the executor thread: status() also runs on the server's threads
+  bool rep_ready = false;
+  uint64_t rep_version = 0, rep_leaves = 0, rep_memory = 0;
+  void cacheReplica() {
+    rep_ready = replica && replica->ready();
+    rep_version = rep_ready ? replica->replica().version() : 0;
+    rep_leaves = rep_ready ? replica->replica().tree().leafCount() : 0;
+    rep_memory = rep_ready ? replica->replica().tree().memoryBytes() : 0;
+  }
+
   // ---- what the channels carry (under mu) ----
   std::string tf(uint64_t ns) const {
     // NED seen from a z-up (ENU) frame: x_enu = y_ned, y_enu = x_ned, z_enu = -z_ned
@@ -277,8 +287,8 @@ struct GroundStation::Impl {
 
   std::string status(uint64_t ns) const {
     const auto now = std::chrono::steady_clock::now();
-    const bool ready = replica && replica->ready();
-    const uint64_t version = ready ? replica->replica().version() : 0;
+    const bool ready = rep_ready;
+    const uint64_t version = rep_version;
     json vs = json::array();
     for (const auto& [id, v] : vehicles) {
       std::string msg;
@@ -321,8 +331,8 @@ struct GroundStation::Impl {
           {"version", version},
           {"epoch", version >> 32},
           {"tree_version", version & 0xffffffffu},
-          {"leaves", ready ? replica->replica().tree().leafCount() : 0},
-          {"memory_bytes", ready ? replica->replica().tree().memoryBytes() : 0},
+          {"leaves", rep_leaves},
+          {"memory_bytes", rep_memory},
           {"merger_leaves", shared_leaves},
           {"merger_memory_bytes", shared_memory},
           {"occupied_cubes", scene.cubes()},
@@ -330,7 +340,11 @@ struct GroundStation::Impl {
           {"tiles", scene.tiles()}}},
         {"lock", {{"holder", lock_holder}, {"token", lock_token}}},
         {"site", {{"diag_level", site_level}, {"diag_message", site_msg}}},
-        {"legend", {{"height_min_m", 0.0}, {"height_max_m", opt.colour_span_m}, {"stops", stops}}},
+        {"legend",
+         {{"height_min_m", 0.0},
+          {"height_max_m", opt.colour_span_m},
+          {"ground_down_m", opt.ground_down_m},
+          {"stops", stops}}},
         {"vehicles", vs},
         {"ground", {{"clients", sc.clients_now}, {"bytes_sent", sc.bytes_sent}, {"change_events", change_events}}}}
         .dump();
@@ -476,6 +490,8 @@ struct GroundStation::Impl {
 
   void tick() {
     std::lock_guard lk(mu);
+    if (!server) return;  // deactivated (in a container, other components' timers may still run us)
+    cacheReplica();
     const uint64_t ns = nowNs();
     if (replica->ready() && scene.pending()) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -552,6 +568,7 @@ void GroundStation::configure(dds::Executor& exec) {
   im.replica = std::make_unique<live::ReplicaClient>(p, exec, ro);
   im.replica->onApplied([this](std::span<const core::DeltaLeaf> leaves) {
     std::lock_guard lk(impl_->mu);
+    impl_->cacheReplica();
     for (const auto& l : leaves) {
       impl_->scene.mark(l.box);
       if (impl_->opt.free_cell_m > 0) impl_->free_scene.mark(l.box);
@@ -561,6 +578,7 @@ void GroundStation::configure(dds::Executor& exec) {
   });
   im.replica->onSnapshot([this] {
     std::lock_guard lk(impl_->mu);
+    impl_->cacheReplica();
     impl_->scene.markAll();
     impl_->free_scene.markAll();
     ctx_.log.info("shared map snapshot loaded: version " + std::to_string(impl_->replica->replica().version()) + ", " +

@@ -64,10 +64,14 @@ void LinkPlanner::mark(const Box& b, uint64_t seq) {
   (void)n;
 }
 
-void LinkPlanner::markAll(const KdTree& tree, uint64_t seq) {
+void LinkPlanner::markAll(const KdTree& tree, uint64_t seq, bool everything) {
   tree.forEachLeaf([&](const Leaf& l) {
-    if (l.value != tree.options().init_value) mark(l.box, seq);
+    if (everything || l.value != tree.options().init_value) mark(l.box, seq);
   });
+  if (everything) {
+    for (const auto& [k, r] : dirty_) known_.insert(k);
+    for (const auto& [k, r] : inflight_) known_.insert(k);
+  }
 }
 
 LinkPiece LinkPlanner::take(const KdTree& tree, const Vec3& vehicle, size_t max_leaves) {
@@ -112,18 +116,25 @@ LinkPiece LinkPlanner::take(const KdTree& tree, const Vec3& vehicle, size_t max_
     const Box rb = boxOf(c.key);
     std::vector<DeltaLeaf> region;
     bool coarse = false;
+    // boxes travel as float32: one that is empty there would be refused by the site
+    auto travels = [](const Box& b) {
+      for (int a = 0; a < 3; ++a)
+        if (!(static_cast<float>(b.lo[a]) < static_cast<float>(b.hi[a]))) return false;
+      return true;
+    };
     if (c.cls == 2) {
-      // the coarse view: the region as one box with the volume-weighted mean of its leaves
-      const auto st = tree.statsInBox(rb);
-      if (st && st->covered_volume > 0 && std::lround(st->mean) != 0) {
-        region.push_back({rb, static_cast<int32_t>(std::lround(st->mean))});
+      // the coarse view: the region (within the tree) as one box with the volume-weighted mean of its leaves
+      const Box rr{rb.lo.cwiseMax(tree.rootBox().lo), rb.hi.cwiseMin(tree.rootBox().hi)};
+      const auto st = rr.valid() ? tree.statsInBox(rr) : std::nullopt;
+      if (st && st->covered_volume > 0 && std::lround(st->mean) != 0 && travels(rr)) {
+        region.push_back({rr, static_cast<int32_t>(std::lround(st->mean))});
         coarse = true;
       }
     }
     if (!coarse)
       tree.leavesInBox(rb, [&](const Leaf& l) {
         const Box i{l.box.lo.cwiseMax(rb.lo), l.box.hi.cwiseMin(rb.hi)};
-        if (i.valid()) region.push_back({i, l.value});
+        if (i.valid() && travels(i)) region.push_back({i, l.value});
       });
     if (!piece.leaves.empty() && piece.leaves.size() + region.size() > max_leaves) break;
     bool known_value = false;

@@ -47,6 +47,7 @@ struct FoxgloveServer::Impl {
   std::condition_variable cv;       // sender: work or stop
   std::condition_variable idle_cv;  // a client's write finished
   std::map<mg_connection*, std::shared_ptr<Client>> clients;
+  mg_connection* last_served = nullptr;
   ServerCounters counters;
   bool stopping = false;
   std::thread sender;
@@ -84,12 +85,14 @@ struct FoxgloveServer::Impl {
   void senderLoop() {
     std::unique_lock lk(mu);
     for (;;) {
+      // round robin: the first client with frames after the one served last
       std::shared_ptr<Client> next;
-      for (auto& [conn, c] : clients)
-        if (!c->queue.empty() && !c->closed) {
-          next = c;
-          break;
-        }
+      auto at = clients.upper_bound(last_served);
+      for (size_t n = 0; n < clients.size() && !next; ++n, ++at) {
+        if (at == clients.end()) at = clients.begin();
+        if (!at->second->queue.empty() && !at->second->closed) next = at->second;
+      }
+      if (next) last_served = next->conn;
       if (!next) {
         if (stopping) return;
         cv.wait(lk);
@@ -144,6 +147,7 @@ struct FoxgloveServer::Impl {
       auto it = im->clients.find(conn);
       if (it == im->clients.end()) return 1;
       c = it->second;
+      if (c->closed || (c->dropped && c->queue.empty())) return 0;  // a write failed / it was dropped: close
     }
     auto warn = [&](fg::StatusLevel level, const std::string& text) {
       std::lock_guard lk(im->mu);
@@ -296,7 +300,9 @@ FoxgloveServer::FoxgloveServer(ServerOptions o, std::vector<foxglove::Channel> c
                                       "enable_directory_listing",
                                       "no",
                                       "websocket_timeout_ms",
-                                      "3600000",
+                                      "10000",
+                                      "request_timeout_ms",
+                                      "5000",
                                       "enable_websocket_ping_pong",
                                       "yes"};
   if (!im.opt.web_root.empty()) {

@@ -30,6 +30,7 @@
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/shared_map.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <set>
@@ -81,8 +82,10 @@ class LinkPlanner {
 
   // The leaf `box` changed (from KdTree::changedSince).
   void mark(const Box& box, uint64_t seq);
-  // Everything the tree holds is dirty (a full resync).
-  void markAll(const KdTree& tree, uint64_t seq);
+  // Everything the tree holds is dirty (a full resync). everything: also the
+  // unknown leaves, and every region counts as one the site may hold other
+  // values for (after a restart or a gap the site's copy is not known).
+  void markAll(const KdTree& tree, uint64_t seq, bool everything = false);
   [[nodiscard]] bool pending() const { return !dirty_.empty(); }
   [[nodiscard]] size_t dirtyRegions() const { return dirty_.size(); }
   [[nodiscard]] size_t inFlightRegions() const { return inflight_.size(); }
@@ -97,6 +100,13 @@ class LinkPlanner {
   void restore();
   [[nodiscard]] const LinkStats& stats() const { return stats_; }
 
+  // Piece numbers (the tree half of MapDelta.version under a budget): a new
+  // piece always gets a number never sent before, so a piece that was applied
+  // but whose ack was lost is not answered DUPLICATE when its regions, put
+  // back, travel again in a newer piece.
+  [[nodiscard]] uint32_t nextPiece(uint32_t acked) const { return std::max(acked, sent_piece_) + 1; }
+  void sentPiece(uint32_t piece) { sent_piece_ = std::max(sent_piece_, piece); }
+
  private:
   using Key = std::array<int32_t, 3>;
   struct Region {
@@ -110,6 +120,7 @@ class LinkPlanner {
   std::set<Key> inflight_coarse_;  // regions whose piece carried the coarse view only
   std::set<Key> known_;            // regions sent with a known (non-init) value at least once
   LinkStats stats_;
+  uint32_t sent_piece_ = 0;
 };
 
 }  // namespace helimap::core
