@@ -13,7 +13,7 @@ PKGS=(build-essential cmake ninja-build pkg-config
       liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
       libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev)
 if [ "$tests" = 1 ]; then
-  PKGS+=(chromium fonts-dejavu-core)
+  PKGS+=(chromium fonts-dejavu-core nftables)  # nftables: the radio tests' packet loss and partition
   # the image may bring its own Node; a bare Debian 12 gets Debian's
   command -v node >/dev/null || PKGS+=(nodejs)
   command -v npm >/dev/null || PKGS+=(npm)
