@@ -1,5 +1,5 @@
 add_library(helimap_global_mapper STATIC src/global_mapper.cpp)
 target_include_directories(helimap_global_mapper PUBLIC include)
-target_link_libraries(helimap_global_mapper PUBLIC helimap_runtime helimap_options helimap_core helimap_io helimap_link)
+target_link_libraries(helimap_global_mapper PUBLIC helimap_runtime helimap_options helimap_core helimap_io helimap_link helimap_live)
 target_compile_options(helimap_global_mapper PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_global_mapper process)

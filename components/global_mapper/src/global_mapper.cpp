@@ -4,6 +4,7 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/link/leaf_pack.hpp"
+#include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <map>
@@ -182,10 +183,7 @@ struct GlobalMapper::Impl {
       const auto v = dds::view<helimap_msg_MapBox>(s.boxes);
       boxes.clear();
       boxes.reserve(v.size());
-      for (const auto& b : v)
-        boxes.push_back(
-            {core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])},
-             b.value});
+      for (const auto& b : v) boxes.push_back({live::coreBox(b), b.value});
       const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
       const size_t n =
           s.kind == helimap_msg_SNAPSHOT_EVICTED ? pipeline.applyEvicted(boxes) : pipeline.applyWindow(boxes);
@@ -310,15 +308,7 @@ struct GlobalMapper::Impl {
       pack_ratio = static_cast<double>(packed.size()) / (changed.size() * link::kRecordBytes);
     } else {
       leaves.reserve(changed.size());
-      for (const auto& l : changed) {
-        helimap_msg_MapBox b{};
-        for (int i = 0; i < 3; ++i) {
-          b.lo_m[i] = static_cast<float>(l.box.lo[i]);
-          b.hi_m[i] = static_cast<float>(l.box.hi[i]);
-        }
-        b.value = l.value;
-        leaves.push_back(b);
-      }
+      for (const auto& l : changed) leaves.push_back(live::wireBox(l.box, l.value));
     }
     const size_t payload = packed.empty() ? leaves.size() * link::kRecordBytes : packed.size();
     wire_bytes += payload;

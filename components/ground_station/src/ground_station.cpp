@@ -389,8 +389,7 @@ struct GroundStation::Impl {
   }
   void onChange() {
     change_reader->take([&](const helimap_msg_MapChangeEvent& m, const dds_sample_info_t&) {
-      core::Box b{core::Vec3(m.cell.lo_m[0], m.cell.lo_m[1], m.cell.lo_m[2]),
-                  core::Vec3(m.cell.hi_m[0], m.cell.hi_m[1], m.cell.hi_m[2])};
+      const core::Box b = live::coreBox(m.cell);
       if (!b.lo.allFinite() || !b.hi.allFinite() || (b.hi - b.lo).minCoeff() <= 0) {
         health.reject("bad_change_event");
         return;

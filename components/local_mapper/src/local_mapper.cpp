@@ -333,11 +333,7 @@ bool LocalMapper::integrate(const Pending& p) {
       m.stamp_ns = runtime::missionNowNs();
       m.kind =
           e.kind == core::ChangeKind::kNew ? helimap_msg_CHANGE_NEW_OBSTACLE : helimap_msg_CHANGE_VANISHED_OBSTACLE;
-      for (int i = 0; i < 3; ++i) {
-        m.cell.lo_m[i] = static_cast<float>(e.cell.lo[i]);
-        m.cell.hi_m[i] = static_cast<float>(e.cell.hi[i]);
-      }
-      m.cell.value = e.own;
+      m.cell = live::wireBox(e.cell, e.own);
       m.prior_value = e.prior;
       changes_writer_->write(m);
       health_.count(e.kind == core::ChangeKind::kNew ? "changes_new" : "changes_vanished");
@@ -346,9 +342,11 @@ bool LocalMapper::integrate(const Pending& p) {
   }
   health_.set("local_map_moves", pipeline_.map().stats().moves);
   health_.set("cell_visits", pipeline_.map().stats().cell_visits);
-  {
-    // the window's box for the ground view: signed millimetres (two's complement)
+  if (pipeline_.map().stats().moves != window_reported_moves_) {
+    // the window's box for the ground view (it changes only when the window moves):
+    // signed millimetres (two's complement)
     const auto& m = pipeline_.map();
+    window_reported_moves_ = m.stats().moves;
     const core::Vec3 lo = m.origin();
     const auto& d = m.options().dims;
     static const char* kLo[3] = {"window_lo_n_mm", "window_lo_e_mm", "window_lo_d_mm"};
@@ -365,15 +363,7 @@ bool LocalMapper::integrate(const Pending& p) {
 void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes) {
   wire_.clear();
   wire_.reserve(boxes.size());
-  for (const auto& b : boxes) {
-    helimap_msg_MapBox x{};
-    for (int i = 0; i < 3; ++i) {
-      x.lo_m[i] = static_cast<float>(b.box.lo[i]);
-      x.hi_m[i] = static_cast<float>(b.box.hi[i]);
-    }
-    x.value = b.value;
-    wire_.push_back(x);
-  }
+  for (const auto& b : boxes) wire_.push_back(live::wireBox(b.box, b.value));
   helimap_msg_LocalMapSnapshot s{};
   s.vehicle_id = ctx_.vehicle_id;
   s.seq = ++snap_seq_;

@@ -158,10 +158,7 @@ struct MapMerger::Impl {
       std::vector<core::DeltaLeaf> leaves;
       const auto v = dds::view<helimap_msg_MapBox>(d.leaves);
       leaves.reserve(v.size());
-      for (const auto& b : v)
-        leaves.push_back(
-            {core::Box{core::Vec3(b.lo_m[0], b.lo_m[1], b.lo_m[2]), core::Vec3(b.hi_m[0], b.hi_m[1], b.hi_m[2])},
-             b.value});
+      for (const auto& b : v) leaves.push_back({live::coreBox(b), b.value});
       if (d.leaf_encoding == 1) {
         try {
           auto packed = link::unpackLeaves(dds::view<uint8_t>(d.packed_leaves), d.packed_leaf_count);
@@ -272,15 +269,7 @@ struct MapMerger::Impl {
   void publish() {
     const core::KdTree& t = shared.shared();
     std::vector<helimap_msg_MapBox> leaves;
-    t.changedSince(published_version, [&](const core::Leaf& l) {
-      helimap_msg_MapBox b{};
-      for (int i = 0; i < 3; ++i) {
-        b.lo_m[i] = static_cast<float>(l.box.lo[i]);
-        b.hi_m[i] = static_cast<float>(l.box.hi[i]);
-      }
-      b.value = l.value;
-      leaves.push_back(b);
-    });
+    t.changedSince(published_version, [&](const core::Leaf& l) { leaves.push_back(live::wireBox(l.box, l.value)); });
     if (!leaves.empty() || published_version == 0) {
       // base 0: the leaves are the whole map (the first delta of this epoch)
       helimap_msg_SharedMapDelta d{};

@@ -12,6 +12,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+}  // namespace
+
 helimap_msg_MapBox wireBox(const core::Box& b, int32_t v) {
   helimap_msg_MapBox m{};
   for (int i = 0; i < 3; ++i) {
@@ -25,8 +27,6 @@ helimap_msg_MapBox wireBox(const core::Box& b, int32_t v) {
 core::Box coreBox(const helimap_msg_MapBox& m) {
   return {core::Vec3(m.lo_m[0], m.lo_m[1], m.lo_m[2]), core::Vec3(m.hi_m[0], m.hi_m[1], m.hi_m[2])};
 }
-
-}  // namespace
 
 uint64_t newClientId() {
   std::random_device rd;

@@ -87,6 +87,7 @@ class LocalMapper : public runtime::Component {
   std::unique_ptr<live::ReplicaClient> replica_;
   std::unique_ptr<dds::Publication<helimap_msg_MapChangeEvent>> changes_writer_;
   uint64_t change_seq_ = 0;
+  uint64_t window_reported_moves_ = ~uint64_t{0};  // the window's box is reported again after a move
   std::optional<core::KdTree> prior_map_;
   bool window_seeded_ = false;
   int32_t priorValue(const core::Box& b) const;

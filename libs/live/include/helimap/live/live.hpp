@@ -161,6 +161,10 @@ std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r);
 
 // Conversions between the wire and the core (exposed for tests and tools).
 core::QueryRequest fromWire(const helimap_msg_MapQueryRequest& m);
+// A box with its value on the wire (float32 metres), and back: the one
+// conversion every process uses for MapBox.
+helimap_msg_MapBox wireBox(const core::Box& b, int32_t value);
+core::Box coreBox(const helimap_msg_MapBox& m);
 void toWire(const core::QueryRequest& r, helimap_msg_MapQueryRequest& m);
 
 }  // namespace helimap::live
