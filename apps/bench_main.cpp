@@ -182,21 +182,26 @@ std::string num(double v) {
   return b;
 }
 
+// --octomap off: the helimap lines only (for profiling with perf); no ratio.
+bool g_octomap = true;
+
 void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3& dims05, double zoff, int repeat) {
   const size_t n = countRays(bs);
   for (double res : {0.5, 0.25}) {
     const Idx3 dims = res == 0.5 ? dims05 : Idx3{dims05[0] * 2, dims05[1] * 2, dims05[2] * 2};
     size_t om_mem = 0, om_nodes = 0;
     double om = 1e30;
-    for (int k = 0; k < repeat; ++k) om = std::min(om, runOctoRays(bs, res, om_mem, om_nodes));
+    for (int k = 0; k < repeat && g_octomap; ++k) om = std::min(om, runOctoRays(bs, res, om_mem, om_nodes));
     double oc = 1e30;
     size_t oc_mem = 0, oc_nodes = 0;
-    for (int k = 0; k < repeat; ++k) oc = std::min(oc, runOctoCloud(bs, res, oc_mem, oc_nodes));
-    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertRay\",\"res_m\":" + num(res) +
-         ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(om) + ",\"rays_per_s\":" + num(n / om) + "}");
-    line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertPointCloud\",\"res_m\":" + num(res) +
-         ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(oc) + ",\"rays_per_s\":" + num(n / oc) +
-         ",\"note\":\"one origin per batch\"}");
+    for (int k = 0; k < repeat && g_octomap; ++k) oc = std::min(oc, runOctoCloud(bs, res, oc_mem, oc_nodes));
+    if (g_octomap)
+      line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertRay\",\"res_m\":" + num(res) +
+           ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(om) + ",\"rays_per_s\":" + num(n / om) + "}");
+    if (g_octomap)
+      line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertPointCloud\",\"res_m\":" + num(res) +
+           ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(oc) + ",\"rays_per_s\":" + num(n / oc) +
+           ",\"note\":\"one origin per batch\"}");
     for (Traversal t : {Traversal::kExact, Traversal::kBresenham})
       for (UpdateRule r : {UpdateRule::kClamped, UpdateRule::kThesis}) {
         LocalResult best{1e30, 0, 0};
@@ -210,7 +215,7 @@ void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3
              std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," + std::to_string(dims[2]) +
              "],\"rays\":" + std::to_string(n) + ",\"s\":" + num(best.s) + ",\"rays_per_s\":" + num(n / best.s) +
              ",\"cell_visits_per_s\":" + num(best.visits / best.s) + ",\"moves\":" + std::to_string(best.moves) +
-             ",\"vs_octomap_insertRay\":" + num(om / best.s) + "}");
+             (g_octomap ? ",\"vs_octomap_insertRay\":" + num(om / best.s) : std::string()) + "}");
       }
   }
 }
@@ -380,7 +385,7 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
       std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger] [--mission-s S] [--repeat N] "
-                   "[--source DIR]\n\n"
+                   "[--source DIR] [--octomap on|off]\n\n"
                    "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
                    "and prints one JSON line per case:\n"
                    "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
@@ -392,7 +397,8 @@ int main(int argc, char** argv) {
                    "          OctoMap's tree of the same rays at the same resolution\n"
                    "  merger  the merger's CPU for one vehicle's deltas (1 per second) at the thesis' rates,\n"
                    "          and how many such vehicles one merger core keeps up with\n"
-                   "Each timed figure is the best of N runs (default 3).\n";
+                   "Each timed figure is the best of N runs (default 3). --octomap off skips OctoMap in scan and\n"
+                   "lidar (helimap's lines only, for profiling; no ratio is printed).\n";
       return 0;
     } else if (a == "--case" && i + 1 < argc) {
       which = argv[++i];
@@ -400,6 +406,13 @@ int main(int argc, char** argv) {
       mission_s = std::atof(argv[++i]);
     } else if (a == "--repeat" && i + 1 < argc) {
       repeat = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "--octomap" && i + 1 < argc) {
+      const std::string v = argv[++i];
+      if (v != "on" && v != "off") {
+        std::cerr << "helimap-bench: --octomap takes on or off, got '" << v << "'\n";
+        return 2;
+      }
+      g_octomap = v == "on";
     } else if (a == "--source" && i + 1 < argc) {
       src = argv[++i];
     } else {

@@ -26,3 +26,8 @@ target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
 target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})
 set_target_properties(helimap_core PROPERTIES EXPORT_NAME core)
 helimap_layer(helimap_core core)
+# The hot paths (ray traversal, window moves, the kd-tree) are built with -O3
+# whatever the build type's level: the loops there are meant to vectorize.
+if(NOT CMAKE_BUILD_TYPE STREQUAL "Debug")
+  set_source_files_properties(src/local_map.cpp src/kd_tree.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+endif()

@@ -357,3 +357,89 @@ TEST_CASE(
   v.check(m, ev);  // the same state again: nothing new to report
   CHECK(ev.empty());
 }
+
+TEST_CASE("exact traversal, fixed-point stepping: every cell a densely sampled segment passes through, no more",
+          "[unit][local_map][traversal]") {
+  // Oracle: 20 000 points along the segment; the cells they fall in must all be
+  // visited, and the traversal may add only cells the segment crosses for less
+  // than one sampling step (it visits a face-connected chain, so at most a few).
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 24.0);
+  LocalMapOptions o = smallOptions();
+  o.dims = {24, 24, 24};
+  o.desired_offset_m = Vec3(12, 12, 12);
+  o.rule = UpdateRule::kThesis;
+  o.hit_points = 1;
+  o.miss_points = 1;
+  size_t extra_total = 0;
+  for (int k = 0; k < 300; ++k) {
+    LocalMap m(o);
+    m.follow(Vec3(12, 12, 12));
+    // some segments start or end outside the grid: clipping is part of the walk
+    const Vec3 a(u(rng) - 4, u(rng), u(rng)), b(u(rng), u(rng) + 4, u(rng));
+    m.insertSegment(m.origin() + a, m.origin() + b, true);
+    std::set<std::array<int, 3>> walked, sampled;
+    m.forEachKnown([&](const Idx3& i, int32_t v) {
+      walked.insert(i);
+      CHECK(v == 1);  // each cell once
+    });
+    for (int i = 0; i <= 20000; ++i) {
+      const Vec3 p = a + (b - a) * (i / 20000.0);
+      std::array<int, 3> c{};
+      bool inside = true;
+      for (int ax = 0; ax < 3; ++ax) {
+        c[ax] = static_cast<int>(std::floor(p[ax]));
+        inside = inside && c[ax] >= 0 && c[ax] < 24;
+      }
+      if (inside) sampled.insert(c);
+    }
+    for (const auto& c : sampled) CHECK(walked.count(c) == 1);
+    extra_total += walked.size() - sampled.size();
+  }
+  CHECK(extra_total <= 30);  // over 300 segments of ~20 cells
+}
+
+TEST_CASE("a cell that leaves the window and changes again is listed once among the changed cells",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.rule = UpdateRule::kClamped;
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  m.clearChanged();
+  for (int round = 0; round < 50; ++round) {
+    // back and forth by 4 cells: the southern cells leave and come back each time
+    m.follow(Vec3(round % 2 ? 5.5 : 9.5, 5.5, 1.5));
+    m.insertSegment(m.origin() + Vec3(0.5, 0.5, 0.5), m.origin() + Vec3(9.5, 0.5, 0.5), true);
+  }
+  std::set<std::array<int, 3>> seen;
+  size_t reported = 0;
+  m.forEachChanged([&](const Idx3& g) {
+    ++reported;
+    seen.insert(g);
+    CHECK(m.at(g) != 0);
+  });
+  CHECK(reported == seen.size());
+  CHECK(reported == 10);  // the row of the last segment
+}
+
+TEST_CASE("a move inside a clamped batch applies the batch so far before cells leave", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.rule = UpdateRule::kClamped;
+  LocalMap m(o);
+  m.follow(Vec3(5.5, 5.5, 1.5));
+  m.beginBatch();
+  m.insertSegment(m.origin() + Vec3(5.5, 5.5, 0.5), m.origin() + Vec3(0.5, 5.5, 0.5), true);  // hit in x = 0
+  int32_t evicted_hit = 0;
+  const Box hit_cell = m.cellBox({0, 5, 0});
+  m.follow(Vec3(8.5, 5.5, 1.5), [&](const Box& b, int32_t v, bool changed) {
+    if ((b.lo - hit_cell.lo).norm() < 1e-9) {
+      evicted_hit = v;
+      CHECK(changed);
+    }
+  });
+  m.insertSegment(m.origin() + Vec3(2.5, 2.5, 0.5), m.origin() + Vec3(6.5, 2.5, 0.5), true);
+  m.endBatch();
+  CHECK(evicted_hit == o.clamped.hit);
+  CHECK(m.at({6, 2, 0}) == o.clamped.hit);
+  CHECK(m.at({3, 2, 0}) == o.clamped.miss);
+}

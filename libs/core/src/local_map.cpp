@@ -72,19 +72,33 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   cells_.assign(n, 0);
   prior_.assign(n, 0);
   observed_.assign(n, 0);
-  marks_.assign(opt_.rule == UpdateRule::kClamped ? n : 0, 0);
-  touched_.clear();
-  epoch_ = 0;
+  touched_.assign(opt_.rule == UpdateRule::kClamped ? n : 0, 0);
+  touched_n_ = 0;
+  changed_list_.clear();
+  changed_list_.reserve(n);
+  prior_used_ = false;
   in_batch_ = false;
   placed_ = false;
   origin_idx_ = {0, 0, 0};
+  rebuildOffsets();
   anchor_ = Vec3::Zero();
   offset_ = offset_before_move_ = opt_.desired_offset_m;
 }
 
 size_t LocalMap::memoryBytes() const {
-  return cells_.size() * sizeof(int32_t) + marks_.size() * sizeof(uint32_t) + observed_.size() +
-         touched_.capacity() * sizeof(uint32_t) + sizeof(*this);
+  size_t offsets = 0;
+  for (const auto& o : soff_) offsets += o.size() * sizeof(int32_t);
+  return cells_.size() * sizeof(int32_t) + prior_.size() * sizeof(int32_t) + observed_.size() +
+         touched_.size() * sizeof(uint32_t) + changed_list_.capacity() * sizeof(uint32_t) + offsets + sizeof(*this);
+}
+
+void LocalMap::rebuildOffsets() {
+  const auto& d = opt_.dims;
+  const int32_t stride[3] = {d[1] * d[2], d[2], 1};
+  for (int a = 0; a < 3; ++a) {
+    soff_[a].resize(static_cast<size_t>(d[a]));
+    for (int i = 0; i < d[a]; ++i) soff_[a][i] = positiveMod(long(origin_idx_[a]) + i, d[a]) * stride[a];
+  }
 }
 
 Vec3 LocalMap::origin() const {
@@ -93,6 +107,8 @@ Vec3 LocalMap::origin() const {
 
 size_t LocalMap::storageIndex(const Idx3& l) const {
   const auto& d = opt_.dims;
+  if (unsigned(l[0]) < unsigned(d[0]) && unsigned(l[1]) < unsigned(d[1]) && unsigned(l[2]) < unsigned(d[2]))
+    return size_t(soff_[0][l[0]]) + soff_[1][l[1]] + soff_[2][l[2]];
   const int sx = positiveMod(long(origin_idx_[0]) + l[0], d[0]);
   const int sy = positiveMod(long(origin_idx_[1]) + l[1], d[1]);
   const int sz = positiveMod(long(origin_idx_[2]) + l[2], d[2]);
@@ -120,6 +136,7 @@ size_t LocalMap::setPrior(const Box& world, int32_t value) {
     if (lo[i] >= hi[i]) return 0;
   }
   size_t n = 0;
+  prior_used_ = true;
   for (int x = lo[0]; x < hi[0]; ++x)
     for (int y = lo[1]; y < hi[1]; ++y)
       for (int z = lo[2]; z < hi[2]; ++z) {
@@ -153,6 +170,7 @@ void LocalMap::place(const Vec3& s) {
   }
   offset_ = offset_before_move_ = s - origin();
   placed_ = true;
+  rebuildOffsets();
 }
 
 bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
@@ -170,7 +188,13 @@ bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
   Idx3 cd;
   for (int i = 0; i < 3; ++i) cd[i] = thesisRound(delta[i] / opt_.cell_size_m);
   const bool moved = cd[0] != 0 || cd[1] != 0 || cd[2] != 0;
+  // a move inside a clamped batch: the batch so far is applied first (its
+  // marks refer to cells that may leave the grid)
+  const bool split_batch = moved && in_batch_;
+  if (split_batch) endBatch();
   for (int i = 0; i < 3; ++i) shiftAxis(i, cd[i], evict, seed);
+  if (moved) rebuildOffsets();
+  if (split_batch) beginBatch();
   offset_ = s - origin();
   if (moved) ++stats_.moves;
   return moved;
@@ -190,51 +214,69 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
     e0 = o_new;
     e1 = std::min(o, o_new + n);
   }
-  const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
   const size_t stride[3] = {size_t(d[1]) * d[2], size_t(d[2]), 1};
-  // storage coordinates of the other two axes, once per move
-  std::vector<size_t> off1(d[a1]), off2(d[a2]);
-  for (int j = 0; j < d[a1]; ++j) off1[j] = positiveMod(long(origin_idx_[a1]) + j, d[a1]) * stride[a1];
-  for (int k = 0; k < d[a2]; ++k) off2[k] = positiveMod(long(origin_idx_[a2]) + k, d[a2]) * stride[a2];
+  // the other two axes, the one with the larger stride outside: a slab is then
+  // one run (x), d0 runs (y) or d0*d1 cells (z) in storage
+  const int a1 = axis == 0 ? 1 : 0, a2 = axis == 2 ? 1 : 2;
+  const double c = opt_.cell_size_m;
+  // lattice index of the cell at storage coordinate j along axis a (a != axis)
+  auto lattice = [&](int a, int j) { return origin_idx_[a] + positiveMod(long(j) - origin_idx_[a], d[a]); };
   std::vector<std::pair<size_t, Idx3>> entering;  // (storage, new global) for seeding
-  const bool clamped = !marks_.empty();
   for (long ge = e0; ge < e1; ++ge) {
     const long g_old = o + positiveMod(ge - o, n);
     const size_t base = positiveMod(g_old, n) * stride[axis];
     for (int j = 0; j < d[a1]; ++j) {
-      const size_t bj = base + off1[j];
-      for (int k = 0; k < d[a2]; ++k) {
-        const size_t s = bj + off2[k];
-        if (cells_[s] != 0) {
+      const size_t bj = base + j * stride[a1];
+      const size_t run = d[a2], step = stride[a2];
+      int32_t* cell = cells_.data() + bj;
+      // the cells that carry evidence leave through the callback first
+      if (!evict && step == 1) {  // only counted: a loop that vectorizes
+        size_t nonzero = 0;
+        for (size_t k = 0; k < run; ++k) nonzero += cell[k] != 0;
+        stats_.cells_evicted += nonzero;
+      } else
+        for (size_t k = 0; k < run; ++k) {
+          if (cell[k * step] == 0) continue;
           ++stats_.cells_evicted;
           if (evict) {
             Idx3 g;
             g[axis] = static_cast<int>(g_old);
-            g[a1] = origin_idx_[a1] + j;
-            g[a2] = origin_idx_[a2] + k;
-            const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
-            evict({lo, lo + Vec3::Constant(opt_.cell_size_m)}, cells_[s], (observed_[s] & 2) != 0);
+            g[a1] = lattice(a1, j);
+            g[a2] = lattice(a2, static_cast<int>(k));
+            const Vec3 lo = anchor_ + c * Vec3(g[0], g[1], g[2]);
+            evict({lo, lo + Vec3::Constant(c)}, cell[k * step], (observed_[bj + k * step] & kChanged) != 0);
           }
-          cells_[s] = 0;
         }
-        prior_[s] = 0;
-        observed_[s] = 0;
-        if (clamped) marks_[s] = 0;
-        if (seed) {
+      int32_t* pr = prior_.data() + bj;
+      uint8_t* fl = observed_.data() + bj;
+      if (step == 1) {
+        std::fill_n(cell, run, 0);
+        if (prior_used_) std::fill_n(pr, run, 0);
+        for (size_t k = 0; k < run; ++k) fl[k] &= kListed;  // a listed cell stays listed (once)
+      } else {
+        for (size_t k = 0; k < run; ++k) {
+          cell[k * step] = 0;
+          fl[k * step] &= kListed;
+        }
+        if (prior_used_)
+          for (size_t k = 0; k < run; ++k) pr[k * step] = 0;
+      }
+      if (seed)
+        for (size_t k = 0; k < run; ++k) {
           Idx3 g;
           g[axis] = static_cast<int>(ge);
-          g[a1] = origin_idx_[a1] + j;
-          g[a2] = origin_idx_[a2] + k;
-          entering.emplace_back(s, g);
+          g[a1] = lattice(a1, j);
+          g[a2] = lattice(a2, static_cast<int>(k));
+          entering.emplace_back(bj + k * step, g);
         }
-      }
     }
   }
   origin_idx_[axis] = static_cast<int>(o_new);
+  if (!entering.empty()) prior_used_ = true;
   // a-priori knowledge goes to the prior layer, never into the own evidence
   for (const auto& [st, g] : entering) {
-    const Vec3 lo = anchor_ + opt_.cell_size_m * Vec3(g[0], g[1], g[2]);
-    prior_[st] = seed({lo, lo + Vec3::Constant(opt_.cell_size_m)});
+    const Vec3 lo = anchor_ + c * Vec3(g[0], g[1], g[2]);
+    prior_[st] = seed({lo, lo + Vec3::Constant(c)});
   }
 }
 
@@ -264,11 +306,9 @@ inline void LocalMap::visitFree(size_t s) {
     applyMiss(s);
     return;
   }
-  const uint32_t base = 2 * epoch_;
-  if (marks_[s] < base) {
-    marks_[s] = base;
-    touched_.push_back(static_cast<uint32_t>(s));
-  }
+  uint8_t& f = observed_[s];
+  if (!(f & (kBatchFree | kBatchHit))) touched_[touched_n_++] = static_cast<uint32_t>(s);
+  f |= kBatchFree;
 }
 
 inline void LocalMap::visitHit(size_t s) {
@@ -277,32 +317,32 @@ inline void LocalMap::visitHit(size_t s) {
     applyHit(s);
     return;
   }
-  const uint32_t base = 2 * epoch_;
-  if (marks_[s] < base) touched_.push_back(static_cast<uint32_t>(s));
-  marks_[s] = base + 1;  // the end point wins over free passes in the same batch
+  uint8_t& f = observed_[s];
+  if (!(f & (kBatchFree | kBatchHit))) touched_[touched_n_++] = static_cast<uint32_t>(s);
+  f |= kBatchHit;  // the end point wins over free passes in the same batch
 }
 
 void LocalMap::beginBatch() {
   if (opt_.rule != UpdateRule::kClamped) return;
-  if (epoch_ >= 0x7ffffffe) {
-    std::fill(marks_.begin(), marks_.end(), 0);
-    epoch_ = 0;
-  }
-  ++epoch_;
-  touched_.clear();
+  if (in_batch_) endBatch();
+  touched_n_ = 0;
   in_batch_ = true;
 }
 
 void LocalMap::endBatch() {
   if (opt_.rule != UpdateRule::kClamped || !in_batch_) return;
-  const uint32_t hit_mark = 2 * epoch_ + 1;
-  for (uint32_t s : touched_) {
-    if (marks_[s] == hit_mark)
-      applyHit(s);
-    else
-      applyMiss(s);
+  const ClampedParams& c = opt_.clamped;
+  int32_t* cells = cells_.data();
+  uint8_t* flags = observed_.data();
+  for (size_t i = 0; i < touched_n_; ++i) {
+    const uint32_t s = touched_[i];
+    const uint8_t f = flags[s];
+    const int32_t v = cells[s] + ((f & kBatchHit) ? c.hit : c.miss);
+    cells[s] = std::max(c.min, std::min(c.max, v));
+    if (!(f & kListed)) changed_list_.push_back(s);
+    flags[s] = kObserved | kChanged | kListed;
   }
-  touched_.clear();
+  touched_n_ = 0;
   in_batch_ = false;
 }
 
@@ -339,22 +379,23 @@ namespace {
 // Amanatides & Woo over the ring buffer: calls free_fn(storage) for every cell
 // the clipped segment crosses but the last, and last_fn(storage, end_inside)
 // for the last. Returns the number of cells visited (0: misses the grid).
+//
+// The step is branch-free: the axis of the nearest boundary is selected with
+// compares and masks rather than a branch (which mispredicts on every
+// diagonal ray), the storage index is read from per-axis offset tables (the
+// ring's wrap costs nothing), and the only branches are the loop's exit tests.
 template <class FreeFn, class LastFn>
-size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const Idx3& origin_idx, FreeFn&& free_fn,
+size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* const off[3], FreeFn&& free_fn,
                  LastFn&& last_fn) {
   double t0, t1;
   if (!clipSegment(a, b, n, t0, t1)) return 0;
   const bool end_inside = t1 >= 1.0;
   const Vec3 d = b - a;
   const Vec3 p0 = a + t0 * d;
-  const long stride[3] = {long(n[1]) * n[2], long(n[2]), 1};
-  int c[3], step[3], sc[3];
+  int c[3], step[3];
   double tmax[3], tdelta[3];
-  long s = 0;
   for (int i = 0; i < 3; ++i) {
     c[i] = clampCell(p0[i], n[i]);
-    sc[i] = positiveMod(long(origin_idx[i]) + c[i], n[i]);
-    s += sc[i] * stride[i];
     if (d[i] > 0) {
       step[i] = 1;
       tdelta[i] = 1.0 / d[i];
@@ -368,32 +409,44 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const Idx3& origin
       tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
     }
   }
+  // The stepping runs in 64-bit fixed point (t scaled by 2^58): integer
+  // compares and adds are one cycle each and select without branches, where
+  // doubles cost 3-4 cycles a step on the loop's critical path. Rounding is
+  // below 2^-58 per value, finer than the doubles' own accumulation error.
+  // t beyond 4 cannot matter (t1 <= 1 and every axis' first crossing is
+  // < 1 + its tdelta), so values are capped there before scaling.
+  constexpr double kScale = 288230376151711744.0;  // 2^58
+  auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
+  int64_t tx = fixed(tmax[0]), ty = fixed(tmax[1]), tz = fixed(tmax[2]);
+  const int64_t dx = fixed(tdelta[0]), dy = fixed(tdelta[1]), dz = fixed(tdelta[2]);
+  const int64_t end_t = fixed(t1);
+  int cx = c[0], cy = c[1], cz = c[2];
+  const int sx = step[0], sy = step[1], sz = step[2];
+  const unsigned nx = unsigned(n[0]), ny = unsigned(n[1]), nz = unsigned(n[2]);
+  const int32_t *ox = off[0], *oy = off[1], *oz = off[2];
+  uint32_t s = uint32_t(ox[cx] + oy[cy] + oz[cz]);
   size_t visits = 1;
   for (;;) {
-    const int ax = (tmax[0] < tmax[1]) ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2);
-    if (tmax[ax] >= t1) break;
-    c[ax] += step[ax];
-    if (c[ax] < 0 || c[ax] >= n[ax]) break;  // numerical guard at the boundary
-    free_fn(static_cast<size_t>(s));
-    if (step[ax] > 0) {
-      if (++sc[ax] == n[ax]) {
-        sc[ax] = 0;
-        s -= (n[ax] - 1) * stride[ax];
-      } else {
-        s += stride[ax];
-      }
-    } else {
-      if (--sc[ax] < 0) {
-        sc[ax] = n[ax] - 1;
-        s += (n[ax] - 1) * stride[ax];
-      } else {
-        s -= stride[ax];
-      }
-    }
-    tmax[ax] += tdelta[ax];
+    // the nearest boundary; ties go to z, then y (as x<y ? (x<z ? x : z) : (y<z ? y : z))
+    const int64_t txy = std::min(tx, ty);
+    const bool selz = tz <= txy;
+    const int64_t tmin = selz ? tz : txy;
+    if (tmin >= end_t) break;
+    const bool sely = !selz & (ty <= tx);
+    const bool selx = !selz & !sely;
+    const int ncx = cx + (sx & -int(selx)), ncy = cy + (sy & -int(sely)), ncz = cz + (sz & -int(selz));
+    if ((unsigned(ncx) >= nx) | (unsigned(ncy) >= ny) | (unsigned(ncz) >= nz)) break;  // numerical guard
+    free_fn(s);
+    cx = ncx;
+    cy = ncy;
+    cz = ncz;
+    tx += dx & -int64_t(selx);
+    ty += dy & -int64_t(sely);
+    tz += dz & -int64_t(selz);
+    s = uint32_t(ox[cx] + oy[cy] + oz[cz]);
     ++visits;
   }
-  last_fn(static_cast<size_t>(s), end_inside);
+  last_fn(s, end_inside);
   return visits;
 }
 }  // namespace
@@ -403,37 +456,40 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   const Vec3 o = origin();
   const Vec3 a = (wa - o) * inv;
   const Vec3 b = (wb - o) * inv;
+  const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
   size_t visits;
   if (opt_.rule == UpdateRule::kThesis) {
     const int32_t mp = opt_.miss_points, hp = opt_.hit_points;
     visits = exactWalk(
-        a, b, opt_.dims, origin_idx_,
-        [&](size_t s) {
+        a, b, opt_.dims, off,
+        [&](uint32_t s) {
           cells_[s] = saturatingAdd(cells_[s], mp);
           markChanged(s);
         },
-        [&](size_t s, bool inside) {
+        [&](uint32_t s, bool inside) {
           cells_[s] = saturatingAdd(cells_[s], hit && inside ? hp : mp);
           markChanged(s);
         });
   } else {
-    const uint32_t base = 2 * epoch_;
-    uint32_t* marks = marks_.data();
+    uint8_t* flags = observed_.data();
+    uint32_t* touched = touched_.data();
+    size_t tn = touched_n_;
     visits = exactWalk(
-        a, b, opt_.dims, origin_idx_,
-        [&](size_t s) {
-          if (marks[s] < base) {
-            marks[s] = base;
-            touched_.push_back(static_cast<uint32_t>(s));
-          }
+        a, b, opt_.dims, off,
+        [&](uint32_t s) {
+          // branch-free: the index is always written, kept only when the cell is new to the batch
+          const uint8_t f = flags[s];
+          touched[tn] = s;
+          tn += (f & (kBatchFree | kBatchHit)) == 0;
+          flags[s] = f | kBatchFree;
         },
-        [&](size_t s, bool inside) {
-          if (marks[s] < base) touched_.push_back(static_cast<uint32_t>(s));
-          if (hit && inside)
-            marks[s] = base + 1;
-          else if (marks[s] < base)
-            marks[s] = base;
+        [&](uint32_t s, bool inside) {
+          const uint8_t f = flags[s];
+          touched[tn] = s;
+          tn += (f & (kBatchFree | kBatchHit)) == 0;
+          flags[s] = f | ((hit && inside) ? kBatchHit : kBatchFree);
         });
+    touched_n_ = tn;
   }
   if (visits == 0) ++stats_.outside_grid;
   stats_.cell_visits += visits;
@@ -518,8 +574,9 @@ void LocalMap::traceBresenham(const Vec3& wa, const Vec3& wb, bool hit) {
   const auto& n = opt_.dims;
   const int x1 = clampCell(pa[0], n[0]), y1 = clampCell(pa[1], n[1]), z1 = clampCell(pa[2], n[2]);
   const int x2 = clampCell(pb[0], n[0]), y2 = clampCell(pb[1], n[1]), z2 = clampCell(pb[2], n[2]);
-  bresenham3d(x1, y1, z1, x2, y2, z2, [&](int x, int y, int z) { visitFree(storageIndex({x, y, z})); });
-  const size_t s = storageIndex({x2, y2, z2});
+  const int32_t *ox = soff_[0].data(), *oy = soff_[1].data(), *oz = soff_[2].data();
+  bresenham3d(x1, y1, z1, x2, y2, z2, [&](int x, int y, int z) { visitFree(size_t(ox[x]) + oy[y] + oz[z]); });
+  const size_t s = size_t(ox[x2]) + oy[y2] + oz[z2];
   if (hit && end_inside)
     visitHit(s);
   else
@@ -658,7 +715,7 @@ void LocalMap::forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) 
 void LocalMap::forEachChanged(const std::function<void(const Idx3&)>& f) const {
   const auto& n = opt_.dims;
   for (uint32_t s : changed_list_) {
-    if (!(observed_[s] & 2)) continue;  // left the grid since
+    if (!(observed_[s] & kChanged)) continue;  // left the grid since
     const int sx = static_cast<int>(s / (size_t(n[1]) * n[2])), sy = static_cast<int>((s / n[2]) % n[1]),
               sz = static_cast<int>(s % n[2]);
     f({positiveMod(long(sx) - origin_idx_[0], n[0]), positiveMod(long(sy) - origin_idx_[1], n[1]),
@@ -667,7 +724,7 @@ void LocalMap::forEachChanged(const std::function<void(const Idx3&)>& f) const {
 }
 
 void LocalMap::clearChanged() {
-  for (uint32_t s : changed_list_) observed_[s] &= 1;
+  for (uint32_t s : changed_list_) observed_[s] &= static_cast<uint8_t>(~(kChanged | kListed));
   changed_list_.clear();
 }
 

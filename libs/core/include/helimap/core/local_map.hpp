@@ -159,7 +159,7 @@ class LocalMap {
   // cell since it entered the window, else the prior.
   [[nodiscard]] int32_t fused(const Idx3& grid_idx) const {
     const size_t s = storageIndex(grid_idx);
-    return (observed_[s] & 1) ? cells_[s] : prior_[s];
+    return (observed_[s] & kObserved) ? cells_[s] : prior_[s];
   }
   // Sets the prior of every cell of the window inside `world` (a changed leaf
   // of the shared map). Returns the cells set.
@@ -186,7 +186,9 @@ class LocalMap {
   void forEachChanged(const std::function<void(const Idx3&)>& f) const;
   [[nodiscard]] Box toWorld(const CellBox& b) const;
   // Whether the cell was observed by this map's sensor since it entered.
-  [[nodiscard]] bool observed(const Idx3& grid_idx) const { return (observed_[storageIndex(grid_idx)] & 1) != 0; }
+  [[nodiscard]] bool observed(const Idx3& grid_idx) const {
+    return (observed_[storageIndex(grid_idx)] & kObserved) != 0;
+  }
 
   [[nodiscard]] size_t storageIndex(const Idx3& grid_idx) const;
 
@@ -201,18 +203,29 @@ class LocalMap {
   void visitFree(size_t s);
   void visitHit(size_t s);
   void markChanged(size_t s) {
-    if (!(observed_[s] & 2)) changed_list_.push_back(static_cast<uint32_t>(s));
-    observed_[s] = 3;
+    if (!(observed_[s] & kListed)) changed_list_.push_back(static_cast<uint32_t>(s));
+    observed_[s] = kObserved | kChanged | kListed;
   }
+  void rebuildOffsets();
+
+  // Per-cell flag bits (one byte beside nothing else: the batch marks of the
+  // clamped rule live in the same byte as the observed/changed bits, so a
+  // traversal touches one byte per cell and no extra cache line).
+  static constexpr uint8_t kObserved = 1;   // observed since entering the grid
+  static constexpr uint8_t kChanged = 2;    // changed since clearChanged()
+  static constexpr uint8_t kBatchFree = 4;  // clamped rule: crossed in this batch
+  static constexpr uint8_t kBatchHit = 8;   // clamped rule: an end point in this batch (wins)
+  static constexpr uint8_t kListed = 16;    // in changed_list_ (kept when the cell leaves: listed once at most)
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;
-  std::vector<int32_t> prior_;          // a-priori layer, same layout
-  std::vector<uint32_t> marks_;         // clamped rule: per-batch mark (2*epoch [+1 hit])
-  std::vector<uint8_t> observed_;       // bit 0: observed since entering the grid; bit 1: changed since clearChanged()
-  std::vector<uint32_t> touched_;       // storage indices touched in this batch
-  std::vector<uint32_t> changed_list_;  // storage indices whose changed bit is set
-  uint32_t epoch_ = 0;
+  std::vector<int32_t> prior_;     // a-priori layer, same layout
+  std::vector<uint8_t> observed_;  // flag bits above
+  std::vector<uint32_t> touched_;  // clamped rule: storage indices touched in this batch (<= one per cell)
+  size_t touched_n_ = 0;
+  bool prior_used_ = false;             // a prior was ever set (else the prior layer is all zero and a move skips it)
+  std::vector<int32_t> soff_[3];        // storage offset of grid coordinate i along each axis (ring position * stride)
+  std::vector<uint32_t> changed_list_;  // storage indices listed (kListed); those with kChanged are reported
   bool in_batch_ = false;
   bool placed_ = false;
   Vec3 anchor_ = Vec3::Zero();  // world position of lattice index (0,0,0)
