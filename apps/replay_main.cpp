@@ -33,7 +33,8 @@ int usage(int code) {
          "plausibility checks, per-sample pose interpolation, the local map and the global map\n"
          "(no DDS). Writes the global map as the export CSV (docs/formats.md) and prints a summary.\n"
          "  --config FILE   options (local_map:, tree:, filter:, update_rate, ...; see --print-config)\n"
-         "  --binary        the capture holds binary frames instead of PIC ASCII lines\n"
+         "  --binary        the capture holds binary frames (single-sample or 8-sample blocks, mixed) instead of\n"
+         "                  PIC ASCII lines\n"
          "  --laser-t0 S    nav time of the capture's first line (default 0)\n"
          "Exit: 0 done, 1 a file could not be read or is unusable, 2 bad arguments or config.\n";
   return code;

@@ -9,7 +9,7 @@ using namespace helimap;
 
 int main(int argc, char** argv) {
   std::string flight, world = "config/worlds/urban.yaml", calib = "config/laser_calib.yaml", nav_out, laser_out;
-  bool binary = false;
+  bool binary = false, blocks = false;
   core::RangefinderModel model;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -22,11 +22,12 @@ int main(int argc, char** argv) {
     };
     if (a == "--help" || a == "-h") {
       std::cout << "usage: helimap-sim-capture --flight F.yaml --nav-out nav.csv --laser-out laser.txt\n"
-                   "                           [--world W.yaml] [--calib C.yaml] [--binary] [--seed N]\n"
+                   "                           [--world W.yaml] [--calib C.yaml] [--binary | --block] [--seed N]\n"
                    "                           [--max-range-m R] [--range-sigma-m S] [--dropout P] [--spurious P]\n\n"
                    "Flies F through the world with the thesis' rangefinder and writes what the vehicle would\n"
                    "have recorded: the nav estimate (nav.csv, docs/formats.md) and the laser stream (PIC\n"
-                   "ASCII lines, or binary frames with --binary), line 0 at t = 0.\n";
+                   "ASCII lines; one binary frame per sample with --binary; 8-sample block frames with --block;\n"
+                   "docs/protocols.md), line 0 at t = 0.\n";
       return 0;
     } else if (a == "--flight")
       flight = val();
@@ -40,6 +41,8 @@ int main(int argc, char** argv) {
       laser_out = val();
     else if (a == "--binary")
       binary = true;
+    else if (a == "--block")
+      binary = blocks = true;
     else if (a == "--seed")
       model.seed = std::stoull(val());
     else if (a == "--max-range-m")
@@ -63,7 +66,7 @@ int main(int argc, char** argv) {
     const auto f = config::loadFlightPlan(flight);
     const auto w = config::loadWorld(world);
     model.cal = config::loadCalibration(calib);
-    const auto c = replay::simulateCapture(f.plan, f.noise, w, model, binary);
+    const auto c = replay::simulateCapture(f.plan, f.noise, w, model, binary, 100.0, blocks);
     io::atomicWriteFile(nav_out, c.nav_csv);
     io::atomicWriteFile(laser_out, c.laser);
     std::cout << "wrote " << nav_out << " (" << c.truth.size() << " poses) and " << laser_out << " ("

@@ -6,7 +6,7 @@ tree:
   merge_tolerance: 1600      # free siblings merge (any two free values, -405..-1992) ...
   merge_across_sign: false   # ... but never an occupied with a free one (docs/benchmarks.md)
   add_mode: set
-conglomerate_every: 1
+conglomerate_every: 4       # snapshots arrive at 20 Hz: the tree is conglomerated at 5 Hz
 save_interval_s: 5.0
-delta_period_s: 1.0
+delta_period_s: 0.1          # changes go to the merger as soon as a snapshot brings some, at most 10 per s
 lease_s: 3.0

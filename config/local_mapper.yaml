@@ -6,5 +6,5 @@ local_map:
   max_deviation_m: 1.0
   traversal: exact
   update_rule: clamped
-update_rate: 4               # a snapshot every 4 updates (5 Hz at 20 Hz batches)
+update_rate: 12              # a snapshot of the changed cells every 12 batches (~21 Hz at 250 Hz batches; the thesis: 4 at 20 Hz)
 conglomerate_tolerance: 0

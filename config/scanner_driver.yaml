@@ -2,7 +2,9 @@
 source: sim
 protocol: ascii
 calibration: config/laser_calib.yaml
-batch_rate_hz: 20          # thesis: 25 samples per update at 20 Hz
+batch_rate_hz: 250         # 2 samples per ScanBatch: a sample waits <= 2 ms for its batch (the thesis: 20 Hz, 25)
+filter:
+  max_pending: 1           # a no-return ('!') waits for one more record at most, then the sweep model decides
 sim:
   world: config/worlds/urban.yaml
   max_range_m: 19.812      # 65 ft overcast

@@ -3,6 +3,8 @@
 # the thesis' origin and start-cell rounding, additive global updates.
 #   helimap-local-mapper  --config config/thesis.yaml --config-section local_mapper ...
 #   helimap-global-mapper --config config/thesis.yaml --config-section global_mapper ...
+#   helimap-scanner-driver --config config/thesis.yaml --config-section scanner_driver ...
+#   helimap-map-merger    --config config/thesis.yaml --config-section map_merger ...
 # 1 ft = 0.3048 m.
 local_mapper:
   local_map:
@@ -32,3 +34,19 @@ global_mapper:
     grow: false                                  # the thesis' box is fixed
   conglomerate_every: 1                          # after every update (§7.3)
   apply_evicted: false
+  delta_period_s: 1.0                          # the shared map once per second (§9.1.3)
+scanner_driver:
+  source: sim
+  protocol: ascii                              # the PIC's ASCII lines (§2.5.4)
+  calibration: config/laser_calib.yaml
+  batch_rate_hz: 20                            # 25 samples per update (appendix D.3)
+  filter:
+    max_pending: 25                            # '!' waits for its right neighbour up to one update
+map_merger:
+  tree:
+    initial_box_lo_m: [-91.44, -91.44, -18.288]
+    initial_box_hi_m: [91.44, 91.44, 1.524]
+    min_cell_size_m: 1.524
+    merge_tolerance: 0
+  publish_period_s: 1.0
+  publish_min_interval_s: 1.0                  # the shared map as the thesis' 1 s clock

@@ -13,7 +13,8 @@ PKGS=(build-essential cmake ninja-build pkg-config
       liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
       libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev)
 if [ "$tests" = 1 ]; then
-  PKGS+=(chromium fonts-dejavu-core nftables)  # nftables: the radio tests' packet loss and partition
+  # nftables: the radio tests' packet loss and partition; python3: the README options check
+  PKGS+=(chromium fonts-dejavu-core nftables python3)
   # the image may bring its own Node; a bare Debian 12 gets Debian's
   command -v node >/dev/null || PKGS+=(nodejs)
   command -v npm >/dev/null || PKGS+=(npm)

@@ -86,9 +86,12 @@ add_test(NAME "build: an installed helimap is found by find_package and its core
          COMMAND ${PROJECT_SOURCE_DIR}/tests/cmake/check_consumer.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/consumer_check)
 add_test(NAME "build: every C++ source and header is formatted by .clang-format"
          COMMAND ${PROJECT_SOURCE_DIR}/scripts/format.sh --check)
+add_test(NAME "build: each component README lists the options its --print-config prints"
+         COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/readme_options.py --check ${CMAKE_BINARY_DIR}/bin)
 set_tests_properties("build: the layering check refuses an upward link and a process linking picture code"
                      "build: an installed helimap is found by find_package and its core used without DDS"
                      "build: every C++ source and header is formatted by .clang-format"
+                     "build: each component README lists the options its --print-config prints"
                      PROPERTIES LABELS build RUN_SERIAL TRUE)
 
 # The ground station with real clients: the official Foxglove WebSocket client

@@ -6,8 +6,10 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <string>
+#include <vector>
 
 namespace helimap::launch {
 
@@ -70,6 +72,73 @@ class Glance {
   std::map<uint32_t, V> v_;
   uint64_t shared_leaves_ = 0;
   uint32_t holder_ = 0;
+};
+
+// The mission's latency figures per vehicle, from the components' own
+// Diagnostics counters: the local mapper's latency_{p50,p99,max}_us (a batch's
+// last sample stamp -> integrated in the window) and the merger's
+// stamp_to_shared_{p50,p99,max}_us_v<vehicle> (the oldest laser sample behind
+// an applied delta -> in the shared map). Pure, like Glance.
+class LatencyTable {
+ public:
+  struct Row {
+    double local_ms[3] = {-1, -1, -1};   // p50, p99, max
+    double shared_ms[3] = {-1, -1, -1};  // p50, p99, max
+  };
+  void localMapper(uint32_t vehicle, const std::string& counter, uint64_t us) {
+    static const char* k[3] = {"latency_p50_us", "latency_p99_us", "latency_max_us"};
+    for (int i = 0; i < 3; ++i)
+      if (counter == k[i]) rows_[vehicle].local_ms[i] = us / 1000.0;
+  }
+  void merger(const std::string& counter, uint64_t us) {
+    static const char* k[3] = {"stamp_to_shared_p50_us_v", "stamp_to_shared_p99_us_v", "stamp_to_shared_max_us_v"};
+    for (int i = 0; i < 3; ++i) {
+      const std::string p = k[i];
+      if (counter.compare(0, p.size(), p) != 0 || counter.size() == p.size()) continue;
+      char* end = nullptr;
+      const unsigned long v = std::strtoul(counter.c_str() + p.size(), &end, 10);
+      if (end && *end == 0) rows_[static_cast<uint32_t>(v)].shared_ms[i] = us / 1000.0;
+    }
+  }
+  [[nodiscard]] bool empty() const { return rows_.empty(); }
+  [[nodiscard]] const std::map<uint32_t, Row>& rows() const { return rows_; }
+  // One line per vehicle; "-" where a figure never arrived.
+  [[nodiscard]] std::vector<std::string> lines() const {
+    std::vector<std::string> out;
+    for (const auto& [id, r] : rows_) {
+      out.push_back("heli" + std::to_string(id) + "  stamp -> local map p50 " + ms(r.local_ms[0]) + " p99 " +
+                    ms(r.local_ms[1]) + " max " + ms(r.local_ms[2]) + " | stamp -> shared map p50 " +
+                    ms(r.shared_ms[0]) + " p99 " + ms(r.shared_ms[1]) + " max " + ms(r.shared_ms[2]));
+    }
+    return out;
+  }
+  [[nodiscard]] std::string json() const {
+    std::string s = "[";
+    for (const auto& [id, r] : rows_) {
+      if (s.size() > 1) s += ", ";
+      s += "{\"vehicle\": " + std::to_string(id) + ", \"stamp_to_local_ms\": " + triple(r.local_ms) +
+           ", \"stamp_to_shared_ms\": " + triple(r.shared_ms) + "}";
+    }
+    return s + "]";
+  }
+
+ private:
+  static std::string ms(double v) {
+    if (v < 0) return "-";
+    char b[32];
+    std::snprintf(b, sizeof b, v < 10 ? "%.2f ms" : "%.0f ms", v);
+    return b;
+  }
+  static std::string triple(const double* v) {
+    auto one = [](double x) {
+      if (x < 0) return std::string("null");
+      char b[32];
+      std::snprintf(b, sizeof b, "%.3f", x);
+      return std::string(b);
+    };
+    return "{\"p50\": " + one(v[0]) + ", \"p99\": " + one(v[1]) + ", \"max\": " + one(v[2]) + "}";
+  }
+  std::map<uint32_t, Row> rows_;
 };
 
 }  // namespace helimap::launch

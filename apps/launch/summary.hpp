@@ -15,7 +15,9 @@ struct ProcessRecord {
   std::string state;  // "finished", "stopped", "failed"
 };
 
-inline std::string summaryJson(const std::string& mission, double wall_s, const std::vector<ProcessRecord>& ps) {
+// latency_json: LatencyTable::json() (per vehicle stamp -> local / shared map), "[]" for none.
+inline std::string summaryJson(const std::string& mission, double wall_s, const std::vector<ProcessRecord>& ps,
+                               const std::string& latency_json = "[]") {
   std::ostringstream js;
   js << "{\n  \"mission\": \"" << mission << "\",\n  \"wall_s\": " << wall_s << ",\n  \"processes\": [\n";
   for (size_t i = 0; i < ps.size(); ++i) {
@@ -24,7 +26,7 @@ inline std::string summaryJson(const std::string& mission, double wall_s, const 
        << ", \"cpu_sys_s\": " << p.cpu_sys_s << ", \"max_rss_kb\": " << p.max_rss_kb << ", \"state\": \"" << p.state
        << "\"}" << (i + 1 < ps.size() ? ",\n" : "\n");
   }
-  js << "  ]\n}\n";
+  js << "  ],\n  \"latency\": " << latency_json << "\n}\n";
   return js.str();
 }
 

@@ -268,7 +268,8 @@ int run(const Mission& m, const std::string& bin_dir) {
           grants(p, dds::topics::kLockGrant, dds::profiles::lock()) {}
   };
   std::unique_ptr<StatusReaders> readers;
-  if (status_on) {
+  // the readers also gather the latency figures of the summary; HELIMAP_NO_STATUS=1: neither
+  if (!std::getenv("HELIMAP_NO_STATUS")) {
     try {
       if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
       readers = std::make_unique<StatusReaders>(std::stoi(domain));
@@ -277,14 +278,23 @@ int run(const Mission& m, const std::string& bin_dir) {
     }
   }
   Glance glance;
+  LatencyTable latency;
   double status_at = 0;
-  auto refreshStatus = [&]() {
-    if (!readers || nowS() - status_at < 0.5) return;
+  auto refreshStatus = [&](bool force = false) {
+    if (!readers || (!force && nowS() - status_at < 0.5)) return;
     status_at = nowS();
     const double now = nowS();
     readers->diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
-      if (d.component && std::string(d.component) == "scanner_driver")
-        glance.driverSamples(d.vehicle_id, d.samples_out, now);
+      const std::string comp = d.component ? d.component : "";
+      if (comp == "scanner_driver") glance.driverSamples(d.vehicle_id, d.samples_out, now);
+      if (comp == "local_mapper" || comp == "map_merger")
+        for (const auto& c : dds::view<helimap_msg_Counter>(d.counters)) {
+          if (!c.name) continue;
+          if (comp == "local_mapper")
+            latency.localMapper(d.vehicle_id, c.name, c.value);
+          else
+            latency.merger(c.name, c.value);
+        }
     });
     readers->stats.take([&](const helimap_msg_MapStats& s, const dds_sample_info_t&) {
       if (s.map_id == 0) {
@@ -299,6 +309,7 @@ int run(const Mission& m, const std::string& bin_dir) {
       if (g.status == helimap_msg_LOCK_GRANTED) glance.lock(g.requester_id);
       if (g.status == helimap_msg_LOCK_RELEASED || g.status == helimap_msg_LOCK_EXPIRED) glance.lock(0);
     });
+    if (!status_on) return;
     shown_status = glance.line(now - t0, now);
     std::cout << "\r\033[K" << shown_status << std::flush;
   };
@@ -337,7 +348,6 @@ int run(const Mission& m, const std::string& bin_dir) {
     shown_status.clear();
     std::cout << "\r\033[K";
   }
-  readers.reset();
   if (g_signal) say(std::string("received ") + strsignal(g_signal) + ": stopping");
   if (timed_out) say("max_duration_s reached: stopping");
   if (!failure.empty()) say("error: " + failure + "; stopping the mission");
@@ -363,6 +373,8 @@ int run(const Mission& m, const std::string& bin_dir) {
     pump(0.2);
   }
   for (auto& p : procs) drain(p, true);
+  refreshStatus(true);  // the components' last Diagnostics, sent as they stopped
+  readers.reset();
 
   // summary
   std::vector<ProcessRecord> records;
@@ -371,13 +383,17 @@ int run(const Mission& m, const std::string& bin_dir) {
                        p.state == Proc::State::kFailed    ? "failed"
                        : p.state == Proc::State::kStopped ? "stopped"
                                                           : "finished"});
-  std::ofstream(fs::path(out_abs) / "summary.json") << summaryJson(m.name, nowS() - t0, records);
+  std::ofstream(fs::path(out_abs) / "summary.json") << summaryJson(m.name, nowS() - t0, records, latency.json());
   std::cout << "[launch] processes:\n";
   for (const auto& p : procs) {
     char line[256];
     std::snprintf(line, sizeof line, "  %-20s cpu %7.2f s  rss %6ld MB  restarts %d\n", p.label.c_str(),
                   p.cpu_user + p.cpu_sys, p.max_rss_kb / 1024, p.restarts);
     std::cout << line;
+  }
+  if (!latency.empty()) {
+    std::cout << "[launch] latency (from each sample's stamp):\n";
+    for (const auto& l : latency.lines()) std::cout << "  " << l << "\n";
   }
   say("summary written to " + (fs::path(out_abs) / "summary.json").string());
   if (!failure.empty()) {

@@ -27,7 +27,8 @@ per_vehicle:
   - name: local_mapper
     exe: helimap-local-mapper
     config: config/local_mapper.yaml
-    set: ["frames_dir={out}/local_frames/heli{vehicle}", "frame_period_s=3.0"]
+    # one sample per ScanBatch (below): a snapshot every 24 batches (~21 Hz)
+    set: ["frames_dir={out}/local_frames/heli{vehicle}", "frame_period_s=3.0", "update_rate=24"]
   - name: nav_source
     exe: helimap-nav-source
     config: config/nav_source.yaml
@@ -36,5 +37,7 @@ per_vehicle:
   - name: scanner_driver
     exe: helimap-scanner-driver
     config: config/scanner_driver.yaml
-    set: ["sim.flight_plan=config/flights/heli{vehicle}.yaml", "sim.start_delay_s=2.0"]
+    # the low-latency profile: every sample is its own ScanBatch (stamp -> local map p99 <= 5 ms;
+    # config/scanner_driver.yaml's 2 per batch costs half the messages, p99 ~6 ms)
+    set: ["sim.flight_plan=config/flights/heli{vehicle}.yaml", "sim.start_delay_s=2.0", "batch_rate_hz=500"]
     ends_mission: true

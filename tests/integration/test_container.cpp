@@ -8,7 +8,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <filesystem>
+#include <thread>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -116,4 +118,35 @@ TEST_CASE("helimap-container: bad command lines are refused with exit 2 and a me
   std::tie(st, out) = run({"--list"});
   CHECK(WEXITSTATUS(st) == 0);
   CHECK_THAT(out, Catch::Contains("map_merger") && Catch::Contains("scanner_driver"));
+}
+
+TEST_CASE("executor: post() from another thread wakes the waitset and runs on the executor's thread",
+          "[integration][container]") {
+  dds::Participant p(testing::testDomain());
+  dds::Executor exec(p);
+  std::atomic<int> ran{0};
+  std::thread::id ran_on{};
+  const auto spinner = std::this_thread::get_id();
+  std::thread poster([&] {
+    for (int i = 0; i < 100; ++i) {
+      exec.post([&] {
+        ran_on = std::this_thread::get_id();
+        ++ran;
+      });
+      std::this_thread::sleep_for(1ms);
+    }
+  });
+  // no timer and no reader: only the posts wake it (a post that did not wake the waitset would leave
+  // spinFor asleep for its whole 60 s)
+  const auto t0 = std::chrono::steady_clock::now();
+  std::thread stopper([&] {
+    while (ran.load() < 100) std::this_thread::sleep_for(1ms);
+    exec.post([&] { exec.requestStop(); });
+  });
+  exec.spinFor(60s);
+  poster.join();
+  stopper.join();
+  CHECK(ran.load() == 100);
+  CHECK(ran_on == spinner);
+  CHECK(std::chrono::steady_clock::now() - t0 < 30s);
 }

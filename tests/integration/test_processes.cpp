@@ -8,6 +8,7 @@
 
 #include <iostream>
 #include <regex>
+#include <set>
 
 #include <fcntl.h>
 #include <termios.h>
@@ -215,6 +216,77 @@ std::string asciiSweep(int from, int n) {
   return s;
 }
 }  // namespace
+
+TEST_CASE("scanner_driver publishes a batch when its last slot is read, not when the next batch begins",
+          "[integration][driver]") {
+  // 25 samples per batch; 26 written: the 26th releases the 25th from the spike filter's one-sample look-ahead,
+  // and the batch leaves at once (it used to wait for a record of the next batch to be released)
+  const std::string link = "/tmp/helimap_it_tty_b_" + std::to_string(::getpid());
+  auto pty = std::make_unique<Pty>(link);
+  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "7",
+           "--set", "source=serial", "--set", "device=" + link, "--set", "batch_rate_hz=20"});
+  dds::Participant p(testing::testDomain());
+  const auto q = dds::profiles::scan();
+  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
+  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  REQUIRE(r.waitForWriters(1, 10s));
+  REQUIRE(d.waitFor("reading " + link, 10s));
+  size_t batches = 0, samples = 0;
+  uint32_t max_slot = 0;
+  auto take = [&] {
+    r.take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+      if (b.vehicle_id != 7) return;
+      ++batches;
+      samples += b.samples._length;
+      for (uint32_t i = 0; i < b.samples._length; ++i) max_slot = std::max(max_slot, b.samples._buffer[i].slot);
+    });
+  };
+  pty->write(asciiSweep(0, 26));
+  CHECK(dds::waitFor(
+      [&] {
+        take();
+        return batches >= 1;
+      },
+      5s));
+  std::this_thread::sleep_for(300ms);
+  take();
+  CHECK(batches == 1);  // the 26th sample is still held: its batch is not complete
+  CHECK(samples == 25);
+  CHECK(max_slot == 24);
+  d.stop();
+  ::unlink(link.c_str());
+}
+
+TEST_CASE("scanner_driver with the simulated laser on 8-sample block frames: every sample arrives, in its slot",
+          "[integration][driver]") {
+  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "8",
+           "--set", "protocol=block", "--set", "sim.flight_plan=tests/data/flight1.yaml"});
+  dds::Participant p(testing::testDomain());
+  const auto q = dds::profiles::scan();
+  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
+  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  REQUIRE(r.waitForWriters(1, 10s));
+  std::set<int64_t> stamps;
+  uint64_t rejected = 0;
+  CHECK(dds::waitFor(
+      [&] {
+        r.take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+          if (b.vehicle_id != 8) return;
+          rejected += b.rejected;
+          for (uint32_t i = 0; i < b.samples._length; ++i) {
+            const int64_t st = b.first_stamp_ns + int64_t(b.samples._buffer[i].slot) * b.sample_period_ns;
+            stamps.insert(st);
+          }
+        });
+        return stamps.size() >= 1500;  // 3 s of samples
+      },
+      20s));
+  // consecutive slots 2 ms apart: no sample lost or doubled between the blocks
+  REQUIRE(stamps.size() >= 1500);
+  const auto span_ns = *stamps.rbegin() - *stamps.begin();
+  CHECK(double(span_ns) / 2e6 + 1 == Approx(double(stamps.size() + rejected)).margin(8));
+  d.stop();
+}
 
 TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it disappears", "[integration][driver]") {
   const std::string link = "/tmp/helimap_it_tty_" + std::to_string(::getpid());

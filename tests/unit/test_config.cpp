@@ -107,13 +107,25 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   CHECK(lm.thesis_compat);
   CHECK(update_rate == 4);
   core::KdTreeOptions kt;
+  double delta_period = 0;
   config::loadFileWithOverrides(
       root + "/config/thesis.yaml", {},
       [&](config::Schema& s) {
         s.section("tree", [&](config::Schema& t) { config::describe(t, kt); });
         s.ignore("conglomerate_every").ignore("apply_evicted");
+        s.field("delta_period_s", delta_period, "");
       },
       nullptr, "global_mapper");
+  CHECK(delta_period == 1.0);  // the shared map once per second
+  double batch_rate = 0;
+  config::loadFileWithOverrides(
+      root + "/config/thesis.yaml", {},
+      [&](config::Schema& s) {
+        s.field("batch_rate_hz", batch_rate, "");
+        s.ignore("source").ignore("protocol").ignore("calibration").ignore("filter");
+      },
+      nullptr, "scanner_driver");
+  CHECK(batch_rate == 20.0);  // 25 samples per update at 500 Hz
   CHECK(kt.initial_box.lo.x() == Approx(-300 * ft));
   CHECK(kt.initial_box.hi.z() == Approx(5 * ft));
   CHECK(kt.initial_box.lo.z() == Approx(-60 * ft));

@@ -126,3 +126,29 @@ TEST_CASE("status line: rates, map sizes, delta age and the lock holder at a gla
   g.lock(0);
   CHECK_THAT(g.line(50, 20.0), Catch::Contains("lock free"));
 }
+
+TEST_CASE("latency table: per vehicle stamp -> local and stamp -> shared from the components' counters",
+          "[unit][launch]") {
+  LatencyTable t;
+  CHECK(t.empty());
+  t.localMapper(2, "latency_p50_us", 2400);
+  t.localMapper(2, "latency_p99_us", 4800);
+  t.localMapper(2, "latency_max_us", 51000);
+  t.localMapper(2, "hits", 99);  // not a latency: ignored
+  t.merger("stamp_to_shared_p99_us_v2", 165000);
+  t.merger("stamp_to_shared_p99_us_v3", 150000);
+  t.merger("stamp_to_shared_p99_us_vx", 1);  // malformed vehicle: ignored
+  t.merger("stamp_to_shared_p99_us_v", 1);
+  REQUIRE(t.rows().size() == 2);
+  CHECK(t.rows().at(2).local_ms[1] == Approx(4.8));
+  CHECK(t.rows().at(2).shared_ms[1] == Approx(165));
+  CHECK(t.rows().at(3).local_ms[0] < 0);  // never reported
+  const auto l = t.lines();
+  REQUIRE(l.size() == 2);
+  CHECK_THAT(l[0], Catch::Contains("heli2  stamp -> local map p50 2.40 ms p99 4.80 ms max 51 ms"));
+  CHECK_THAT(l[0], Catch::Contains("stamp -> shared map p50 - p99 165 ms"));
+  const std::string j = summaryJson("m", 1.0, {}, t.json());
+  CHECK_THAT(j,
+             Catch::Contains("\"latency\": [{\"vehicle\": 2, \"stamp_to_local_ms\": {\"p50\": 2.400, \"p99\": 4.800"));
+  CHECK_THAT(j, Catch::Contains("{\"vehicle\": 3, \"stamp_to_local_ms\": {\"p50\": null"));
+}

@@ -110,7 +110,9 @@ function mapctlJson(args) {
   // the replica holds the merger's map as a function (Set semantics), not always with the same leaf
   // boundaries (a conglomerated parent arrives as one box over two leaves): compare occupied space
   check(Math.abs(volume - mVol) <= 1e-3 * mVol, 'the decoded cells cover the merger\'s occupied volume (within 0.1 %: sizes travel to 0.1 mm)');
-  check(Math.abs(cubes.length - mOcc) <= 0.05 * mOcc, `about as many cells as the merger's occupied leaves (${cubes.length} / ${mOcc})`);
+  // the count is only a sanity bound: deltas now reach the replica as they are applied (every 50 ms), so it
+  // holds some leaves split where the merger later conglomerated them (the volume above is the exact check)
+  check(Math.abs(cubes.length - mOcc) <= 0.1 * mOcc, `about as many cells as the merger's occupied leaves (${cubes.length} / ${mOcc}, within 10 %)`);
   check(cubes.length === a.status.shared.occupied_cubes, 'the status counts the cells the channel carried');
   // a sample of the decoded cells, each asked of the merger: occupied, inside one of its leaves
   const step = Math.max(1, Math.floor(cubes.length / 12));

@@ -20,7 +20,9 @@ void describe(config::Schema& s, Options& o) {
   s.field("map_file", o.map_file, "saved map (empty: <state_dir>/vehicle<N>.hmap)");
   s.field("state_dir", o.state_dir, "directory of durable state");
   s.field("save_interval_s", o.save_interval_s, "save the map this often", {0.1, 1e6});
-  s.field("delta_period_s", o.delta_period_s, "offer changes to the merger this often", {0.01, 1e6});
+  s.field("delta_period_s", o.delta_period_s,
+          "offer changes to the merger as snapshots bring them, at most this often (and retry on this clock)",
+          {0.01, 1e6});
   s.field("lease_s", o.lease_s, "lease to request from the arbiter", {0.05, 60});
   s.field("lock_timeout_s", o.lock_timeout_s, "drop a lock request not granted in this time", {0.1, 600});
   s.field("send_deltas", o.send_deltas, "send deltas to the merger");
@@ -190,7 +192,9 @@ struct GlobalMapper::Impl {
       if (pipeline.stats().bad_boxes > bad0) health.reject("bad_box", pipeline.stats().bad_boxes - bad0);
       if (pipeline.stats().merges > merges0) health.count("merges", pipeline.stats().merges - merges0);
       health.in(n);
-      if (n && oldest_unsent_ns < 0) oldest_unsent_ns = s.stamp_ns;
+      // the oldest sample behind the change (older mappers send 0: then the snapshot's own stamp)
+      const int64_t origin_ns = s.oldest_sample_stamp_ns > 0 ? s.oldest_sample_stamp_ns : s.stamp_ns;
+      if (n && (oldest_unsent_ns < 0 || origin_ns < oldest_unsent_ns)) oldest_unsent_ns = origin_ns;
       dirty = dirty || n > 0;
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       health.set("leaves", tree().leafCount());
@@ -277,8 +281,17 @@ struct GlobalMapper::Impl {
     }
   }
 
+  std::chrono::steady_clock::time_point last_offer{};
+  // changes are offered as soon as a snapshot brings some, at most every delta_period_s
+  void offerSoon() {
+    if (std::chrono::steady_clock::now() - last_offer <
+        std::chrono::microseconds(static_cast<int64_t>(opt.delta_period_s * 1e6)))
+      return;
+    offer();
+  }
   void offer() {
     if (!opt.send_deltas) return;
+    last_offer = std::chrono::steady_clock::now();
     if (budgeted()) {
       bucket->refill(now());
       markChanges();
@@ -426,7 +439,11 @@ void GlobalMapper::configure(dds::Executor& exec) {
                               nullptr, nullptr});
   }
   im.exec = &exec;
-  exec.add(*im.snap_reader, {[this] { impl_->onSnapshot(); }, nullptr, nullptr});
+  exec.add(*im.snap_reader, {[this] {
+                               impl_->onSnapshot();
+                               if (impl_->dirty) impl_->offerSoon();
+                             },
+                             nullptr, nullptr});
   exec.add(*im.grant_reader, {[this] { impl_->onGrant(); }, nullptr, nullptr});
   exec.add(*im.ack_reader, {[this] { impl_->onAck(); }, nullptr, nullptr});
   exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.delta_period_s * 1000)), [this] { impl_->offer(); });

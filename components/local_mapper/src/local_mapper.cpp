@@ -44,14 +44,20 @@ void describe(config::Schema& s, Options& o) {
 void LocalMapper::deactivate() {
   // what the window changed since its last update reaches the global map
   pipeline_.finish(window_sink_);
-  char b[256];
+  char b[320];
   std::snprintf(b, sizeof b,
-                "latency from a batch's last sample stamp to the local map: p50 %.1f ms, p99 %.1f ms (%llu batches); "
-                "of which to arrival here: p50 %.1f ms, p99 %.1f ms",
-                latency_us_.at(0.5) / 1000, latency_us_.at(0.99) / 1000,
-                static_cast<unsigned long long>(latency_us_.count()), arrival_us_.at(0.5) / 1000,
-                arrival_us_.at(0.99) / 1000);
+                "latency from each sample's stamp to the local map: p50 %.2f ms, p99 %.2f ms, max %.1f ms (%llu "
+                "samples); from a batch's last sample: p50 %.2f ms, p99 %.2f ms (%llu batches), of which to arrival "
+                "here: p50 %.2f ms, p99 %.2f ms",
+                sample_latency_us_.at(0.5) / 1000, sample_latency_us_.at(0.99) / 1000, sample_latency_max_us_ / 1000,
+                static_cast<unsigned long long>(sample_latency_us_.count()), latency_us_.at(0.5) / 1000,
+                latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()),
+                arrival_us_.at(0.5) / 1000, arrival_us_.at(0.99) / 1000);
   ctx_.log.info(b);
+  // the figures as they end, for the launcher's summary (Diagnostics is published after deactivate)
+  health_.set("latency_p50_us", static_cast<uint64_t>(sample_latency_us_.at(0.5)));
+  health_.set("latency_p99_us", static_cast<uint64_t>(sample_latency_us_.at(0.99)));
+  health_.set("latency_max_us", static_cast<uint64_t>(sample_latency_max_us_));
 }
 
 void LocalMapper::writeFrame() {
@@ -230,6 +236,8 @@ void LocalMapper::onNav() {
     health_.count("nav_in");
     setNavLost(false, "");
   });
+  // a batch waiting for this pose goes now, not at the next 10 ms tick
+  if (!pending_.empty()) processPending();
 }
 
 void LocalMapper::onScan() {
@@ -301,6 +309,8 @@ bool LocalMapper::integrate(const Pending& p) {
     lim.min_range_m = p.min_range_m;
     lim.max_range_m = p.max_range_m;
   }
+  if (!timed_.empty() && (oldest_unsnapped_ns_ < 0 || timed_.front().stamp_ns < oldest_unsnapped_ns_))
+    oldest_unsnapped_ns_ = timed_.front().stamp_ns;
   const auto c = pipeline_.integrate(timed_, p.mount, lim, evicted_sink_, window_sink_);
   if (c.no_pose) health_.reject("no_pose", c.no_pose);
   for (size_t r = 0; r < c.by_result.size(); ++r) {
@@ -317,10 +327,20 @@ bool LocalMapper::integrate(const Pending& p) {
   const uint64_t integrated = timed_.size() - c.no_pose;
   if (integrated == 0) return false;
   health_.out(integrated);
-  latency_us_.add((runtime::missionNowNs() - p.last_stamp_ns) * 1e-3);
-  if (latency_us_.count() % 20 == 0) {
-    health_.set("latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
-    health_.set("latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
+  const int64_t done_ns = runtime::missionNowNs();
+  latency_us_.add((done_ns - p.last_stamp_ns) * 1e-3);
+  // per sample: each one's own stamp -> in the window (the first of a batch waited for the batch to fill)
+  for (const auto& x : timed_) {
+    const double us = (done_ns - x.stamp_ns) * 1e-3;
+    sample_latency_us_.add(us);
+    sample_latency_max_us_ = std::max(sample_latency_max_us_, us);
+  }
+  if (++latency_reports_ % 20 == 0) {
+    health_.set("batch_latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
+    health_.set("batch_latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
+    health_.set("latency_p50_us", static_cast<uint64_t>(sample_latency_us_.at(0.5)));
+    health_.set("latency_p99_us", static_cast<uint64_t>(sample_latency_us_.at(0.99)));
+    health_.set("latency_max_us", static_cast<uint64_t>(sample_latency_max_us_));
   }
   if (opt_.readback != Options::Readback::kOff && !window_seeded_ && pipeline_.map().placed()) refreshWindowPrior();
   health_.set("queries", queries_->counters().requests);
@@ -376,6 +396,8 @@ void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox>
   }
   s.cell_size_m = static_cast<float>(opt_.local_map.cell_size_m);
   s.value_kind = opt_.local_map.rule == core::UpdateRule::kThesis ? 0 : 1;
+  s.oldest_sample_stamp_ns = oldest_unsnapped_ns_ > 0 ? oldest_unsnapped_ns_ : 0;
+  if (kind == helimap_msg_SNAPSHOT_WINDOW) oldest_unsnapped_ns_ = -1;
   dds::borrow(s.boxes, wire_);
   snap_writer_->write(s);
   health_.count(kind == helimap_msg_SNAPSHOT_WINDOW ? "snapshots" : "eviction_snapshots");

@@ -10,6 +10,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <map>
 
 namespace helimap::map_merger {
 
@@ -19,7 +20,10 @@ void describe(config::Schema& s, Options& o) {
   s.field("save_interval_s", o.save_interval_s, "save the shared map this often", {0.1, 1e6});
   s.field("max_lease_s", o.max_lease_s, "longest lease granted", {0.01, 3600});
   s.field("conglomerate_period_s", o.conglomerate_period_s, "conglomerate the shared tree this often", {0.01, 1e6});
-  s.field("publish_period_s", o.publish_period_s, "publish SharedMapDelta and MapStats this often", {0.01, 1e6});
+  s.field("publish_period_s", o.publish_period_s, "publish MapStats (and any unpublished change) this often",
+          {0.01, 1e6});
+  s.field("publish_min_interval_s", o.publish_min_interval_s,
+          "an applied delta is published as a SharedMapDelta at once, at most this often", {0, 1e6});
   s.field("lock_log", o.lock_log, "append lock and delta events to <state_dir>/lock_log.csv");
 }
 
@@ -41,6 +45,14 @@ struct MapMerger::Impl {
   uint64_t packedVersion() const { return (static_cast<uint64_t>(epoch) << 32) | shared.shared().version(); }
   uint64_t lock_waits = 0, rejected = 0;
   runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
+  // per vehicle: the oldest laser sample behind an applied delta -> in the shared map
+  struct Age {
+    runtime::Percentiles us{4000};
+    double max_us = 0;
+  };
+  std::map<uint32_t, Age> stamp_to_shared;
+  bool publish_pending = false;
+  std::chrono::steady_clock::time_point last_publish{};
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
 
   std::unique_ptr<dds::Subscription<helimap_msg_MapDelta>> delta_reader;
@@ -191,9 +203,20 @@ struct MapMerger::Impl {
         case core::AckResult::kApplied:
           dirty = true;
           if (d.stamp_ns > 0 && (oldest_source_ns < 0 || d.stamp_ns < oldest_source_ns)) oldest_source_ns = d.stamp_ns;
-          delta_age_us.add((runtime::missionNowNs() - d.stamp_ns) * 1e-3);
-          health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
-          health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
+          if (d.stamp_ns > 0) {
+            const double age_us = (runtime::missionNowNs() - d.stamp_ns) * 1e-3;
+            delta_age_us.add(age_us);
+            health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
+            health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
+            auto& a = stamp_to_shared[d.vehicle_id];
+            a.us.add(age_us);
+            a.max_us = std::max(a.max_us, age_us);
+            const std::string v = "_v" + std::to_string(d.vehicle_id);
+            health.set("stamp_to_shared_p50_us" + v, static_cast<uint64_t>(a.us.at(0.5)));
+            health.set("stamp_to_shared_p99_us" + v, static_cast<uint64_t>(a.us.at(0.99)));
+            health.set("stamp_to_shared_max_us" + v, static_cast<uint64_t>(a.max_us));
+          }
+          publish_pending = true;
           health.out();
           health.count("leaves_applied", leaves.size());
           logLine("apply", d.vehicle_id, d.fencing_token, 0, seq + " leaves=" + std::to_string(leaves.size()));
@@ -266,8 +289,22 @@ struct MapMerger::Impl {
     io::atomicWriteFile(epoch_path, std::to_string(epoch) + "\n");  // durable before any version of it is published
   }
 
-  void publish() {
+  // A SharedMapDelta right after an applied delta, rate-limited.
+  void publishSoon() {
+    if (!publish_pending) return;
+    if (std::chrono::steady_clock::now() - last_publish <
+        std::chrono::microseconds(static_cast<int64_t>(opt.publish_min_interval_s * 1e6)))
+      return;
+    publishDelta();
+  }
+
+  void publishDelta() {
+    // conglomerated first (incremental: only what changed), so replicas get the merged leaves and the
+    // fewest of them, not fragments the next conglomeration would replace
+    if (publish_pending) health.count("merges", shared.conglomerate());
     const core::KdTree& t = shared.shared();
+    publish_pending = false;
+    last_publish = std::chrono::steady_clock::now();
     std::vector<helimap_msg_MapBox> leaves;
     t.changedSince(published_version, [&](const core::Leaf& l) { leaves.push_back(live::wireBox(l.box, l.value)); });
     if (!leaves.empty() || published_version == 0) {
@@ -284,6 +321,11 @@ struct MapMerger::Impl {
       published_version = t.version();
       health.count("shared_deltas");
     }
+  }
+
+  void publish() {
+    publishDelta();
+    const core::KdTree& t = shared.shared();
     std::vector<helimap_msg_VehicleContribution> vc;
     for (const auto& [v, c] : shared.contributions()) vc.push_back({v, c.deltas, c.leaves, c.version});
     helimap_msg_MapStats s{};
@@ -346,8 +388,15 @@ void MapMerger::configure(dds::Executor& exec) {
       [this] { return impl_->packedVersion(); });
   exec.add(*im.req_reader, {[this] { impl_->onRequest(); }, nullptr, nullptr});
   exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});
-  exec.add(*im.delta_reader, {[this] { impl_->onDelta(); }, nullptr, nullptr});
-  exec.every(std::chrono::milliseconds(20), [this] { impl_->emit(impl_->arbiter.tick(Impl::now())); });
+  exec.add(*im.delta_reader, {[this] {
+                                impl_->onDelta();
+                                impl_->publishSoon();
+                              },
+                              nullptr, nullptr});
+  exec.every(std::chrono::milliseconds(20), [this] {
+    impl_->emit(impl_->arbiter.tick(Impl::now()));
+    impl_->publishSoon();
+  });
   exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.conglomerate_period_s * 1000)),
              [this] { health_.count("merges", impl_->shared.conglomerate()); });
   exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.publish_period_s * 1000)),
@@ -376,12 +425,14 @@ void MapMerger::deactivate() {
   }
   i.logLine("stop", 0, i.arbiter.nextToken(), 0);
   char b[200];
-  std::snprintf(
-      b, sizeof b,
-      "age of the oldest change in an applied delta (snapshot -> shared map): p50 %.0f ms, p99 %.0f ms (%llu deltas)",
-      i.delta_age_us.at(0.5) / 1000, i.delta_age_us.at(0.99) / 1000,
-      static_cast<unsigned long long>(i.delta_age_us.count()));
-  ctx_.log.info(b);
+  for (const auto& [v, a] : i.stamp_to_shared) {
+    std::snprintf(b, sizeof b,
+                  "vehicle %u: oldest laser sample of an applied delta -> shared map: p50 %.0f ms, p99 %.0f ms, max "
+                  "%.0f ms (%llu deltas)",
+                  v, a.us.at(0.5) / 1000, a.us.at(0.99) / 1000, a.max_us / 1000,
+                  static_cast<unsigned long long>(a.us.count()));
+    ctx_.log.info(b);
+  }
 }
 
 runtime::ComponentSpec spec() {

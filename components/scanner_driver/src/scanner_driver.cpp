@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <condition_variable>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -23,7 +24,9 @@ void describe(config::Schema& s, Options& o) {
       "source", o.source, "where the bytes come from",
       {{"sim", Options::Source::kSim}, {"serial", Options::Source::kSerial}, {"capture", Options::Source::kCapture}});
   s.choice("protocol", o.protocol, "wire protocol",
-           {{"ascii", Options::Protocol::kAscii}, {"binary", Options::Protocol::kBinary}});
+           {{"ascii", Options::Protocol::kAscii},
+            {"binary", Options::Protocol::kBinary},
+            {"block", Options::Protocol::kBlock}});
   s.field("device", o.device, "serial device or pty path (source: serial)");
   s.field("baud", o.baud, "line rate", {300, 4000000});
   s.field("reopen_interval_s", o.reopen_interval_s, "retry a vanished device this often", {0.01, 60});
@@ -45,6 +48,8 @@ void describe(config::Schema& s, Options& o) {
     m.field("seed", o.sim_seed, "random seed");
     m.field("start_delay_s", o.sim_start_delay_s, "flight t=0 at this mission time", {0, 1e6});
     m.field("follow_route", o.sim_follow_route, "fly the vehicle's Route (helimap/route) from its start time on");
+    m.field("write_period_ms", o.sim_write_period_ms,
+            "the simulated laser writes the samples it has taken into the pty this often", {0.1, 100});
   });
 }
 
@@ -204,13 +209,74 @@ struct ScannerDriver::Impl {
       flushBatch();
       batch_index = bi;
     }
+    const uint64_t slot = index - bi * slots_per_batch;
     if (s) {
       helimap_msg_ScanSample x = *s;
-      x.slot = static_cast<uint32_t>(index - bi * slots_per_batch);
+      x.slot = static_cast<uint32_t>(slot);
       batch.push_back(x);
     } else {
       ++batch_rejected;
     }
+    // the batch's last slot is in: it leaves now, not when the next batch begins
+    if (slot + 1 == slots_per_batch) flushBatch();
+  }
+
+  // ---- the device watcher: a thread that waits for the fd to be readable
+  // and hands the read to the executor (no polling period on the hot path)
+  dds::Executor* exec = nullptr;
+  std::thread watch_thread;
+  std::atomic<int> watch_fd{-1};
+  std::mutex watch_mu;
+  std::condition_variable watch_cv;
+  bool watch_pending = false;  // a read is posted and not yet done (under watch_mu)
+  bool watch_stop = false;     // under watch_mu
+  void setFd(int f) {
+    fd = f;
+    watch_fd = f;
+  }
+  void startWatcher() {
+    if (watch_thread.joinable() || !exec) return;
+    watch_thread = std::thread([this] {
+      for (;;) {
+        {
+          std::unique_lock<std::mutex> g(watch_mu);
+          watch_cv.wait(g, [&] { return watch_stop || !watch_pending; });
+          if (watch_stop) return;
+        }
+        const int f = watch_fd.load();
+        if (f < 0) {
+          std::unique_lock<std::mutex> g(watch_mu);
+          watch_cv.wait_for(g, std::chrono::milliseconds(20), [&] { return watch_stop; });
+          continue;
+        }
+        pollfd pf{f, POLLIN, 0};
+        if (::poll(&pf, 1, 50) <= 0) continue;
+        {
+          std::lock_guard<std::mutex> g(watch_mu);
+          if (watch_stop) return;
+          watch_pending = true;
+        }
+        exec->post([this] {
+          const auto t0 = std::chrono::steady_clock::now();
+          pollDevice();
+          health.processingTime(
+              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+          {
+            std::lock_guard<std::mutex> g(watch_mu);
+            watch_pending = false;
+          }
+          watch_cv.notify_one();
+        });
+      }
+    });
+  }
+  void stopWatcher() {
+    {
+      std::lock_guard<std::mutex> g(watch_mu);
+      watch_stop = true;
+    }
+    watch_cv.notify_all();
+    if (watch_thread.joinable()) watch_thread.join();
   }
 
   void handle(const core::RawRecord& r) {
@@ -245,8 +311,13 @@ struct ScannerDriver::Impl {
     raw.clear();
     if (opt.protocol == Options::Protocol::kAscii)
       ascii.feed(bytes, raw);
-    else
+    else {
       binary.feed(bytes, raw);
+      health.set("binary_lost_slots", binary.lostFrames());
+      health.set("binary_out_of_order_frames", binary.outOfOrder());
+      health.set("binary_bad_crc", binary.badCrc());
+      health.set("binary_sequence_restarts", binary.resyncs());
+    }
     pushRaw(recv_ns);
   }
 
@@ -279,7 +350,7 @@ struct ScannerDriver::Impl {
     if (fd < 0) {
       if (source_done) return;
       if (std::chrono::steady_clock::now() < next_open) return;
-      fd = openTty(opt.device, opt.baud);
+      setFd(openTty(opt.device, opt.baud));
       if (fd < 0) {
         ctx.log.throttled(runtime::LogLevel::kWarn, "open",
                           "cannot open " + opt.device + ": " + std::strerror(errno) + "; retrying");
@@ -305,7 +376,7 @@ struct ScannerDriver::Impl {
       }
       // EOF or EIO: the device went away (a pty whose writer closed, a USB unplug)
       ::close(fd);
-      fd = -1;
+      setFd(-1);
       finishStream();
       flushBatch();
       if (opt.source == Options::Source::kSim && sim_done) {
@@ -379,7 +450,7 @@ struct ScannerDriver::Impl {
     }
     opt.device = sim_slave;
     // open the slave first so no byte is lost
-    fd = openTty(opt.device, opt.baud);
+    setFd(openTty(opt.device, opt.baud));
     ctx.log.info("simulated laser on " + sim_slave);
     core::RangefinderModel m;
     m.cal = cal;
@@ -393,6 +464,8 @@ struct ScannerDriver::Impl {
       const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
       uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowNs()) / period_ns);
       std::string out;
+      std::vector<core::BlockSample> block;
+      uint16_t block_seq = 0;
       int64_t t_end = 0;
       while (!sim_stop) {
         const auto tp = currentTruth();  // a route may have replaced it
@@ -415,6 +488,15 @@ struct ScannerDriver::Impl {
           const auto s = sim.sample(i, body);
           if (opt.protocol == Options::Protocol::kAscii) {
             out += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
+          } else if (opt.protocol == Options::Protocol::kBlock) {
+            // the PIC collects eight samples and sends them as one frame
+            if (block.empty()) block_seq = static_cast<uint16_t>(i);
+            block.push_back({s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk});
+            if (block.size() == core::kBlockSamples) {
+              const auto f = core::encodeBlock(block_seq, block);
+              out.append(reinterpret_cast<const char*>(f.data()), f.size());
+              block.clear();
+            }
           } else {
             const auto f = core::encodeFrame(static_cast<uint16_t>(i), s.angle_count, s.range_count,
                                              s.no_return ? core::kFrameNoReturn : core::kFrameOk);
@@ -431,7 +513,11 @@ struct ScannerDriver::Impl {
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         if (static_cast<int64_t>(i) * period_ns > t_end) break;
-        std::this_thread::sleep_for(std::chrono::milliseconds(4));
+        // the next write: at the next write period on the mission clock
+        const int64_t wp = static_cast<int64_t>(opt.sim_write_period_ms * 1e6);
+        const int64_t next = (runtime::missionNowNs() / wp + 1) * wp;
+        std::this_thread::sleep_for(
+            std::chrono::nanoseconds(std::max<int64_t>(100'000, next - runtime::missionNowNs())));
       }
       // let the reader drain, then hang up: the driver sees EOF
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -446,6 +532,7 @@ ScannerDriver::ScannerDriver(runtime::Context ctx, Options o)
     : Component(std::move(ctx)), impl_(std::make_unique<Impl>(ctx_, health_, std::move(o))) {}
 
 ScannerDriver::~ScannerDriver() {
+  impl_->stopWatcher();
   if (impl_->sim_thread.joinable()) {
     impl_->sim_stop = true;
     impl_->sim_thread.join();
@@ -472,7 +559,10 @@ void ScannerDriver::configure(dds::Executor& exec) {
                                                                              dds::profiles::route());
     exec.add(*im.route_reader, {[this] { impl_->onRoute(); }, nullptr, nullptr});
   }
-  exec.every(std::chrono::milliseconds(5), [this] {
+  im.exec = &exec;
+  // capture: paced on a 5 ms clock; a device: read when the watcher sees bytes,
+  // the clock only (re)opens it
+  exec.every(std::chrono::milliseconds(im.opt.source == Options::Source::kCapture ? 5 : 50), [this] {
     auto& i = *impl_;
     const auto t0 = std::chrono::steady_clock::now();
     if (i.opt.source == Options::Source::kCapture)
@@ -485,9 +575,18 @@ void ScannerDriver::configure(dds::Executor& exec) {
 
 void ScannerDriver::activate() {
   if (impl_->opt.source == Options::Source::kSim) impl_->startSim();
+  if (impl_->opt.source != Options::Source::kCapture) impl_->startWatcher();
 }
 
 void ScannerDriver::deactivate() {
+  impl_->stopWatcher();
+  if (impl_->opt.protocol != Options::Protocol::kAscii) {
+    const auto& b = impl_->binary;
+    ctx_.log.info("binary stream: " + std::to_string(b.frames()) + " frames, " + std::to_string(b.blocks()) +
+                  " blocks, " + std::to_string(b.lostFrames()) + " slots lost, " + std::to_string(b.outOfOrder()) +
+                  " frames out of order, " + std::to_string(b.badCrc()) + " CRC failures, " +
+                  std::to_string(b.resyncs()) + " sequence restarts");
+  }
   impl_->sim_stop = true;
   impl_->flushBatch();
 }

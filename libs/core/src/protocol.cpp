@@ -135,16 +135,117 @@ std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t a, uint16_t rc
   return f;
 }
 
+std::array<uint8_t, kBlockFrameSize> encodeBlock(uint16_t seq, std::span<const BlockSample> samples) {
+  if (samples.empty() || samples.size() > kBlockSamples)
+    throw std::invalid_argument("block frame: 1 to 8 samples, got " + std::to_string(samples.size()));
+  std::array<uint8_t, kBlockFrameSize> f{};
+  f[0] = kFrameSync0;
+  f[1] = kBlockSync1;
+  f[2] = kBlockKind;
+  f[3] = static_cast<uint8_t>(seq & 0xff);
+  f[4] = static_cast<uint8_t>(seq >> 8);
+  for (size_t k = 0; k < kBlockSamples; ++k) {
+    const BlockSample x = k < samples.size() ? samples[k] : BlockSample{0, 0, kBlockEmpty};
+    if (x.range_count > 0xfff || x.status > 3)
+      throw std::invalid_argument("block frame: range count above 4095 or status above 3");
+    f[5 + 3 * k] = x.angle_count;
+    f[6 + 3 * k] = static_cast<uint8_t>(x.range_count & 0xff);
+    f[7 + 3 * k] = static_cast<uint8_t>((x.range_count >> 8) | (x.status << 4));
+  }
+  const uint16_t crc = crc16Ccitt(std::span<const uint8_t>(f.data() + 2, kBlockFrameSize - 4));
+  f[kBlockFrameSize - 2] = static_cast<uint8_t>(crc & 0xff);
+  f[kBlockFrameSize - 1] = static_cast<uint8_t>(crc >> 8);
+  return f;
+}
+
+bool BinaryParser::place(uint16_t seq, unsigned samples, uint64_t& index) {
+  if (!have_seq_) {
+    have_seq_ = true;
+    index = seq;
+  } else {
+    const auto d = static_cast<int16_t>(static_cast<uint16_t>(seq - next_seq_));
+    if (d < 0) {
+      // repeated or backwards: a duplicate or a reordered frame; its slots are already past
+      if (++backwards_run_ < 3) {
+        ++out_of_order_;
+        return false;
+      }
+      // three in a row: the sequence itself restarted; go on from here (the timing jumps once)
+      ++resyncs_;
+      index = next_index_;
+    } else {
+      lost_ += static_cast<uint64_t>(d);
+      index = next_index_ + static_cast<uint64_t>(d);
+    }
+  }
+  backwards_run_ = 0;
+  next_index_ = index + samples;
+  next_seq_ = static_cast<uint16_t>(seq + samples);
+  return true;
+}
+
+namespace {
+RawRecord recordOf(uint64_t index, uint8_t angle, uint16_t range, uint8_t status) {
+  RawRecord r;
+  r.index = index;
+  r.angle_count = angle;
+  r.range_count = range;
+  switch (status) {
+    case kFrameOk:
+      break;
+    case kFrameNoReturn:
+      r.kind = RawRecord::Kind::kNoReturn;  // the angle is present in binary frames
+      break;
+    case kFrameSensorError:
+      r.kind = RawRecord::Kind::kRejected;
+      r.reason = RawRecord::Reason::kSensorError;
+      break;
+    default:
+      r.kind = RawRecord::Kind::kRejected;
+      r.reason = RawRecord::Reason::kBadStatus;
+  }
+  return r;
+}
+}  // namespace
+
 void BinaryParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out) {
   buf_.insert(buf_.end(), bytes.begin(), bytes.end());
   size_t pos = 0;
+  // both frame kinds are at least kFrameSize (10) bytes long
   while (buf_.size() - pos >= kFrameSize) {
-    if (buf_[pos] != kFrameSync0 || buf_[pos + 1] != kFrameSync1) {
+    const uint8_t* f = buf_.data() + pos;
+    if (f[0] != kFrameSync0 || (f[1] != kFrameSync1 && f[1] != kBlockSync1)) {
       ++pos;
       ++skipped_;
       continue;
     }
-    const uint8_t* f = buf_.data() + pos;
+    if (f[1] == kBlockSync1) {
+      if (f[2] != kBlockKind) {  // not a block we know: a false start
+        ++pos;
+        ++skipped_;
+        continue;
+      }
+      if (buf_.size() - pos < kBlockFrameSize) break;  // wait for the rest of it
+      const uint16_t crc = static_cast<uint16_t>(f[kBlockFrameSize - 2] | (f[kBlockFrameSize - 1] << 8));
+      if (crc16Ccitt(std::span<const uint8_t>(f + 2, kBlockFrameSize - 4)) != crc) {
+        ++bad_crc_;
+        ++pos;
+        ++skipped_;
+        continue;
+      }
+      uint64_t index = 0;
+      if (place(static_cast<uint16_t>(f[3] | (f[4] << 8)), kBlockSamples, index)) {
+        for (unsigned k = 0; k < kBlockSamples; ++k) {
+          const uint8_t* x = f + 5 + 3 * k;
+          const uint8_t status = (x[2] & 0xc0) ? 0xff : static_cast<uint8_t>(x[2] >> 4);  // bits 6-7 must be 0
+          if (status == kBlockEmpty) continue;                                            // padding: no sample
+          out.push_back(recordOf(index + k, x[0], static_cast<uint16_t>(x[1] | ((x[2] & 0x0f) << 8)), status));
+        }
+      }
+      ++blocks_;
+      pos += kBlockFrameSize;
+      continue;
+    }
     const uint16_t crc = static_cast<uint16_t>(f[8] | (f[9] << 8));
     if (crc16Ccitt(std::span<const uint8_t>(f, 8)) != crc) {
       // A false start (or a corrupted frame): rescan from the next byte.
@@ -153,37 +254,10 @@ void BinaryParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& 
       ++skipped_;
       continue;
     }
-    const uint16_t seq = static_cast<uint16_t>(f[2] | (f[3] << 8));
-    uint64_t index;
-    if (!have_seq_) {
-      index = seq;
-      have_seq_ = true;
-    } else {
-      const uint16_t last16 = static_cast<uint16_t>(last_index_ & 0xffff);
-      const uint16_t step = static_cast<uint16_t>(seq - last16);
-      index = last_index_ + (step == 0 ? 65536 : step);
-      lost_ += (step == 0 ? 65535 : step - 1);
-    }
-    last_index_ = index;
-    RawRecord r;
-    r.index = index;
-    r.angle_count = f[4];
-    r.range_count = static_cast<uint16_t>(f[5] | (f[6] << 8));
-    switch (f[7]) {
-      case kFrameOk:
-        break;
-      case kFrameNoReturn:
-        r.kind = RawRecord::Kind::kNoReturn;  // the angle is present in binary frames
-        break;
-      case kFrameSensorError:
-        r.kind = RawRecord::Kind::kRejected;
-        r.reason = RawRecord::Reason::kSensorError;
-        break;
-      default:
-        r.kind = RawRecord::Kind::kRejected;
-        r.reason = RawRecord::Reason::kBadStatus;
-    }
-    out.push_back(r);
+    uint64_t index = 0;
+    if (place(static_cast<uint16_t>(f[2] | (f[3] << 8)), 1, index))
+      out.push_back(recordOf(index, f[4], static_cast<uint16_t>(f[5] | (f[6] << 8)), f[7]));
+    ++frames_;
     pos += kFrameSize;
   }
   buf_.erase(buf_.begin(), buf_.begin() + static_cast<long>(pos));
@@ -313,6 +387,18 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
   if (r.kind == RawRecord::Kind::kSample) jumps_ = 0;
 
   if (r.kind != RawRecord::Kind::kSample) {
+    if (held_ && (r.kind == RawRecord::Kind::kRejected || r.angle_known)) {
+      // The held sample's right neighbour is not a range (a no-return with its
+      // angle, or a rejected slot): no spike test is possible. Accept it now
+      // rather than hold everything behind it until the next valid range.
+      for (auto it = q_.rbegin(); it != q_.rend(); ++it)
+        if (it->kind == RawRecord::Kind::kSample) {
+          prev_range_ = it->range_count;
+          have_prev_ = true;
+          break;
+        }
+      held_ = false;
+    }
     q_.push_back(r);
     if (r.kind == RawRecord::Kind::kNoReturn && !r.angle_known) {
       size_t pending = 0;

@@ -107,9 +107,12 @@ Executor::Executor(const Participant& p) {
   waitset_ = check(dds_create_waitset(p.handle()), "dds_create_waitset");
   guard_ = check(dds_create_guardcondition(p.handle()), "dds_create_guardcondition");
   check(dds_waitset_attach(waitset_, guard_, guard_), "dds_waitset_attach(guard)");
+  post_guard_ = check(dds_create_guardcondition(p.handle()), "dds_create_guardcondition");
+  check(dds_waitset_attach(waitset_, post_guard_, post_guard_), "dds_waitset_attach(post)");
 }
 
 Executor::~Executor() {
+  if (post_guard_ > 0) dds_delete(post_guard_);
   if (guard_ > 0) dds_delete(guard_);
   if (waitset_ > 0) dds_delete(waitset_);
 }
@@ -127,6 +130,24 @@ uint32_t Executor::statusChanges(dds_entity_t e) {
 
 void Executor::every(std::chrono::nanoseconds period, std::function<void()> f) {
   timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f)});
+}
+
+void Executor::post(std::function<void()> f) {
+  {
+    std::lock_guard<std::mutex> g(post_mu_);
+    posted_.push_back(std::move(f));
+  }
+  dds_set_guardcondition(post_guard_, true);
+}
+
+void Executor::runPosted() {
+  std::vector<std::function<void()>> run;
+  {
+    std::lock_guard<std::mutex> g(post_mu_);
+    dds_set_guardcondition(post_guard_, false);
+    run.swap(posted_);
+  }
+  for (auto& f : run) f();
 }
 
 void Executor::requestStop() {
@@ -151,6 +172,10 @@ void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
   for (int i = 0; i < n && i < 32; ++i) {
     const auto e = static_cast<dds_entity_t>(triggered[i]);
     if (e == guard_) continue;
+    if (e == post_guard_) {
+      runPosted();
+      continue;
+    }
     for (auto& [h, f] : handlers_)
       if (h == e) f();
   }

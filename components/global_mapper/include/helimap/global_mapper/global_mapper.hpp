@@ -16,12 +16,12 @@ namespace helimap::global_mapper {
 
 struct Options {
   core::KdTreeOptions tree;
-  int conglomerate_every = 1;  // conglomerate every N snapshots (thesis §9.1.2: a multiple of the update rate)
+  int conglomerate_every = 4;  // conglomerate every N snapshots (thesis §9.1.2: a multiple of the update rate)
   bool apply_evicted = true;   // Set mode: apply the cells leaving the local grid
   std::string map_file;        // empty: "<state_dir>/vehicle<N>.hmap"
   std::string state_dir = "out/state";
   double save_interval_s = 5.0;
-  double delta_period_s = 1.0;  // how often to offer changes to the merger
+  double delta_period_s = 0.1;  // changes are offered as snapshots bring them, at most this often
   double lease_s = 3.0;         // requested lease
   double lock_timeout_s = 5.0;  // give up a request not granted in this time, retry later
   bool send_deltas = true;      // false: no merger (a single vehicle)

@@ -18,7 +18,7 @@ namespace helimap::local_mapper {
 
 struct Options {
   core::LocalMapOptions local_map;
-  int update_rate = 4;                 // publish a snapshot every N integrated batches
+  int update_rate = 12;  // publish a snapshot every N integrated batches (~21 Hz at 250 Hz batches; the thesis: 4)
   int32_t conglomerate_tolerance = 0;  // local conglomeration before sending (§9.1.2)
   bool publish_evicted = true;         // hand cells leaving the grid to the global map
   bool snapshot_changed_only =
@@ -73,8 +73,12 @@ class LocalMapper : public runtime::Component {
   std::deque<Pending> pending_;
   bool nav_lost_ = false;
   int frame_ = 0;
-  runtime::Percentiles latency_us_;  // last sample's stamp -> integrated
-  runtime::Percentiles arrival_us_;  // last sample's stamp -> the batch arrived here
+  runtime::Percentiles latency_us_;                // last sample's stamp -> integrated
+  runtime::Percentiles arrival_us_;                // last sample's stamp -> the batch arrived here
+  runtime::Percentiles sample_latency_us_{50000};  // each sample's stamp -> integrated
+  double sample_latency_max_us_ = 0;
+  uint64_t latency_reports_ = 0;
+  int64_t oldest_unsnapped_ns_ = -1;  // oldest sample stamp integrated since the last window snapshot
   void deactivate() override;
   void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle

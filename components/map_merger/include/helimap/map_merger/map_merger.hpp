@@ -27,7 +27,8 @@ struct Options {
   double save_interval_s = 5.0;
   double max_lease_s = 10.0;
   double conglomerate_period_s = 1.0;
-  double publish_period_s = 1.0;  // SharedMapDelta and MapStats
+  double publish_period_s = 1.0;         // MapStats, and SharedMapDelta at the latest
+  double publish_min_interval_s = 0.05;  // a SharedMapDelta follows an applied delta, at most this often
   bool lock_log = true;
 };
 

@@ -19,7 +19,7 @@ namespace helimap::scanner_driver {
 
 struct Options {
   enum class Source { kSerial, kCapture, kSim };
-  enum class Protocol { kAscii, kBinary };
+  enum class Protocol { kAscii, kBinary, kBlock };  // kBlock: 8-sample frames (the binary parser reads both)
   Source source = Source::kSim;
   Protocol protocol = Protocol::kAscii;
   std::string device = "/dev/ttyUSB0";  // serial or pty path
@@ -30,7 +30,7 @@ struct Options {
   double capture_t0_s = 0.0;            // mission time of line 0 of the capture
   bool exit_at_end = true;              // capture or simulated flight over: exit 0
   std::string calibration = "config/laser_calib.yaml";
-  double batch_rate_hz = 20.0;  // thesis: 25 samples at 20 Hz
+  double batch_rate_hz = 250.0;  // 2 samples per batch (low latency); the thesis: 25 samples at 20 Hz
   uint32_t sensor_id = 0;
   core::ScanFilterOptions filter;
   // simulation (source: sim)
@@ -41,8 +41,9 @@ struct Options {
   double sim_spurious_prob = 0.002;
   double sim_dropout_prob = 0.01;
   uint64_t sim_seed = 7;
-  double sim_start_delay_s = 0.0;  // flight t=0 at mission time 0 + delay
-  bool sim_follow_route = false;   // fly the vehicle's Route from its start time on
+  double sim_start_delay_s = 0.0;    // flight t=0 at mission time 0 + delay
+  bool sim_follow_route = false;     // fly the vehicle's Route from its start time on
+  double sim_write_period_ms = 1.0;  // the simulated PIC writes what it has taken this often
 };
 
 void describe(config::Schema& s, Options& o);

@@ -71,18 +71,54 @@ enum FrameStatus : uint8_t { kFrameOk = 0, kFrameNoReturn = 1, kFrameSensorError
 uint16_t crc16Ccitt(std::span<const uint8_t> data, uint16_t crc = 0xFFFF);
 std::array<uint8_t, kFrameSize> encodeFrame(uint16_t seq, uint8_t angle_count, uint16_t range_count, uint8_t status);
 
+// ---- binary block frame: eight samples per frame (docs/protocols.md) ---------
+// 0xA5 0xC3 | kind u8 = 0x18 (version 1, 8 samples; other values reserved)
+//   | seq u16 LE: slot of the first sample (the others follow it, +1 each)
+//   | 8 x 3 bytes: angle u8, range bits 0-7, range bits 8-11 | status << 4
+//     (status 0 ok, 1 no return, 2 sensor error, 3 empty slot; bits 6-7 zero)
+//   | CRC-16/CCITT-FALSE over kind .. the last sample byte, u16 LE.
+// 31 bytes for 8 samples (3.875 bytes per sample; 1 938 B/s at 500 Hz, half of
+// a 38.4 kbit/s line). The size is fixed by the kind byte, which the CRC covers,
+// so every error of 1-3 bits in a frame is detected (CRC-16/CCITT has Hamming
+// distance 4 at this length). Both frame kinds may share one stream.
+inline constexpr uint8_t kBlockSync1 = 0xC3;
+inline constexpr uint8_t kBlockKind = 0x18;
+inline constexpr size_t kBlockSamples = 8;
+inline constexpr size_t kBlockFrameSize = 7 + 3 * kBlockSamples;  // 31
+inline constexpr uint8_t kBlockEmpty = 3;                         // status of a padding slot
+struct BlockSample {
+  uint8_t angle_count = 0;
+  uint16_t range_count = 0;  // 12 bits
+  uint8_t status = kFrameOk;
+};
+// 1..8 samples; fewer are padded with empty slots. Throws std::invalid_argument
+// for none, more than 8, a range count above 4095 or a status above 3.
+std::array<uint8_t, kBlockFrameSize> encodeBlock(uint16_t seq, std::span<const BlockSample> samples);
+
+// Reads single-sample frames and block frames, mixed. A sequence number that
+// goes backwards or repeats (a duplicated or reordered frame) is rejected as a
+// whole frame without moving the timing; three in a row re-anchor the sequence
+// (the sensor restarted). Forward gaps are counted as lost slots.
 class BinaryParser {
  public:
   void feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out);
   [[nodiscard]] uint64_t badCrc() const { return bad_crc_; }
-  [[nodiscard]] uint64_t lostFrames() const { return lost_; }
+  [[nodiscard]] uint64_t lostFrames() const { return lost_; }  // lost sample slots
   [[nodiscard]] uint64_t skippedBytes() const { return skipped_; }
+  [[nodiscard]] uint64_t frames() const { return frames_; }
+  [[nodiscard]] uint64_t blocks() const { return blocks_; }
+  [[nodiscard]] uint64_t outOfOrder() const { return out_of_order_; }  // frames rejected: seq backwards / repeated
+  [[nodiscard]] uint64_t resyncs() const { return resyncs_; }
 
  private:
+  // index of a frame's first slot, or false for a backwards / repeated one
+  bool place(uint16_t seq, unsigned samples, uint64_t& index);
   std::vector<uint8_t> buf_;
   bool have_seq_ = false;
-  uint64_t last_index_ = 0;
-  uint64_t bad_crc_ = 0, lost_ = 0, skipped_ = 0;
+  uint64_t next_index_ = 0;  // the slot expected next ...
+  uint16_t next_seq_ = 0;    // ... and its sequence number on the wire
+  int backwards_run_ = 0;
+  uint64_t bad_crc_ = 0, lost_ = 0, skipped_ = 0, frames_ = 0, blocks_ = 0, out_of_order_ = 0, resyncs_ = 0;
 };
 
 // ---- laser calibration (docs/formats.md) ----------------------------------------

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -253,6 +254,10 @@ class Executor {
   }
   // Calls f every period (first call one period from now), from spin().
   void every(std::chrono::nanoseconds period, std::function<void()> f);
+  // Runs f on the executor's thread as soon as it wakes; callable from any
+  // thread (a device reader thread hands work to the executor this way, with
+  // no polling: the post wakes the waitset).
+  void post(std::function<void()> f);
   // Runs until requestStop(). Exceptions thrown by handlers propagate.
   void spin();
   // Runs for at most `d`, or until requestStop().
@@ -273,8 +278,13 @@ class Executor {
     std::chrono::steady_clock::time_point next;
     std::function<void()> f;
   };
+  void runPosted();
+
   dds_entity_t waitset_ = 0;
   dds_entity_t guard_ = 0;
+  dds_entity_t post_guard_ = 0;
+  std::mutex post_mu_;
+  std::vector<std::function<void()>> posted_;
   std::vector<std::pair<dds_entity_t, std::function<void()>>> handlers_;
   std::vector<Timer> timers_;
 };

@@ -19,6 +19,7 @@ struct Capture {
 };
 
 Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& noise, const core::World& world,
-                        const core::RangefinderModel& model, bool binary, double nav_rate_hz = 100.0);
+                        const core::RangefinderModel& model, bool binary, double nav_rate_hz = 100.0,
+                        bool blocks = false);  // binary: 8-sample block frames instead of one frame per sample
 
 }  // namespace helimap::replay
