@@ -187,6 +187,7 @@ struct GlobalMapper::Impl {
       boxes.reserve(v.size());
       for (const auto& b : v) boxes.push_back({live::coreBox(b), b.value});
       const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
+      const auto version0 = tree().version();
       const size_t n =
           s.kind == helimap_msg_SNAPSHOT_EVICTED ? pipeline.applyEvicted(boxes) : pipeline.applyWindow(boxes);
       if (pipeline.stats().bad_boxes > bad0) health.reject("bad_box", pipeline.stats().bad_boxes - bad0);
@@ -194,7 +195,9 @@ struct GlobalMapper::Impl {
       health.in(n);
       // the oldest sample behind the change (older mappers send 0: then the snapshot's own stamp)
       const int64_t origin_ns = s.oldest_sample_stamp_ns > 0 ? s.oldest_sample_stamp_ns : s.stamp_ns;
-      if (n && (oldest_unsent_ns < 0 || origin_ns < oldest_unsent_ns)) oldest_unsent_ns = origin_ns;
+      // only a snapshot that changed the map dates the next delta (boxes that set what the tree holds do not)
+      if (tree().version() != version0 && (oldest_unsent_ns < 0 || origin_ns < oldest_unsent_ns))
+        oldest_unsent_ns = origin_ns;
       dirty = dirty || n > 0;
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       health.set("leaves", tree().leafCount());
