@@ -112,7 +112,7 @@ void LocalMapper::configure(dds::Executor& exec) {
                                                                                   dds::profiles::snapshot());
 
   // Our own vehicle's nav source: a liveliness loss of its writer, or no pose
-  // of ours for nav_deadline_ms (checked every 10 ms), stops integration. The
+  // of ours for nav_deadline_ms (checked every 25 ms), stops integration. The
   // DDS deadline status is per instance of every vehicle, so we keep our own.
   exec.add(*nav_reader_,
            {[this] { onNav(); },
@@ -174,7 +174,9 @@ void LocalMapper::configure(dds::Executor& exec) {
       [this] { return snap_seq_; });
   if (!opt_.frames_dir.empty())
     exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
-  exec.every(std::chrono::milliseconds(10), [this] {
+  // the nav deadline and batches waiting for a pose (a pose's arrival releases them at once; this
+  // clock only bounds the deadline check and drops batches that waited pending_limit_s)
+  exec.every(std::chrono::milliseconds(25), [this] {
     if (!pipeline_.poses().empty() && !nav_lost_ &&
         std::chrono::steady_clock::now() - last_nav_ >
             std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))

@@ -1,0 +1,11 @@
+# swarm-20 vehicle 19 (scripts/gen_swarm_flights.py): ring start at 324 deg
+name: swarm heli19
+start: [72.81, -52.90, -1.0]
+start_yaw_deg: 144.0
+max_accel_mps2: 2.0
+steps:
+  - takeoff: {altitude_m: 12.0, speed_mps: 3}
+  - waypoint: {ned: [64.72, -47.02, -12.0], speed_mps: 4}
+  - orbit: {center: [0, 0], radius_m: 80, speed_mps: 5, turns: 0.1, clockwise: true}
+  - land: {speed_mps: 3}
+nav_noise: {position_sigma_m: 0.02, attitude_sigma_rad: 0.001, seed: 119}
