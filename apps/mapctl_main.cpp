@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <sstream>
@@ -406,6 +407,72 @@ int cmdDiff(const Args& a) {
   return 0;
 }
 
+// A CSV (a header row, then numbers) as a line chart: --x names the x
+// column, --y the y columns (comma separated, one panel each), --scale
+// multiplies each y column (comma separated, e.g. 1e-6 for bytes -> MB).
+int cmdChart(const Args& a) {
+  if (a.pos.size() != 2) usageError("chart CSV OUT.png --x COL --y COL[,COL...]");
+  if (!a.opt.count("--x") || !a.opt.count("--y")) usageError("chart needs --x and --y");
+  std::ifstream in(a.pos[0]);
+  if (!in) throw std::runtime_error(a.pos[0] + ": cannot open");
+  auto split = [](const std::string& line) {
+    std::vector<std::string> out;
+    std::stringstream ss(line);
+    std::string f;
+    while (std::getline(ss, f, ',')) out.push_back(f);
+    return out;
+  };
+  std::string line;
+  if (!std::getline(in, line)) throw std::runtime_error(a.pos[0] + ": empty");
+  const auto head = split(line);
+  auto column = [&](const std::string& name) {
+    for (size_t i = 0; i < head.size(); ++i)
+      if (head[i] == name) return i;
+    throw std::runtime_error(a.pos[0] + ": no column '" + name + "'");
+  };
+  const size_t xc = column(a.opt.at("--x"));
+  const auto ynames = split(a.opt.at("--y"));
+  std::vector<double> scale(ynames.size(), 1.0);
+  if (a.opt.count("--scale")) {
+    const auto sc = split(a.opt.at("--scale"));
+    for (size_t i = 0; i < sc.size() && i < scale.size(); ++i) scale[i] = std::stod(sc[i]);
+  }
+  std::vector<size_t> yc;
+  for (const auto& n : ynames) yc.push_back(column(n));
+  std::vector<double> x;
+  std::vector<render::ChartSeries> series(ynames.size());
+  static const render::Rgb kColours[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}};
+  for (size_t k = 0; k < ynames.size(); ++k) {
+    char sc[48] = "";
+    if (scale[k] != 1.0) std::snprintf(sc, sizeof sc, " (x %g)", scale[k]);
+    series[k].label = ynames[k] + sc;
+    if (a.opt.count("--labels")) {  // separated by ';' (a label may hold a comma)
+      std::vector<std::string> labels;
+      std::stringstream ls(a.opt.at("--labels"));
+      for (std::string l; std::getline(ls, l, ';');) labels.push_back(l);
+      if (k < labels.size()) series[k].label = labels[k];
+    }
+    series[k].color = kColours[k % 4];
+  }
+  size_t row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    if (line.empty()) continue;
+    const auto f = split(line);
+    try {
+      x.push_back(std::stod(f.at(xc)));
+      for (size_t k = 0; k < yc.size(); ++k) series[k].y.push_back(std::stod(f.at(yc[k])) * scale[k]);
+    } catch (const std::exception&) {
+      throw std::runtime_error(a.pos[0] + ":" + std::to_string(row) + ": not a row of numbers");
+    }
+  }
+  const std::string title = a.opt.count("--title") ? a.opt.at("--title") : a.pos[0];
+  const std::string x_label = a.opt.count("--x-label") ? a.opt.at("--x-label") : a.opt.at("--x");
+  render::renderChart(title, x_label, x, series).writePng(a.pos[1]);
+  std::cout << "wrote " << a.pos[1] << " (" << x.size() << " rows, " << series.size() << " series)\n";
+  return 0;
+}
+
 int cmdPlanLive(const Args& a) {
   const auto t = target(a, 6, "plan --live SX SY SZ GX GY GZ");
   core::QueryRequest q;
@@ -524,6 +591,8 @@ const Command kCommands[] = {
      "MAP OUT.png [--z-min Z --z-max Z] [--world W.yaml] [--flights F1.yaml,F2.yaml] [--px-per-m N] [--title T]",
      "top-down picture (a slice with a thin z range)", cmdRender},
     {"diff", "A B [--png OUT.png]", "leaves whose class (occupied/free/unknown) changed", cmdDiff},
+    {"chart", "CSV OUT.png --x COL --y COL[,COL...] [--scale K[,K...]] [--labels 'L;L...'] [--x-label L] [--title T]",
+     "a CSV (e.g. helimap-replay --trace-csv) as a line chart, one panel per y column", cmdChart},
     {"plan",
      "MAP SX SY SZ GX GY GZ [--clearance C] [--resolution R] [--unknown blocked|free] [--png OUT.png] [--world W.yaml]",
      "a path through known-free space (A*), its waypoints", cmdPlan},

@@ -28,6 +28,7 @@ int usage(int code) {
   (code ? std::cerr : std::cout)
       << "usage: helimap-replay --nav nav.csv --laser laser.txt --calib laser_calib.yaml [--config FILE]\n"
          "                      --export-csv map.csv [--save map.hmap] [--binary] [--laser-t0 S] [--include-free]\n"
+         "                      [--trace-csv trace.csv]\n"
          "                      [--print-config]\n\n"
          "Replays a recorded mission offline, as fast as it can: the driver's parsing and\n"
          "plausibility checks, per-sample pose interpolation, the local map and the global map\n"
@@ -36,13 +37,15 @@ int usage(int code) {
          "  --binary        the capture holds binary frames (single-sample or 8-sample blocks, mixed) instead of\n"
          "                  PIC ASCII lines\n"
          "  --laser-t0 S    nav time of the capture's first line (default 0)\n"
+         "  --trace-csv F   one row per mission second: t_s, north_m, east_m, distance_m, tree_bytes, leaves,\n"
+         "                  cpu_s, max_batch_ms (memory and CPU against distance flown; mapctl chart draws it)\n"
          "Exit: 0 done, 1 a file could not be read or is unusable, 2 bad arguments or config.\n";
   return code;
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string nav, laser, calib, cfg, csv, save;
+  std::string nav, laser, calib, cfg, csv, save, trace_csv;
   bool include_free = false, print = false;
   replay::Options opt;
   opt.tree.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
@@ -70,6 +73,8 @@ int main(int argc, char** argv) {
       csv = val();
     else if (a == "--save")
       save = val();
+    else if (a == "--trace-csv")
+      trace_csv = val();
     else if (a == "--binary")
       opt.binary = true;
     else if (a == "--include-free")
@@ -109,13 +114,26 @@ int main(int argc, char** argv) {
   try {
     core::KdTree tree(opt.tree);
     const bool tty = isatty(1);
-    const auto s = replay::run(opt, nav, laser, cal, tree, [&](double f) {
-      if (!tty) return;
-      const int w = 40, k = static_cast<int>(f * w);
-      std::printf("\r[%s%s] %3d%%", std::string(k, '#').c_str(), std::string(w - k, '.').c_str(),
-                  static_cast<int>(f * 100));
-      std::fflush(stdout);
-    });
+    std::string rows = "t_s,north_m,east_m,distance_m,tree_bytes,leaves,cpu_s,max_batch_ms\n";
+    std::function<void(const replay::TracePoint&)> trace;
+    if (!trace_csv.empty())
+      trace = [&](const replay::TracePoint& p) {
+        char b[256];
+        std::snprintf(b, sizeof b, "%.1f,%.2f,%.2f,%.2f,%zu,%zu,%.4f,%.3f\n", p.mission_s, p.sensor.x(), p.sensor.y(),
+                      p.distance_m, p.tree_bytes, p.leaves, p.cpu_s, p.max_batch_ms);
+        rows += b;
+      };
+    const auto s = replay::run(
+        opt, nav, laser, cal, tree,
+        [&](double f) {
+          if (!tty) return;
+          const int w = 40, k = static_cast<int>(f * w);
+          std::printf("\r[%s%s] %3d%%", std::string(k, '#').c_str(), std::string(w - k, '.').c_str(),
+                      static_cast<int>(f * 100));
+          std::fflush(stdout);
+        },
+        trace);
+    if (!trace_csv.empty()) io::atomicWriteFile(trace_csv, rows);
     if (tty) std::printf("\n");
     io::writeMapCsvFile(tree, csv, include_free);
     if (!save.empty()) io::atomicWriteFile(save, core::encodeMap(tree, "source=helimap-replay\n"));
@@ -133,7 +151,8 @@ int main(int argc, char** argv) {
     if (s.rejected.empty()) std::printf(" none");
     for (const auto& [k, v] : s.rejected) std::printf(" %s=%llu", k.c_str(), (unsigned long long)v);
     std::printf("\n  global map: %zu leaves, %zu nodes, %zu bytes\n", s.leaves, s.nodes, s.memory_bytes);
-    std::printf("  time: %.3f s (%.0f samples/s)\n", s.seconds, s.lines / std::max(1e-9, s.seconds));
+    std::printf("  time: %.3f s (%.0f samples/s); longest batch (local map + global update + conglomeration) %.2f ms\n",
+                s.seconds, s.lines / std::max(1e-9, s.seconds), s.max_batch_ms);
     std::printf("  wrote %s%s%s\n", csv.c_str(), save.empty() ? "" : " and ", save.c_str());
   } catch (const std::exception& e) {
     std::cerr << "helimap-replay: error: " << e.what() << "\n";

@@ -63,9 +63,10 @@ add_executable(helimap_tools_tests tools/test_mapctl.cpp)
 target_include_directories(helimap_tools_tests SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(helimap_tools_tests PRIVATE helimap_interchange helimap_io ${OCTOMAP_LIBRARIES} Catch2::Catch2WithMain)
 helimap_layer(helimap_tools_tests test)
-target_compile_definitions(helimap_tools_tests PRIVATE HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+target_compile_definitions(helimap_tools_tests PRIVATE HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+                                                   HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(helimap_tools_tests PRIVATE ${HELIMAP_WARNINGS})
-add_dependencies(helimap_tools_tests helimap-mapctl)
+add_dependencies(helimap_tools_tests helimap-mapctl helimap-replay helimap-sim-capture)
 catch_discover_tests(helimap_tools_tests TEST_PREFIX "tools: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
 # catch_discover_tests splits a test name at ';' (a CMake list separator) and

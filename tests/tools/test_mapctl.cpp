@@ -185,3 +185,61 @@ TEST_CASE("mapctl render, diff and plan write pictures and give known answers", 
   CHECK(mapctl("plan " + ma + " 0 0 -3 0 0 -12 --unknown free").code == 0);
   CHECK(mapctl("plan " + ma + " 0 0 -3 0 0 -12 --unknown maybe").code == 2);
 }
+
+namespace {
+uint32_t pngDim(const std::string& path, int offset) {
+  std::ifstream f(path, std::ios::binary);
+  std::vector<unsigned char> b(24);
+  f.read(reinterpret_cast<char*>(b.data()), 24);
+  return (uint32_t(b[offset]) << 24) | (uint32_t(b[offset + 1]) << 16) | (uint32_t(b[offset + 2]) << 8) | b[offset + 3];
+}
+}  // namespace
+
+TEST_CASE("helimap-replay --trace-csv and mapctl chart: memory and CPU against distance flown, as a picture",
+          "[unit][mapctl]") {
+  std::filesystem::create_directories(kDir);
+  const std::string bin = HELIMAP_BIN_DIR, src = HELIMAP_SOURCE_DIR;
+  const std::string nav = kDir + "/nav.csv", laser = kDir + "/laser.txt", trace = kDir + "/trace.csv";
+  REQUIRE(std::system((bin + "/helimap-sim-capture --flight " + src + "/tests/data/flight1.yaml --world " + src +
+                       "/config/worlds/urban.yaml --calib " + src + "/config/laser_calib.yaml --nav-out " + nav +
+                       " --laser-out " + laser + " > /dev/null")
+                          .c_str()) == 0);
+  REQUIRE(std::system((bin + "/helimap-replay --nav " + nav + " --laser " + laser + " --calib " + src +
+                       "/config/laser_calib.yaml --export-csv " + kDir + "/m.csv --trace-csv " + trace + " > /dev/null")
+                          .c_str()) == 0);
+  std::ifstream in(trace);
+  std::string line;
+  std::getline(in, line);
+  CHECK(line == "t_s,north_m,east_m,distance_m,tree_bytes,leaves,cpu_s,max_batch_ms");
+  double last_t = -1, last_d = -1, last_cpu = -1;
+  size_t rows = 0, last_bytes = 0;
+  while (std::getline(in, line)) {
+    double t, n, e, d, cpu, ms;
+    size_t bytes, leaves;
+    REQUIRE(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%zu,%zu,%lf,%lf", &t, &n, &e, &d, &bytes, &leaves, &cpu, &ms) ==
+            8);
+    CHECK(t > last_t);   // one row per mission second
+    CHECK(d >= last_d);  // distance only grows
+    CHECK(cpu >= last_cpu);
+    CHECK(ms >= 0);
+    last_t = t, last_d = d, last_cpu = cpu, last_bytes = bytes;
+    ++rows;
+  }
+  CHECK(rows >= 20);   // the test flight is ~25 s
+  CHECK(last_d > 60);  // ~90 m flown (takeoff, 40 m in, a quarter orbit of 26 m radius)
+  CHECK(last_bytes > 10000);
+  const std::string png = kDir + "/trace.png";
+  auto r = mapctl("chart " + trace + " " + png +
+                  " --x distance_m --y tree_bytes,cpu_s --scale 1e-6,1 --labels 'map, MB;cpu, s' --title T");
+  CHECK(r.code == 0);
+  CHECK(pngDim(png, 16) == 900);                       // width
+  CHECK(pngDim(png, 20) == 40 + 2 * (220 + 40) + 10);  // two panels
+  // a bad row is refused with its line number; an unknown column by name
+  std::ofstream(kDir + "/bad.csv") << "a,b\n1,2\n3,x\n";
+  r = mapctl("chart " + kDir + "/bad.csv " + png + " --x a --y b");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("bad.csv:3: not a row of numbers"));
+  r = mapctl("chart " + kDir + "/bad.csv " + png + " --x a --y c");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("no column 'c'"));
+}

@@ -327,4 +327,62 @@ Image renderLocalWindow(const core::WindowFrame& m, const std::string& title, in
   return img;
 }
 
+namespace {
+std::string tickLabel(double v) {
+  char b[32];
+  const double a = std::fabs(v);
+  if (a >= 1000 || a == 0)
+    std::snprintf(b, sizeof b, "%.0f", v);
+  else if (a >= 10)
+    std::snprintf(b, sizeof b, "%.1f", v);
+  else
+    std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+}  // namespace
+
+Image renderChart(const std::string& title, const std::string& x_label, const std::vector<double>& x,
+                  const std::vector<ChartSeries>& series, int width, int panel_height) {
+  if (series.empty()) throw std::invalid_argument("chart: no series");
+  if (x.size() < 2) throw std::invalid_argument("chart: fewer than 2 points");
+  const int left = 90, right = 30, top = 40, gap = 40, bottom = 50;
+  const int height = top + static_cast<int>(series.size()) * (panel_height + gap) + bottom - gap;
+  Image img(width, height);
+  const Rgb ink{40, 40, 40}, grid{225, 225, 225};
+  img.text(left, 12, title, ink, 2);
+  const double x0 = *std::min_element(x.begin(), x.end()), x1 = *std::max_element(x.begin(), x.end());
+  const double xs = x1 > x0 ? (width - left - right) / (x1 - x0) : 1.0;
+  for (size_t k = 0; k < series.size(); ++k) {
+    const auto& sr = series[k];
+    const int py = top + static_cast<int>(k) * (panel_height + gap);
+    const size_t n = std::min(x.size(), sr.y.size());
+    double y0 = 0, y1 = 0;
+    for (size_t i = 0; i < n; ++i)
+      if (std::isfinite(sr.y[i])) y1 = std::max(y1, sr.y[i]), y0 = std::min(y0, sr.y[i]);
+    if (y1 <= y0) y1 = y0 + 1;
+    const double ys = panel_height / (y1 - y0);
+    auto X = [&](double v) { return left + (v - x0) * xs; };
+    auto Y = [&](double v) { return py + panel_height - (v - y0) * ys; };
+    for (int t = 0; t <= 5; ++t) {
+      const double yv = y0 + (y1 - y0) * t / 5.0, xv = x0 + (x1 - x0) * t / 5.0;
+      img.line(left, Y(yv), width - right, Y(yv), grid);
+      img.line(X(xv), py, X(xv), py + panel_height, grid);
+      const std::string yl = tickLabel(yv);
+      img.text(left - 8 - 6 * static_cast<int>(yl.size()), static_cast<int>(Y(yv)) - 3, yl, ink);
+      if (k + 1 == series.size()) {
+        const std::string xl = tickLabel(xv);
+        img.text(static_cast<int>(X(xv)) - 3 * static_cast<int>(xl.size()), py + panel_height + 8, xl, ink);
+      }
+    }
+    img.line(left, py, left, py + panel_height, ink);
+    img.line(left, py + panel_height, width - right, py + panel_height, ink);
+    img.text(left + 8, py + 6, sr.label, sr.color);
+    for (size_t i = 1; i < n; ++i)
+      if (std::isfinite(sr.y[i - 1]) && std::isfinite(sr.y[i]))
+        img.line(X(x[i - 1]), Y(sr.y[i - 1]), X(x[i]), Y(sr.y[i]), sr.color, 2);
+  }
+  img.text(left + (width - left - right) / 2 - 3 * static_cast<int>(x_label.size()), height - 20, x_label, ink);
+  return img;
+}
+
 }  // namespace helimap::render

@@ -4,6 +4,7 @@
 #include "helimap/core/pipeline.hpp"
 
 #include <chrono>
+#include <ctime>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -11,7 +12,8 @@
 namespace helimap::replay {
 
 Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
-            const core::LaserCalibration& cal, core::KdTree& tree, const std::function<void(double)>& progress) {
+            const core::LaserCalibration& cal, core::KdTree& tree, const std::function<void(double)>& progress,
+            const std::function<void(const TracePoint&)>& trace) {
   const auto t_start = std::chrono::steady_clock::now();
   Summary sum;
   std::ifstream nav_in(nav_csv);
@@ -62,9 +64,32 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
   const int64_t period = static_cast<int64_t>(std::llround(1e9 / cal.sample_rate_hz));
   const int64_t t0 = static_cast<int64_t>(std::llround(opt.laser_t0_s * 1e9));
   std::vector<core::TimedSample> batch;
+  TracePoint row;
+  bool have_pos = false;
+  int64_t next_row_ns = 0;
   auto flushBatch = [&] {
     if (batch.empty()) return;
+    const int64_t last_ns = batch.back().stamp_ns;
+    const auto b0 = std::chrono::steady_clock::now();
     const auto c = mapper.integrate(batch, mount, lim);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - b0).count();
+    sum.max_batch_ms = std::max(sum.max_batch_ms, ms);
+    row.max_batch_ms = std::max(row.max_batch_ms, ms);
+    if (trace && mapper.local().map().placed()) {
+      const core::Vec3 p = mapper.local().map().origin() + mapper.local().map().sensorOffset();
+      if (have_pos) row.distance_m += (p - row.sensor).norm();
+      row.sensor = p;
+      have_pos = true;
+      if (last_ns >= next_row_ns) {
+        row.mission_s = last_ns * 1e-9;
+        row.tree_bytes = mapper.tree().memoryBytes();
+        row.leaves = mapper.tree().leafCount();
+        row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+        trace(row);
+        row.max_batch_ms = 0;
+        next_row_ns = (last_ns / 1'000'000'000 + 1) * 1'000'000'000;
+      }
+    }
     sum.no_pose += c.no_pose;
     for (size_t i = 0; i < c.by_result.size(); ++i) {
       const auto r = static_cast<core::SampleResult>(i);

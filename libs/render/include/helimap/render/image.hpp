@@ -69,4 +69,15 @@ Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptio
 // occupied cells by height, free, unknown, and the sensor's position.
 Image renderLocalWindow(const core::WindowFrame& frame, const std::string& title, int px_per_cell = 6);
 
+// A line chart: one panel per series, stacked, sharing the x axis; axes with
+// five labelled ticks. Series with fewer points than x are drawn as far as
+// they go. Throws std::invalid_argument for no series or fewer than 2 points.
+struct ChartSeries {
+  std::string label;  // e.g. "global map (MB)"
+  std::vector<double> y;
+  Rgb color{31, 119, 180};
+};
+Image renderChart(const std::string& title, const std::string& x_label, const std::vector<double>& x,
+                  const std::vector<ChartSeries>& series, int width = 900, int panel_height = 220);
+
 }  // namespace helimap::render

@@ -39,12 +39,24 @@ struct Summary {
   std::vector<std::string> nav_errors;  // first few, with line numbers
   size_t leaves = 0, nodes = 0, memory_bytes = 0;
   double seconds = 0, mission_s = 0;
+  double max_batch_ms = 0;  // the longest batch: local map, global update and conglomeration together
+};
+
+// One row per second of mission time, for the scale figures (memory and CPU
+// against distance flown).
+struct TracePoint {
+  double mission_s = 0;
+  core::Vec3 sensor{0, 0, 0};  // the sensor's position (NED) at the row's last batch
+  double distance_m = 0;       // flown so far (sum of the sensor's steps between rows)
+  size_t tree_bytes = 0, leaves = 0;
+  double cpu_s = 0;         // process CPU so far
+  double max_batch_ms = 0;  // the longest batch within this second
 };
 
 // Throws std::runtime_error for a missing or unreadable file.
 // progress(fraction) is called now and then.
 Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
-            const core::LaserCalibration& cal, core::KdTree& out_tree,
-            const std::function<void(double)>& progress = {});
+            const core::LaserCalibration& cal, core::KdTree& out_tree, const std::function<void(double)>& progress = {},
+            const std::function<void(const TracePoint&)>& trace = {});
 
 }  // namespace helimap::replay
