@@ -415,7 +415,8 @@ int cmdChart(const Args& a) {
   if (!a.opt.count("--x") || !a.opt.count("--y")) usageError("chart needs --x and --y");
   std::ifstream in(a.pos[0]);
   if (!in) throw std::runtime_error(a.pos[0] + ": cannot open");
-  auto split = [](const std::string& line) {
+  auto split = [](std::string line) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();  // a CRLF file
     std::vector<std::string> out;
     std::stringstream ss(line);
     std::string f;
@@ -460,7 +461,9 @@ int cmdChart(const Args& a) {
     if (line.empty()) continue;
     const auto f = split(line);
     try {
-      x.push_back(std::stod(f.at(xc)));
+      const double xv = std::stod(f.at(xc));
+      if (!std::isfinite(xv)) throw std::invalid_argument("x");
+      x.push_back(xv);
       for (size_t k = 0; k < yc.size(); ++k) series[k].y.push_back(std::stod(f.at(yc[k])) * scale[k]);
     } catch (const std::exception&) {
       throw std::runtime_error(a.pos[0] + ":" + std::to_string(row) + ": not a row of numbers");

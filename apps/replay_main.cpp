@@ -150,7 +150,21 @@ int main(int argc, char** argv) {
     std::printf("  rejected:");
     if (s.rejected.empty()) std::printf(" none");
     for (const auto& [k, v] : s.rejected) std::printf(" %s=%llu", k.c_str(), (unsigned long long)v);
-    std::printf("\n  global map: %zu leaves, %zu nodes, %zu bytes\n", s.leaves, s.nodes, s.memory_bytes);
+    std::printf("\n");
+    if (opt.binary) {
+      std::printf(
+          "  binary: %llu frames, %llu blocks, %llu CRC failures, %llu slots lost, %llu frames out of order "
+          "(dropped), %llu sequence restarts\n",
+          (unsigned long long)s.frames, (unsigned long long)s.blocks, (unsigned long long)s.bad_crc,
+          (unsigned long long)s.lost_slots, (unsigned long long)s.out_of_order_frames,
+          (unsigned long long)s.sequence_restarts);
+      if (s.out_of_order_frames || s.sequence_restarts)
+        std::fprintf(stderr,
+                     "helimap-replay: warning: %llu frames came out of order (duplicated or swapped; dropped) and the "
+                     "sequence restarted %llu times: the capture is not one clean stream\n",
+                     (unsigned long long)s.out_of_order_frames, (unsigned long long)s.sequence_restarts);
+    }
+    std::printf("  global map: %zu leaves, %zu nodes, %zu bytes\n", s.leaves, s.nodes, s.memory_bytes);
     std::printf("  time: %.3f s (%.0f samples/s); longest batch (local map + global update + conglomeration) %.2f ms\n",
                 s.seconds, s.lines / std::max(1e-9, s.seconds), s.max_batch_ms);
     std::printf("  wrote %s%s%s\n", csv.c_str(), save.empty() ? "" : " and ", save.c_str());

@@ -443,3 +443,22 @@ TEST_CASE("a move inside a clamped batch applies the batch so far before cells l
   CHECK(m.at({6, 2, 0}) == o.clamped.hit);
   CHECK(m.at({3, 2, 0}) == o.clamped.miss);
 }
+
+TEST_CASE("clamped rule: a batch that touches every cell of a small grid, many times over", "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.dims = {4, 4, 1};
+  o.desired_offset_m = Vec3(2, 2, 0.5);
+  o.rule = UpdateRule::kClamped;
+  LocalMap m(o);
+  m.follow(Vec3(2, 2, 0.5));
+  m.beginBatch();
+  // rays along every row and column, three times: every cell is touched, most of them again and again
+  for (int rep = 0; rep < 3; ++rep)
+    for (int k = 0; k < 4; ++k) {
+      m.insertSegment(m.origin() + Vec3(k + 0.5, 0.1, 0.5), m.origin() + Vec3(k + 0.5, 3.9, 0.5), false);
+      m.insertSegment(m.origin() + Vec3(0.1, k + 0.5, 0.5), m.origin() + Vec3(3.9, k + 0.5, 0.5), false);
+    }
+  m.endBatch();
+  for (int x = 0; x < 4; ++x)
+    for (int y = 0; y < 4; ++y) CHECK(m.at({x, y, 0}) == o.clamped.miss);  // one update each
+}

@@ -405,3 +405,25 @@ TEST_CASE("filter: no-returns that carry their angle (binary) are not held behin
   REQUIRE(o2.size() == 5);
   CHECK(o2[2].reason == RawRecord::Reason::kRangeSpike);
 }
+
+TEST_CASE("binary: at the end of a stream, bytes that waited for a block's rest are read as single frames",
+          "[unit][protocol]") {
+  std::vector<uint8_t> s;
+  for (uint16_t i = 0; i < 10; ++i) {
+    const auto f = encodeFrame(i, 5, 50, kFrameOk);
+    s.insert(s.end(), f.begin(), f.end());
+  }
+  // a stray block header (noise on the line), then the last two frames: fewer bytes than a block
+  s.insert(s.end(), {kFrameSync0, kBlockSync1, kBlockKind});
+  for (uint16_t i = 10; i < 12; ++i) {
+    const auto f = encodeFrame(i, 5, 50, kFrameOk);
+    s.insert(s.end(), f.begin(), f.end());
+  }
+  BinaryParser p;
+  std::vector<RawRecord> out;
+  p.feed(s, out);
+  CHECK(out.size() == 10);  // the last two wait behind what might be a block
+  p.finish(out);
+  REQUIRE(out.size() == 12);
+  CHECK(out.back().index == 11);
+}

@@ -340,7 +340,8 @@ struct GlobalMapper::Impl {
     d.version = out.version;
     // the age of the oldest change it carries: the merger measures snapshot -> shared map
     d.stamp_ns = oldest_unsent_ns >= 0 ? oldest_unsent_ns : runtime::missionNowNs();
-    oldest_unsent_ns = -1;
+    // a budgeted piece may leave changes behind: they keep their date until the last of them is sent
+    if (!budgeted() || planner->dirtyRegions() == 0) oldest_unsent_ns = -1;
     dds::borrow(d.leaves, leaves);
     if (!packed.empty()) {
       d.leaf_encoding = 1;

@@ -330,10 +330,10 @@ bool LocalMapper::integrate(const Pending& p) {
   if (integrated == 0) return false;
   health_.out(integrated);
   const int64_t done_ns = runtime::missionNowNs();
-  latency_us_.add((done_ns - p.last_stamp_ns) * 1e-3);
+  latency_us_.add(std::max(0.0, (done_ns - p.last_stamp_ns) * 1e-3));
   // per sample: each one's own stamp -> in the window (the first of a batch waited for the batch to fill)
   for (const auto& x : timed_) {
-    const double us = (done_ns - x.stamp_ns) * 1e-3;
+    const double us = std::max(0.0, (done_ns - x.stamp_ns) * 1e-3);  // a stamp ahead of the clock counts as 0
     sample_latency_us_.add(us);
     sample_latency_max_us_ = std::max(sample_latency_max_us_, us);
   }

@@ -204,7 +204,7 @@ struct MapMerger::Impl {
           dirty = true;
           if (d.stamp_ns > 0 && (oldest_source_ns < 0 || d.stamp_ns < oldest_source_ns)) oldest_source_ns = d.stamp_ns;
           if (d.stamp_ns > 0) {
-            const double age_us = (runtime::missionNowNs() - d.stamp_ns) * 1e-3;
+            const double age_us = std::max(0.0, (runtime::missionNowNs() - d.stamp_ns) * 1e-3);
             delta_age_us.add(age_us);
             health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
             health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));

@@ -230,6 +230,7 @@ struct ScannerDriver::Impl {
   std::condition_variable watch_cv;
   bool watch_pending = false;  // a read is posted and not yet done (under watch_mu)
   bool watch_stop = false;     // under watch_mu
+  bool stopped = false;        // deactivated: no more reads, no more batches
   void setFd(int f) {
     fd = f;
     watch_fd = f;
@@ -312,7 +313,11 @@ struct ScannerDriver::Impl {
     if (opt.protocol == Options::Protocol::kAscii)
       ascii.feed(bytes, raw);
     else {
+      const uint64_t restarts = binary.resyncs();
       binary.feed(bytes, raw);
+      // the sensor's counter restarted: the slots after it say nothing about the time since; the
+      // live clock model starts again from the receive times
+      if (binary.resyncs() != restarts) have_offset = false;
       health.set("binary_lost_slots", binary.lostFrames());
       health.set("binary_out_of_order_frames", binary.outOfOrder());
       health.set("binary_bad_crc", binary.badCrc());
@@ -338,7 +343,10 @@ struct ScannerDriver::Impl {
 
   void finishStream() {
     raw.clear();
-    if (opt.protocol == Options::Protocol::kAscii) ascii.finish(raw);
+    if (opt.protocol == Options::Protocol::kAscii)
+      ascii.finish(raw);
+    else
+      binary.finish(raw);
     pushRaw(runtime::missionNowNs());
     filtered.clear();
     filter->finish(filtered);
@@ -347,6 +355,7 @@ struct ScannerDriver::Impl {
 
   // ---- sources ----
   void pollDevice() {
+    if (stopped) return;
     if (fd < 0) {
       if (source_done) return;
       if (std::chrono::steady_clock::now() < next_open) return;
@@ -394,6 +403,7 @@ struct ScannerDriver::Impl {
   }
 
   void pollCapture() {
+    if (stopped) return;
     if (!capture_eof) {
       // read ahead: as fast as possible, or enough to stay ahead of the clock
       const size_t chunk = opt.paced ? 8192 : 65536;
@@ -512,7 +522,13 @@ struct ScannerDriver::Impl {
           else
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
-        if (static_cast<int64_t>(i) * period_ns > t_end) break;
+        if (static_cast<int64_t>(i) * period_ns > t_end) {
+          if (!block.empty() && !sim_stop) {  // the PIC sends the last, partial block padded
+            const auto f = core::encodeBlock(block_seq, block);
+            [[maybe_unused]] const ssize_t n = ::write(sim_master, f.data(), f.size());
+          }
+          break;
+        }
         // the next write: at the next write period on the mission clock
         const int64_t wp = static_cast<int64_t>(opt.sim_write_period_ms * 1e6);
         const int64_t next = (runtime::missionNowNs() / wp + 1) * wp;
@@ -580,6 +596,7 @@ void ScannerDriver::activate() {
 
 void ScannerDriver::deactivate() {
   impl_->stopWatcher();
+  impl_->stopped = true;  // a read already posted, or the timer, does nothing now
   if (impl_->opt.protocol != Options::Protocol::kAscii) {
     const auto& b = impl_->binary;
     ctx_.log.info("binary stream: " + std::to_string(b.frames()) + " frames, " + std::to_string(b.blocks()) +

@@ -72,7 +72,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   cells_.assign(n, 0);
   prior_.assign(n, 0);
   observed_.assign(n, 0);
-  touched_.assign(opt_.rule == UpdateRule::kClamped ? n : 0, 0);
+  // one entry per cell at most, plus the slot the branch-free walk writes before it knows
+  touched_.assign(opt_.rule == UpdateRule::kClamped ? n + 1 : 0, 0);
   touched_n_ = 0;
   changed_list_.clear();
   changed_list_.reserve(n);

@@ -210,6 +210,15 @@ RawRecord recordOf(uint64_t index, uint8_t angle, uint16_t range, uint8_t status
 
 void BinaryParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out) {
   buf_.insert(buf_.end(), bytes.begin(), bytes.end());
+  scan(out, false);
+}
+
+void BinaryParser::finish(std::vector<RawRecord>& out) {
+  scan(out, true);
+  buf_.clear();
+}
+
+void BinaryParser::scan(std::vector<RawRecord>& out, bool at_end) {
   size_t pos = 0;
   // both frame kinds are at least kFrameSize (10) bytes long
   while (buf_.size() - pos >= kFrameSize) {
@@ -225,7 +234,12 @@ void BinaryParser::feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& 
         ++skipped_;
         continue;
       }
-      if (buf_.size() - pos < kBlockFrameSize) break;  // wait for the rest of it
+      if (buf_.size() - pos < kBlockFrameSize) {
+        if (!at_end) break;  // wait for the rest of it
+        ++pos;               // the stream ended: it was a false start (single frames may follow it)
+        ++skipped_;
+        continue;
+      }
       const uint16_t crc = static_cast<uint16_t>(f[kBlockFrameSize - 2] | (f[kBlockFrameSize - 1] << 8));
       if (crc16Ccitt(std::span<const uint8_t>(f + 2, kBlockFrameSize - 4)) != crc) {
         ++bad_crc_;
@@ -390,13 +404,9 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
     if (held_ && (r.kind == RawRecord::Kind::kRejected || r.angle_known)) {
       // The held sample's right neighbour is not a range (a no-return with its
       // angle, or a rejected slot): no spike test is possible. Accept it now
-      // rather than hold everything behind it until the next valid range.
-      for (auto it = q_.rbegin(); it != q_.rend(); ++it)
-        if (it->kind == RawRecord::Kind::kSample) {
-          prev_range_ = it->range_count;
-          have_prev_ = true;
-          break;
-        }
+      // rather than hold everything behind it until the next valid range; being
+      // untested, it is no reference for the next one's test.
+      have_prev_ = false;
       held_ = false;
     }
     q_.push_back(r);

@@ -345,6 +345,8 @@ Image renderChart(const std::string& title, const std::string& x_label, const st
                   const std::vector<ChartSeries>& series, int width, int panel_height) {
   if (series.empty()) throw std::invalid_argument("chart: no series");
   if (x.size() < 2) throw std::invalid_argument("chart: fewer than 2 points");
+  for (double v : x)
+    if (!std::isfinite(v)) throw std::invalid_argument("chart: an x value is not finite");
   const int left = 90, right = 30, top = 40, gap = 40, bottom = 50;
   const int height = top + static_cast<int>(series.size()) * (panel_height + gap) + bottom - gap;
   Image img(width, height);

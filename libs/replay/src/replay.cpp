@@ -87,7 +87,9 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
         row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
         trace(row);
         row.max_batch_ms = 0;
-        next_row_ns = (last_ns / 1'000'000'000 + 1) * 1'000'000'000;
+        constexpr int64_t kSec = 1'000'000'000;
+        const int64_t whole = last_ns >= 0 ? last_ns / kSec : -((-last_ns + kSec - 1) / kSec);  // floor
+        next_row_ns = (whole + 1) * kSec;
       }
     }
     sum.no_pose += c.no_pose;
@@ -142,7 +144,10 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
     }
   }
   raw.clear();
-  if (!opt.binary) ascii.finish(raw);
+  if (opt.binary)
+    binary.finish(raw);
+  else
+    ascii.finish(raw);
   filtered.clear();
   for (const auto& r : raw) filter.push(r, filtered);
   filter.finish(filtered);
@@ -150,8 +155,21 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
   flushBatch();
   // the window still in the local map goes to the global map
   mapper.finish();
+  if (trace) {  // the last, partial second and the state after the final flush
+    row.mission_s = std::max(row.mission_s, (t0 + static_cast<int64_t>(sum.lines) * period) * 1e-9);
+    row.tree_bytes = mapper.tree().memoryBytes();
+    row.leaves = mapper.tree().leafCount();
+    row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+    trace(row);
+  }
   tree = std::move(mapper.global().tree());
   if (progress) progress(1.0);
+  sum.frames = binary.frames();
+  sum.blocks = binary.blocks();
+  sum.lost_slots = binary.lostFrames();
+  sum.out_of_order_frames = binary.outOfOrder();
+  sum.sequence_restarts = binary.resyncs();
+  sum.bad_crc = binary.badCrc();
   sum.leaves = tree.leafCount();
   sum.nodes = tree.nodeCount();
   sum.memory_bytes = tree.memoryBytes();

@@ -196,11 +196,13 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
   });
   const std::string host_name = specs.size() == 1 ? specs[0].name : std::string("container");
   Logger host_log(host_name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
-  std::vector<Slot> slots;
   try {
     dds::Participant participant(ho.domain < 0 ? 0 : static_cast<dds_domainid_t>(ho.domain));
     dds::Executor exec(participant);
     exec_ptr = &exec;
+    // declared after the executor: on any exit, also a throw, the components (and threads of
+    // theirs that post to the executor) are destroyed before it
+    std::vector<Slot> slots;
     // construct, in the given order
     for (const auto& spec : specs) {
       Slot sl;

@@ -102,6 +102,8 @@ std::array<uint8_t, kBlockFrameSize> encodeBlock(uint16_t seq, std::span<const B
 class BinaryParser {
  public:
   void feed(std::span<const uint8_t> bytes, std::vector<RawRecord>& out);
+  // Ends the stream: what waited for a block's rest is read as single frames.
+  void finish(std::vector<RawRecord>& out);
   [[nodiscard]] uint64_t badCrc() const { return bad_crc_; }
   [[nodiscard]] uint64_t lostFrames() const { return lost_; }  // lost sample slots
   [[nodiscard]] uint64_t skippedBytes() const { return skipped_; }
@@ -113,6 +115,7 @@ class BinaryParser {
  private:
   // index of a frame's first slot, or false for a backwards / repeated one
   bool place(uint16_t seq, unsigned samples, uint64_t& index);
+  void scan(std::vector<RawRecord>& out, bool at_end);
   std::vector<uint8_t> buf_;
   bool have_seq_ = false;
   uint64_t next_index_ = 0;  // the slot expected next ...

@@ -40,6 +40,8 @@ struct Summary {
   size_t leaves = 0, nodes = 0, memory_bytes = 0;
   double seconds = 0, mission_s = 0;
   double max_batch_ms = 0;  // the longest batch: local map, global update and conglomeration together
+  // binary captures: what the frame parser saw (docs/protocols.md)
+  uint64_t frames = 0, blocks = 0, lost_slots = 0, out_of_order_frames = 0, sequence_restarts = 0, bad_crc = 0;
 };
 
 // One row per second of mission time, for the scale figures (memory and CPU
