@@ -183,6 +183,11 @@ void LocalMapper::configure(dds::Executor& exec) {
       setNavLost(true,
                  "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
     processPending();
+    // integration paused (no batches: the flight ended, nav lost, a stalled driver) with changes not yet
+    // handed on: they go now, not when integration resumes or at shutdown
+    if (oldest_unsnapped_ns_ > 0 &&
+        std::chrono::steady_clock::now() - last_integrated_ > std::chrono::milliseconds(100))
+      pipeline_.finish(window_sink_);
   });
 }
 
@@ -330,6 +335,7 @@ bool LocalMapper::integrate(const Pending& p) {
   if (integrated == 0) return false;
   health_.out(integrated);
   const int64_t done_ns = runtime::missionNowNs();
+  last_integrated_ = std::chrono::steady_clock::now();
   latency_us_.add(std::max(0.0, (done_ns - p.last_stamp_ns) * 1e-3));
   // per sample: each one's own stamp -> in the window (the first of a batch waited for the batch to fill)
   for (const auto& x : timed_) {

@@ -79,6 +79,7 @@ class LocalMapper : public runtime::Component {
   double sample_latency_max_us_ = 0;
   uint64_t latency_reports_ = 0;
   int64_t oldest_unsnapped_ns_ = -1;  // oldest sample stamp integrated since the last window snapshot
+  std::chrono::steady_clock::time_point last_integrated_{};
   void deactivate() override;
   void writeFrame();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
