@@ -109,7 +109,7 @@ TEST_CASE("every topic's QoS profile (dds::profiles) reads back from a real writ
   };
   const dds_duration_t inf = DDS_INFINITY;
   const std::vector<Expect> table{
-      {dds::topics::kScanBatch, dds::profiles::scan(), DDS_DURABILITY_VOLATILE, DDS_HISTORY_KEEP_LAST, 64,
+      {dds::topics::kScanBatch, dds::profiles::scan(), DDS_DURABILITY_VOLATILE, DDS_HISTORY_KEEP_LAST, 1024,
        DDS_MSECS(100), DDS_MSECS(500), DDS_MSECS(1000)},
       {dds::topics::kNavState, dds::profiles::nav(), DDS_DURABILITY_TRANSIENT_LOCAL, DDS_HISTORY_KEEP_LAST, 1,
        DDS_MSECS(100), inf, DDS_MSECS(300)},

@@ -288,6 +288,38 @@ TEST_CASE("scanner_driver with the simulated laser on 8-sample block frames: eve
   d.stop();
 }
 
+TEST_CASE("a reader that stalls 1.5 s behind one-sample ScanBatches loses none of them (2 s of history)",
+          "[integration][driver]") {
+  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "9",
+           "--set", "batch_rate_hz=500", "--set", "sim.flight_plan=tests/data/flight1.yaml"});
+  dds::Participant p(testing::testDomain());
+  const auto q = dds::profiles::scan();
+  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
+  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  REQUIRE(r.waitForWriters(1, 10s));
+  std::vector<uint64_t> seqs;
+  auto take = [&] {
+    r.take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+      if (b.vehicle_id == 9) seqs.push_back(b.seq);
+    });
+  };
+  REQUIRE(dds::waitFor(
+      [&] {
+        take();
+        return seqs.size() >= 10;
+      },
+      10s));
+  std::this_thread::sleep_for(1500ms);  // the reader stalls: ~750 batches arrive meanwhile
+  take();
+  std::this_thread::sleep_for(100ms);
+  take();
+  REQUIRE(seqs.size() > 500);
+  size_t gaps = 0;
+  for (size_t i = 1; i < seqs.size(); ++i) gaps += seqs[i] != seqs[i - 1] + 1;
+  CHECK(gaps == 0);
+  d.stop();
+}
+
 TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it disappears", "[integration][driver]") {
   const std::string link = "/tmp/helimap_it_tty_" + std::to_string(::getpid());
   auto pty = std::make_unique<Pty>(link);

@@ -72,9 +72,9 @@ inline constexpr const char* kMapChanges = "helimap/map/changes";
 // The QoS of each topic, defined once so that its writers and readers agree
 // (docs/architecture.md has the table and the reasons).
 namespace profiles {
-// ScanBatch: reliable keep-last 64, deadline 500 ms, liveliness 1 s.
+// ScanBatch: reliable keep-last 1024 (2 s of slack at one sample per batch), deadline 500 ms, liveliness 1 s.
 inline Qos scan() {
-  return Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000));
+  return Qos::sensorStream(std::chrono::milliseconds(500), std::chrono::milliseconds(1000), 1024);
 }
 // NavState: transient-local depth 1, liveliness 300 ms (writers add a 200 ms deadline).
 inline Qos nav(int depth = 1) {
