@@ -84,14 +84,29 @@ TEST_CASE("the launcher restarts a killed process with backoff and gives up afte
   CHECK_THAT(bm.output(), Catch::Contains("per_vehicle[0].colour"));
 }
 
+namespace {
+// The scanner driver under test (config/scanner_driver.yaml, then each KEY=VALUE) and a reader of its batches.
+Child scannerDriver(const std::string& vehicle, const std::vector<std::string>& sets) {
+  std::vector<std::string> args{testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml",
+                                "--vehicle-id", vehicle};
+  for (const auto& kv : sets) {
+    args.push_back("--set");
+    args.push_back(kv);
+  }
+  return Child(args);
+}
+struct ScanTap {
+  dds::Participant p{testing::testDomain()};
+  dds::Topic<helimap_msg_ScanBatch> t{p, dds::topics::kScanBatch, dds::profiles::scan()};
+  dds::Reader<helimap_msg_ScanBatch> r{p, t, dds::profiles::scan()};
+};
+}  // namespace
+
 TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publishes ScanBatch",
           "[integration][driver]") {
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "4",
-           "--set", "sim.flight_plan=tests/data/hover.yaml"});
-  dds::Participant p(testing::testDomain());
-  const auto q = dds::profiles::scan();
-  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
-  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  Child d = scannerDriver("4", {"sim.flight_plan=tests/data/hover.yaml"});
+  ScanTap tap;
+  auto& r = tap.r;
   REQUIRE(r.waitForWriters(1, 10s));
   size_t batches = 0, samples = 0, hits = 0;
   int64_t first = 0, last = 0;
@@ -223,12 +238,9 @@ TEST_CASE("scanner_driver publishes a batch when its last slot is read, not when
   // and the batch leaves at once (it used to wait for a record of the next batch to be released)
   const std::string link = "/tmp/helimap_it_tty_b_" + std::to_string(::getpid());
   auto pty = std::make_unique<Pty>(link);
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "7",
-           "--set", "source=serial", "--set", "device=" + link, "--set", "batch_rate_hz=20"});
-  dds::Participant p(testing::testDomain());
-  const auto q = dds::profiles::scan();
-  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
-  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  Child d = scannerDriver("7", {"source=serial", "device=" + link, "batch_rate_hz=20"});
+  ScanTap tap;
+  auto& r = tap.r;
   REQUIRE(r.waitForWriters(1, 10s));
   REQUIRE(d.waitFor("reading " + link, 10s));
   size_t batches = 0, samples = 0;
@@ -259,12 +271,9 @@ TEST_CASE("scanner_driver publishes a batch when its last slot is read, not when
 
 TEST_CASE("scanner_driver with the simulated laser on 8-sample block frames: every sample arrives, in its slot",
           "[integration][driver]") {
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "8",
-           "--set", "protocol=block", "--set", "sim.flight_plan=tests/data/flight1.yaml"});
-  dds::Participant p(testing::testDomain());
-  const auto q = dds::profiles::scan();
-  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
-  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  Child d = scannerDriver("8", {"protocol=block", "sim.flight_plan=tests/data/flight1.yaml"});
+  ScanTap tap;
+  auto& r = tap.r;
   REQUIRE(r.waitForWriters(1, 10s));
   std::set<int64_t> stamps;
   uint64_t rejected = 0;
@@ -290,12 +299,9 @@ TEST_CASE("scanner_driver with the simulated laser on 8-sample block frames: eve
 
 TEST_CASE("a reader that stalls 1.5 s behind one-sample ScanBatches loses none of them (2 s of history)",
           "[integration][driver]") {
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "9",
-           "--set", "batch_rate_hz=500", "--set", "sim.flight_plan=tests/data/flight1.yaml"});
-  dds::Participant p(testing::testDomain());
-  const auto q = dds::profiles::scan();
-  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
-  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  Child d = scannerDriver("9", {"batch_rate_hz=500", "sim.flight_plan=tests/data/flight1.yaml"});
+  ScanTap tap;
+  auto& r = tap.r;
   REQUIRE(r.waitForWriters(1, 10s));
   std::vector<uint64_t> seqs;
   auto take = [&] {
@@ -323,12 +329,9 @@ TEST_CASE("a reader that stalls 1.5 s behind one-sample ScanBatches loses none o
 TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it disappears", "[integration][driver]") {
   const std::string link = "/tmp/helimap_it_tty_" + std::to_string(::getpid());
   auto pty = std::make_unique<Pty>(link);
-  Child d({testing::binDir() + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "6",
-           "--set", "source=serial", "--set", "device=" + link, "--set", "reopen_interval_s=0.1"});
-  dds::Participant p(testing::testDomain());
-  const auto q = dds::profiles::scan();
-  dds::Topic<helimap_msg_ScanBatch> t(p, dds::topics::kScanBatch, q);
-  dds::Reader<helimap_msg_ScanBatch> r(p, t, q);
+  Child d = scannerDriver("6", {"source=serial", "device=" + link, "reopen_interval_s=0.1"});
+  ScanTap tap;
+  auto& r = tap.r;
   REQUIRE(r.waitForWriters(1, 10s));
   REQUIRE(d.waitFor("reading " + link, 10s));
   size_t samples = 0;
@@ -360,8 +363,8 @@ TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it 
   pump(300ms);
   CHECK(samples - first >= 400);
   // corrupt bytes on the line are rejected and counted in the driver's diagnostics
-  dds::Topic<helimap_msg_Diagnostics> dt(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
-  dds::Reader<helimap_msg_Diagnostics> dr(p, dt, dds::Qos::diagnostics());
+  dds::Topic<helimap_msg_Diagnostics> dt(tap.p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+  dds::Reader<helimap_msg_Diagnostics> dr(tap.p, dt, dds::Qos::diagnostics());
   pty->write("3A 1F2\nZZ QQQ\n" + asciiSweep(2000, 50));
   uint64_t bad = 0;
   CHECK(dds::waitFor(

@@ -31,6 +31,20 @@ bool sameRecords(const std::vector<RawRecord>& a, const std::vector<RawRecord>& 
       return false;
   return true;
 }
+// Feeds s in random chunks of 1..max_chunk bytes.
+std::vector<RawRecord> parseBinary(const std::vector<uint8_t>& s, std::mt19937& rng, BinaryParser* keep = nullptr,
+                                   unsigned max_chunk = 41) {
+  BinaryParser local;
+  BinaryParser& p = keep ? *keep : local;
+  std::vector<RawRecord> out;
+  size_t i = 0;
+  while (i < s.size()) {
+    const size_t n = std::min<size_t>(1 + rng() % max_chunk, s.size() - i);
+    p.feed(std::span<const uint8_t>(s.data() + i, n), out);
+    i += n;
+  }
+  return out;
+}
 // A simulated sweep (the simulator's counts) as lines.
 std::vector<SimSample> sweep(int n, double dropout = 0.05) {
   World w;
@@ -125,15 +139,8 @@ TEST_CASE("binary frames: CRC-16/CCITT, resync after a false start, a corruption
     s[frame * kFrameSize + rng() % kFrameSize] ^= static_cast<uint8_t>(1u << (rng() % 8));
     damaged.push_back(frame);
   }
-  // inject false syncs between frames too
   BinaryParser p;
-  std::vector<RawRecord> out;
-  size_t i = 0;
-  while (i < s.size()) {
-    const size_t n = std::min<size_t>(1 + rng() % 37, s.size() - i);
-    p.feed(std::span<const uint8_t>(s.data() + i, n), out);
-    i += n;
-  }
+  const auto out = parseBinary(s, rng, &p, 37);
   std::sort(damaged.begin(), damaged.end());
   damaged.erase(std::unique(damaged.begin(), damaged.end()), damaged.end());
   CHECK(out.size() == sim.size() - damaged.size());  // each corruption cost exactly its frame
@@ -148,18 +155,6 @@ TEST_CASE("binary frames: CRC-16/CCITT, resync after a false start, a corruption
 }
 
 namespace {
-std::vector<RawRecord> parseBinary(const std::vector<uint8_t>& s, std::mt19937& rng, BinaryParser* keep = nullptr) {
-  BinaryParser local;
-  BinaryParser& p = keep ? *keep : local;
-  std::vector<RawRecord> out;
-  size_t i = 0;
-  while (i < s.size()) {
-    const size_t n = std::min<size_t>(1 + rng() % 41, s.size() - i);
-    p.feed(std::span<const uint8_t>(s.data() + i, n), out);
-    i += n;
-  }
-  return out;
-}
 std::vector<uint8_t> blocks(const std::vector<SimSample>& sim, uint16_t seq0 = 0) {
   std::vector<uint8_t> s;
   for (size_t i = 0; i < sim.size(); i += kBlockSamples) {
