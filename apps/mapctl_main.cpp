@@ -415,12 +415,12 @@ int cmdChart(const Args& a) {
   if (!a.opt.count("--x") || !a.opt.count("--y")) usageError("chart needs --x and --y");
   std::ifstream in(a.pos[0]);
   if (!in) throw std::runtime_error(a.pos[0] + ": cannot open");
-  auto split = [](std::string line) {
+  auto split = [](std::string line, char sep = ',') {
     if (!line.empty() && line.back() == '\r') line.pop_back();  // a CRLF file
     std::vector<std::string> out;
     std::stringstream ss(line);
     std::string f;
-    while (std::getline(ss, f, ',')) out.push_back(f);
+    while (std::getline(ss, f, sep)) out.push_back(f);
     return out;
   };
   std::string line;
@@ -448,9 +448,7 @@ int cmdChart(const Args& a) {
     if (scale[k] != 1.0) std::snprintf(sc, sizeof sc, " (x %g)", scale[k]);
     series[k].label = ynames[k] + sc;
     if (a.opt.count("--labels")) {  // separated by ';' (a label may hold a comma)
-      std::vector<std::string> labels;
-      std::stringstream ls(a.opt.at("--labels"));
-      for (std::string l; std::getline(ls, l, ';');) labels.push_back(l);
+      const auto labels = split(a.opt.at("--labels"), ';');
       if (k < labels.size()) series[k].label = labels[k];
     }
     series[k].color = kColours[k % 4];

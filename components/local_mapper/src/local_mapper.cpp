@@ -49,15 +49,17 @@ void LocalMapper::deactivate() {
                 "latency from each sample's stamp to the local map: p50 %.2f ms, p99 %.2f ms, max %.1f ms (%llu "
                 "samples); from a batch's last sample: p50 %.2f ms, p99 %.2f ms (%llu batches), of which to arrival "
                 "here: p50 %.2f ms, p99 %.2f ms",
-                sample_latency_us_.at(0.5) / 1000, sample_latency_us_.at(0.99) / 1000, sample_latency_max_us_ / 1000,
+                sample_latency_us_.at(0.5) / 1000, sample_latency_us_.at(0.99) / 1000, sample_latency_us_.max() / 1000,
                 static_cast<unsigned long long>(sample_latency_us_.count()), latency_us_.at(0.5) / 1000,
                 latency_us_.at(0.99) / 1000, static_cast<unsigned long long>(latency_us_.count()),
                 arrival_us_.at(0.5) / 1000, arrival_us_.at(0.99) / 1000);
   ctx_.log.info(b);
-  // the figures as they end, for the launcher's summary (Diagnostics is published after deactivate)
-  health_.set("latency_p50_us", static_cast<uint64_t>(sample_latency_us_.at(0.5)));
-  health_.set("latency_p99_us", static_cast<uint64_t>(sample_latency_us_.at(0.99)));
-  health_.set("latency_max_us", static_cast<uint64_t>(sample_latency_max_us_));
+  reportLatency();  // the figures as they end, for the launcher's summary (Diagnostics follows deactivate)
+}
+
+void LocalMapper::reportLatency() {
+  runtime::reportPercentiles(health_, "latency", sample_latency_us_);
+  runtime::reportPercentiles(health_, "batch_latency", latency_us_);
 }
 
 void LocalMapper::writeFrame() {
@@ -172,6 +174,8 @@ void LocalMapper::configure(dds::Executor& exec) {
   queries_ = std::make_unique<live::QueryServer>(
       p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
       [this] { return snap_seq_; });
+  // percentiles sort their window: once a second (the Diagnostics period), not per batch
+  exec.every(std::chrono::seconds(1), [this] { reportLatency(); });
   if (!opt_.frames_dir.empty())
     exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
   // the nav deadline and batches waiting for a pose (a pose's arrival releases them at once; this
@@ -341,14 +345,6 @@ bool LocalMapper::integrate(const Pending& p) {
   for (const auto& x : timed_) {
     const double us = std::max(0.0, (done_ns - x.stamp_ns) * 1e-3);  // a stamp ahead of the clock counts as 0
     sample_latency_us_.add(us);
-    sample_latency_max_us_ = std::max(sample_latency_max_us_, us);
-  }
-  if (++latency_reports_ % 20 == 0) {
-    health_.set("batch_latency_p50_us", static_cast<uint64_t>(latency_us_.at(0.5)));
-    health_.set("batch_latency_p99_us", static_cast<uint64_t>(latency_us_.at(0.99)));
-    health_.set("latency_p50_us", static_cast<uint64_t>(sample_latency_us_.at(0.5)));
-    health_.set("latency_p99_us", static_cast<uint64_t>(sample_latency_us_.at(0.99)));
-    health_.set("latency_max_us", static_cast<uint64_t>(sample_latency_max_us_));
   }
   if (opt_.readback != Options::Readback::kOff && !window_seeded_ && pipeline_.map().placed()) refreshWindowPrior();
   health_.set("queries", queries_->counters().requests);

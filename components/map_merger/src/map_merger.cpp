@@ -46,11 +46,13 @@ struct MapMerger::Impl {
   uint64_t lock_waits = 0, rejected = 0;
   runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
   // per vehicle: the oldest laser sample behind an applied delta -> in the shared map
-  struct Age {
-    runtime::Percentiles us{4000};
-    double max_us = 0;
-  };
-  std::map<uint32_t, Age> stamp_to_shared;
+  std::map<uint32_t, runtime::Percentiles> stamp_to_shared;
+  // the percentiles sort their windows: reported once per publish_period_s, not per delta
+  void reportAges() {
+    runtime::reportPercentiles(health, "delta_age", delta_age_us);
+    for (const auto& [v, a] : stamp_to_shared)
+      runtime::reportPercentiles(health, "stamp_to_shared", a, "_v" + std::to_string(v));
+  }
   bool publish_pending = false;
   std::chrono::steady_clock::time_point last_publish{};
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
@@ -206,15 +208,7 @@ struct MapMerger::Impl {
           if (d.stamp_ns > 0) {
             const double age_us = std::max(0.0, (runtime::missionNowNs() - d.stamp_ns) * 1e-3);
             delta_age_us.add(age_us);
-            health.set("delta_age_p50_us", static_cast<uint64_t>(delta_age_us.at(0.5)));
-            health.set("delta_age_p99_us", static_cast<uint64_t>(delta_age_us.at(0.99)));
-            auto& a = stamp_to_shared[d.vehicle_id];
-            a.us.add(age_us);
-            a.max_us = std::max(a.max_us, age_us);
-            const std::string v = "_v" + std::to_string(d.vehicle_id);
-            health.set("stamp_to_shared_p50_us" + v, static_cast<uint64_t>(a.us.at(0.5)));
-            health.set("stamp_to_shared_p99_us" + v, static_cast<uint64_t>(a.us.at(0.99)));
-            health.set("stamp_to_shared_max_us" + v, static_cast<uint64_t>(a.max_us));
+            stamp_to_shared.try_emplace(d.vehicle_id, 4000).first->second.add(age_us);
           }
           publish_pending = true;
           health.out();
@@ -325,6 +319,7 @@ struct MapMerger::Impl {
 
   void publish() {
     publishDelta();
+    reportAges();
     const core::KdTree& t = shared.shared();
     std::vector<helimap_msg_VehicleContribution> vc;
     for (const auto& [v, c] : shared.contributions()) vc.push_back({v, c.deltas, c.leaves, c.version});
@@ -424,13 +419,13 @@ void MapMerger::deactivate() {
     ctx_.log.error(std::string("final save failed: ") + e.what());
   }
   i.logLine("stop", 0, i.arbiter.nextToken(), 0);
+  i.reportAges();  // for the Diagnostics that follow deactivate
   char b[200];
   for (const auto& [v, a] : i.stamp_to_shared) {
     std::snprintf(b, sizeof b,
                   "vehicle %u: oldest laser sample of an applied delta -> shared map: p50 %.0f ms, p99 %.0f ms, max "
                   "%.0f ms (%llu deltas)",
-                  v, a.us.at(0.5) / 1000, a.us.at(0.99) / 1000, a.max_us / 1000,
-                  static_cast<unsigned long long>(a.us.count()));
+                  v, a.at(0.5) / 1000, a.at(0.99) / 1000, a.max() / 1000, static_cast<unsigned long long>(a.count()));
     ctx_.log.info(b);
   }
 }

@@ -258,10 +258,7 @@ struct ScannerDriver::Impl {
           watch_pending = true;
         }
         exec->post([this] {
-          const auto t0 = std::chrono::steady_clock::now();
-          pollDevice();
-          health.processingTime(
-              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+          pollTimed();
           {
             std::lock_guard<std::mutex> g(watch_mu);
             watch_pending = false;
@@ -270,6 +267,15 @@ struct ScannerDriver::Impl {
         });
       }
     });
+  }
+  // a read of the source (the watcher's and the clock's), timed for the diagnostics
+  void pollTimed() {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (opt.source == Options::Source::kCapture)
+      pollCapture();
+    else
+      pollDevice();
+    health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   void stopWatcher() {
     {
@@ -318,10 +324,6 @@ struct ScannerDriver::Impl {
       // the sensor's counter restarted: the slots after it say nothing about the time since; the
       // live clock model starts again from the receive times
       if (binary.resyncs() != restarts) have_offset = false;
-      health.set("binary_lost_slots", binary.lostFrames());
-      health.set("binary_out_of_order_frames", binary.outOfOrder());
-      health.set("binary_bad_crc", binary.badCrc());
-      health.set("binary_sequence_restarts", binary.resyncs());
     }
     pushRaw(recv_ns);
   }
@@ -474,8 +476,7 @@ struct ScannerDriver::Impl {
       const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
       uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowNs()) / period_ns);
       std::string out;
-      std::vector<core::BlockSample> block;
-      uint16_t block_seq = 0;
+      core::BlockWriter block;  // protocol block: the PIC sends eight samples per frame
       int64_t t_end = 0;
       while (!sim_stop) {
         const auto tp = currentTruth();  // a route may have replaced it
@@ -499,14 +500,7 @@ struct ScannerDriver::Impl {
           if (opt.protocol == Options::Protocol::kAscii) {
             out += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
           } else if (opt.protocol == Options::Protocol::kBlock) {
-            // the PIC collects eight samples and sends them as one frame
-            if (block.empty()) block_seq = static_cast<uint16_t>(i);
-            block.push_back({s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk});
-            if (block.size() == core::kBlockSamples) {
-              const auto f = core::encodeBlock(block_seq, block);
-              out.append(reinterpret_cast<const char*>(f.data()), f.size());
-              block.clear();
-            }
+            block.push(i, {s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk}, out);
           } else {
             const auto f = core::encodeFrame(static_cast<uint16_t>(i), s.angle_count, s.range_count,
                                              s.no_return ? core::kFrameNoReturn : core::kFrameOk);
@@ -523,9 +517,12 @@ struct ScannerDriver::Impl {
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
         if (static_cast<int64_t>(i) * period_ns > t_end) {
-          if (!block.empty() && !sim_stop) {  // the PIC sends the last, partial block padded
-            const auto f = core::encodeBlock(block_seq, block);
-            [[maybe_unused]] const ssize_t n = ::write(sim_master, f.data(), f.size());
+          if (!sim_stop) {  // the PIC sends the last, partial block padded
+            out.clear();
+            block.flush(out);
+            if (!out.empty()) {
+              [[maybe_unused]] const ssize_t n = ::write(sim_master, out.data(), out.size());
+            }
           }
           break;
         }
@@ -580,12 +577,13 @@ void ScannerDriver::configure(dds::Executor& exec) {
   // the clock only (re)opens it
   exec.every(std::chrono::milliseconds(im.opt.source == Options::Source::kCapture ? 5 : 50), [this] {
     auto& i = *impl_;
-    const auto t0 = std::chrono::steady_clock::now();
-    if (i.opt.source == Options::Source::kCapture)
-      i.pollCapture();
-    else
-      i.pollDevice();
-    health_.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    i.pollTimed();
+    if (i.opt.protocol != Options::Protocol::kAscii) {  // the frame parser's counters, on this clock
+      health_.set("binary_lost_slots", i.binary.lostFrames());
+      health_.set("binary_out_of_order_frames", i.binary.outOfOrder());
+      health_.set("binary_bad_crc", i.binary.badCrc());
+      health_.set("binary_sequence_restarts", i.binary.resyncs());
+    }
   });
 }
 

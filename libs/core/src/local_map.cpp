@@ -301,26 +301,31 @@ inline void LocalMap::applyHit(size_t s) {
   markChanged(s);
 }
 
+// The clamped rule's mark of a cell in this batch (free, or hit: the end point
+// wins over free passes), branch-free: the index is always written, kept only
+// when the cell is new to the batch (touched has room for that extra write).
+// On plain pointers and a local count, so the traversal keeps them in registers.
+inline void LocalMap::markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit) {
+  const uint8_t f = flags[s];
+  touched[tn] = s;
+  tn += (f & (kBatchFree | kBatchHit)) == 0;
+  flags[s] = f | bit;
+}
+
 inline void LocalMap::visitFree(size_t s) {
   ++stats_.cell_visits;
-  if (opt_.rule == UpdateRule::kThesis) {
+  if (opt_.rule == UpdateRule::kThesis)
     applyMiss(s);
-    return;
-  }
-  uint8_t& f = observed_[s];
-  if (!(f & (kBatchFree | kBatchHit))) touched_[touched_n_++] = static_cast<uint32_t>(s);
-  f |= kBatchFree;
+  else
+    markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchFree);
 }
 
 inline void LocalMap::visitHit(size_t s) {
   ++stats_.cell_visits;
-  if (opt_.rule == UpdateRule::kThesis) {
+  if (opt_.rule == UpdateRule::kThesis)
     applyHit(s);
-    return;
-  }
-  uint8_t& f = observed_[s];
-  if (!(f & (kBatchFree | kBatchHit))) touched_[touched_n_++] = static_cast<uint32_t>(s);
-  f |= kBatchHit;  // the end point wins over free passes in the same batch
+  else
+    markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchHit);
 }
 
 void LocalMap::beginBatch() {
@@ -332,16 +337,12 @@ void LocalMap::beginBatch() {
 
 void LocalMap::endBatch() {
   if (opt_.rule != UpdateRule::kClamped || !in_batch_) return;
-  const ClampedParams& c = opt_.clamped;
-  int32_t* cells = cells_.data();
-  uint8_t* flags = observed_.data();
   for (size_t i = 0; i < touched_n_; ++i) {
     const uint32_t s = touched_[i];
-    const uint8_t f = flags[s];
-    const int32_t v = cells[s] + ((f & kBatchHit) ? c.hit : c.miss);
-    cells[s] = std::max(c.min, std::min(c.max, v));
-    if (!(f & kListed)) changed_list_.push_back(s);
-    flags[s] = kObserved | kChanged | kListed;
+    if (observed_[s] & kBatchHit)
+      applyHit(s);  // (markChanged clears the batch bits)
+    else
+      applyMiss(s);
   }
   touched_n_ = 0;
   in_batch_ = false;
@@ -460,36 +461,21 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
   size_t visits;
   if (opt_.rule == UpdateRule::kThesis) {
-    const int32_t mp = opt_.miss_points, hp = opt_.hit_points;
     visits = exactWalk(
-        a, b, opt_.dims, off,
-        [&](uint32_t s) {
-          cells_[s] = saturatingAdd(cells_[s], mp);
-          markChanged(s);
-        },
+        a, b, opt_.dims, off, [&](uint32_t s) { applyMiss(s); },
         [&](uint32_t s, bool inside) {
-          cells_[s] = saturatingAdd(cells_[s], hit && inside ? hp : mp);
-          markChanged(s);
+          if (hit && inside)
+            applyHit(s);
+          else
+            applyMiss(s);
         });
   } else {
     uint8_t* flags = observed_.data();
     uint32_t* touched = touched_.data();
     size_t tn = touched_n_;
     visits = exactWalk(
-        a, b, opt_.dims, off,
-        [&](uint32_t s) {
-          // branch-free: the index is always written, kept only when the cell is new to the batch
-          const uint8_t f = flags[s];
-          touched[tn] = s;
-          tn += (f & (kBatchFree | kBatchHit)) == 0;
-          flags[s] = f | kBatchFree;
-        },
-        [&](uint32_t s, bool inside) {
-          const uint8_t f = flags[s];
-          touched[tn] = s;
-          tn += (f & (kBatchFree | kBatchHit)) == 0;
-          flags[s] = f | ((hit && inside) ? kBatchHit : kBatchFree);
-        });
+        a, b, opt_.dims, off, [&](uint32_t s) { markBatch(flags, touched, tn, s, kBatchFree); },
+        [&](uint32_t s, bool inside) { markBatch(flags, touched, tn, s, (hit && inside) ? kBatchHit : kBatchFree); });
     touched_n_ = tn;
   }
   if (visits == 0) ++stats_.outside_grid;

@@ -158,6 +158,19 @@ std::array<uint8_t, kBlockFrameSize> encodeBlock(uint16_t seq, std::span<const B
   return f;
 }
 
+void BlockWriter::push(uint64_t slot, const BlockSample& s, std::string& out) {
+  if (pending_.empty()) seq_ = static_cast<uint16_t>(slot);
+  pending_.push_back(s);
+  if (pending_.size() == kBlockSamples) flush(out);
+}
+
+void BlockWriter::flush(std::string& out) {
+  if (pending_.empty()) return;
+  const auto f = encodeBlock(seq_, pending_);
+  out.append(reinterpret_cast<const char*>(f.data()), f.size());
+  pending_.clear();
+}
+
 bool BinaryParser::place(uint16_t seq, unsigned samples, uint64_t& index) {
   if (!have_seq_) {
     have_seq_ = true;

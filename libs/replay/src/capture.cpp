@@ -21,7 +21,7 @@ Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& nois
   const double rate = model.cal.sample_rate_hz;
   const auto n = static_cast<uint64_t>(c.truth.back().stamp_ns * 1e-9 * rate);
   c.samples.reserve(n);
-  std::vector<core::BlockSample> block;
+  core::BlockWriter block;
   for (uint64_t i = 0; i < n; ++i) {
     const double t = i / rate;
     const double k = t * nav_rate_hz;
@@ -33,12 +33,7 @@ Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& nois
     const core::SimSample s = sim.sample(i, p ? *p : c.truth[a].pose);
     c.samples.push_back(s);
     if (binary && blocks) {
-      block.push_back({s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk});
-      if (block.size() == core::kBlockSamples || i + 1 == n) {
-        const auto f = core::encodeBlock(static_cast<uint16_t>(i + 1 - block.size()), block);
-        c.laser.append(reinterpret_cast<const char*>(f.data()), f.size());
-        block.clear();
-      }
+      block.push(i, {s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk}, c.laser);
     } else if (binary) {
       const auto f = core::encodeFrame(static_cast<uint16_t>(i), s.angle_count, s.range_count,
                                        s.no_return ? core::kFrameNoReturn : core::kFrameOk);
@@ -47,6 +42,7 @@ Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& nois
       c.laser += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
     }
   }
+  block.flush(c.laser);  // the last, partial block
   return c;
 }
 

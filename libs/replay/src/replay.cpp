@@ -67,6 +67,15 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
   TracePoint row;
   bool have_pos = false;
   int64_t next_row_ns = 0;
+  // a row of the trace at mission time t: the map and the CPU as they are now
+  auto emitRow = [&](double t_s) {
+    row.mission_s = t_s;
+    row.tree_bytes = mapper.tree().memoryBytes();
+    row.leaves = mapper.tree().leafCount();
+    row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+    trace(row);
+    row.max_batch_ms = 0;
+  };
   auto flushBatch = [&] {
     if (batch.empty()) return;
     const int64_t last_ns = batch.back().stamp_ns;
@@ -81,12 +90,7 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
       row.sensor = p;
       have_pos = true;
       if (last_ns >= next_row_ns) {
-        row.mission_s = last_ns * 1e-9;
-        row.tree_bytes = mapper.tree().memoryBytes();
-        row.leaves = mapper.tree().leafCount();
-        row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
-        trace(row);
-        row.max_batch_ms = 0;
+        emitRow(last_ns * 1e-9);
         constexpr int64_t kSec = 1'000'000'000;
         const int64_t whole = last_ns >= 0 ? last_ns / kSec : -((-last_ns + kSec - 1) / kSec);  // floor
         next_row_ns = (whole + 1) * kSec;
@@ -156,11 +160,7 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
   // the window still in the local map goes to the global map
   mapper.finish();
   if (trace) {  // the last, partial second and the state after the final flush
-    row.mission_s = std::max(row.mission_s, (t0 + static_cast<int64_t>(sum.lines) * period) * 1e-9);
-    row.tree_bytes = mapper.tree().memoryBytes();
-    row.leaves = mapper.tree().leafCount();
-    row.cpu_s = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
-    trace(row);
+    emitRow(std::max(row.mission_s, (t0 + static_cast<int64_t>(sum.lines) * period) * 1e-9));
   }
   tree = std::move(mapper.global().tree());
   if (progress) progress(1.0);

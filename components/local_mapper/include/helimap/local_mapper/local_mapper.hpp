@@ -76,12 +76,11 @@ class LocalMapper : public runtime::Component {
   runtime::Percentiles latency_us_;                // last sample's stamp -> integrated
   runtime::Percentiles arrival_us_;                // last sample's stamp -> the batch arrived here
   runtime::Percentiles sample_latency_us_{50000};  // each sample's stamp -> integrated
-  double sample_latency_max_us_ = 0;
-  uint64_t latency_reports_ = 0;
-  int64_t oldest_unsnapped_ns_ = -1;  // oldest sample stamp integrated since the last window snapshot
+  int64_t oldest_unsnapped_ns_ = -1;               // oldest sample stamp integrated since the last window snapshot
   std::chrono::steady_clock::time_point last_integrated_{};
   void deactivate() override;
   void writeFrame();
+  void reportLatency();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
   std::chrono::steady_clock::time_point last_nav_{};
   uint64_t snap_seq_ = 0;

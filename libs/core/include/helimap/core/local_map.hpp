@@ -200,6 +200,7 @@ class LocalMap {
   void traceExact(const Vec3& a, const Vec3& b, bool hit);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
+  static void markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit);
   void visitFree(size_t s);
   void visitHit(size_t s);
   void markChanged(size_t s) {

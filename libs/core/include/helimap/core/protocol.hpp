@@ -95,6 +95,19 @@ struct BlockSample {
 // for none, more than 8, a range count above 4095 or a status above 3.
 std::array<uint8_t, kBlockFrameSize> encodeBlock(uint16_t seq, std::span<const BlockSample> samples);
 
+// What a sensor sending block frames does: collects samples by slot and
+// appends a frame to `out` once eight are in; flush() sends a partial one
+// (padded with empty slots) at the end of the stream.
+class BlockWriter {
+ public:
+  void push(uint64_t slot, const BlockSample& s, std::string& out);
+  void flush(std::string& out);
+
+ private:
+  std::vector<BlockSample> pending_;
+  uint16_t seq_ = 0;  // slot of pending_[0]
+};
+
 // Reads single-sample frames and block frames, mixed. A sequence number that
 // goes backwards or repeats (a duplicated or reordered frame) is rejected as a
 // whole frame without moving the timing; three in a row re-anchor the sequence

@@ -110,6 +110,7 @@ class Percentiles {
     else
       v_[next_++ % cap_] = v;
     ++n_;
+    max_ = n_ == 1 ? v : std::max(max_, v);
   }
   [[nodiscard]] double at(double q) const {
     if (v_.empty()) return 0;
@@ -119,12 +120,25 @@ class Percentiles {
     return s[k];
   }
   [[nodiscard]] uint64_t count() const { return n_; }
+  // the largest of all observations (not only the last `capacity`); 0 before the first
+  [[nodiscard]] double max() const { return max_; }
 
  private:
   size_t cap_, next_ = 0;
   uint64_t n_ = 0;
+  double max_ = 0;
   std::vector<double> v_;
 };
+
+// Sets `<name>_p50_us<suffix>`, `<name>_p99_us<suffix>` and `<name>_max_us<suffix>`
+// from microsecond observations (clamped at 0).
+inline void reportPercentiles(Health& h, const std::string& name, const Percentiles& p,
+                              const std::string& suffix = "") {
+  auto us = [](double v) { return static_cast<uint64_t>(std::max(0.0, v)); };
+  h.set(name + "_p50_us" + suffix, us(p.at(0.5)));
+  h.set(name + "_p99_us" + suffix, us(p.at(0.99)));
+  h.set(name + "_max_us" + suffix, us(p.max()));
+}
 
 struct Context {
   dds::Participant& participant;
