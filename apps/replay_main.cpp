@@ -1,15 +1,20 @@
 // helimap-replay --nav nav.csv --laser laser.txt --calib laser_calib.yaml [--config FILE]
 //                --export-csv map.csv [--save map.hmap] [--binary] [--laser-t0 S] [--include-free]
+// helimap-replay --score world.yaml --flight flight.yaml --calib laser_calib.yaml [--config FILE] ...
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
+#include "helimap/render/image.hpp"
+#include "helimap/replay/accuracy.hpp"
 #include "helimap/replay/replay.hpp"
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
+#include <sstream>
 
 using namespace helimap;
 
@@ -29,7 +34,10 @@ int usage(int code) {
       << "usage: helimap-replay --nav nav.csv --laser laser.txt --calib laser_calib.yaml [--config FILE]\n"
          "                      --export-csv map.csv [--save map.hmap] [--binary] [--laser-t0 S] [--include-free]\n"
          "                      [--trace-csv trace.csv]\n"
-         "                      [--print-config]\n\n"
+         "                      [--print-config]\n"
+         "       helimap-replay --score world.yaml --flight flight.yaml --calib laser_calib.yaml [--config FILE]\n"
+         "                      [--resolution 0.5,0.25] [--spurious P] [--range-sigma M] [--dropout P]\n"
+         "                      [--picture PREFIX]\n\n"
          "Replays a recorded mission offline, as fast as it can: the driver's parsing and\n"
          "plausibility checks, per-sample pose interpolation, the local map and the global map\n"
          "(no DDS). Writes the global map as the export CSV (docs/formats.md) and prints a summary.\n"
@@ -39,13 +47,83 @@ int usage(int code) {
          "  --laser-t0 S    nav time of the capture's first line (default 0)\n"
          "  --trace-csv F   one row per mission second: t_s, north_m, east_m, distance_m, tree_bytes, leaves,\n"
          "                  cpu_s, max_batch_ms (memory and CPU against distance flown; mapctl chart draws it)\n"
+         "--score: an accuracy report. Simulates the flight through the world (the laser with P spurious\n"
+         "returns, default 0.01, range noise M, default 0.05 m, dropouts, default 0.01), replays it through\n"
+         "helimap and OctoMap (insertRay, the same samples), and scores both against the world at each\n"
+         "resolution: precision, recall, F1, ghosts (occupied where there is nothing), misses, recall of the\n"
+         "cells a true beam ended in. --picture writes PREFIX-<res>.png per map: ghosts and misses from above.\n"
          "Exit: 0 done, 1 a file could not be read or is unusable, 2 bad arguments or config.\n";
   return code;
+}
+void printScore(const char* who, const replay::AccuracyScore& s, size_t leaves, double secs) {
+  std::printf(
+      "  %-8s precision %.4f  recall %.4f  F1 %.4f  ghosts %6zu  misses %6zu  hit-cell recall %.4f  (%zu leaves, "
+      "%.2f s)\n",
+      who, s.precision, s.recall, s.f1, s.ghosts, s.misses, s.hit_recall, leaves, secs);
+}
+
+int scoreMode(replay::Options opt, const std::string& cfg, const std::string& world_file,
+              const std::string& flight_file, const std::string& calib, const std::vector<double>& resolutions,
+              double spurious, double sigma, double dropout, const std::string& picture) {
+  core::World world;
+  core::RangefinderModel model;
+  config::FlightFile fl;
+  try {
+    if (!cfg.empty()) config::loadFile(cfg, [&](config::Schema& s) { describe(s, opt); });
+    model.cal = config::loadCalibration(calib);
+    world = config::loadWorld(world_file);
+    fl = config::loadFlightPlan(flight_file);
+  } catch (const std::exception& e) {
+    std::cerr << "helimap-replay: " << e.what() << "\n";
+    return 2;
+  }
+  model.spurious_prob = spurious;
+  model.range_sigma_m = sigma;
+  model.dropout_prob = dropout;
+  model.max_range_m = model.cal.max_range_m;
+  try {
+    const auto cap = replay::simulateCapture(fl.plan, fl.noise, world, model, false);
+    std::printf("score: %s flown through %s: %zu samples (%.1f s), spurious %.3f, range sigma %.3f m, dropouts %.3f\n",
+                flight_file.c_str(), world_file.c_str(), cap.samples.size(),
+                cap.samples.size() / model.cal.sample_rate_hz, spurious, sigma, dropout);
+    for (double res : resolutions) {
+      const auto c = replay::compare(opt, cap, world, model.cal, model.max_range_m, res, !picture.empty());
+      std::printf("resolution %.3g m: %zu cells crossed by true beams, %zu of them hold a true end point\n", res,
+                  c.helimap.crossed, c.helimap.hit_cells);
+      printScore("helimap", c.helimap, c.helimap_leaves, c.helimap_s);
+      printScore("octomap", c.octomap, c.octomap_leaves, c.octomap_s);
+      if (picture.empty()) continue;
+      const core::Box b = world.bounds();
+      render::RenderOptions ro;
+      ro.region = {core::Vec3(b.lo.x() - 15, b.lo.y() - 15, -1e3), core::Vec3(b.hi.x() + 15, b.hi.y() + 15, 1e3)};
+      ro.world = &world;
+      ro.px_per_m = std::clamp(900.0 / std::max(1.0, ro.region.size().y()), 1.0, 12.0);
+      const std::vector<render::BoxClass> classes{
+          {"FOUND", {150, 150, 150}, 0}, {"GHOST", {215, 40, 40}, 2}, {"MISSED", {40, 80, 215}, 1}};
+      for (const auto& [who, marks] :
+           {std::pair{"helimap", &c.helimap_marks}, std::pair{"octomap", &c.octomap_marks}}) {
+        std::vector<render::ClassifiedBox> boxes;
+        boxes.reserve(marks->size());
+        for (const auto& m : *marks) boxes.push_back({m.box, static_cast<uint8_t>(m.mark)});
+        char name[64];
+        std::snprintf(name, sizeof name, "-%s-%g.png", who, res);
+        ro.title = std::string(who) + " at " + std::to_string(res).substr(0, 4) + " m: ghosts and misses";
+        render::renderClasses(boxes, classes, ro).writePng(picture + name);
+        std::printf("  wrote %s%s\n", picture.c_str(), name);
+      }
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "helimap-replay: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string nav, laser, calib, cfg, csv, save, trace_csv;
+  std::string nav, laser, calib, cfg, csv, save, trace_csv, score_world, flight, picture;
+  std::vector<double> resolutions{0.5, 0.25};
+  double spurious = 0.01, range_sigma = 0.05, dropout = 0.01;
   bool include_free = false, print = false;
   replay::Options opt;
   opt.tree.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
@@ -75,7 +153,36 @@ int main(int argc, char** argv) {
       save = val();
     else if (a == "--trace-csv")
       trace_csv = val();
-    else if (a == "--binary")
+    else if (a == "--score")
+      score_world = val();
+    else if (a == "--flight")
+      flight = val();
+    else if (a == "--picture")
+      picture = val();
+    else if (a == "--resolution") {
+      resolutions.clear();
+      std::stringstream in(val());
+      for (std::string t; std::getline(in, t, ',');) {
+        char* end = nullptr;
+        const double r = std::strtod(t.c_str(), &end);
+        if (t.empty() || *end || !(r >= 0.05 && r <= 10)) {
+          std::cerr << "helimap-replay: --resolution expects metres in [0.05, 10], comma separated, got '" << t
+                    << "'\n";
+          return 2;
+        }
+        resolutions.push_back(r);
+      }
+    } else if (a == "--spurious" || a == "--range-sigma" || a == "--dropout") {
+      char* end = nullptr;
+      const std::string v = val();
+      const double x = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end || !(x >= 0 && x <= (a == "--range-sigma" ? 5.0 : 1.0))) {
+        std::cerr << "helimap-replay: " << a << " expects a number in [0, " << (a == "--range-sigma" ? "5" : "1")
+                  << "], got '" << v << "'\n";
+        return 2;
+      }
+      (a == "--spurious" ? spurious : a == "--dropout" ? dropout : range_sigma) = x;
+    } else if (a == "--binary")
       opt.binary = true;
     else if (a == "--include-free")
       include_free = true;
@@ -97,6 +204,13 @@ int main(int argc, char** argv) {
   if (print) {
     std::cout << config::dump([&](config::Schema& s) { describe(s, opt); });
     return 0;
+  }
+  if (!score_world.empty()) {
+    if (flight.empty() || calib.empty()) {
+      std::cerr << "helimap-replay: --score needs --flight and --calib\n";
+      return usage(2);
+    }
+    return scoreMode(opt, cfg, score_world, flight, calib, resolutions, spurious, range_sigma, dropout, picture);
   }
   if (nav.empty() || laser.empty() || calib.empty() || csv.empty()) {
     std::cerr << "helimap-replay: --nav, --laser, --calib and --export-csv are required\n";

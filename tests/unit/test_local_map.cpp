@@ -235,6 +235,39 @@ TEST_CASE("clamped rule: one update per cell per batch, the end point wins, move
   // the thesis rule instead keeps the sum: 21 hits at +3 need 63 misses
 }
 
+TEST_CASE("clamped rule: a pass that goes on or ends just behind beats a lone end point, a near pass does not",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.clamped.pass_through_m = 4.0;
+  o.clamped.end_uncertainty_m = 0.07;
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  const Vec3 s(5.5, 5.5, 1.5), cell8(8.4, 5.5, 1.5);  // cell x=8 spans 2.5..3.5 m along the ray
+  auto run = [&](std::vector<SensorSample> batch) {
+    LocalMap m(o);
+    m.follow(s);
+    m.integrate(batch, lim);
+    return *m.valueAt(cell8);
+  };
+  const auto lone = sampleAlong(s, Vec3::UnitX(), 2.9);
+  // a ray with no return goes on for ever: the lone end point was spurious
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 0, true)}) == o.clamped.miss);
+  // a return 8 m away left the cell 4.5 m before its end (> pass_through_m): it went on
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 8.0)}) == o.clamped.miss);
+  // a return 0.05 m behind the cell (< end_uncertainty_m): the surface is behind it
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 3.55)}) == o.clamped.miss);
+  // a return 0.6 m behind: a near pass (a beam grazing the same surface), the end point stands
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 4.1)}) == o.clamped.hit);
+  // two end points in one batch stand against any pass
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 2.7), sampleAlong(s, Vec3::UnitX(), 8.0)}) == o.clamped.hit);
+  // negative pass_through_m and 0 end_uncertainty_m: only a ray without an end clears an end point
+  o.clamped.pass_through_m = -1;
+  o.clamped.end_uncertainty_m = 0;
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 8.0)}) == o.clamped.hit);
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 3.55)}) == o.clamped.hit);
+  CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 0, true)}) == o.clamped.miss);
+}
+
 TEST_CASE("local conglomeration exports every known cell once, as boxes of equal value", "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   o.rule = UpdateRule::kThesis;

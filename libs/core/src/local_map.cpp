@@ -308,8 +308,8 @@ inline void LocalMap::applyHit(size_t s) {
 inline void LocalMap::markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit) {
   const uint8_t f = flags[s];
   touched[tn] = s;
-  tn += (f & (kBatchFree | kBatchHit)) == 0;
-  flags[s] = f | bit;
+  tn += (f & (kBatchFree | kBatchHit | kBatchThrough | kBatchBehind)) == 0;
+  flags[s] = f | bit | ((f & bit & kBatchHit) << 3);  // a hit on a hit: kBatchHit2
 }
 
 inline void LocalMap::visitFree(size_t s) {
@@ -339,7 +339,8 @@ void LocalMap::endBatch() {
   if (opt_.rule != UpdateRule::kClamped || !in_batch_) return;
   for (size_t i = 0; i < touched_n_; ++i) {
     const uint32_t s = touched_[i];
-    if (observed_[s] & kBatchHit)
+    const uint8_t f = observed_[s];
+    if ((f & kBatchHit2) || (f & (kBatchHit | kBatchThrough | kBatchBehind)) == kBatchHit)
       applyHit(s);  // (markChanged clears the batch bits)
     else
       applyMiss(s);
@@ -387,8 +388,8 @@ namespace {
 // diagonal ray), the storage index is read from per-axis offset tables (the
 // ring's wrap costs nothing), and the only branches are the loop's exit tests.
 template <class FreeFn, class LastFn>
-size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* const off[3], FreeFn&& free_fn,
-                 LastFn&& last_fn) {
+size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* const off[3], double near_t,
+                 double behind_t, FreeFn&& free_fn, LastFn&& last_fn) {
   double t0, t1;
   if (!clipSegment(a, b, n, t0, t1)) return 0;
   const bool end_inside = t1 >= 1.0;
@@ -422,6 +423,8 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
   int64_t tx = fixed(tmax[0]), ty = fixed(tmax[1]), tz = fixed(tmax[2]);
   const int64_t dx = fixed(tdelta[0]), dy = fixed(tdelta[1]), dz = fixed(tdelta[2]);
   const int64_t end_t = fixed(t1);
+  const int64_t through_t = near_t <= 0 ? 0 : fixed(near_t);
+  const int64_t behind_from = behind_t <= 0 ? 0 : fixed(behind_t);
   int cx = c[0], cy = c[1], cz = c[2];
   const int sx = step[0], sy = step[1], sz = step[2];
   const unsigned nx = unsigned(n[0]), ny = unsigned(n[1]), nz = unsigned(n[2]);
@@ -438,7 +441,7 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
     const bool selx = !selz & !sely;
     const int ncx = cx + (sx & -int(selx)), ncy = cy + (sy & -int(sely)), ncz = cz + (sz & -int(selz));
     if ((unsigned(ncx) >= nx) | (unsigned(ncy) >= ny) | (unsigned(ncz) >= nz)) break;  // numerical guard
-    free_fn(s);
+    free_fn(s, int(tmin < through_t) | (int(tmin >= behind_from) << 1));
     cx = ncx;
     cy = ncy;
     cz = ncz;
@@ -462,7 +465,7 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   size_t visits;
   if (opt_.rule == UpdateRule::kThesis) {
     visits = exactWalk(
-        a, b, opt_.dims, off, [&](uint32_t s) { applyMiss(s); },
+        a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { applyMiss(s); },
         [&](uint32_t s, bool inside) {
           if (hit && inside)
             applyHit(s);
@@ -473,8 +476,17 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     uint8_t* flags = observed_.data();
     uint32_t* touched = touched_.data();
     size_t tn = touched_n_;
+    // a pass leaving its cell before near_t goes on (a miss goes on throughout)
+    const double len_m = (wb - wa).norm();
+    const double guard = opt_.clamped.pass_through_m;
+    const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
+    const double u = opt_.clamped.end_uncertainty_m;
+    const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
+    // kind: 1 = goes on (through), 2 = ends just behind, 0 = near
+    static constexpr uint8_t kPass[4] = {kBatchFree, kBatchThrough, kBatchBehind, kBatchThrough};
     visits = exactWalk(
-        a, b, opt_.dims, off, [&](uint32_t s) { markBatch(flags, touched, tn, s, kBatchFree); },
+        a, b, opt_.dims, off, near_t, behind_t,
+        [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
         [&](uint32_t s, bool inside) { markBatch(flags, touched, tn, s, (hit && inside) ? kBatchHit : kBatchFree); });
     touched_n_ = tn;
   }

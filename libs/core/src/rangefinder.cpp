@@ -32,7 +32,7 @@ SimSample RangefinderSim::sample(uint64_t i, const Pose& body) {
   s.angle_count = static_cast<uint8_t>(std::clamp(ac, 0.0, 255.0));
   const Pose sensor = body.compose(mountPose());
   const Vec3 dir = sensor.orientation * Vec3(std::cos(az), std::sin(az), 0);
-  const auto hit = world_.raycast(sensor.position, dir, m_.max_range_m);
+  const auto hit = world_.raycast(sensor.position, dir, m_.max_range_m, i / m_.cal.sample_rate_hz);
   s.true_range_m = hit ? *hit : std::nan("");
   double r;
   if (u01(rng_) < m_.spurious_prob) {

@@ -7,7 +7,21 @@
 
 namespace helimap::core {
 
-std::optional<double> World::raycast(const Vec3& o, const Vec3& d, double max_range) const {
+World World::at(double t_s) const {
+  World w = *this;
+  w.buildings.clear();
+  for (const auto& b : buildings)
+    if (b.presentAt(t_s)) w.buildings.push_back(b);
+  return w;
+}
+
+bool World::timed() const {
+  return std::any_of(buildings.begin(), buildings.end(), [](const Building& b) {
+    return std::isfinite(b.present_from_s) || std::isfinite(b.present_until_s);
+  });
+}
+
+std::optional<double> World::raycast(const Vec3& o, const Vec3& d, double max_range, double t_s) const {
   double best = max_range;
   bool found = false;
   // ground plane z = ground_down (down positive): reached when moving down
@@ -19,11 +33,12 @@ std::optional<double> World::raycast(const Vec3& o, const Vec3& d, double max_ra
     }
   }
   for (const auto& b : buildings) {
+    if (!b.presentAt(t_s)) continue;
     const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
     // into the building frame: u along length, v along width
     const double px = o.x() - b.center_n, py = o.y() - b.center_e;
-    const Vec3 lo(-b.length / 2, -b.width / 2, ground_down - b.height);
-    const Vec3 hi(b.length / 2, b.width / 2, ground_down);
+    const Vec3 lo(-b.length / 2, -b.width / 2, b.top(ground_down));
+    const Vec3 hi(b.length / 2, b.width / 2, b.bottom(ground_down));
     const Vec3 po(c * px + s * py, -s * px + c * py, o.z());
     const Vec3 pd(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
     double t0 = 0, t1 = best;
@@ -54,7 +69,9 @@ bool World::solid(const Vec3& p) const {
     const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
     const double px = p.x() - b.center_n, py = p.y() - b.center_e;
     const double u = c * px + s * py, v = -s * px + c * py;
-    if (std::abs(u) <= b.length / 2 && std::abs(v) <= b.width / 2 && p.z() >= ground_down - b.height) return true;
+    if (std::abs(u) <= b.length / 2 && std::abs(v) <= b.width / 2 && p.z() >= b.top(ground_down) &&
+        p.z() <= b.bottom(ground_down))
+      return true;
   }
   return false;
 }
@@ -62,7 +79,7 @@ bool World::solid(const Vec3& p) const {
 bool World::touches(const Box& bx) const {
   if (bx.lo.z() <= ground_down && bx.hi.z() >= ground_down) return true;
   for (const auto& b : buildings) {
-    if (bx.hi.z() < ground_down - b.height || bx.lo.z() > ground_down) continue;
+    if (bx.hi.z() < b.top(ground_down) || bx.lo.z() > b.bottom(ground_down)) continue;
     // separating axis test of two rectangles in the horizontal plane
     const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
     const Eigen::Vector2d ctr(b.center_n, b.center_e);
@@ -86,7 +103,7 @@ Box World::bounds() const {
   bool first = true;
   for (const auto& x : buildings) {
     const double r = 0.5 * std::hypot(x.length, x.width);
-    const Vec3 lo(x.center_n - r, x.center_e - r, ground_down - x.height);
+    const Vec3 lo(x.center_n - r, x.center_e - r, x.top(ground_down));
     const Vec3 hi(x.center_n + r, x.center_e + r, ground_down);
     if (first) {
       b = {lo, hi};
@@ -103,8 +120,11 @@ void World::validate() const {
   if (!std::isfinite(ground_down)) throw std::invalid_argument("world: ground.down must be finite");
   for (const auto& b : buildings) {
     if (!(b.length > 0 && b.width > 0 && b.height > 0) || !std::isfinite(b.center_n) || !std::isfinite(b.center_e) ||
-        !std::isfinite(b.yaw_rad))
-      throw std::invalid_argument("world: building '" + b.name + "' needs finite center/yaw and positive size");
+        !std::isfinite(b.yaw_rad) || !(b.base >= 0) || !std::isfinite(b.base) ||
+        !(b.present_from_s < b.present_until_s))
+      throw std::invalid_argument("world: building '" + b.name +
+                                  "' needs finite center/yaw, positive size, base >= 0 and "
+                                  "present_s [from, until) with from < until");
   }
 }
 

@@ -44,7 +44,17 @@ void describe(Schema& s, core::LocalMapOptions& o) {
     c.field("miss", m, "milli-log-odds added on a miss (prob_miss 0.4)", {-1e6, -1});
     c.field("min", lo, "lower clamp (clamping_thres_min 0.12)", {-1e7, -1});
     c.field("max", hi, "upper clamp (clamping_thres_max 0.97)", {1, 1e7});
-    o.clamped = {h, m, lo, hi};
+    double pt = o.clamped.pass_through_m;
+    c.field("pass_through_m", pt,
+            "a hit in a batch is cleared only by a pass leaving the cell more than this before its own end "
+            "(negative: the end point always wins)",
+            {-1, 1e3});
+    double eu = o.clamped.end_uncertainty_m;
+    c.field("end_uncertainty_m", eu,
+            "a pass leaving the cell less than this before its own end (the surface just behind) also beats a lone "
+            "hit (0: never)",
+            {0, 100});
+    o.clamped = {h, m, lo, hi, pt, eu};
   });
   s.field("lattice_aligned", o.lattice_aligned, "grid corners on multiples of cell_size_m (false: thesis origin)");
   s.field("thesis_compat", o.thesis_compat, "reproduce appendix C's start cell and clipping exactly (bresenham only)");
@@ -193,7 +203,7 @@ core::World loadWorld(const std::string& path) {
       const std::string at = "buildings[" + std::to_string(i) + "].";
       const YAML::Node b = bs[i];
       if (!b.IsMap()) throw ConfigError(path + ": key '" + at.substr(0, at.size() - 1) + "': expected a map");
-      onlyKeys(b, path, at, {"name", "center", "size", "yaw_deg", "kind", "courtyard"});
+      onlyKeys(b, path, at, {"name", "center", "size", "yaw_deg", "kind", "courtyard", "base_m", "present_s"});
       core::Building x;
       x.name = b["name"] ? b["name"].as<std::string>() : "building_" + std::to_string(i);
       const auto c = nums(b["center"], path, at + "center", 2);
@@ -206,6 +216,17 @@ core::World loadWorld(const std::string& path) {
       if (!(x.length > 0 && x.width > 0 && x.height > 0))
         throw ConfigError(path + ": key '" + at + "size': expected positive length, width, height");
       x.yaw_rad = b["yaw_deg"] ? num(b["yaw_deg"], path, at + "yaw_deg") * M_PI / 180.0 : 0.0;
+      if (b["base_m"]) {
+        x.base = num(b["base_m"], path, at + "base_m");
+        if (!(x.base >= 0)) throw ConfigError(path + ": key '" + at + "base_m': expected >= 0 (metres above ground)");
+      }
+      if (b["present_s"]) {
+        const auto p = nums(b["present_s"], path, at + "present_s", 2);
+        x.present_from_s = p[0];
+        x.present_until_s = p[1];
+        if (!(p[0] < p[1]))
+          throw ConfigError(path + ": key '" + at + "present_s': expected [from, until] with from < until (s)");
+      }
       w.buildings.push_back(x);
     }
   }

@@ -278,6 +278,46 @@ Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptio
   return img;
 }
 
+Image renderClasses(const std::vector<ClassifiedBox>& boxes, const std::vector<BoxClass>& classes,
+                    const RenderOptions& o) {
+  const Frame f = makeFrame(o);
+  Image img(f.mw + 2 * kMargin + kLegendW, f.mh + 2 * kMargin + 10);
+  img.rect(kMargin, kMargin, kMargin + f.mw, kMargin + f.mh, kFree);
+  std::vector<int> best(size_t(f.mw) * f.mh, -1);  // class index drawn per pixel
+  std::vector<size_t> counts(classes.size(), 0);
+  for (const auto& b : boxes) {
+    if (b.cls >= classes.size()) continue;
+    ++counts[b.cls];
+    if (!b.box.intersects(o.region)) continue;
+    const int c0 = std::max(0, static_cast<int>(std::floor((b.box.lo.y() - o.region.lo.y()) * o.px_per_m)));
+    const int c1 = std::min(f.mw, static_cast<int>(std::ceil((b.box.hi.y() - o.region.lo.y()) * o.px_per_m)));
+    const int r0 = std::max(0, static_cast<int>(std::floor((o.region.hi.x() - b.box.hi.x()) * o.px_per_m)));
+    const int r1 = std::min(f.mh, static_cast<int>(std::ceil((o.region.hi.x() - b.box.lo.x()) * o.px_per_m)));
+    for (int r = r0; r < r1; ++r)
+      for (int c = c0; c < c1; ++c) {
+        int& k = best[size_t(r) * f.mw + c];
+        if (k < 0 || classes[b.cls].priority > classes[size_t(k)].priority) k = b.cls;
+      }
+  }
+  for (int r = 0; r < f.mh; ++r)
+    for (int c = 0; c < f.mw; ++c)
+      if (const int k = best[size_t(r) * f.mw + c]; k >= 0) img.set(kMargin + c, kMargin + r, classes[size_t(k)].color);
+  decorate(img, f, o);
+  const int lx = kMargin + f.mw + 16;
+  int ly = kMargin;
+  char lab[64];
+  for (size_t i = 0; i < classes.size(); ++i, ly += 18) {
+    img.rect(lx, ly, lx + 18, ly + 12, classes[i].color);
+    std::snprintf(lab, sizeof lab, "%s (%zu)", classes[i].label.c_str(), counts[i]);
+    img.text(lx + 24, ly + 3, lab, kInk, 1);
+  }
+  if (o.world) {
+    img.line(lx, ly + 6, lx + 18, ly + 6, kOutline, 1);
+    img.text(lx + 24, ly + 3, "TRUE OUTLINE", kInk, 1);
+  }
+  return img;
+}
+
 Image renderLocalWindow(const core::WindowFrame& m, const std::string& title, int px) {
   const auto& d = m.dims;
   const int mw = d[1] * px, mh = d[0] * px;

@@ -14,13 +14,21 @@ namespace helimap::replay {
 Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
             const core::LaserCalibration& cal, core::KdTree& tree, const std::function<void(double)>& progress,
             const std::function<void(const TracePoint&)>& trace) {
-  const auto t_start = std::chrono::steady_clock::now();
-  Summary sum;
   std::ifstream nav_in(nav_csv);
   if (!nav_in) throw std::runtime_error(nav_csv + ": cannot open the nav log");
   std::stringstream ss;
   ss << nav_in.rdbuf();
-  const auto log = core::parseNavLog(ss.str(), nav_csv);
+  std::ifstream laser(laser_capture, std::ios::binary);
+  if (!laser) throw std::runtime_error(laser_capture + ": cannot open the laser capture");
+  return run(opt, ss.str(), nav_csv, laser, cal, tree, progress, trace);
+}
+
+Summary run(const Options& opt, const std::string& nav_text, const std::string& nav_csv, std::istream& laser,
+            const core::LaserCalibration& cal, core::KdTree& tree, const std::function<void(double)>& progress,
+            const std::function<void(const TracePoint&)>& trace) {
+  const auto t_start = std::chrono::steady_clock::now();
+  Summary sum;
+  const auto log = core::parseNavLog(nav_text, nav_csv);
   sum.nav_errors.assign(log.errors.begin(), log.errors.begin() + std::min<size_t>(log.errors.size(), 10));
   sum.nav_rejected = log.errors.size();
   if (log.rows.empty())
@@ -48,8 +56,6 @@ Summary run(const Options& opt, const std::string& nav_csv, const std::string& l
     else
       ++sum.nav_rejected;
   }
-  std::ifstream laser(laser_capture, std::ios::binary);
-  if (!laser) throw std::runtime_error(laser_capture + ": cannot open the laser capture");
   laser.seekg(0, std::ios::end);
   const double total_bytes = std::max<double>(1, static_cast<double>(laser.tellg()));
   laser.seekg(0);

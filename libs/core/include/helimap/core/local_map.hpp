@@ -41,6 +41,17 @@ struct ClampedParams {
   int32_t miss = -405;
   int32_t min = -1992;
   int32_t max = 3476;
+  // Within a batch a cell holding an end point is cleared only by a ray that
+  // passes through it and goes on: one that leaves the cell more than
+  // pass_through_m before its own end (or a ray with no end, a miss). A pass
+  // that ends nearer (a beam grazing the same surface, range noise) leaves
+  // the hit standing. Negative: every pass near (the end point always wins).
+  double pass_through_m = 4.0;
+  // A pass that leaves the cell less than this before its own end (the
+  // surface is just behind the cell, within the end point's uncertainty)
+  // also beats a lone hit: the end points near a surface are split between
+  // the cell holding it and the one in front of it, and the majority wins.
+  double end_uncertainty_m = 0.07;
 };
 
 struct LocalMapOptions {
@@ -212,11 +223,14 @@ class LocalMap {
   // Per-cell flag bits (one byte beside nothing else: the batch marks of the
   // clamped rule live in the same byte as the observed/changed bits, so a
   // traversal touches one byte per cell and no extra cache line).
-  static constexpr uint8_t kObserved = 1;   // observed since entering the grid
-  static constexpr uint8_t kChanged = 2;    // changed since clearChanged()
-  static constexpr uint8_t kBatchFree = 4;  // clamped rule: crossed in this batch
-  static constexpr uint8_t kBatchHit = 8;   // clamped rule: an end point in this batch (wins)
-  static constexpr uint8_t kListed = 16;    // in changed_list_ (kept when the cell leaves: listed once at most)
+  static constexpr uint8_t kObserved = 1;       // observed since entering the grid
+  static constexpr uint8_t kChanged = 2;        // changed since clearChanged()
+  static constexpr uint8_t kBatchFree = 4;      // clamped rule: crossed in this batch
+  static constexpr uint8_t kBatchHit = 8;       // clamped rule: an end point in this batch (wins)
+  static constexpr uint8_t kListed = 16;        // in changed_list_ (kept when the cell leaves: listed once at most)
+  static constexpr uint8_t kBatchThrough = 32;  // clamped rule: passed by a ray going on (beats a lone hit)
+  static constexpr uint8_t kBatchHit2 = 64;     // clamped rule: a second end point in this batch
+  static constexpr uint8_t kBatchBehind = 128;  // clamped rule: passed by a ray ending just behind the cell
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;

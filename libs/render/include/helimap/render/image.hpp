@@ -65,6 +65,21 @@ struct DiffCounts {
 };
 Image renderDiff(const core::KdTree& a, const core::KdTree& b, const RenderOptions& opt, DiffCounts& counts);
 
+// Classified cells seen from above (an accuracy picture: found, ghost,
+// missed). Per pixel the class of the highest priority drawn there wins; the
+// legend lists the classes with their counts.
+struct BoxClass {
+  std::string label;  // e.g. "GHOST"
+  Rgb color;
+  int priority = 0;  // higher wins where cells overlap in the view
+};
+struct ClassifiedBox {
+  core::Box box;
+  uint8_t cls;  // index into the classes
+};
+Image renderClasses(const std::vector<ClassifiedBox>& boxes, const std::vector<BoxClass>& classes,
+                    const RenderOptions& opt);
+
 // The local map's window (thesis Figures 8-5 to 8-11): the grid's columns,
 // occupied cells by height, free, unknown, and the sensor's position.
 Image renderLocalWindow(const core::WindowFrame& frame, const std::string& title, int px_per_cell = 6);

@@ -9,6 +9,7 @@
 #include "helimap/core/protocol.hpp"
 
 #include <functional>
+#include <istream>
 #include <map>
 #include <string>
 
@@ -58,6 +59,10 @@ struct TracePoint {
 // Throws std::runtime_error for a missing or unreadable file.
 // progress(fraction) is called now and then.
 Summary run(const Options& opt, const std::string& nav_csv, const std::string& laser_capture,
+            const core::LaserCalibration& cal, core::KdTree& out_tree, const std::function<void(double)>& progress = {},
+            const std::function<void(const TracePoint&)>& trace = {});
+// The same on a nav log's text (named nav_name in messages) and a capture stream.
+Summary run(const Options& opt, const std::string& nav_text, const std::string& nav_name, std::istream& laser,
             const core::LaserCalibration& cal, core::KdTree& out_tree, const std::function<void(double)>& progress = {},
             const std::function<void(const TracePoint&)>& trace = {});
 
