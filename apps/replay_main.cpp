@@ -27,6 +27,7 @@ void describe(config::Schema& s, replay::Options& o) {
   s.field("conglomerate_tolerance", o.conglomerate_tolerance, "local conglomeration tolerance", {0, 1e9});
   s.field("max_extrapolation_ms", o.max_extrapolation_ms, "never extrapolate a pose further", {0, 1e4});
   s.field("max_pose_gap_ms", o.max_pose_gap_ms, "never interpolate across a larger nav gap", {1, 6e4});
+  config::describePoseUncertainty(s, o.pose_uncertainty, o.max_position_sigma_m);
 }
 
 int usage(int code) {
@@ -252,15 +253,16 @@ int main(int argc, char** argv) {
     io::writeMapCsvFile(tree, csv, include_free);
     if (!save.empty()) io::atomicWriteFile(save, core::encodeMap(tree, "source=helimap-replay\n"));
     std::printf("replay: %s + %s\n", nav.c_str(), laser.c_str());
-    std::printf("  nav rows: %llu used, %llu rejected\n", (unsigned long long)s.nav_rows,
+    std::printf("  nav rows: %llu used (%llu degraded), %llu invalid (never used), %llu rejected\n",
+                (unsigned long long)s.nav_rows, (unsigned long long)s.nav_degraded, (unsigned long long)s.nav_invalid,
                 (unsigned long long)s.nav_rejected);
     for (const auto& e : s.nav_errors) std::printf("    %s\n", e.c_str());
     std::printf(
         "  samples: %llu lines (%.1f s at %.0f Hz): %llu hits, %llu misses (%llu angles recovered), %llu without pose, "
-        "%llu outside the grid\n",
+        "%llu outside the grid; %llu skipped and %llu weighted down for their pose's uncertainty\n",
         (unsigned long long)s.lines, s.mission_s, cal.sample_rate_hz, (unsigned long long)s.hits,
         (unsigned long long)s.misses, (unsigned long long)s.recovered_angles, (unsigned long long)s.no_pose,
-        (unsigned long long)s.outside_grid);
+        (unsigned long long)s.outside_grid, (unsigned long long)s.uncertain_pose, (unsigned long long)s.weighted);
     std::printf("  rejected:");
     if (s.rejected.empty()) std::printf(" none");
     for (const auto& [k, v] : s.rejected) std::printf(" %s=%llu", k.c_str(), (unsigned long long)v);

@@ -22,7 +22,8 @@ struct Mission {
   const char* flight;
 };
 
-replay::Comparison scoreMission(const Mission& m, double range_sigma_m, double res) {
+replay::Comparison scoreMission(const Mission& m, double range_sigma_m, double res,
+                                const replay::Options& opt = replay::Options{}) {
   const std::string src = HELIMAP_SOURCE_DIR;
   const World world = config::loadWorld(src + "/config/worlds/" + m.world);
   const auto flight = config::loadFlightPlan(src + "/config/flights/" + m.flight);
@@ -32,7 +33,7 @@ replay::Comparison scoreMission(const Mission& m, double range_sigma_m, double r
   model.range_sigma_m = range_sigma_m;
   model.max_range_m = model.cal.max_range_m;
   const auto cap = replay::simulateCapture(flight.plan, flight.noise, world, model, false);
-  auto c = replay::compare(replay::Options{}, cap, world, model.cal, model.max_range_m, res);
+  auto c = replay::compare(opt, cap, world, model.cal, model.max_range_m, res);
   REQUIRE(c.replay.lines == cap.samples.size());
   auto line = [](const char* who, const replay::AccuracyScore& s) {
     std::cout << "  " << who << ": precision " << s.precision << " recall " << s.recall << " F1 " << s.f1 << " ghosts "
@@ -61,6 +62,33 @@ TEST_CASE("accuracy: with 0.5 m range noise helimap's F1 is at least OctoMap's o
   const auto c = scoreMission(m, 0.5, 0.5);
   CHECK(c.helimap.f1 >= c.octomap.f1);
   CHECK(c.helimap.tp > 200);
+}
+
+TEST_CASE("accuracy: a 20 s GPS dropout with drift: weighting the uncertain poses keeps the ghosts out",
+          "[accuracy][slow]") {
+  const Mission m{"urban.yaml", "survey-150-dropout.yaml"};
+  replay::Options ignore, skip, weight;
+  ignore.pose_uncertainty = PoseUncertainty::kIgnore;
+  skip.pose_uncertainty = PoseUncertainty::kSkipDegraded;
+  weight.pose_uncertainty = PoseUncertainty::kWeight;
+  std::cout << "pose_uncertainty ignore:\n";
+  const auto a = scoreMission(m, 0.05, 0.5, ignore);
+  std::cout << "pose_uncertainty skip_degraded:\n";
+  const auto b = scoreMission(m, 0.05, 0.5, skip);
+  std::cout << "pose_uncertainty weight:\n";
+  const auto c = scoreMission(m, 0.05, 0.5, weight);
+  CHECK(a.replay.weighted == 0);
+  CHECK(b.replay.uncertain_pose > 9000);  // ~20 s x 500 Hz skipped
+  CHECK(c.replay.weighted > 5000);        // weighted down, not skipped, while sigma < max_position_sigma_m
+  // the drifted poses put walls where there are none...
+  CHECK(a.helimap.precision < 0.95);
+  CHECK(a.helimap.ghosts > 5 * c.helimap.ghosts);
+  // ...which the rules keep out, with the precision of a flight without the dropout
+  for (const auto* x : {&b, &c}) {
+    CHECK(x->helimap.precision >= 0.98);
+    CHECK(x->helimap.ghosts <= x->octomap.ghosts / 5);
+    CHECK(x->helimap.tp > 500);
+  }
 }
 
 TEST_CASE("replay: a corrupt line, a nav gap, a missing file are reported and never crash it", "[accuracy][replay]") {

@@ -118,3 +118,58 @@ TEST_CASE("pipeline: the sensor mount from a calibration tilts the beam down", "
   RangefinderSim sim(model, World{});
   CHECK(sim.mountPose().orientation.isApprox(m.orientation));
 }
+
+TEST_CASE("pipeline: pose uncertainty, a DEGRADED or uncertain pose is weighted down, skipped or ignored as configured",
+          "[unit][pipeline]") {
+  LocalStageOptions ls;
+  ls.local_map.dims = {40, 40, 8};
+  ls.local_map.cell_size_m = 0.5;
+  ls.local_map.desired_offset_m = Vec3(10, 10, 2);
+  const Pose mount{};
+  SensorLimits lim;
+  const Vec3 wall(5.25, 0.25, -2.75);  // the cell the beam ends in (5 m north of the sensor)
+  // one beam north, ending 5 m away, from a pose with the given sigma and flag, in one batch
+  auto run = [&](PoseUncertainty rule, double sigma, bool degraded, int batches, BatchCounts* last = nullptr) {
+    ls.pose_uncertainty = rule;
+    LocalPipeline p(ls);
+    for (int k = 0; k <= 100; ++k)
+      p.pushPose({k * 10'000'000LL, {Vec3(0.01, 0.01, -2.99), Quat::Identity()}}, sigma, degraded);
+    for (int b = 0; b < batches; ++b) {
+      TimedSample s;
+      s.stamp_ns = 100'000'000 + b * 2'000'000;
+      s.range_m = 5.2;
+      const auto c = p.integrate(std::vector{s}, mount, lim, {}, {});
+      if (last) *last = c;
+    }
+    return p.map().valueAt(wall).value_or(0);  // (never placed: nothing integrated)
+  };
+  const ClampedParams cp;
+  BatchCounts c;
+  // certain poses: full weight
+  CHECK(run(PoseUncertainty::kWeight, 0.05, false, 1, &c) == cp.hit);
+  CHECK(c.weight == 1);
+  // sigma 0.5 m at 0.5 m cells: weight (0.5 / 1.0)^2 = 1/4, and no new obstacle from it
+  CHECK(run(PoseUncertainty::kWeight, 0.5, true, 3, &c) == 0);
+  CHECK(c.weight == Approx(0.25));
+  CHECK(c.of(SampleResult::kHit) == 1);
+  // the free cells before it are cleared, at a quarter of the weight
+  {
+    ls.pose_uncertainty = PoseUncertainty::kWeight;
+    LocalPipeline p(ls);
+    for (int k = 0; k <= 100; ++k) p.pushPose({k * 10'000'000LL, {Vec3(0.01, 0.01, -2.99), Quat::Identity()}}, 0.5);
+    TimedSample s;
+    s.stamp_ns = 500'000'000;
+    s.range_m = 5.2;
+    p.integrate(std::vector{s}, mount, lim, {}, {});
+    CHECK(*p.map().valueAt(Vec3(2.25, 0.25, -2.75)) == static_cast<int32_t>(std::lround(cp.miss * 0.25)));
+  }
+  // beyond max_position_sigma_m: not integrated at all
+  CHECK(run(PoseUncertainty::kWeight, 3.0, true, 1, &c) == 0);
+  CHECK(c.uncertain_pose == 1);
+  CHECK(c.of(SampleResult::kHit) == 0);
+  // skip_degraded looks at the flag only; ignore integrates everything at full weight
+  CHECK(run(PoseUncertainty::kSkipDegraded, 0.05, true, 1, &c) == 0);
+  CHECK(c.uncertain_pose == 1);
+  CHECK(run(PoseUncertainty::kSkipDegraded, 3.0, false, 1) == cp.hit);
+  CHECK(run(PoseUncertainty::kIgnore, 3.0, true, 1) == cp.hit);
+}

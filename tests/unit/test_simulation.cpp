@@ -1,4 +1,5 @@
 #include "helimap/core/flight.hpp"
+#include "helimap/core/nav_log.hpp"
 #include "helimap/core/rangefinder.hpp"
 #include "helimap/core/world.hpp"
 
@@ -108,4 +109,61 @@ TEST_CASE(
   CHECK(worst < 0.1);  // 100 Hz at ~4 m/s: no jump anywhere
   CHECK((s.back().pose.position - route.back()).norm() < 0.5);
   CHECK(s.back().stamp_ns < at + 60'000'000'000LL);  // flown and hovered 3 s, then over (not an hour of hover)
+}
+
+TEST_CASE("world boxes lifted off the ground (base) and present only for a while", "[unit][sim]") {
+  World w;
+  Building wire{"wire", 10, 0, 0.2, 40, 0.2, 0};
+  wire.base = 6.0;  // z from -6.2 to -6.0
+  Building van{"van", 20, 0, 4, 2, 2, 0};
+  van.present_until_s = 30;
+  w.buildings = {wire, van};
+  CHECK(w.raycast(Vec3(0, 0, -6.1), Vec3(1, 0, 0), 100).value() == Approx(9.9));
+  CHECK_FALSE(w.raycast(Vec3(0, 0, -5.9), Vec3(1, 0, 0), 9.99).has_value());  // under the wire: free
+  CHECK(w.solid(Vec3(10, 0, -6.1)));
+  CHECK_FALSE(w.solid(Vec3(10, 0, -3)));
+  CHECK(w.touches(Box{Vec3(9.5, 0, -6.5), Vec3(10, 0.5, -6)}));
+  CHECK_FALSE(w.touches(Box{Vec3(9.5, 0, -5.5), Vec3(10, 0.5, -5)}));
+  // the van is there until 30 s, then gone
+  CHECK(w.raycast(Vec3(0, 0, -1), Vec3(1, 0, 0), 100, 10.0).value() == Approx(18));
+  CHECK_FALSE(w.raycast(Vec3(0, 0, -1), Vec3(1, 0, 0), 100, 31.0).has_value());
+  CHECK(w.timed());
+  CHECK(w.at(31.0).buildings.size() == 1);
+  CHECK(w.at(10.0).buildings.size() == 2);
+}
+
+TEST_CASE("nav log: the optional position_sigma_m and quality columns, checked row by row", "[unit][sim]") {
+  const auto plain = parseNavLog("t,north,east,down,roll,pitch,yaw\n0,1,2,-3,0,0,0\n", "a.csv");
+  REQUIRE(plain.rows.size() == 1);
+  CHECK_FALSE(plain.has_quality);
+  CHECK(plain.rows[0].quality == 0);
+  const auto q = parseNavLog(
+      "t,north,east,down,roll,pitch,yaw,position_sigma_m,quality\n0,1,2,-3,0,0,0,0.05,0\n0.01,1,2,-3,0,0,0,1.5,1\n"
+      "0.02,1,2,-3,0,0,0,0,2\n0.03,1,2,-3,0,0,0,0.1,7\n0.04,1,2,-3,0,0,0\n",
+      "q.csv");
+  CHECK(q.has_quality);
+  REQUIRE(q.rows.size() == 3);
+  CHECK(q.rows[1].position_sigma_m == Approx(1.5));
+  CHECK(q.rows[1].quality == 1);
+  CHECK(q.rows[2].quality == 2);
+  REQUIRE(q.errors.size() == 2);
+  CHECK_THAT(q.errors[0], Catch::Contains("q.csv:5:") && Catch::Contains("quality"));
+  CHECK_THAT(q.errors[1], Catch::Contains("q.csv:6:") && Catch::Contains("expected 9 numbers"));
+  // the simulated estimate knows its drift: sigma grows through a dropout and shrinks after
+  FlightPlan plan;
+  plan.start = Vec3(0, 0, -1);
+  FlightStep hover;
+  hover.kind = FlightStep::Kind::kHover;
+  hover.duration_s = 30;
+  plan.steps.push_back(hover);
+  NavNoise nz;
+  nz.gps_dropouts.push_back({5, 10});
+  const auto est = addNavError(simulateFlight(plan, 10), nz);
+  REQUIRE(est.size() > 200);
+  CHECK(est[20].position_sigma_m == Approx(nz.position_sigma_m));
+  CHECK(est[140].degraded);
+  CHECK(est[140].position_sigma_m ==
+        Approx(std::hypot(nz.position_sigma_m, nz.drift_rate_mps * std::sqrt(9.0))).epsilon(0.02));
+  CHECK_FALSE(est[250].degraded);
+  CHECK(est[250].position_sigma_m < 0.2);
 }

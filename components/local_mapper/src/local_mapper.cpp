@@ -22,6 +22,7 @@ void describe(config::Schema& s, Options& o) {
           "snapshots carry only the cells changed since the last one");
   s.field("max_extrapolation_ms", o.max_extrapolation_ms, "never extrapolate a pose further", {0, 10000});
   s.field("max_pose_gap_ms", o.max_pose_gap_ms, "never interpolate across a larger nav gap", {1, 60000});
+  config::describePoseUncertainty(s, o.pose_uncertainty, o.max_position_sigma_m);
   s.field("nav_deadline_ms", o.nav_deadline_ms, "nav silence that stops integration", {10, 60000});
   s.field("pending_limit_s", o.pending_limit_s, "drop a batch that waited this long for poses", {0.01, 600});
   s.field("use_batch_range_limits", o.use_batch_range_limits, "take min/max range from each ScanBatch");
@@ -86,6 +87,8 @@ core::LocalStageOptions stage(const Options& o) {
   l.hand_on_evicted = o.publish_evicted;
   l.max_extrapolation_ms = o.max_extrapolation_ms;
   l.max_pose_gap_ms = o.max_pose_gap_ms;
+  l.pose_uncertainty = o.pose_uncertainty;
+  l.max_position_sigma_m = o.max_position_sigma_m;
   l.verify_prior = o.readback != Options::Readback::kOff;
   l.verify.new_threshold = o.verify_new_threshold;
   l.verify.vanished_threshold = o.verify_vanished_threshold;
@@ -240,10 +243,16 @@ void LocalMapper::onNav() {
     sp.stamp_ns = m.stamp_ns;
     sp.pose.position = core::Vec3(m.position_ned_m[0], m.position_ned_m[1], m.position_ned_m[2]);
     sp.pose.orientation = core::Quat(core::rotationFromRpy(m.rpy_rad[0], m.rpy_rad[1], m.rpy_rad[2]));
-    if (m.quality == helimap_msg_NAV_QUALITY_INVALID || !pipeline_.pushPose(sp)) {
+    if (m.quality == helimap_msg_NAV_QUALITY_INVALID) {
+      health_.reject("invalid_nav");  // never integrated
+      return;
+    }
+    const double sigma = std::isfinite(m.position_sigma_m) && m.position_sigma_m > 0 ? m.position_sigma_m : 0.0;
+    if (!pipeline_.pushPose(sp, sigma, m.quality == helimap_msg_NAV_QUALITY_DEGRADED)) {
       health_.reject("bad_nav");
       return;
     }
+    if (m.quality == helimap_msg_NAV_QUALITY_DEGRADED) health_.count("nav_degraded");
     health_.count("nav_in");
     setNavLost(false, "");
   });
@@ -324,6 +333,8 @@ bool LocalMapper::integrate(const Pending& p) {
     oldest_unsnapped_ns_ = timed_.front().stamp_ns;
   const auto c = pipeline_.integrate(timed_, p.mount, lim, evicted_sink_, window_sink_);
   if (c.no_pose) health_.reject("no_pose", c.no_pose);
+  if (c.uncertain_pose) health_.reject("uncertain_pose", c.uncertain_pose);
+  if (c.weight < 1) health_.count("weighted_samples", timed_.size() - c.no_pose - c.uncertain_pose);
   for (size_t r = 0; r < c.by_result.size(); ++r) {
     const auto n = c.by_result[r];
     if (!n) continue;
@@ -335,7 +346,7 @@ bool LocalMapper::integrate(const Pending& p) {
     else
       health_.reject(core::toString(k), n);
   }
-  const uint64_t integrated = timed_.size() - c.no_pose;
+  const uint64_t integrated = timed_.size() - c.no_pose - c.uncertain_pose;
   if (integrated == 0) return false;
   health_.out(integrated);
   const int64_t done_ns = runtime::missionNowNs();

@@ -52,7 +52,13 @@ void NavSource::configure(dds::Executor& exec) {
     }
     if (log.rows.empty()) throw config::ConfigError("nav_source: " + opt_.nav_log + " holds no valid pose");
     for (const auto& r : log.rows) {
+      if (r.quality == 2) {  // invalid: never published as a pose
+        health_.reject("invalid_row");
+        continue;
+      }
       core::NavSample s{};
+      s.degraded = r.quality == 1;
+      s.position_sigma_m = r.position_sigma_m;
       s.stamp_ns = static_cast<int64_t>(std::llround((r.t + opt_.log_t0_s) * 1e9));
       s.pose.position = core::Vec3(r.n, r.e, r.d);
       s.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
@@ -137,7 +143,7 @@ void NavSource::tick() {
     }
     const core::Vec3 rpy = core::rpyFromRotation(s.pose.orientation.toRotationMatrix());
     for (int i = 0; i < 3; ++i) m.rpy_rad[i] = rpy[i];
-    m.position_sigma_m = s.degraded ? 5.0f : 0.05f;
+    m.position_sigma_m = static_cast<float>(s.position_sigma_m > 0 ? s.position_sigma_m : (s.degraded ? 5.0 : 0.05));
     m.quality = s.degraded ? helimap_msg_NAV_QUALITY_DEGRADED : helimap_msg_NAV_QUALITY_GOOD;
     writer_->write(m);
     health_.out();

@@ -152,6 +152,7 @@ std::vector<NavSample> addNavError(const std::vector<NavSample>& truth, const Na
   std::vector<NavSample> out;
   out.reserve(truth.size());
   Vec3 drift = Vec3::Zero();
+  double drift_var = 0;  // per horizontal axis, m^2: what the estimate knows of its own drift
   int64_t last = truth.empty() ? 0 : truth.front().stamp_ns;
   for (const auto& s : truth) {
     const double t = s.stamp_ns * 1e-9;
@@ -162,14 +163,18 @@ std::vector<NavSample> addNavError(const std::vector<NavSample>& truth, const Na
       if (t >= d.start_s && t < d.start_s + d.duration_s) dropout = true;
     if (dropout) {
       drift += nz.drift_rate_mps * std::sqrt(std::max(dt, 0.0)) * Vec3(n01(rng), n01(rng), 0.2 * n01(rng));
+      drift_var += nz.drift_rate_mps * nz.drift_rate_mps * std::max(dt, 0.0);
     } else {
-      drift *= std::max(0.0, 1.0 - dt / 2.0);  // GPS back: the filter pulls the estimate in
+      const double k = std::max(0.0, 1.0 - dt / 2.0);  // GPS back: the filter pulls the estimate in
+      drift *= k;
+      drift_var *= k * k;
     }
     NavSample e = s;
     e.pose.position += drift + nz.position_sigma_m * Vec3(n01(rng), n01(rng), n01(rng));
     const Vec3 da = nz.attitude_sigma_rad * Vec3(n01(rng), n01(rng), n01(rng));
     e.pose.orientation = (s.pose.orientation * Quat(rotationFromRpy(da.x(), da.y(), da.z()))).normalized();
     e.degraded = dropout;
+    e.position_sigma_m = std::sqrt(nz.position_sigma_m * nz.position_sigma_m + drift_var);
     out.push_back(e);
   }
   return out;

@@ -75,6 +75,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   // one entry per cell at most, plus the slot the branch-free walk writes before it knows
   touched_.assign(opt_.rule == UpdateRule::kClamped ? n + 1 : 0, 0);
   touched_n_ = 0;
+  hit_ = opt_.clamped.hit;
+  miss_ = opt_.clamped.miss;
   changed_list_.clear();
   changed_list_.reserve(n);
   prior_used_ = false;
@@ -287,7 +289,7 @@ inline void LocalMap::applyMiss(size_t s) {
   if (opt_.rule == UpdateRule::kThesis) {
     cells_[s] = saturatingAdd(cells_[s], opt_.miss_points);
   } else {
-    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.miss));
+    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + miss_));
   }
   markChanged(s);
 }
@@ -296,7 +298,9 @@ inline void LocalMap::applyHit(size_t s) {
   if (opt_.rule == UpdateRule::kThesis) {
     cells_[s] = saturatingAdd(cells_[s], opt_.hit_points);
   } else {
-    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + opt_.clamped.hit));
+    // a weighted (uncertain) hit strengthens an obstacle already there, never makes one
+    if (hit_ == opt_.clamped.hit || cells_[s] > 0)
+      cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + hit_));
   }
   markChanged(s);
 }
@@ -326,6 +330,13 @@ inline void LocalMap::visitHit(size_t s) {
     applyHit(s);
   else
     markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchHit);
+}
+
+void LocalMap::setWeight(double w) {
+  w = std::isfinite(w) ? std::clamp(w, 0.0, 1.0) : 1.0;
+  hit_ = w >= 1 ? opt_.clamped.hit
+                : std::clamp<int32_t>(static_cast<int32_t>(std::lround(opt_.clamped.hit * w)), 1, opt_.clamped.hit - 1);
+  miss_ = std::min<int32_t>(-1, static_cast<int32_t>(std::lround(opt_.clamped.miss * w)));
 }
 
 void LocalMap::beginBatch() {

@@ -18,21 +18,23 @@ NavLog parseNavLog(const std::string& text, const std::string& name) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     if (!header) {
-      if (line != "t,north,east,down,roll,pitch,yaw") {
-        log.errors.push_back(name + ":" + std::to_string(ln) +
-                             ": expected the header t,north,east,down,roll,pitch,yaw");
+      if (line != kNavLogHeader && line != kNavLogQualityHeader) {
+        log.errors.push_back(name + ":" + std::to_string(ln) + ": expected the header " + kNavLogHeader + " (or " +
+                             kNavLogQualityHeader + ")");
         return log;
       }
+      log.has_quality = line == kNavLogQualityHeader;
       header = true;
       continue;
     }
-    std::array<double, 7> v{};
+    const size_t cols = log.has_quality ? 9 : 7;
+    std::array<double, 9> v{};
     std::istringstream ls(line);
     std::string cell;
     size_t k = 0;
     bool ok = true;
     while (std::getline(ls, cell, ',')) {
-      if (k >= 7) {
+      if (k >= cols) {
         ok = false;
         break;
       }
@@ -41,8 +43,8 @@ NavLog parseNavLog(const std::string& text, const std::string& name) {
       if (cell.empty() || *end != '\0') ok = false;
       ++k;
     }
-    if (!ok || k != 7) {
-      log.errors.push_back(name + ":" + std::to_string(ln) + ": expected 7 numbers");
+    if (!ok || k != cols) {
+      log.errors.push_back(name + ":" + std::to_string(ln) + ": expected " + std::to_string(cols) + " numbers");
       continue;
     }
     bool finite = true;
@@ -55,7 +57,12 @@ NavLog parseNavLog(const std::string& text, const std::string& name) {
       log.errors.push_back(name + ":" + std::to_string(ln) + ": time does not increase");
       continue;
     }
-    log.rows.push_back({v[0], v[1], v[2], v[3], v[4], v[5], v[6]});
+    if (log.has_quality && (v[7] < 0 || (v[8] != 0 && v[8] != 1 && v[8] != 2))) {
+      log.errors.push_back(name + ":" + std::to_string(ln) +
+                           ": position_sigma_m must be >= 0 and quality 0 (good), 1 (degraded) or 2 (invalid)");
+      continue;
+    }
+    log.rows.push_back({v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], static_cast<int>(v[8])});
   }
   if (!header) log.errors.push_back(name + ": empty (no header)");
   return log;

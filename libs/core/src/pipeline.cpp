@@ -1,5 +1,7 @@
 #include "helimap/core/pipeline.hpp"
 
+#include <algorithm>
+
 #include <chrono>
 
 namespace helimap::core {
@@ -19,8 +21,45 @@ LocalPipeline::LocalPipeline(const LocalStageOptions& o)
   if (opt_.update_rate < 1) opt_.update_rate = 1;
 }
 
-bool LocalPipeline::pushPose(const StampedPose& p) {
-  return poses_.push(p);
+bool LocalPipeline::pushPose(const StampedPose& p, double sigma_m, bool degraded) {
+  if (!poses_.push(p)) return false;
+  const bool uncertain = degraded || sigma_m > 0;
+  // certain poses only need a record while an uncertain one is still in the buffer
+  if (uncertain || !quality_.empty()) quality_.push_back({p.stamp_ns, static_cast<float>(sigma_m), degraded});
+  while (quality_.size() > std::max<size_t>(opt_.pose_capacity, 2)) quality_.pop_front();
+  if (!uncertain && quality_.size() > 1 &&
+      std::none_of(quality_.begin(), quality_.end(), [](const PoseQuality& q) { return q.degraded || q.sigma_m > 0; }))
+    quality_.clear();
+  return true;
+}
+
+double LocalPipeline::poseWeight(double sigma_m, bool degraded) const {
+  switch (opt_.pose_uncertainty) {
+    case PoseUncertainty::kIgnore:
+      return 1;
+    case PoseUncertainty::kSkipDegraded:
+      return degraded ? 0 : 1;
+    case PoseUncertainty::kWeight:
+      if (!(sigma_m > 0)) return 1;
+      if (sigma_m > opt_.max_position_sigma_m) return 0;
+      const double r = opt_.local_map.cell_size_m / (2 * sigma_m);
+      return std::min(1.0, r * r);
+  }
+  return 1;
+}
+
+// The weight at a sample's stamp: the less certain of the two poses around it.
+double LocalPipeline::weightAt(int64_t t) const {
+  if (quality_.empty()) return 1;
+  auto it = std::lower_bound(quality_.begin(), quality_.end(), t,
+                             [](const PoseQuality& q, int64_t v) { return q.stamp_ns < v; });
+  double w = 1;
+  if (it != quality_.end()) w = std::min(w, poseWeight(it->sigma_m, it->degraded));
+  if (it != quality_.begin()) {
+    --it;
+    w = std::min(w, poseWeight(it->sigma_m, it->degraded));
+  }
+  return w;
 }
 
 bool LocalPipeline::posesCover(int64_t t_ns) const {
@@ -54,12 +93,19 @@ BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const
   const int64_t extrap = static_cast<int64_t>(opt_.max_extrapolation_ms * 1e6);
   const int64_t gap = static_cast<int64_t>(opt_.max_pose_gap_ms * 1e6);
   samples_.clear();
+  double weight = 1;
   for (const auto& s : samples) {
     const auto body = poses_.at(s.stamp_ns, extrap, gap);
     if (!body) {
       ++c.no_pose;
       continue;
     }
+    const double w = weightAt(s.stamp_ns);
+    if (w <= 0) {
+      ++c.uncertain_pose;
+      continue;
+    }
+    weight = std::min(weight, w);
     SensorSample x;
     x.sensor_pose = body->compose(mount);
     x.azimuth_rad = s.azimuth_rad;
@@ -71,7 +117,10 @@ BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const
   if (samples_.empty()) return c;
   follow(samples_.back().sensor_pose.position, evicted);
   results_.assign(samples_.size(), SampleResult::kHit);
+  c.weight = weight;
+  map_.setWeight(weight);
   map_.integrate(samples_, limits, results_);
+  map_.setWeight(1);
   for (auto r : results_) ++c.by_result[static_cast<size_t>(r)];
   if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {
     handOnWindow(window, opt_.snapshot_changed_only);

@@ -60,6 +60,17 @@ void describe(Schema& s, core::LocalMapOptions& o) {
   s.field("thesis_compat", o.thesis_compat, "reproduce appendix C's start cell and clipping exactly (bresenham only)");
 }
 
+void describePoseUncertainty(Schema& s, core::PoseUncertainty& rule, double& max_sigma_m) {
+  s.choice("pose_uncertainty", rule,
+           "what a DEGRADED or uncertain nav pose does to its samples (INVALID: never integrated): weight = scaled "
+           "by min(1, (cell / 2 sigma)^2), skip_degraded = not integrated, ignore = full weight (the thesis)",
+           {{"weight", core::PoseUncertainty::kWeight},
+            {"skip_degraded", core::PoseUncertainty::kSkipDegraded},
+            {"ignore", core::PoseUncertainty::kIgnore}});
+  s.field("max_position_sigma_m", max_sigma_m, "weight: samples on a pose less certain than this are not integrated",
+          {0.001, 1e4});
+}
+
 void describe(Schema& s, core::SensorLimits& o) {
   s.field("min_range_m", o.min_range_m, "ranges below are rejected", {0, 1e4});
   s.field("max_range_m", o.max_range_m, "ranges at or beyond are misses carving free space to here", {0, 1e4});

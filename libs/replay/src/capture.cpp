@@ -1,5 +1,8 @@
 #include "helimap/replay/capture.hpp"
 
+#include "helimap/core/nav_log.hpp"
+
+#include <algorithm>
 #include <cstdio>
 
 namespace helimap::replay {
@@ -9,13 +12,17 @@ Capture simulateCapture(const core::FlightPlan& plan, const core::NavNoise& nois
   Capture c;
   c.truth = core::simulateFlight(plan, nav_rate_hz);
   const auto est = core::addNavError(c.truth, noise);
-  c.nav_csv = "t,north,east,down,roll,pitch,yaw\n";
+  // the two quality columns only where the flight has a GPS dropout (a plain log otherwise)
+  const bool quality = std::any_of(est.begin(), est.end(), [](const core::NavSample& s) { return s.degraded; });
+  c.nav_csv = std::string(quality ? core::kNavLogQualityHeader : core::kNavLogHeader) + "\n";
   char line[256];
   for (const auto& s : est) {
     const core::Vec3 rpy = core::rpyFromRotation(s.pose.orientation.toRotationMatrix());
-    std::snprintf(line, sizeof line, "%.4f,%.4f,%.4f,%.4f,%.6f,%.6f,%.6f\n", s.stamp_ns * 1e-9, s.pose.position.x(),
-                  s.pose.position.y(), s.pose.position.z(), rpy.x(), rpy.y(), rpy.z());
+    int n = std::snprintf(line, sizeof line, "%.4f,%.4f,%.4f,%.4f,%.6f,%.6f,%.6f", s.stamp_ns * 1e-9,
+                          s.pose.position.x(), s.pose.position.y(), s.pose.position.z(), rpy.x(), rpy.y(), rpy.z());
+    if (quality) std::snprintf(line + n, sizeof line - n, ",%.3f,%d", s.position_sigma_m, s.degraded ? 1 : 0);
     c.nav_csv += line;
+    c.nav_csv += '\n';
   }
   core::RangefinderSim sim(model, world);
   const double rate = model.cal.sample_rate_hz;

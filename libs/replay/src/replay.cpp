@@ -41,6 +41,8 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
   ls.snapshot_changed_only = opt.tree.add_mode == core::AddMode::kSet;
   ls.max_extrapolation_ms = opt.max_extrapolation_ms;
   ls.max_pose_gap_ms = opt.max_pose_gap_ms;
+  ls.pose_uncertainty = opt.pose_uncertainty;
+  ls.max_position_sigma_m = opt.max_position_sigma_m;
   ls.pose_capacity = log.rows.size() + 1;  // the whole log is known up front
   core::GlobalStageOptions gs;
   gs.tree = opt.tree;
@@ -51,7 +53,12 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
     p.stamp_ns = static_cast<int64_t>(std::llround(r.t * 1e9));
     p.pose.position = core::Vec3(r.n, r.e, r.d);
     p.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
-    if (mapper.pushPose(p))
+    if (r.quality == 2) {  // invalid: never integrated
+      ++sum.nav_invalid;
+      continue;
+    }
+    sum.nav_degraded += r.quality == 1;
+    if (mapper.pushPose(p, r.position_sigma_m, r.quality == 1))
       ++sum.nav_rows;
     else
       ++sum.nav_rejected;
@@ -103,6 +110,8 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
       }
     }
     sum.no_pose += c.no_pose;
+    sum.uncertain_pose += c.uncertain_pose;
+    if (c.weight < 1) sum.weighted += batch.size() - c.no_pose - c.uncertain_pose;
     for (size_t i = 0; i < c.by_result.size(); ++i) {
       const auto r = static_cast<core::SampleResult>(i);
       if (!c.by_result[i]) continue;

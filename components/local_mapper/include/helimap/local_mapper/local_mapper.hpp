@@ -23,8 +23,10 @@ struct Options {
   bool publish_evicted = true;         // hand cells leaving the grid to the global map
   bool snapshot_changed_only =
       true;  // snapshots carry the cells changed since the last one (false: the whole window, as the thesis)
-  double max_extrapolation_ms = 50;    // never extrapolate a pose further
-  double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
+  double max_extrapolation_ms = 50;                                         // never extrapolate a pose further
+  double max_pose_gap_ms = 250;                                             // never interpolate across a larger nav gap
+  core::PoseUncertainty pose_uncertainty = core::PoseUncertainty::kWeight;  // DEGRADED / uncertain poses
+  double max_position_sigma_m = 2.0;
   double nav_deadline_ms = 250;        // a missed deadline stops integration
   double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch

@@ -55,6 +55,7 @@ struct NavSample {
   Pose pose;
   Vec3 velocity;
   bool degraded;
+  double position_sigma_m = 0;  // the estimate's 1-sigma position uncertainty (addNavError)
 };
 
 // Flies the plan and returns the true trajectory sampled at rate_hz, from t=0

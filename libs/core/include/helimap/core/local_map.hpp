@@ -150,6 +150,11 @@ class LocalMap {
   void insertSegment(const Vec3& origin, const Vec3& end, bool hit);
   void beginBatch();
   void endBatch();
+  // Scales the clamped rule's updates (hit and miss, at least 1 each) until
+  // set back to 1: samples on an uncertain pose count for less, and their
+  // hits only strengthen cells already occupied (an uncertain pose never
+  // places a new obstacle). The thesis rule ignores it.
+  void setWeight(double w);
 
   // Reinitializes with new dimensions / cell size / offsets (thesis
   // `reinitialize`); clears every cell and the placement.
@@ -248,6 +253,7 @@ class LocalMap {
   Vec3 offset_ = Vec3::Zero();  // sensor offset in the grid (m)
   Vec3 offset_before_move_ = Vec3::Zero();
   LocalMapStats stats_;
+  int32_t hit_ = 0, miss_ = 0;  // the clamped updates at the current weight
 };
 
 }  // namespace helimap::core

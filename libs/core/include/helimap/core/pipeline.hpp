@@ -29,6 +29,7 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <span>
 #include <utility>
@@ -78,6 +79,14 @@ struct WorldRay {
   bool hit;
 };
 
+// What a sample's pose uncertainty does to it (the nav state's quality and
+// position sigma; docs/accuracy.md). INVALID poses are never integrated.
+enum class PoseUncertainty {
+  kIgnore,        // every valid pose at full weight (the thesis)
+  kSkipDegraded,  // samples on a DEGRADED pose are not integrated
+  kWeight,        // updates scaled by min(1, (cell / (2 sigma))^2); none beyond max_position_sigma_m
+};
+
 struct LocalStageOptions {
   LocalMapOptions local_map;
   int update_rate = 4;                 // hand the window on every N integrated batches
@@ -87,7 +96,9 @@ struct LocalStageOptions {
   double max_extrapolation_ms = 50;    // never extrapolate a pose further
   double max_pose_gap_ms = 250;        // never interpolate across a larger nav gap
   size_t pose_capacity = 4096;         // poses kept (at 100 Hz: 40 s)
-  bool verify_prior = false;           // compare own evidence with the prior layer at every window update
+  PoseUncertainty pose_uncertainty = PoseUncertainty::kWeight;
+  double max_position_sigma_m = 2.0;  // kWeight: samples on a less certain pose are not integrated
+  bool verify_prior = false;          // compare own evidence with the prior layer at every window update
   VerifyOptions verify;
 };
 
@@ -95,6 +106,8 @@ struct LocalStageOptions {
 struct BatchCounts {
   std::array<uint64_t, 6> by_result{};  // indexed by SampleResult
   uint64_t no_pose = 0;                 // no pose at the sample's stamp
+  uint64_t uncertain_pose = 0;          // skipped: the pose was DEGRADED (kSkipDegraded) or too uncertain
+  double weight = 1;                    // the weight the batch's updates were given
   bool window_handed_on = false;
   [[nodiscard]] uint64_t of(SampleResult r) const { return by_result[static_cast<size_t>(r)]; }
 };
@@ -106,7 +119,9 @@ class LocalPipeline {
 
   // A pose of the vehicle's body; false when it is rejected (non-finite, or
   // not newer than the last).
-  bool pushPose(const StampedPose& p);
+  // position_sigma_m: its 1-sigma position uncertainty (0: unknown, taken
+  // as certain); degraded: the nav source flagged it DEGRADED.
+  bool pushPose(const StampedPose& p, double position_sigma_m = 0, bool degraded = false);
   // Whether a sample stamped t can be given a pose now (t at most
   // max_extrapolation_ms past the newest pose).
   [[nodiscard]] bool posesCover(int64_t t_ns) const;
@@ -132,6 +147,8 @@ class LocalPipeline {
 
   [[nodiscard]] const LocalMap& map() const { return map_; }
   [[nodiscard]] const PoseBuffer& poses() const { return poses_; }
+  // The weight pose_uncertainty gives a pose of this sigma and flag (0: skip).
+  [[nodiscard]] double poseWeight(double position_sigma_m, bool degraded) const;
   // The change events found since the last call (verify_prior).
   std::vector<ChangeEvent> takeEvents() { return std::exchange(events_, {}); }
   [[nodiscard]] uint64_t confirmedCells() const { return verifier_.confirmed(); }
@@ -145,6 +162,13 @@ class LocalPipeline {
   LocalStageOptions opt_;
   LocalMap map_;
   PoseBuffer poses_;
+  struct PoseQuality {
+    int64_t stamp_ns;
+    float sigma_m;
+    bool degraded;
+  };
+  std::deque<PoseQuality> quality_;  // beside poses_, same stamps; kept only while some pose is uncertain
+  [[nodiscard]] double weightAt(int64_t t_ns) const;
   LocalMap::SeedFn seed_;
   PriorVerifier verifier_;
   std::vector<ChangeEvent> events_;
@@ -195,7 +219,9 @@ class VehicleMapper {
  public:
   VehicleMapper(const LocalStageOptions& local, const GlobalStageOptions& global);
 
-  bool pushPose(const StampedPose& p) { return local_.pushPose(p); }
+  bool pushPose(const StampedPose& p, double position_sigma_m = 0, bool degraded = false) {
+    return local_.pushPose(p, position_sigma_m, degraded);
+  }
   BatchCounts integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits);
   BatchCounts integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position);
   // The rest of the window into the global map, then a conglomeration.

@@ -7,6 +7,7 @@
 #include "helimap/core/flight.hpp"
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
+#include "helimap/core/pipeline.hpp"
 #include "helimap/core/protocol.hpp"
 #include "helimap/core/rangefinder.hpp"
 #include "helimap/core/world.hpp"
@@ -17,7 +18,10 @@ void describe(Schema& s, core::LocalMapOptions& o);
 void describe(Schema& s, core::SensorLimits& o);
 void describe(Schema& s, core::KdTreeOptions& o);
 void describe(Schema& s, core::ScanFilterOptions& o);
-void describe(Schema& s, core::NavNoise& o);  // without the dropout list (see loadFlightPlan)
+void describe(Schema& s, core::NavNoise& o);
+// pose_uncertainty and max_position_sigma_m of a local stage
+void describePoseUncertainty(Schema& s, core::PoseUncertainty& rule,
+                             double& max_sigma_m);  // without the dropout list (see loadFlightPlan)
 
 // Laser calibration YAML (docs/formats.md): keys ending in _deg and anything
 // under `generated:` are ignored with a warning; other unknown keys are errors.

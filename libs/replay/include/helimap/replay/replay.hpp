@@ -6,6 +6,7 @@
 
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
+#include "helimap/core/pipeline.hpp"
 #include "helimap/core/protocol.hpp"
 
 #include <functional>
@@ -30,14 +31,17 @@ struct Options {
   double laser_t0_s = 0.0;             // nav time of the capture's first sample
   double max_extrapolation_ms = 50;
   double max_pose_gap_ms = 250;
+  core::PoseUncertainty pose_uncertainty = core::PoseUncertainty::kWeight;
+  double max_position_sigma_m = 2.0;
   size_t batch = 25;  // samples per local update (thesis: 25 at 20 Hz)
 };
 
 struct Summary {
   uint64_t lines = 0, hits = 0, misses = 0, recovered_angles = 0, no_pose = 0, outside_grid = 0;
   std::map<std::string, uint64_t> rejected;  // by reason
-  uint64_t nav_rows = 0, nav_rejected = 0;
-  std::vector<std::string> nav_errors;  // first few, with line numbers
+  uint64_t nav_rows = 0, nav_rejected = 0, nav_invalid = 0, nav_degraded = 0;
+  uint64_t uncertain_pose = 0, weighted = 0;  // samples skipped / weighted down for their pose's uncertainty
+  std::vector<std::string> nav_errors;        // first few, with line numbers
   size_t leaves = 0, nodes = 0, memory_bytes = 0;
   double seconds = 0, mission_s = 0;
   double max_batch_ms = 0;  // the longest batch: local map, global update and conglomeration together
