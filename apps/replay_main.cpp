@@ -91,6 +91,11 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
       const auto c = replay::compare(opt, cap, world, model.cal, model.max_range_m, res, !picture.empty());
       std::printf("resolution %.3g m: %zu cells crossed by true beams, %zu of them hold a true end point\n", res,
                   c.helimap.crossed, c.helimap.hit_cells);
+      std::string rej;
+      for (const auto& [k, v] : c.replay.rejected) rej += " " + k + "=" + std::to_string(v);
+      std::printf("  replay: %llu hits, %llu misses, %llu angles recovered, rejected:%s\n",
+                  (unsigned long long)c.replay.hits, (unsigned long long)c.replay.misses,
+                  (unsigned long long)c.replay.recovered_angles, rej.empty() ? " none" : rej.c_str());
       printScore("helimap", c.helimap, c.helimap_leaves, c.helimap_s);
       printScore("octomap", c.octomap, c.octomap_leaves, c.octomap_s);
       if (picture.empty()) continue;

@@ -11,8 +11,12 @@
 //    overflowing).
 //  * UpdateRule::Clamped — milli-log-odds (1000 * ln(p/(1-p))) with OctoMap's
 //    defaults (prob_hit 0.7 -> +847, prob_miss 0.4 -> -405, clamping 0.12/0.97 ->
-//    -1992/+3476), one update per cell per batch with the end point winning, so
-//    an obstacle that moves away is forgotten after a bounded number of misses.
+//    -1992/+3476), one update per cell per batch, so an obstacle that moves
+//    away is forgotten after a bounded number of misses. In a batch an end
+//    point wins over passes that end near it (beams grazing the same
+//    surface), not over a ray without a return, a pass going on more than
+//    pass_through_m or one ending within end_uncertainty_m behind the cell;
+//    two end points win over every pass (docs/accuracy.md).
 //
 // Frames and units: world NED metres; grid coordinates are cell indices from
 // the grid's minimum corner. Thread safety: none (one writer).
