@@ -172,4 +172,19 @@ TEST_CASE("pipeline: pose uncertainty, a DEGRADED or uncertain pose is weighted 
   CHECK(c.uncertain_pose == 1);
   CHECK(run(PoseUncertainty::kSkipDegraded, 3.0, false, 1) == cp.hit);
   CHECK(run(PoseUncertainty::kIgnore, 3.0, true, 1) == cp.hit);
+  // a dropout that starts after a sample's stamp leaves the sample its full weight
+  {
+    ls.pose_uncertainty = PoseUncertainty::kWeight;
+    LocalPipeline p(ls);
+    for (int k = 0; k <= 100; ++k)
+      p.pushPose({k * 10'000'000LL, {Vec3(0.01, 0.01, -2.99), Quat::Identity()}}, k < 60 ? 0.0 : 0.5, k >= 60);
+    TimedSample s;
+    s.range_m = 5.2;
+    s.stamp_ns = 300'000'000;  // between certain poses
+    CHECK(p.integrate(std::vector{s}, mount, lim, {}, {}).weight == 1);
+    s.stamp_ns = 595'000'000;  // between the last certain pose and the first uncertain one
+    CHECK(p.integrate(std::vector{s}, mount, lim, {}, {}).weight == Approx(0.25));
+    s.stamp_ns = 800'000'000;
+    CHECK(p.integrate(std::vector{s}, mount, lim, {}, {}).weight == Approx(0.25));
+  }
 }

@@ -22,14 +22,22 @@ LocalPipeline::LocalPipeline(const LocalStageOptions& o)
 }
 
 bool LocalPipeline::pushPose(const StampedPose& p, double sigma_m, bool degraded) {
+  const bool had = !poses_.empty();
+  const int64_t prev = poses_.newestStamp();
   if (!poses_.push(p)) return false;
   const bool uncertain = degraded || sigma_m > 0;
-  // certain poses only need a record while an uncertain one is still in the buffer
-  if (uncertain || !quality_.empty()) quality_.push_back({p.stamp_ns, static_cast<float>(sigma_m), degraded});
-  while (quality_.size() > std::max<size_t>(opt_.pose_capacity, 2)) quality_.pop_front();
-  if (!uncertain && quality_.size() > 1 &&
-      std::none_of(quality_.begin(), quality_.end(), [](const PoseQuality& q) { return q.degraded || q.sigma_m > 0; }))
-    quality_.clear();
+  // records are kept only while an uncertain pose is among them; the first
+  // one gets the certain pose before it, so older samples keep their weight
+  if (uncertain && quality_.empty() && had) quality_.push_back({prev, 0.0f, false});
+  if (uncertain || !quality_.empty()) {
+    quality_.push_back({p.stamp_ns, static_cast<float>(sigma_m), degraded});
+    uncertain_records_ += uncertain;
+  }
+  while (quality_.size() > std::max<size_t>(opt_.pose_capacity, 2)) {
+    uncertain_records_ -= quality_.front().degraded || quality_.front().sigma_m > 0;
+    quality_.pop_front();
+  }
+  if (uncertain_records_ == 0) quality_.clear();
   return true;
 }
 

@@ -168,6 +168,7 @@ class LocalPipeline {
     bool degraded;
   };
   std::deque<PoseQuality> quality_;  // beside poses_, same stamps; kept only while some pose is uncertain
+  size_t uncertain_records_ = 0;     // of them, degraded or with a sigma
   [[nodiscard]] double weightAt(int64_t t_ns) const;
   LocalMap::SeedFn seed_;
   PriorVerifier verifier_;
