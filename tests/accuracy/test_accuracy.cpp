@@ -3,6 +3,7 @@
 // map) and scored against the worlds by replay::GroundTruth; OctoMap
 // (insertRay) gets the same samples at the same resolution in the same run.
 #include "helimap/config/core_options.hpp"
+#include "helimap/core/shared_map.hpp"
 #include "helimap/replay/accuracy.hpp"
 #include "helimap/replay/capture.hpp"
 #include "helimap/replay/replay.hpp"
@@ -88,6 +89,114 @@ TEST_CASE("accuracy: a 20 s GPS dropout with drift: weighting the uncertain pose
     CHECK(x->helimap.precision >= 0.98);
     CHECK(x->helimap.ghosts <= x->octomap.ghosts / 5);
     CHECK(x->helimap.tp > 500);
+  }
+}
+
+namespace {
+// A flight through a world, replayed: the vehicle's global map.
+KdTree flyAndMap(const World& world, const std::string& flight_file) {
+  const std::string src = HELIMAP_SOURCE_DIR;
+  const auto flight = config::loadFlightPlan(src + "/tests/data/" + flight_file);
+  RangefinderModel model;
+  model.cal = config::loadCalibration(src + "/config/laser_calib.yaml");
+  model.max_range_m = model.cal.max_range_m;
+  const auto cap = replay::simulateCapture(flight.plan, flight.noise, world, model, false);
+  replay::Options opt;
+  KdTree tree(opt.tree);
+  std::istringstream laser(cap.laser);
+  const auto sum = replay::run(opt, cap.nav_csv, flight_file, laser, model.cal, tree);
+  REQUIRE(sum.hits > 1000);
+  return tree;
+}
+// The 0.5 m cells touching a box of the world: how many a predicate holds for.
+size_t cellsOf(const Building& b, const std::function<bool(const Vec3&)>& pred) {
+  World only;  // the box alone on the ground (the ground's own cells, z in [-0.5, 0], are left out)
+  only.buildings = {b};
+  only.buildings[0].present_from_s = -1e300;
+  only.buildings[0].present_until_s = 1e300;
+  size_t n = 0;
+  for (double x = b.center_n - 4; x < b.center_n + 4; x += 0.5)
+    for (double y = b.center_e - 4; y < b.center_e + 4; y += 0.5)
+      for (double z = -b.height - 1; z < -0.5; z += 0.5) {
+        const Box c{Vec3(std::floor(x * 2) / 2, std::floor(y * 2) / 2, std::floor(z * 2) / 2),
+                    Vec3(std::floor(x * 2) / 2 + 0.5, std::floor(y * 2) / 2 + 0.5, std::floor(z * 2) / 2 + 0.5)};
+        if (only.touches(c) && pred(c.center())) ++n;
+      }
+  return n;
+}
+std::vector<DeltaLeaf> fullDelta(const KdTree& t) {
+  std::vector<DeltaLeaf> out;
+  t.forEachLeaf([&](const Leaf& l) {
+    if (l.value != 0) out.push_back({l.box, l.value});
+  });
+  return out;
+}
+}  // namespace
+
+TEST_CASE(
+    "accuracy: a van drives off: cleared from the map of the vehicle that sees it go, and from the shared map "
+    "by another vehicle seeing through its place",
+    "[accuracy][slow]") {
+  const std::string src = HELIMAP_SOURCE_DIR;
+  const World world = config::loadWorld(src + "/tests/data/van-world.yaml");
+  const Building& van = world.buildings.at(0);
+  const Building& shed = world.buildings.at(1);
+  REQUIRE(van.name == "van");
+  auto occupied = [](const KdTree& t) {
+    return [p = &t](const Vec3& c) {
+      const auto l = p->leafAt(c);
+      return l && l->value > 0;
+    };
+  };
+  auto free = [](const KdTree& t) {
+    return [p = &t](const Vec3& c) {
+      const auto l = p->leafAt(c);
+      return l && l->value < 0;
+    };
+  };
+  const KdTree h1 = flyAndMap(world, "van-heli1.yaml");           // saw the van, left before it went
+  const KdTree stays = flyAndMap(world, "van-heli1-stays.yaml");  // saw it go
+  const KdTree h2 = flyAndMap(world, "van-heli2.yaml");           // came after it had gone
+  const size_t van_h1 = cellsOf(van, occupied(h1)), van_stays = cellsOf(van, occupied(stays)),
+               van_h2 = cellsOf(van, occupied(h2));
+  // the van's cells heli1 mapped occupied and heli2 saw through with confidence
+  auto confidentlyFree = [](const KdTree& t) {
+    return [p = &t](const Vec3& c) {
+      const auto l = p->leafAt(c);
+      return l && l->value <= -810;
+    };
+  };
+  auto both = [](auto a, auto b) { return [a, b](const Vec3& c) { return a(c) && b(c); }; };
+  const size_t seen_through = cellsOf(van, both(occupied(h1), confidentlyFree(h2)));
+  std::cout << "van cells occupied: heli1 " << van_h1 << ", heli1 staying " << van_stays << ", heli2 " << van_h2
+            << "; occupied for heli1 and seen through by heli2: " << seen_through << "\n";
+  CHECK(van_h1 > 15);
+  // the vehicle map forgets most of what it saw leave; a third of the cells, on the van's south face and the
+  // cells in front of it, stay weakly occupied (479-1731, not the clamp): cause not found yet (see docs/accuracy.md)
+  CHECK(van_stays <= van_h1 / 3);
+  CHECK(van_h2 == 0);
+  CHECK(seen_through >= van_h1 / 2);  // heli2 saw through most of where the van was
+  const size_t shed_both = cellsOf(shed, both(occupied(h1), occupied(h2)));
+  CHECK(shed_both > 10);
+  for (MergeRule rule : {MergeRule::kSum, MergeRule::kForgetContradicted}) {
+    KdTreeOptions so = h1.options();
+    so.merge_tolerance = 0;  // as config/map_merger.yaml: the shared tree is exact
+    SharedMap m(so, so);
+    m.setRule(rule, 810);
+    REQUIRE(m.apply(1, 0, 1, fullDelta(h1)) == DeltaResult::kApplied);
+    REQUIRE(m.apply(2, 0, 1, fullDelta(h2)) == DeltaResult::kApplied);
+    const KdTree& s = m.shared();
+    const size_t kept = cellsOf(van, both(both(occupied(h1), confidentlyFree(h2)), occupied(s)));
+    const size_t shed_kept = cellsOf(shed, both(both(occupied(h1), occupied(h2)), occupied(s)));
+    std::cout << (rule == MergeRule::kSum ? "sum" : "forget_contradicted") << ": of those, occupied in the shared map "
+              << kept << "; shed cells both mapped, occupied in the shared map " << shed_kept << " of " << shed_both
+              << "; forgotten " << m.forgottenVolume() << " m^3\n";
+    CHECK(s.sameFunction(m.expected()));
+    CHECK(shed_kept == shed_both);  // where they agree the evidence adds, under either rule
+    if (rule == MergeRule::kSum)
+      CHECK(kept >= seen_through / 4);  // the plain sum keeps much of heli1's van: heli2's evidence cannot outweigh it
+    else
+      CHECK(kept == 0);  // removed evidence does not stay in the sum
   }
 }
 

@@ -2,7 +2,9 @@
 #include "helpers.hpp"
 
 #include "helimap/core/shared_map.hpp"
+#include "helimap/core/shared_map_codec.hpp"
 #include "helimap/dds/types.hpp"
+#include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
 
 #include <catch2/catch.hpp>
@@ -114,8 +116,21 @@ void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehi
     CHECK(occ > 10);  // every vehicle saw something
     occupied_total += occ;
   }
+  // the merger's state: each mirror is its vehicle's map exactly, and the shared tree is the sum of
+  // (mirror - baseline); with no evidence forgotten that is the plain merge of the vehicle maps
+  const auto bytes = io::readFile(out + "/state/shared.hmap");
+  REQUIRE(bytes);
+  const auto state = core::decodeShared(*bytes, shared.options());
+  REQUIRE(state.map.mirrors().size() == vehicles.size());
+  for (size_t i = 0; i < vehicles.size(); ++i)
+    CHECK(state.map.mirrors().at(static_cast<uint32_t>(vehicles[i])).sameFunction(maps[i]));
+  CHECK(shared.sameFunction(state.map.expected()));
   const core::KdTree merged = core::mergeOf(ptrs, shared.options());
-  CHECK(shared.sameFunction(merged));
+  if (state.map.baselines().empty()) CHECK(shared.sameFunction(merged));
+  size_t forgotten = 0;
+  for (const auto& [v, b] : state.map.baselines()) forgotten += b.leafCount();
+  std::cout << out << ": " << state.map.baselines().size() << " vehicles with forgotten evidence (" << forgotten
+            << " baseline leaves)\n";
   size_t shared_occ = 0;
   shared.forEachLeaf([&](const core::Leaf& l) { shared_occ += l.value > 0; });
   std::cout << out << ": shared " << shared.leafCount() << " leaves, " << shared_occ << " occupied (vehicles "
@@ -123,7 +138,7 @@ void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehi
 }
 }  // namespace
 
-TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-vehicle maps",
+TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-vehicle maps, less forgotten evidence",
           "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_m2_" + std::to_string(::getpid());
   fs::remove_all(out);

@@ -1,6 +1,7 @@
 // The locking arbiter and the shared-map merge, as pure state machines.
 #include "helimap/core/lock_arbiter.hpp"
 #include "helimap/core/shared_map.hpp"
+#include "helimap/core/shared_map_codec.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -76,4 +77,52 @@ TEST_CASE("shared map: applying per-vehicle deltas gives the merge of the vehicl
   CHECK(shared.shared().sameFunction(mergeOf(ptrs, o)));
   // a gap (base newer than what the merger holds) is refused
   CHECK(shared.apply(1, (1ULL << 32) | 999999, (1ULL << 32) | 1000000, {}) == DeltaResult::kGap);
+}
+
+TEST_CASE(
+    "shared map, forget_contradicted: a confident newer contrary value takes the other vehicles' evidence out, "
+    "their later changes count, a restart keeps it",
+    "[unit][shared_map]") {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(0, 0, 0), Vec3(16, 16, 4)};
+  o.min_cell_size_m = 1;
+  const Box place{Vec3(4, 4, 0), Vec3(6, 6, 2)}, wall{Vec3(10, 10, 0), Vec3(12, 12, 2)},
+      other{Vec3(0, 0, 0), Vec3(2, 2, 2)};
+  auto at = [](const SharedMap& m, const Box& b) { return m.shared().leafAt(b.center())->value; };
+  for (MergeRule rule : {MergeRule::kSum, MergeRule::kForgetContradicted}) {
+    SharedMap m(o, o);
+    m.setRule(rule, 810);
+    // vehicle 1 saw an obstacle at `place` and a wall; vehicle 2 agrees on the wall
+    REQUIRE(m.apply(1, 0, 1, std::vector<DeltaLeaf>{{place, 2000}, {wall, 3476}}) == DeltaResult::kApplied);
+    REQUIRE(m.apply(2, 0, 1, std::vector<DeltaLeaf>{{wall, 847}}) == DeltaResult::kApplied);
+    CHECK(at(m, wall) == 3476 + 847);  // agreement adds under both rules
+    // vehicle 2: a weak free value somewhere vehicle 1 has nothing, then sees through `place` with confidence
+    REQUIRE(m.apply(2, 1, 2, std::vector<DeltaLeaf>{{other, -405}, {place, -1992}}) == DeltaResult::kApplied);
+    if (rule == MergeRule::kSum) {
+      CHECK(at(m, place) == 2000 - 1992);  // the plain sum: still "occupied"
+      CHECK(m.baselines().empty());
+      continue;
+    }
+    CHECK(at(m, place) == -1992);  // vehicle 1's contrary evidence left the sum
+    CHECK(at(m, wall) == 3476 + 847);
+    CHECK(m.forgottenVolume() == Approx(8.0));
+    CHECK(m.shared().sameFunction(m.expected()));
+    // vehicle 1 observes `place` again (a new hit, +847): its change from where it was forgotten counts, and
+    // being the newer confident observation it takes vehicle 2's free evidence out in turn
+    REQUIRE(m.apply(1, 1, 2, std::vector<DeltaLeaf>{{place, 2847}}) == DeltaResult::kApplied);
+    CHECK(at(m, place) == 847);
+    // a weak contrary change (|value| < 810) forgets nothing
+    REQUIRE(m.apply(1, 2, 3, std::vector<DeltaLeaf>{{other, 500}}) == DeltaResult::kApplied);
+    CHECK(at(m, other) == -405 + 500);
+    CHECK(m.shared().sameFunction(m.expected()));
+    // the state file keeps the baselines: a restarted merger goes on the same
+    auto d = decodeShared(encodeShared(m, 7), o);
+    d.map.setRule(MergeRule::kForgetContradicted, 810);
+    CHECK(d.map.baselines().size() == 2);
+    for (SharedMap* x : {&m, &d.map})
+      REQUIRE(x->apply(1, 3, 4, std::vector<DeltaLeaf>{{place, 3476}}) == DeltaResult::kApplied);
+    CHECK(d.map.shared().sameFunction(m.shared()));
+    CHECK(at(d.map, place) == 3476 - 2000);  // vehicle 1 from its baseline; vehicle 2's part is 0 since
+    CHECK(d.map.shared().sameFunction(d.map.expected()));
+  }
 }

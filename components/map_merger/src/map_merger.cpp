@@ -25,6 +25,13 @@ void describe(config::Schema& s, Options& o) {
   s.field("publish_min_interval_s", o.publish_min_interval_s,
           "an applied delta is published as a SharedMapDelta at once, at most this often", {0, 1e6});
   s.field("lock_log", o.lock_log, "append lock and delta events to <state_dir>/lock_log.csv");
+  s.choice("merge_rule", o.merge_rule,
+           "the shared value: forget_contradicted = the vehicles' sum, less the evidence a newer confident "
+           "observation of another vehicle contradicts (an obstacle that left is cleared); sum = the plain sum",
+           {{"forget_contradicted", core::MergeRule::kForgetContradicted}, {"sum", core::MergeRule::kSum}});
+  int ft = o.forget_threshold;
+  s.field("forget_threshold", ft, "forget_contradicted: the magnitude of a changed value that contradicts", {1, 1e9});
+  o.forget_threshold = ft;
 }
 
 struct MapMerger::Impl {
@@ -70,7 +77,9 @@ struct MapMerger::Impl {
         health(h),
         opt(std::move(o)),
         shared(opt.tree, opt.tree),
-        arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9)) {}
+        arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9)) {
+    shared.setRule(opt.merge_rule, opt.forget_threshold);
+  }
 
   ~Impl() {
     if (log) std::fclose(log);
@@ -263,6 +272,7 @@ struct MapMerger::Impl {
       try {
         auto d = core::decodeShared(*bytes, opt.tree);
         shared = std::move(d.map);
+        shared.setRule(opt.merge_rule, opt.forget_threshold);
         next = std::max(next, d.next_token);
         ctx.log.info("reloaded " + state_path + ": " + std::to_string(shared.shared().leafCount()) + " leaves, " +
                      std::to_string(shared.mirrors().size()) + " vehicles");

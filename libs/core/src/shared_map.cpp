@@ -1,5 +1,8 @@
 #include "helimap/core/shared_map.hpp"
 
+#include <algorithm>
+#include <cstdlib>
+
 namespace helimap::core {
 
 SharedMap::SharedMap(const KdTreeOptions& shared_options, const KdTreeOptions& vehicle_options)
@@ -10,6 +13,11 @@ SharedMap::SharedMap(const KdTreeOptions& shared_options, const KdTreeOptions& v
       }()) {
   vehicle_opt_.add_mode = AddMode::kSet;
   vehicle_opt_.merge_tolerance = 0;  // a mirror is exact
+}
+
+void SharedMap::setRule(MergeRule rule, int32_t forget_threshold) {
+  rule_ = rule;
+  forget_threshold_ = std::max<int32_t>(1, forget_threshold);
 }
 
 uint64_t SharedMap::vehicleVersion(uint32_t v) const {
@@ -40,12 +48,21 @@ DeltaResult SharedMap::apply(uint32_t vehicle, uint64_t base_version, uint64_t v
       covered += p.box.volume();
       if (p.value != l.value) shared_.addBox(p.box, l.value - p.value);
     }
-    if (covered < l.box.volume() * (1 - 1e-9) && l.value != init) {
+    const bool outside = covered < l.box.volume() * (1 - 1e-9) && pieces.empty();
+    if (outside && l.value != init) {
       // outside the mirror's root so far: the old value was the init value
       // (the shared tree grows along the same fixed lattice)
-      if (pieces.empty()) shared_.addBox(l.box, l.value - init);
+      shared_.addBox(l.box, l.value - init);
     }
     mirror.addBox(l.box, l.value);
+    // where the value changed to a confident one: the others' contrary evidence is forgotten
+    if (rule_ == MergeRule::kForgetContradicted && std::abs(l.value) >= forget_threshold_) {
+      if (outside)
+        forgetContradicted(vehicle, l.box, l.value);
+      else
+        for (const auto& p : pieces)
+          if (p.value != l.value) forgetContradicted(vehicle, p.box, l.value);
+    }
   }
   mirror.conglomerate();
   c.version = version;
@@ -54,9 +71,70 @@ DeltaResult SharedMap::apply(uint32_t vehicle, uint64_t base_version, uint64_t v
   return DeltaResult::kApplied;
 }
 
-void SharedMap::restore(uint32_t vehicle, KdTree mirror, uint64_t version, const Contribution& c) {
+void SharedMap::forgetContradicted(uint32_t vehicle, const Box& box, int32_t value) {
+  for (auto& [u, mirror] : mirrors_) {
+    if (u == vehicle) continue;
+    // the pieces of u's mirror, refined by u's baseline, whose contribution has the opposite sign
+    struct Piece {
+      Box box;
+      int32_t mirror, base;
+    };
+    std::vector<Piece> contrary;
+    auto base_it = bases_.find(u);
+    mirror.leavesInBox(box, [&](const Leaf& m) {
+      const Box i{box.lo.cwiseMax(m.box.lo), box.hi.cwiseMin(m.box.hi)};
+      if (!i.valid() || m.value == 0) return;
+      auto consider = [&](const Box& b, int32_t base) {
+        const int64_t c = int64_t(m.value) - base;
+        if ((c > 0 && value < 0) || (c < 0 && value > 0)) contrary.push_back({b, m.value, base});
+      };
+      if (base_it == bases_.end()) {
+        consider(i, 0);
+        return;
+      }
+      bool any = false;
+      base_it->second.leavesInBox(i, [&](const Leaf& b) {
+        const Box j{i.lo.cwiseMax(b.box.lo), i.hi.cwiseMin(b.box.hi)};
+        if (!j.valid()) return;
+        any = true;
+        consider(j, b.value);
+      });
+      if (!any) consider(i, 0);  // outside the baseline's root: baseline 0
+    });
+    if (contrary.empty()) continue;
+    if (base_it == bases_.end()) base_it = bases_.emplace(u, KdTree(vehicle_opt_)).first;
+    for (const auto& p : contrary) {
+      shared_.addBox(p.box, p.base - p.mirror);  // its contribution (mirror - base) leaves the sum
+      base_it->second.addBox(p.box, p.mirror);   // and counts from here on
+      forgotten_m3_ += p.box.volume();
+    }
+    base_it->second.conglomerate();
+  }
+}
+
+KdTree SharedMap::expected() const {
+  KdTreeOptions o = shared_.options();
+  o.add_mode = AddMode::kAdd;
+  KdTree out(o);
+  for (const auto& [v, t] : mirrors_) {
+    t.forEachLeaf([&](const Leaf& l) {
+      if (l.value != 0) out.addBox(l.box, l.value);
+    });
+    if (auto b = bases_.find(v); b != bases_.end())
+      b->second.forEachLeaf([&](const Leaf& l) {
+        if (l.value != 0) out.addBox(l.box, -l.value);
+      });
+  }
+  out.conglomerate();
+  return out;
+}
+
+void SharedMap::restore(uint32_t vehicle, KdTree mirror, uint64_t version, const Contribution& c,
+                        std::optional<KdTree> baseline) {
   mirrors_.erase(vehicle);
   mirrors_.emplace(vehicle, std::move(mirror));
+  bases_.erase(vehicle);
+  if (baseline) bases_.emplace(vehicle, std::move(*baseline));
   contrib_[vehicle] = c;
   contrib_[vehicle].version = version;
 }
@@ -64,6 +142,7 @@ void SharedMap::restore(uint32_t vehicle, KdTree mirror, uint64_t version, const
 size_t SharedMap::memoryBytes() const {
   size_t b = shared_.memoryBytes();
   for (const auto& [v, t] : mirrors_) b += t.memoryBytes();
+  for (const auto& [v, t] : bases_) b += t.memoryBytes();
   return b;
 }
 

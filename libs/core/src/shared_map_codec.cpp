@@ -18,7 +18,7 @@ constexpr char kMagic[8] = {'H', 'E', 'L', 'I', 'M', 'A', 'P', 'S'};
 
 std::vector<uint8_t> encodeShared(const SharedMap& m, uint64_t next_token) {
   std::vector<uint8_t> b(kMagic, kMagic + 8);
-  put<uint32_t>(b, 1);
+  put<uint32_t>(b, 2);  // 2: a baseline per vehicle (MergeRule::kForgetContradicted)
   put<uint64_t>(b, next_token);
   const auto shared = encodeMap(m.shared());
   put<uint64_t>(b, shared.size());
@@ -33,6 +33,13 @@ std::vector<uint8_t> encodeShared(const SharedMap& m, uint64_t next_token) {
     const auto e = encodeMap(t);
     put<uint64_t>(b, e.size());
     b.insert(b.end(), e.begin(), e.end());
+    const auto base = m.baselines().find(v);
+    b.push_back(base == m.baselines().end() ? 0 : 1);
+    if (base != m.baselines().end()) {
+      const auto eb = encodeMap(base->second);
+      put<uint64_t>(b, eb.size());
+      b.insert(b.end(), eb.begin(), eb.end());
+    }
   }
   put<uint32_t>(b, crc32(b));
   return b;
@@ -47,7 +54,7 @@ DecodedShared decodeShared(std::span<const uint8_t> bytes, const KdTreeOptions& 
   const auto body = bytes.first(bytes.size() - 4);
   size_t pos = 8;
   const auto ver = get<uint32_t>(body, pos);
-  if (ver != 1) throw MapFormatError("shared map file version " + std::to_string(ver) + " not supported");
+  if (ver != 1 && ver != 2) throw MapFormatError("shared map file version " + std::to_string(ver) + " not supported");
   const auto token = get<uint64_t>(body, pos);
   const auto slen = get<uint64_t>(body, pos);
   if (slen > body.size() - pos) throw MapFormatError("shared map file truncated");
@@ -67,7 +74,19 @@ DecodedShared decodeShared(std::span<const uint8_t> bytes, const KdTreeOptions& 
     if (len > body.size() - pos) throw MapFormatError("shared map file truncated");
     auto t = decodeMap(body.subspan(pos, len));
     pos += len;
-    m.restore(v, std::move(t.tree), c.version, c);
+    std::optional<KdTree> base;
+    if (ver >= 2) {
+      if (pos >= body.size()) throw MapFormatError("shared map file truncated");
+      const uint8_t has = body[pos++];
+      if (has > 1) throw MapFormatError("shared map file: bad baseline flag");
+      if (has) {
+        const auto blen = get<uint64_t>(body, pos);
+        if (blen > body.size() - pos) throw MapFormatError("shared map file truncated");
+        base = decodeMap(body.subspan(pos, blen)).tree;
+        pos += blen;
+      }
+    }
+    m.restore(v, std::move(t.tree), c.version, c, std::move(base));
   }
   if (pos != body.size()) throw MapFormatError("shared map file has trailing bytes");
   return {std::move(m), token};

@@ -30,6 +30,9 @@ struct Options {
   double publish_period_s = 1.0;         // MapStats, and SharedMapDelta at the latest
   double publish_min_interval_s = 0.05;  // a SharedMapDelta follows an applied delta, at most this often
   bool lock_log = true;
+  // where vehicles contradict each other, the newer confident observation wins (docs/accuracy.md)
+  core::MergeRule merge_rule = core::MergeRule::kForgetContradicted;
+  int32_t forget_threshold = 810;  // |value| of a change that contradicts (810: two misses of the clamped rule)
 };
 
 void describe(config::Schema& s, Options& o);

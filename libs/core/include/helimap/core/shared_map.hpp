@@ -9,6 +9,18 @@
 // each piece of the vehicle's mirror that it covers, then sets the mirror.
 // mergeOf(trees) computes the same from whole maps, for checking.
 //
+// MergeRule::kForgetContradicted (the merger's default) adds one thing: when
+// a vehicle's value in a region changes to one of at least forget_threshold
+// in magnitude, the evidence of the other vehicles there of the opposite
+// sign is taken out of the sum (each vehicle's contribution is its mirror
+// minus a baseline, and the baseline is set to the mirror there). What those
+// vehicles observe there afterwards counts again (their changes from the
+// baseline). So an obstacle that left is cleared from the shared map by any
+// vehicle that sees through its place, and a new one appears at once where
+// others saw free space; where the vehicles agree, their evidence adds as
+// before. The shared value is then sum over vehicles of (mirror - baseline),
+// which expected() recomputes from scratch.
+//
 // A delta is applied at most once: by (vehicle, version). Versions are
 // (incarnation << 32 | tree version); base_version 0 means "full": the leaves
 // cover the vehicle's whole map.
@@ -18,6 +30,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -30,9 +43,14 @@ struct DeltaLeaf {
 
 enum class DeltaResult { kApplied, kDuplicate, kGap, kInvalid };
 
+enum class MergeRule { kSum, kForgetContradicted };
+
 class SharedMap {
  public:
   explicit SharedMap(const KdTreeOptions& shared_options, const KdTreeOptions& vehicle_options);
+  // forget_threshold: the magnitude of a changed value that contradicts others (> 0).
+  void setRule(MergeRule rule, int32_t forget_threshold);
+  [[nodiscard]] MergeRule rule() const { return rule_; }
 
   DeltaResult apply(uint32_t vehicle, uint64_t base_version, uint64_t version, std::span<const DeltaLeaf> leaves);
   size_t conglomerate() { return shared_.conglomerate(); }
@@ -45,14 +63,26 @@ class SharedMap {
   };
   [[nodiscard]] const std::map<uint32_t, Contribution>& contributions() const { return contrib_; }
   [[nodiscard]] const std::map<uint32_t, KdTree>& mirrors() const { return mirrors_; }
-  // For reload: restore a vehicle's mirror and version.
-  void restore(uint32_t vehicle, KdTree mirror, uint64_t version, const Contribution& c);
+  // Per vehicle with forgotten evidence: the baseline its contribution is counted from.
+  [[nodiscard]] const std::map<uint32_t, KdTree>& baselines() const { return bases_; }
+  // For reload: restore a vehicle's mirror, baseline (empty: none) and version.
+  void restore(uint32_t vehicle, KdTree mirror, uint64_t version, const Contribution& c,
+               std::optional<KdTree> baseline = std::nullopt);
   [[nodiscard]] size_t memoryBytes() const;
+  // Sum over vehicles of (mirror - baseline), from scratch (for checking).
+  [[nodiscard]] KdTree expected() const;
+  // Cells (volume, m^3) whose evidence was taken out of the sum so far.
+  [[nodiscard]] double forgottenVolume() const { return forgotten_m3_; }
 
  private:
+  void forgetContradicted(uint32_t vehicle, const Box& box, int32_t value);
   KdTreeOptions vehicle_opt_;
   KdTree shared_;
+  MergeRule rule_ = MergeRule::kSum;
+  int32_t forget_threshold_ = 810;
+  double forgotten_m3_ = 0;
   std::map<uint32_t, KdTree> mirrors_;
+  std::map<uint32_t, KdTree> bases_;
   std::map<uint32_t, Contribution> contrib_;
 };
 
