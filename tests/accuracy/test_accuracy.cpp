@@ -171,9 +171,7 @@ TEST_CASE(
   std::cout << "van cells occupied: heli1 " << van_h1 << ", heli1 staying " << van_stays << ", heli2 " << van_h2
             << "; occupied for heli1 and seen through by heli2: " << seen_through << "\n";
   CHECK(van_h1 > 15);
-  // the vehicle map forgets most of what it saw leave; a third of the cells, on the van's south face and the
-  // cells in front of it, stay weakly occupied (479-1731, not the clamp): cause not found yet (see docs/accuracy.md)
-  CHECK(van_stays <= van_h1 / 3);
+  CHECK(van_stays <= van_h1 / 10);  // the vehicle map forgets what it saw leave (where its scan plane crossed again)
   CHECK(van_h2 == 0);
   CHECK(seen_through >= van_h1 / 2);  // heli2 saw through most of where the van was
   const size_t shed_both = cellsOf(shed, both(occupied(h1), occupied(h2)));
@@ -194,7 +192,7 @@ TEST_CASE(
     CHECK(s.sameFunction(m.expected()));
     CHECK(shed_kept == shed_both);  // where they agree the evidence adds, under either rule
     if (rule == MergeRule::kSum)
-      CHECK(kept >= seen_through / 4);  // the plain sum keeps much of heli1's van: heli2's evidence cannot outweigh it
+      CHECK(kept >= seen_through / 2);  // the plain sum keeps heli1's van: heli2's free evidence cannot outweigh it
     else
       CHECK(kept == 0);  // removed evidence does not stay in the sum
   }

@@ -6,7 +6,7 @@ start_yaw_deg: -90
 max_accel_mps2: 0.5
 steps:
   - hover: {duration_s: 45}
-  - takeoff: {altitude_m: 1.6, speed_mps: 0.5}
+  - takeoff: {altitude_m: 0.6, speed_mps: 0.5}   # above the start (1 m up): body 1.6 m, scan plane 1.3 m
   - waypoint: {ned: [10, 6, -1.6], speed_mps: 3}
   - hover: {duration_s: 15}
   - land: {speed_mps: 0.5}
