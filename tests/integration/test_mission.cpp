@@ -164,6 +164,54 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
   CHECK(fs::exists(out + "/local_frames/heli1/index.html"));
 }
 
+TEST_CASE("a van drives off: helicopter 2 sees through its place and clears helicopter 1's van from the shared map",
+          "[integration][mission][slow]") {
+  // tests/data/van-world.yaml: the van is there until t = 40 s; helicopter 1 maps it and lands before,
+  // helicopter 2 takes off after and looks through its place (the flights of the accuracy test)
+  const std::string out = "/tmp/helimap_it_van_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  std::string text = missionText("[1, 2]");
+  text = std::regex_replace(text, std::regex("tests/data/flight\\{vehicle\\}"), "tests/data/van-heli{vehicle}");
+  text = std::regex_replace(text, std::regex("\"sim.start_delay_s=1.5\""),
+                            "\"sim.start_delay_s=1.5\", \"sim.world=tests/data/van-world.yaml\"");
+  REQUIRE(text.find("van-heli{vehicle}") != std::string::npos);
+  REQUIRE(text.find("van-world.yaml") != std::string::npos);
+  const std::string m = testing::writeFile("mvan.yaml", text);
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  const int st = l.wait(240s);
+  INFO(l.output().substr(l.output().size() > 4000 ? l.output().size() - 4000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  checkSharedEqualsMerge(out, {1, 2});
+  const core::KdTree v1 = io::loadAnyMap(out + "/state/vehicle1.hmap");
+  const core::KdTree v2 = io::loadAnyMap(out + "/state/vehicle2.hmap");
+  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
+  const core::KdTree sum = core::mergeOf({&v1, &v2}, shared.options());  // what the plain sum would hold
+  auto value = [](const core::KdTree& t, const core::Vec3& p) {
+    const auto leaf = t.leafAt(p);
+    return leaf ? leaf->value : 0;
+  };
+  // the van: north 8..12, east -1..1, 2.2 m tall; its 0.5 m cells (and the layer in front of its faces)
+  size_t van = 0, seen_through = 0, kept_shared = 0, kept_sum = 0;
+  for (double x = 7.25; x < 12.5; x += 0.5)
+    for (double y = -1.25; y < 1.5; y += 0.5)
+      for (double z = -2.25; z < -0.5; z += 0.5) {
+        const core::Vec3 c(x, y, z);
+        if (value(v1, c) <= 0) continue;
+        ++van;
+        if (value(v2, c) > -810) continue;
+        ++seen_through;
+        kept_shared += value(shared, c) > 0;
+        kept_sum += value(sum, c) > 0;
+      }
+  std::cout << "van cells occupied for helicopter 1: " << van << ", seen through by helicopter 2: " << seen_through
+            << ", still occupied in the shared map: " << kept_shared << " (the plain sum: " << kept_sum << ")\n";
+  CHECK(van >= 10);
+  CHECK(seen_through >= van / 2);
+  CHECK(kept_shared == 0);
+  CHECK(kept_sum >= seen_through / 4);  // (9 of 18 in the run that set this: timing moves it)
+}
+
 TEST_CASE(
     "three vehicles contend for the lock (mappers in one container per vehicle): no two live leases, no delta applied "
     "without one",
