@@ -260,6 +260,16 @@ TEST_CASE("clamped rule: a pass that goes on or ends just behind beats a lone en
   CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 4.1)}) == o.clamped.hit);
   // two end points in one batch stand against any pass
   CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 2.7), sampleAlong(s, Vec3::UnitX(), 8.0)}) == o.clamped.hit);
+  // a ray with no return clears an end point in the last cell it crosses in the grid too
+  {
+    LocalMap m(o);
+    m.follow(s);
+    const Vec3 edge(10.5, 5.5, 1.5);  // the grid's last cell along +x
+    REQUIRE(m.valueAt(edge));
+    REQUIRE_FALSE(m.valueAt(edge + Vec3(1, 0, 0)));
+    m.integrate(std::vector{sampleAlong(s, Vec3::UnitX(), 5.0), sampleAlong(s, Vec3::UnitX(), 0, true)}, lim);
+    CHECK(*m.valueAt(edge) == o.clamped.miss);
+  }
   // negative pass_through_m and 0 end_uncertainty_m: only a ray without an end clears an end point
   o.clamped.pass_through_m = -1;
   o.clamped.end_uncertainty_m = 0;

@@ -107,10 +107,10 @@ TEST_CASE(
     CHECK(at(m, wall) == 3476 + 847);
     CHECK(m.forgottenVolume() == Approx(8.0));
     CHECK(m.shared().sameFunction(m.expected()));
-    // vehicle 1 observes `place` again (a new hit, +847): its change from where it was forgotten counts, and
-    // being the newer confident observation it takes vehicle 2's free evidence out in turn
+    // vehicle 1 observes `place` again (a new hit, +847): its change from where it was forgotten counts; its
+    // value was confident already, so it forgets nothing of vehicle 2's
     REQUIRE(m.apply(1, 1, 2, std::vector<DeltaLeaf>{{place, 2847}}) == DeltaResult::kApplied);
-    CHECK(at(m, place) == 847);
+    CHECK(at(m, place) == -1992 + 847);
     // a weak contrary change (|value| < 810) forgets nothing
     REQUIRE(m.apply(1, 2, 3, std::vector<DeltaLeaf>{{other, 500}}) == DeltaResult::kApplied);
     CHECK(at(m, other) == -405 + 500);
@@ -118,11 +118,23 @@ TEST_CASE(
     // the state file keeps the baselines: a restarted merger goes on the same
     auto d = decodeShared(encodeShared(m, 7), o);
     d.map.setRule(MergeRule::kForgetContradicted, 810);
-    CHECK(d.map.baselines().size() == 2);
+    CHECK(d.map.baselines().size() == 1);
     for (SharedMap* x : {&m, &d.map})
       REQUIRE(x->apply(1, 3, 4, std::vector<DeltaLeaf>{{place, 3476}}) == DeltaResult::kApplied);
     CHECK(d.map.shared().sameFunction(m.shared()));
-    CHECK(at(d.map, place) == 3476 - 2000);  // vehicle 1 from its baseline; vehicle 2's part is 0 since
+    CHECK(at(d.map, place) == -1992 + (3476 - 2000));  // vehicle 1 counted from its baseline
+    // a confident value moving within its sign (a miss on vehicle 1's wall) forgets nothing of the others'
+    REQUIRE(m.apply(1, 4, 5, std::vector<DeltaLeaf>{{wall, 3071}}) == DeltaResult::kApplied);
+    CHECK(at(m, wall) == 3071 + 847);
+    // vehicle 2 loses confidence and regains it on the other side: now it forgets vehicle 1's wall
+    REQUIRE(m.apply(2, 2, 3, std::vector<DeltaLeaf>{{wall, -1200}}) == DeltaResult::kApplied);
+    CHECK(at(m, wall) == -1200);
+    // back to the plain sum: the forgotten evidence returns
+    m.setRule(MergeRule::kSum, 810);
+    CHECK(m.baselines().empty());
+    CHECK(at(m, wall) == 3071 - 1200);
+    CHECK(at(m, place) == 3476 - 1992);
+    CHECK(m.shared().sameFunction(m.expected()));
     CHECK(d.map.shared().sameFunction(d.map.expected()));
   }
 }

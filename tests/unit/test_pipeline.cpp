@@ -7,6 +7,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 using namespace helimap::core;
@@ -167,7 +169,16 @@ TEST_CASE("pipeline: pose uncertainty, a DEGRADED or uncertain pose is weighted 
   CHECK(run(PoseUncertainty::kWeight, 3.0, true, 1, &c) == 0);
   CHECK(c.uncertain_pose == 1);
   CHECK(c.of(SampleResult::kHit) == 0);
-  // skip_degraded looks at the flag only; ignore integrates everything at full weight
+  // a sigma that is not a number, or a DEGRADED pose with no sigma: no certainty, not integrated
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), -1.0}) {
+    CHECK(run(PoseUncertainty::kWeight, bad, false, 1, &c) == 0);
+    CHECK(c.uncertain_pose == 1);
+  }
+  CHECK(run(PoseUncertainty::kWeight, 0.0, true, 1, &c) == 0);
+  CHECK(c.uncertain_pose == 1);
+  CHECK(run(PoseUncertainty::kWeight, 0.0, false, 1) ==
+        cp.hit);  // no sigma, not degraded: certain
+                  // skip_degraded looks at the flag only; ignore integrates everything at full weight
   CHECK(run(PoseUncertainty::kSkipDegraded, 0.05, true, 1, &c) == 0);
   CHECK(c.uncertain_pose == 1);
   CHECK(run(PoseUncertainty::kSkipDegraded, 3.0, false, 1) == cp.hit);

@@ -247,7 +247,14 @@ void LocalMapper::onNav() {
       health_.reject("invalid_nav");  // never integrated
       return;
     }
-    const double sigma = std::isfinite(m.position_sigma_m) && m.position_sigma_m > 0 ? m.position_sigma_m : 0.0;
+    if (m.quality != helimap_msg_NAV_QUALITY_GOOD && m.quality != helimap_msg_NAV_QUALITY_DEGRADED) {
+      health_.reject("unknown_nav_quality");
+      ctx_.log.throttled(runtime::LogLevel::kWarn, "nav_quality",
+                         "a NavState with quality " + std::to_string(int(m.quality)) + " (not 0, 1 or 2): ignored");
+      return;
+    }
+    // 0: no sigma given; NaN, infinity, negative: no certainty (the pipeline skips it under the weight rule)
+    const double sigma = m.position_sigma_m == 0 ? 0.0 : static_cast<double>(m.position_sigma_m);
     if (!pipeline_.pushPose(sp, sigma, m.quality == helimap_msg_NAV_QUALITY_DEGRADED)) {
       health_.reject("bad_nav");
       return;

@@ -77,6 +77,7 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   touched_n_ = 0;
   hit_ = opt_.clamped.hit;
   miss_ = opt_.clamped.miss;
+  weighted_ = false;
   changed_list_.clear();
   changed_list_.reserve(n);
   prior_used_ = false;
@@ -299,7 +300,7 @@ inline void LocalMap::applyHit(size_t s) {
     cells_[s] = saturatingAdd(cells_[s], opt_.hit_points);
   } else {
     // a weighted (uncertain) hit strengthens an obstacle already there, never makes one
-    if (hit_ == opt_.clamped.hit || cells_[s] > 0)
+    if (!weighted_ || cells_[s] > 0)
       cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + hit_));
   }
   markChanged(s);
@@ -334,8 +335,8 @@ inline void LocalMap::visitHit(size_t s) {
 
 void LocalMap::setWeight(double w) {
   w = std::isfinite(w) ? std::clamp(w, 0.0, 1.0) : 1.0;
-  hit_ = w >= 1 ? opt_.clamped.hit
-                : std::clamp<int32_t>(static_cast<int32_t>(std::lround(opt_.clamped.hit * w)), 1, opt_.clamped.hit - 1);
+  weighted_ = w < 1;
+  hit_ = std::max<int32_t>(1, static_cast<int32_t>(std::lround(opt_.clamped.hit * w)));
   miss_ = std::min<int32_t>(-1, static_cast<int32_t>(std::lround(opt_.clamped.miss * w)));
 }
 
@@ -498,7 +499,12 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     visits = exactWalk(
         a, b, opt_.dims, off, near_t, behind_t,
         [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
-        [&](uint32_t s, bool inside) { markBatch(flags, touched, tn, s, (hit && inside) ? kBatchHit : kBatchFree); });
+        [&](uint32_t s, bool inside) {
+          // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
+          // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
+          markBatch(flags, touched, tn, s,
+                    (hit && inside) ? kBatchHit : (!hit && !inside ? kBatchThrough : kBatchFree));
+        });
     touched_n_ = tn;
   }
   if (visits == 0) ++stats_.outside_grid;

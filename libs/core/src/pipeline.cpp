@@ -1,6 +1,8 @@
 #include "helimap/core/pipeline.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include <chrono>
 
@@ -22,6 +24,8 @@ LocalPipeline::LocalPipeline(const LocalStageOptions& o)
 }
 
 bool LocalPipeline::pushPose(const StampedPose& p, double sigma_m, bool degraded) {
+  // a sigma that is not a number is no certainty: the least certain there is
+  if (!(sigma_m >= 0) || !std::isfinite(sigma_m)) sigma_m = std::numeric_limits<float>::max();
   const bool had = !poses_.empty();
   const int64_t prev = poses_.newestStamp();
   if (!poses_.push(p)) return false;
@@ -48,7 +52,7 @@ double LocalPipeline::poseWeight(double sigma_m, bool degraded) const {
     case PoseUncertainty::kSkipDegraded:
       return degraded ? 0 : 1;
     case PoseUncertainty::kWeight:
-      if (!(sigma_m > 0)) return 1;
+      if (!(sigma_m > 0)) return degraded ? 0 : 1;  // DEGRADED with no sigma: as uncertain as it gets
       if (sigma_m > opt_.max_position_sigma_m) return 0;
       const double r = opt_.local_map.cell_size_m / (2 * sigma_m);
       return std::min(1.0, r * r);

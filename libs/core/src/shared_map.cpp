@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <limits>
 
 namespace helimap::core {
 
@@ -18,6 +19,18 @@ SharedMap::SharedMap(const KdTreeOptions& shared_options, const KdTreeOptions& v
 void SharedMap::setRule(MergeRule rule, int32_t forget_threshold) {
   rule_ = rule;
   forget_threshold_ = std::max<int32_t>(1, forget_threshold);
+  if (rule_ == MergeRule::kSum && !bases_.empty()) {
+    // back to the plain sum: the forgotten evidence returns to it
+    for (const auto& [v, base] : bases_)
+      base.forEachLeaf([&](const Leaf& l) {
+        if (l.value != 0) shared_.addBox(l.box, l.value);
+      });
+    bases_.clear();
+  }
+}
+
+bool SharedMap::confident(int32_t v) const {
+  return v != std::numeric_limits<int32_t>::min() && std::abs(v) >= forget_threshold_;
 }
 
 uint64_t SharedMap::vehicleVersion(uint32_t v) const {
@@ -55,13 +68,16 @@ DeltaResult SharedMap::apply(uint32_t vehicle, uint64_t base_version, uint64_t v
       shared_.addBox(l.box, l.value - init);
     }
     mirror.addBox(l.box, l.value);
-    // where the value changed to a confident one: the others' contrary evidence is forgotten
-    if (rule_ == MergeRule::kForgetContradicted && std::abs(l.value) >= forget_threshold_) {
-      if (outside)
-        forgetContradicted(vehicle, l.box, l.value);
-      else
+    // where the value became confident (from below the threshold or from the other sign): the
+    // others' contrary evidence is forgotten; a confident value moving within its sign forgets nothing
+    if (rule_ == MergeRule::kForgetContradicted && confident(l.value)) {
+      if (outside) {
+        if (!confident(init) || (init > 0) != (l.value > 0)) forgetContradicted(vehicle, l.box, l.value);
+      } else {
         for (const auto& p : pieces)
-          if (p.value != l.value) forgetContradicted(vehicle, p.box, l.value);
+          if (p.value != l.value && (!confident(p.value) || (p.value > 0) != (l.value > 0)))
+            forgetContradicted(vehicle, p.box, l.value);
+      }
     }
   }
   mirror.conglomerate();

@@ -258,6 +258,7 @@ class LocalMap {
   Vec3 offset_before_move_ = Vec3::Zero();
   LocalMapStats stats_;
   int32_t hit_ = 0, miss_ = 0;  // the clamped updates at the current weight
+  bool weighted_ = false;       // weight < 1: hits only strengthen obstacles already there
 };
 
 }  // namespace helimap::core

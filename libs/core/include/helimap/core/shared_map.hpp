@@ -10,8 +10,8 @@
 // mergeOf(trees) computes the same from whole maps, for checking.
 //
 // MergeRule::kForgetContradicted (the merger's default) adds one thing: when
-// a vehicle's value in a region changes to one of at least forget_threshold
-// in magnitude, the evidence of the other vehicles there of the opposite
+// a vehicle's value in a region becomes confident (reaches forget_threshold
+// in magnitude from below it or from the other sign), the evidence of the other vehicles there of the opposite
 // sign is taken out of the sum (each vehicle's contribution is its mirror
 // minus a baseline, and the baseline is set to the mirror there). What those
 // vehicles observe there afterwards counts again (their changes from the
@@ -76,6 +76,7 @@ class SharedMap {
 
  private:
   void forgetContradicted(uint32_t vehicle, const Box& box, int32_t value);
+  [[nodiscard]] bool confident(int32_t v) const;
   KdTreeOptions vehicle_opt_;
   KdTree shared_;
   MergeRule rule_ = MergeRule::kSum;
