@@ -178,6 +178,10 @@ int main(int argc, char** argv) {
         }
         resolutions.push_back(r);
       }
+      if (resolutions.empty()) {
+        std::cerr << "helimap-replay: --resolution needs at least one value\n";
+        return 2;
+      }
     } else if (a == "--spurious" || a == "--range-sigma" || a == "--dropout") {
       char* end = nullptr;
       const std::string v = val();
