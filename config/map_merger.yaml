@@ -6,3 +6,8 @@ tree:
   merge_tolerance: 0
 save_interval_s: 5.0
 max_lease_s: 10.0
+# where vehicles contradict each other the newer confident observation wins: an
+# obstacle that left is cleared by any vehicle seeing through its place (sum: the
+# plain sum of the vehicles' values; docs/architecture.md)
+merge_rule: forget_contradicted
+forget_threshold: 810

@@ -30,7 +30,8 @@ void describe(config::Schema& s, Options& o) {
            "observation of another vehicle contradicts (an obstacle that left is cleared); sum = the plain sum",
            {{"forget_contradicted", core::MergeRule::kForgetContradicted}, {"sum", core::MergeRule::kSum}});
   int ft = o.forget_threshold;
-  s.field("forget_threshold", ft, "forget_contradicted: the magnitude of a changed value that contradicts", {1, 1e9});
+  s.field("forget_threshold", ft,
+          "forget_contradicted: the magnitude at which a value contradicts (two clamped misses: 810)", {1, 1e9});
   o.forget_threshold = ft;
 }
 
