@@ -103,6 +103,14 @@ void checkLockLog(const std::vector<LockLogRow>& rows, size_t expect_vehicles) {
   CHECK(vehicles.size() == expect_vehicles);
 }
 
+// The launcher ends the mission within 240 s with exit 0 (its log's tail on failure).
+void waitMissionOk(Child& l) {
+  const int st = l.wait(240s);
+  INFO(l.output().substr(l.output().size() > 4000 ? l.output().size() - 4000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+}
+
 void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehicles) {
   std::vector<core::KdTree> maps;
   for (int v : vehicles) maps.push_back(io::loadAnyMap(out + "/state/vehicle" + std::to_string(v) + ".hmap"));
@@ -144,10 +152,7 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
   fs::remove_all(out);
   const std::string m = testing::writeFile("m2.yaml", missionText("[1, 2]"));
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
-  const int st = l.wait(240s);
-  INFO(l.output().substr(l.output().size() > 4000 ? l.output().size() - 4000 : 0));
-  REQUIRE(st != -1);
-  REQUIRE(WEXITSTATUS(st) == 0);
+  waitMissionOk(l);
   checkSharedEqualsMerge(out, {1, 2});
   CHECK(fs::exists(out + "/summary.json"));
   // the report after the mission: exports, pictures, local-window frames drawn
@@ -178,10 +183,7 @@ TEST_CASE("a van drives off: helicopter 2 sees through its place and clears heli
   REQUIRE(text.find("van-world.yaml") != std::string::npos);
   const std::string m = testing::writeFile("mvan.yaml", text);
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
-  const int st = l.wait(240s);
-  INFO(l.output().substr(l.output().size() > 4000 ? l.output().size() - 4000 : 0));
-  REQUIRE(st != -1);
-  REQUIRE(WEXITSTATUS(st) == 0);
+  waitMissionOk(l);
   checkSharedEqualsMerge(out, {1, 2});
   const core::KdTree v1 = io::loadAnyMap(out + "/state/vehicle1.hmap");
   const core::KdTree v2 = io::loadAnyMap(out + "/state/vehicle2.hmap");
@@ -220,9 +222,7 @@ TEST_CASE(
   fs::remove_all(out);
   const std::string m = testing::writeFile("m3.yaml", missionText("[1, 2, 3]", {}, "mission-test-container.yaml"));
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
-  const int st = l.wait(240s);
-  REQUIRE(st != -1);
-  REQUIRE(WEXITSTATUS(st) == 0);
+  waitMissionOk(l);
   const auto rows = readLockLog(out + "/state/lock_log.csv");
   checkLockLog(rows, 3);
   checkSharedEqualsMerge(out, {1, 2, 3});
