@@ -148,12 +148,6 @@ TEST_CASE(
       return l && l->value > 0;
     };
   };
-  auto free = [](const KdTree& t) {
-    return [p = &t](const Vec3& c) {
-      const auto l = p->leafAt(c);
-      return l && l->value < 0;
-    };
-  };
   const KdTree h1 = flyAndMap(world, "van-heli1.yaml");           // saw the van, left before it went
   const KdTree stays = flyAndMap(world, "van-heli1-stays.yaml");  // saw it go
   const KdTree h2 = flyAndMap(world, "van-heli2.yaml");           // came after it had gone
