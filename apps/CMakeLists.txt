@@ -22,6 +22,14 @@ target_compile_options(helimap_launch PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_launch applib)
 helimap_app(helimap-launch SOURCES launch/launch_main.cpp launch/supervisor.cpp LINKS helimap_launch helimap_dds)
 
+# the deployment's PKI (docs/security.md): a script, next to the executables so that
+# helimap-launch finds it in its own folder
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/bin/helimap-pki
+  COMMAND ${CMAKE_COMMAND} -E copy ${PROJECT_SOURCE_DIR}/scripts/helimap-pki ${CMAKE_BINARY_DIR}/bin/helimap-pki
+  DEPENDS ${PROJECT_SOURCE_DIR}/scripts/helimap-pki VERBATIM)
+add_custom_target(helimap-pki ALL DEPENDS ${CMAKE_BINARY_DIR}/bin/helimap-pki)
+add_dependencies(helimap-launch helimap-pki)
+
 if(HELIMAP_BUILD_BENCH)
   find_package(octomap REQUIRED)
   helimap_app(helimap-bench SOURCES bench_main.cpp LINKS helimap_options helimap_core ${OCTOMAP_LIBRARIES})

@@ -203,7 +203,8 @@ Answered run(const Args& args, const Target& t, const core::QueryRequest& r) {
     out.a = core::answer(*t.tree, r);
     return out;
   }
-  dds::Participant p(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()));
+  dds::Participant p =
+      dds::processParticipant(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()), 0);
   live::QueryClient c(p);
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(optNum(args, "--timeout-ms", 3000)));
   c.waitForServer(timeout);
@@ -317,7 +318,8 @@ int cmdQueryBench(const Args& a) {
   const auto p0 = vec(a, 0, "query-bench");
   const int n = static_cast<int>(optNum(a, "--count", 500));
   if (n < 1 || n > 1000000) usageError("--count expects 1..1000000");
-  dds::Participant p(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()));
+  dds::Participant p =
+      dds::processParticipant(static_cast<dds_domainid_t>(runtime::envDomain() < 0 ? 0 : runtime::envDomain()), 0);
   live::QueryClient c(p);
   if (!c.waitForServer(std::chrono::seconds(5))) {
     std::cerr << "helimap-mapctl: no query server matched in 5 s\n";

@@ -78,7 +78,7 @@ Mission loadMissionUnchecked(const std::string& path) {
   if (!root.IsMap()) throw std::runtime_error(path + ": expected a YAML map at the top level");
   onlyKeys(root, path, "",
            {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",
-            "max_duration_s", "out_dir", "per_vehicle", "site"});
+            "max_duration_s", "out_dir", "per_vehicle", "site", "security"});
   Mission m;
   m.file = path;
   m.name = root["name"] ? scalar<std::string>(root["name"], path, "name", "a string") : path;
@@ -113,6 +113,13 @@ Mission loadMissionUnchecked(const std::string& path) {
   if (root["max_duration_s"])
     m.max_duration_s = scalar<double>(root["max_duration_s"], path, "max_duration_s", "a number");
   if (root["out_dir"]) m.out_dir = scalar<std::string>(root["out_dir"], path, "out_dir", "a path");
+  if (const YAML::Node sec = root["security"]) {
+    if (!sec.IsMap()) bad(path, "security", "expected a map {enabled, pki_dir, days}");
+    onlyKeys(sec, path, "security.", {"enabled", "pki_dir", "days"});
+    if (sec["enabled"]) m.security = scalar<bool>(sec["enabled"], path, "security.enabled", "true or false");
+    if (sec["pki_dir"]) m.pki_dir = scalar<std::string>(sec["pki_dir"], path, "security.pki_dir", "a path");
+    if (sec["days"]) m.pki_days = scalar<int>(sec["days"], path, "security.days", "a whole number of days");
+  }
   auto procs = [&](const char* key, bool per_vehicle) {
     const YAML::Node list = root[key];
     if (!list) return;
@@ -121,7 +128,7 @@ Mission loadMissionUnchecked(const std::string& path) {
       const std::string at = std::string(key) + "[" + std::to_string(i) + "].";
       const YAML::Node p = list[i];
       if (!p.IsMap()) bad(path, at, "expected a map");
-      onlyKeys(p, path, at, {"name", "exe", "config", "set", "args", "ends_mission", "restart"});
+      onlyKeys(p, path, at, {"name", "exe", "config", "set", "args", "ends_mission", "restart", "role"});
       ProcessSpec s;
       s.per_vehicle = per_vehicle;
       if (!p["name"] || !p["exe"]) bad(path, at + "name", "every process needs a name and an exe");
@@ -133,6 +140,11 @@ Mission loadMissionUnchecked(const std::string& path) {
       if (p["ends_mission"])
         s.ends_mission = scalar<bool>(p["ends_mission"], path, at + "ends_mission", "true or false");
       if (p["restart"]) s.restart = scalar<bool>(p["restart"], path, at + "restart", "true or false");
+      if (p["role"]) {
+        s.role = scalar<std::string>(p["role"], path, at + "role", "merger or reader");
+        if (per_vehicle) bad(path, at + "role", "a per-vehicle process has its vehicle's role");
+        if (s.role != "merger" && s.role != "reader") bad(path, at + "role", "expected merger or reader");
+      }
       m.processes.push_back(s);
     }
   };
@@ -157,6 +169,7 @@ void validate(const Mission& m) {
     if (p.exe.empty()) bad(f, p.name + ".exe", "empty");
   }
   if (m.domain < -1 || m.domain > 230) bad(f, "domain", "expected 0..230");
+  if (m.pki_days < 1 || m.pki_days > 3650) bad(f, "security.days", "expected 1..3650");
   if (m.max_restarts < 0 || m.max_restarts > 1000) bad(f, "restart.max_restarts", "expected 0..1000");
   if (!(m.backoff_s >= 0) || !(m.backoff_max_s >= m.backoff_s))
     bad(f, "restart.backoff_s", "expected 0 <= backoff_s <= backoff_max_s");
@@ -231,6 +244,14 @@ ExitDecision decideExit(int status, bool stopping, double uptime_s, int restarts
     d.next_backoff_s = std::min(backoff_s * 2, m.backoff_max_s);
   }
   return d;
+}
+
+std::string identityRole(const Mission& m, const PlannedProcess& p) {
+  const ProcessSpec& s = m.processes.at(p.spec);
+  if (p.vehicle > 0) return "vehicle:" + std::to_string(p.vehicle);
+  if (!s.role.empty()) return s.role;
+  const std::string base = std::filesystem::path(s.exe).filename().string();
+  return base == "helimap-map-merger" ? "merger" : "reader";
 }
 
 }  // namespace helimap::launch

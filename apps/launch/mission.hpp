@@ -20,6 +20,10 @@ struct ProcessSpec {
   bool per_vehicle = true;
   bool ends_mission = false;  // the mission ends when all of these exited 0
   bool restart = true;
+  // the DDS Security role of its identity (docs/security.md): "merger" or
+  // "reader" for a site process; "" : vehicle:N per vehicle, "merger" for
+  // helimap-map-merger, "reader" for any other site process
+  std::string role;
 };
 
 struct Mission {
@@ -35,6 +39,12 @@ struct Mission {
   double drain_s = 3.0;       // after the ending processes exit, before stopping the rest
   double max_duration_s = 0;  // 0: no limit
   std::string out_dir = "out";
+  // DDS Security (docs/security.md): on unless the mission says `security:
+  // {enabled: false}` (the launcher then warns). The PKI is made in pki_dir
+  // ("" : <out>/pki) by helimap-pki when it is missing; identities last pki_days.
+  bool security = true;
+  std::string pki_dir;
+  int pki_days = 30;
 };
 
 // Parses and validates a mission YAML; throws std::runtime_error naming the
@@ -56,6 +66,9 @@ struct PlannedProcess {
 // without a slash is taken from bin_dir when exists() says it is there.
 std::vector<PlannedProcess> plan(const Mission& m, const std::string& bin_dir, const std::string& out_abs,
                                  const std::function<bool(const std::string&)>& exists);
+
+// The security role of a planned process: "vehicle:N", "merger" or "reader".
+std::string identityRole(const Mission& m, const PlannedProcess& p);
 
 // What to do when a process exited with wait status `status`.
 struct ExitDecision {

@@ -61,6 +61,24 @@ struct Proc {
   std::vector<std::string> argv;
 };
 
+// Runs a tool to its end (its output goes to ours); its wait status, or -1.
+int runTool(std::vector<std::string> argv) {
+  std::cout.flush();
+  const pid_t pid = fork();
+  if (pid < 0) return -1;
+  if (pid == 0) {
+    std::vector<char*> a;
+    for (auto& s : argv) a.push_back(s.data());
+    a.push_back(nullptr);
+    execv(a[0], a.data());
+    _exit(127);
+  }
+  int st = 0;
+  while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  }
+  return st;
+}
+
 }  // namespace
 
 int run(const Mission& m, const std::string& bin_dir) {
@@ -81,14 +99,35 @@ int run(const Mission& m, const std::string& bin_dir) {
   std::string uri = std::getenv("CYCLONEDDS_URI") ? std::getenv("CYCLONEDDS_URI") : "";
   if (uri.empty() && !m.dds_uri.empty()) uri = "file://" + fs::absolute(m.dds_uri).string();
 
+  const auto planned = plan(m, bin_dir, out_abs, [](const std::string& f) { return fs::exists(f); });
+  // DDS Security: one identity per process (and one for the launcher's own readers), made by
+  // helimap-pki when missing; each child gets HELIMAP_IDENTITY (docs/security.md)
+  std::map<std::string, std::string> identity_of;
+  if (m.security) {
+    const std::string pki = fs::absolute(m.pki_dir.empty() ? out_abs + "/pki" : m.pki_dir).string();
+    std::vector<std::string> args{bin_dir + "/helimap-pki",   "mission",        pki, "--days",
+                                  std::to_string(m.pki_days), "launcher=reader"};
+    for (const auto& pp : planned) args.push_back(pp.label + "=" + identityRole(m, pp));
+    const int st = runTool(args);
+    if (st != 0)
+      throw std::runtime_error("helimap-pki could not make the mission's identities in " + pki + " (status " +
+                               std::to_string(st) + ")");
+    for (const auto& pp : planned) identity_of[pp.label] = pki + "/identities/" + pp.label;
+    setenv("HELIMAP_IDENTITY", (pki + "/identities/launcher").c_str(), 1);
+    std::cout << "[launch] DDS Security on: " << planned.size() << " identities in " << pki << "\n";
+  } else {
+    unsetenv("HELIMAP_IDENTITY");
+    std::cout << "[launch] WARNING: DDS Security is OFF (mission security.enabled: false): any peer on the domain "
+                 "can read every map and write deltas, grants and scans. Use it only on an isolated network.\n";
+  }
   std::vector<Proc> procs;
-  for (auto& pp : plan(m, bin_dir, out_abs, [](const std::string& f) { return fs::exists(f); })) {
+  for (const auto& pp : planned) {
     Proc p;
     p.spec = &m.processes[pp.spec];
     p.vehicle = pp.vehicle;
     p.label = pp.label;
     p.argv = pp.argv;
-    p.planned = std::move(pp);
+    p.planned = pp;
     p.backoff = m.backoff_s;
     procs.push_back(std::move(p));
   }
@@ -126,6 +165,10 @@ int run(const Mission& m, const std::string& bin_dir) {
       setenv("HELIMAP_MISSION_EPOCH_NS", epoch_s.c_str(), 1);
       setenv("HELIMAP_DOMAIN", domain.c_str(), 1);
       if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
+      if (auto it = identity_of.find(p.label); it != identity_of.end())
+        setenv("HELIMAP_IDENTITY", it->second.c_str(), 1);
+      else
+        unsetenv("HELIMAP_IDENTITY");
       std::vector<char*> a;
       for (auto& s : p.argv) a.push_back(s.data());
       a.push_back(nullptr);
@@ -262,7 +305,7 @@ int run(const Mission& m, const std::string& bin_dir) {
     dds::Subscription<helimap_msg_MapStats> stats;
     dds::Subscription<helimap_msg_LockGrant> grants;
     explicit StatusReaders(int d)
-        : p(d),
+        : p(dds::processParticipant(static_cast<dds_domainid_t>(d), 0)),
           diag(p, dds::topics::kDiagnostics, dds::Qos::diagnostics()),
           stats(p, dds::topics::kMapStats, dds::profiles::stats()),
           grants(p, dds::topics::kLockGrant, dds::profiles::lock()) {}

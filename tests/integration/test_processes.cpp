@@ -96,7 +96,7 @@ Child scannerDriver(const std::string& vehicle, const std::vector<std::string>& 
   return Child(args);
 }
 struct ScanTap {
-  dds::Participant p{testing::testDomain()};
+  dds::Participant p{static_cast<dds_domainid_t>(testing::testDomain())};
   dds::Topic<helimap_msg_ScanBatch> t{p, dds::topics::kScanBatch, dds::profiles::scan()};
   dds::Reader<helimap_msg_ScanBatch> r{p, t, dds::profiles::scan()};
 };

@@ -3,7 +3,12 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <string_view>
 #include <thread>
 
 namespace helimap::dds {
@@ -91,8 +96,161 @@ Qos& Qos::livelinessAutomatic(std::chrono::nanoseconds lease) {
   return *this;
 }
 
-Participant::Participant(dds_domainid_t domain)
-    : Entity(check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant")), domain_(domain) {}
+namespace {
+std::string readable(const std::string& dir, const char* name, bool required) {
+  const std::string path = dir + "/" + name;
+  std::error_code ec;
+  const bool ok = std::filesystem::is_regular_file(path, ec) && ::access(path.c_str(), R_OK) == 0;
+  if (!ok) {
+    if (!required) return {};
+    throw std::runtime_error("identity " + dir + ": " + name + " is missing or unreadable (make the folder with " +
+                             "helimap-pki identity)");
+  }
+  return "file:" + std::filesystem::absolute(path).string();
+}
+}  // namespace
+
+Identity Identity::fromDirectory(const std::string& dir) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) throw std::runtime_error("identity " + dir + ": not a folder");
+  Identity id;
+  id.dir = dir;
+  id.identity_ca = readable(dir, "identity_ca.pem", true);
+  id.permissions_ca = readable(dir, "permissions_ca.pem", true);
+  id.governance = readable(dir, "governance.p7s", true);
+  id.permissions = readable(dir, "permissions.p7s", true);
+  id.certificate = readable(dir, "cert.pem", true);
+  id.private_key = readable(dir, "key.pem", true);
+  id.crl = readable(dir, "crl.pem", false);
+  return id;
+}
+
+std::optional<Identity> Identity::fromEnvironment() {
+  const char* e = std::getenv("HELIMAP_IDENTITY");
+  if (e == nullptr || *e == 0) return std::nullopt;
+  return fromDirectory(e);
+}
+
+Partitions Partitions::vehicle(uint32_t id) {
+  const std::string own = "vehicle/" + std::to_string(id);
+  return {own, {own, "site"}};
+}
+
+Partitions Partitions::site() {
+  return {"site", {"*"}};
+}
+
+uint32_t vehicleOfPartition(const std::string& partition) {
+  static constexpr std::string_view kPrefix = "vehicle/";
+  if (partition.size() <= kPrefix.size() || partition.compare(0, kPrefix.size(), kPrefix) != 0) return 0;
+  uint64_t v = 0;
+  for (size_t i = kPrefix.size(); i < partition.size(); ++i) {
+    const char c = partition[i];
+    if (c < '0' || c > '9') return 0;
+    v = v * 10 + static_cast<uint64_t>(c - '0');
+    if (v > UINT32_MAX) return 0;
+  }
+  return static_cast<uint32_t>(v);
+}
+
+namespace {
+dds_entity_t createParticipant(dds_domainid_t domain, const std::optional<Identity>& id) {
+  if (!id) return check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant");
+  Qos q;
+  // the plugins by bare name (Debian's package finds them in its own folder)
+  dds_qset_prop(q.get(), "dds.sec.auth.library.path", "dds_security_auth");
+  dds_qset_prop(q.get(), "dds.sec.auth.library.init", "init_authentication");
+  dds_qset_prop(q.get(), "dds.sec.auth.library.finalize", "finalize_authentication");
+  dds_qset_prop(q.get(), "dds.sec.access.library.path", "dds_security_ac");
+  dds_qset_prop(q.get(), "dds.sec.access.library.init", "init_access_control");
+  dds_qset_prop(q.get(), "dds.sec.access.library.finalize", "finalize_access_control");
+  dds_qset_prop(q.get(), "dds.sec.crypto.library.path", "dds_security_crypto");
+  dds_qset_prop(q.get(), "dds.sec.crypto.library.init", "init_crypto");
+  dds_qset_prop(q.get(), "dds.sec.crypto.library.finalize", "finalize_crypto");
+  dds_qset_prop(q.get(), "dds.sec.auth.identity_ca", id->identity_ca.c_str());
+  dds_qset_prop(q.get(), "dds.sec.auth.identity_certificate", id->certificate.c_str());
+  dds_qset_prop(q.get(), "dds.sec.auth.private_key", id->private_key.c_str());
+  dds_qset_prop(q.get(), "dds.sec.access.permissions_ca", id->permissions_ca.c_str());
+  dds_qset_prop(q.get(), "dds.sec.access.governance", id->governance.c_str());
+  dds_qset_prop(q.get(), "dds.sec.access.permissions", id->permissions.c_str());
+  if (!id->crl.empty()) dds_qset_prop(q.get(), "org.eclipse.cyclonedds.sec.auth.crl", id->crl.c_str());
+  const dds_entity_t h = dds_create_participant(domain, q.get(), nullptr);
+  if (h < 0)
+    throw std::runtime_error("dds_create_participant with the identity in " + id->dir +
+                             " failed: " + dds_strretcode(-h) +
+                             " (a certificate that is expired or not signed by its CA, a governance or permissions "
+                             "document that was changed after signing, or permissions for another domain)");
+  return h;
+}
+
+void setPartitions(dds_qos_t* q, const std::vector<std::string>& names) {
+  std::vector<const char*> ps;
+  ps.reserve(names.size());
+  for (const auto& n : names) ps.push_back(n.c_str());
+  dds_qset_partition(q, static_cast<uint32_t>(ps.size()), ps.data());
+}
+
+bool hasPartition(const dds_qos_t* q) {
+  uint32_t n = 0;
+  char** ps = nullptr;
+  if (!dds_qget_partition(q, &n, &ps)) return false;
+  for (uint32_t i = 0; i < n; ++i) dds_free(ps[i]);
+  dds_free(ps);
+  return true;
+}
+}  // namespace
+
+Participant::Participant(dds_domainid_t domain) : Participant(domain, std::nullopt, Partitions{}) {}
+
+Participant::Participant(dds_domainid_t domain, const std::optional<Identity>& identity, Partitions partitions)
+    : Entity(createParticipant(domain, identity)),
+      domain_(domain),
+      secure_(identity.has_value()),
+      partitions_(std::move(partitions)) {}
+
+Participant processParticipant(dds_domainid_t domain, uint32_t vehicle_id) {
+  return Participant(domain, Identity::fromEnvironment(),
+                     vehicle_id > 0 ? Partitions::vehicle(vehicle_id) : Partitions::site());
+}
+
+Qos Participant::writerQos(const Qos& q) const {
+  Qos out(q);
+  if (!hasPartition(q.get()) && !partitions_.write.empty()) setPartitions(out.get(), {partitions_.write});
+  return out;
+}
+
+Qos Participant::readerQos(const Qos& q) const {
+  Qos out(q);
+  if (hasPartition(q.get())) return out;
+  std::vector<std::string> read = partitions_.read;
+  if (read.empty()) read = {"*"};
+  // unsecured, the default partition too: plain DDS tools and tests write there
+  if (!secure_ && std::find(read.begin(), read.end(), "") == read.end()) read.emplace_back("");
+  setPartitions(out.get(), read);
+  return out;
+}
+
+namespace detail {
+std::optional<std::string> PartitionCache::lookup(dds_entity_t reader, dds_instance_handle_t writer) const {
+  std::lock_guard<std::mutex> g(mu_);
+  for (const auto& [h, p] : known_)
+    if (h == writer) return p;
+  dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, writer);
+  if (ep == nullptr) return std::nullopt;
+  std::string part;
+  uint32_t n = 0;
+  char** ps = nullptr;
+  if (ep->qos != nullptr && dds_qget_partition(ep->qos, &n, &ps)) {
+    if (n > 0 && ps[0] != nullptr) part = ps[0];
+    for (uint32_t i = 0; i < n; ++i) dds_free(ps[i]);
+    dds_free(ps);
+  }
+  dds_builtintopic_free_endpoint(ep);
+  if (known_.size() >= 4096) known_.erase(known_.begin());
+  known_.emplace_back(writer, part);
+  return part;
+}
+}  // namespace detail
 
 bool waitFor(const std::function<bool()>& pred, std::chrono::milliseconds timeout) {
   const auto end = std::chrono::steady_clock::now() + timeout;

@@ -197,7 +197,15 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
   const std::string host_name = specs.size() == 1 ? specs[0].name : std::string("container");
   Logger host_log(host_name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
   try {
-    dds::Participant participant(ho.domain < 0 ? 0 : static_cast<dds_domainid_t>(ho.domain));
+    dds::Participant participant =
+        dds::processParticipant(ho.domain < 0 ? 0 : static_cast<dds_domainid_t>(ho.domain), ho.vehicle_id);
+    if (participant.secure())
+      host_log.info(std::string("DDS Security on (identity ") + std::getenv("HELIMAP_IDENTITY") + ", partition '" +
+                    participant.partitions().write + "')");
+    else
+      host_log.warn(
+          "DDS Security off: HELIMAP_IDENTITY is not set, so any peer on the domain can read and write "
+          "this process's topics (docs/security.md)");
     dds::Executor exec(participant);
     exec_ptr = &exec;
     // declared after the executor: on any exit, also a throw, the components (and threads of

@@ -17,6 +17,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -83,15 +84,60 @@ class Qos {
   dds_qos_t* q_;
 };
 
-// The participant of one process (or one component in a test).
+// The DDS Security files of one participant (docs/security.md): the folder
+// `helimap-pki identity` makes, one per process.
+struct Identity {
+  std::string dir;  // the folder, for messages
+  std::string identity_ca, permissions_ca, governance, permissions, certificate, private_key;
+  std::string crl;  // optional: the identity CA's revocation list ("" if none)
+  // Reads DIR/{identity_ca.pem, permissions_ca.pem, governance.p7s,
+  // permissions.p7s, cert.pem, key.pem[, crl.pem]}; throws std::runtime_error
+  // naming the folder and the first file that is missing or unreadable.
+  static Identity fromDirectory(const std::string& dir);
+  // $HELIMAP_IDENTITY as a folder, or nothing when it is unset or empty.
+  static std::optional<Identity> fromEnvironment();
+};
+
+// Partitions (docs/security.md, "Who may do what"): a vehicle's processes
+// write in "vehicle/<id>", the site's in "site"; a vehicle's processes read
+// their own vehicle's partition and the site's, the site reads every
+// partition. Unsecured, readers also read the default partition "" so that
+// plain DDS tools and tests still reach them.
+struct Partitions {
+  std::string write;              // "" : the default partition
+  std::vector<std::string> read;  // empty: {"*", ""}
+  static Partitions vehicle(uint32_t id);
+  static Partitions site();
+};
+// "vehicle/<N>" -> N; anything else -> 0.
+uint32_t vehicleOfPartition(const std::string& partition);
+
+// The participant of one process (or one component in a test). With an
+// identity, DDS Security (authentication, access control, cryptography) is on
+// and a peer without a valid identity of the same deployment never matches.
 class Participant : public Entity {
  public:
   explicit Participant(dds_domainid_t domain = DDS_DOMAIN_DEFAULT);
+  Participant(dds_domainid_t domain, const std::optional<Identity>& identity, Partitions partitions);
   [[nodiscard]] dds_domainid_t domain() const { return domain_; }
+  [[nodiscard]] bool secure() const { return secure_; }
+  [[nodiscard]] const Partitions& partitions() const { return partitions_; }
+  // The qos a writer (reader) of this participant gets: `q` with this
+  // participant's partition(s), unless `q` names its own.
+  [[nodiscard]] Qos writerQos(const Qos& q) const;
+  [[nodiscard]] Qos readerQos(const Qos& q) const;
 
  private:
   dds_domainid_t domain_;
+  bool secure_ = false;
+  Partitions partitions_;
 };
+
+// The participant of a helimap process: secured with the identity in
+// $HELIMAP_IDENTITY when that is set (throws when the folder is incomplete or
+// Cyclone refuses it), in the partitions of vehicle `vehicle_id`, or of the
+// site when it is 0.
+Participant processParticipant(dds_domainid_t domain, uint32_t vehicle_id);
 
 // Topic descriptors per generated type; specialised in types.hpp.
 template <class T>
@@ -118,7 +164,8 @@ template <class T>
 class Writer : public Entity {
  public:
   Writer(const Participant& p, const Topic<T>& t, const Qos& qos)
-      : Entity(check(dds_create_writer(p.handle(), t.handle(), qos.get(), nullptr), "dds_create_writer")) {}
+      : Entity(check(dds_create_writer(p.handle(), t.handle(), p.writerQos(qos).get(), nullptr), "dds_create_writer")) {
+  }
   void write(const T& sample) const { check(dds_write(h_, &sample), "dds_write"); }
   void dispose(const T& sample) const { check(dds_dispose(h_, &sample), "dds_dispose"); }
   [[nodiscard]] uint32_t matchedReaders() const {
@@ -130,6 +177,18 @@ class Writer : public Entity {
     return waitFor([&] { return matchedReaders() >= n; }, timeout);
   }
 };
+
+namespace detail {
+// Matched writer -> its (first) partition.
+class PartitionCache {
+ public:
+  std::optional<std::string> lookup(dds_entity_t reader, dds_instance_handle_t writer) const;
+
+ private:
+  mutable std::mutex mu_;
+  mutable std::vector<std::pair<dds_instance_handle_t, std::string>> known_;
+};
+}  // namespace detail
 
 struct LivelinessChange {
   int32_t alive_count = 0;
@@ -145,7 +204,7 @@ template <class T>
 class Reader : public Entity {
  public:
   Reader(const Participant& p, const Topic<T>& t, const Qos& qos)
-      : Entity(check(dds_create_reader(p.handle(), t.handle(), qos.get(), nullptr), "dds_create_reader")) {
+      : Entity(check(dds_create_reader(p.handle(), t.handle(), p.readerQos(qos).get(), nullptr), "dds_create_reader")) {
     check(dds_set_status_mask(
               h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS | DDS_REQUESTED_DEADLINE_MISSED_STATUS),
           "dds_set_status_mask");
@@ -191,6 +250,16 @@ class Reader : public Entity {
   bool waitForWriters(uint32_t n, std::chrono::milliseconds timeout) const {
     return waitFor([&] { return matchedWriters() >= n; }, timeout);
   }
+  // The partition the writer of a sample wrote in ("" : the default one),
+  // looked up among the matched writers and cached per writer; nullopt when
+  // the writer is not (or no longer) matched. A reader that takes samples of
+  // several vehicles checks a sample's vehicle id against it.
+  [[nodiscard]] std::optional<std::string> writerPartition(const dds_sample_info_t& info) const {
+    return partition_cache_.lookup(h_, info.publication_handle);
+  }
+
+ private:
+  detail::PartitionCache partition_cache_;
 };
 
 namespace detail {
