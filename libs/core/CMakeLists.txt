@@ -17,6 +17,7 @@ add_library(helimap_core STATIC
   src/window_frame.cpp
   src/pipeline.cpp
   src/delta_client.cpp
+  src/input_checks.cpp
   src/map_query.cpp
   src/map_replica.cpp
   src/prior_verify.cpp

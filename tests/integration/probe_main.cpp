@@ -5,11 +5,20 @@
 //   lock-holder V LEASE_MS take the merger's lock and never release it; after being
 //                          stopped (SIGSTOP) past the lease, send a delta with the old
 //                          token and print the merger's answer
+//   delta V VALUE          the global mapper's protocol once: request the lock as vehicle V,
+//                          send one delta (a 0.5 m box at the origin, VALUE), print
+//                          "granted", "ack RESULT" or "no grant", release
+//   raw-delta V            write a delta of vehicle V with no lock (a box of +-50 m, 3000)
+//   write-grant            create a LockGrant writer ("refused: ..." when not allowed)
+// With HELIMAP_IDENTITY the probe's participant is secured (HELIMAP_PROBE_VEHICLE: the
+// vehicle whose partition it writes in, 0 or unset: the site's); "refused: WHAT" and exit
+// 3 when its participant or an entity is not allowed.
 #include "samples.hpp"
 
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -28,7 +37,105 @@ using Pub = dds::Publication<T>;
 int main(int argc, char** argv) {
   if (argc < 2) return 2;
   const std::string mode = argv[1];
-  dds::Participant p(domain());
+  std::optional<dds::Participant> pp;
+  try {
+    const char* pv = std::getenv("HELIMAP_PROBE_VEHICLE");
+    pp.emplace(dds::processParticipant(domain(), pv ? static_cast<uint32_t>(std::atoi(pv)) : 0));
+  } catch (const std::exception& e) {
+    std::printf("refused: %s\n", e.what());
+    return 3;
+  }
+  dds::Participant& p = *pp;
+  try {
+    if (mode == "write-grant") {
+      Pub<helimap_msg_LockGrant> g(p, dds::topics::kLockGrant, dds::profiles::lock());
+      std::puts("allowed");
+      return 0;
+    }
+    if (mode == "raw-delta" && argc >= 3) {
+      const uint32_t v = static_cast<uint32_t>(std::atoi(argv[2]));
+      Pub<helimap_msg_MapDelta> delta(p, dds::topics::kMapDelta, dds::profiles::delta());
+      const bool matched = delta.waitForReaders(1, 8s);
+      std::vector<helimap_msg_MapBox> boxes(1);
+      boxes[0] = {{-50, -50, -50}, {50, 50, 50}, 3000};
+      for (int k = 0; k < 10; ++k) {
+        helimap_msg_MapDelta d{};
+        d.vehicle_id = v;
+        d.seq = 100 + k;
+        d.fencing_token = 1;
+        d.version = (1ULL << 32) | (100 + k);
+        dds::borrow(d.leaves, boxes);
+        delta.write(d);
+        std::this_thread::sleep_for(50ms);
+      }
+      std::printf("%s\n", matched ? "sent" : "no reader");
+      std::this_thread::sleep_for(500ms);
+      return 0;
+    }
+    if (mode == "delta" && argc >= 4) {
+      const uint32_t v = static_cast<uint32_t>(std::atoi(argv[2]));
+      const int32_t value = std::atoi(argv[3]);
+      const auto lq = dds::profiles::lock();
+      Pub<helimap_msg_LockRequest> req(p, dds::topics::kLockRequest, lq);
+      Pub<helimap_msg_LockRelease> rel(p, dds::topics::kLockRelease, lq);
+      dds::Subscription<helimap_msg_LockGrant> gr(p, dds::topics::kLockGrant, lq);
+      const auto all = dds::profiles::delta();
+      Pub<helimap_msg_MapDelta> delta(p, dds::topics::kMapDelta, all);
+      dds::Subscription<helimap_msg_DeltaAck> ar(p, dds::topics::kDeltaAck, all);
+      req.waitForReaders(1, 8s);
+      gr.waitForWriters(1, 3s);
+      uint64_t token = 0;
+      for (int k = 0; k < 6 && !token; ++k) {
+        helimap_msg_LockRequest r{};
+        r.requester_id = v;
+        r.request_id = 1 + k;
+        r.lease_ns = 2'000'000'000;
+        req.write(r);
+        dds::waitFor(
+            [&] {
+              gr.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+                if (g.requester_id == v && g.status == helimap_msg_LOCK_GRANTED) token = g.token;
+              });
+              return token != 0;
+            },
+            1000ms);
+      }
+      if (!token) {
+        std::puts("no grant");
+        return 4;
+      }
+      std::printf("granted token=%llu\n", static_cast<unsigned long long>(token));
+      std::vector<helimap_msg_MapBox> boxes(1);
+      boxes[0] = {{0, 0, 0}, {0.5f, 0.5f, 0.5f}, value};
+      helimap_msg_MapDelta d{};
+      d.vehicle_id = v;
+      d.seq = 1;
+      d.fencing_token = token;
+      d.version = (1ULL << 32) | 1;
+      dds::borrow(d.leaves, boxes);
+      delta.write(d);
+      int result = -1;
+      dds::waitFor(
+          [&] {
+            ar.take([&](const helimap_msg_DeltaAck& a, const dds_sample_info_t&) {
+              if (a.vehicle_id == v && a.seq == 1) result = a.result;
+            });
+            return result >= 0;
+          },
+          5000ms);
+      helimap_msg_LockRelease r{};
+      r.requester_id = v;
+      r.token = token;
+      rel.write(r);
+      std::printf("ack %d\n", result);
+      std::fflush(stdout);
+      std::this_thread::sleep_for(300ms);
+      return result == 0 ? 0 : 5;
+    }
+  } catch (const std::exception& e) {
+    std::printf("refused: %s\n", e.what());
+    return 3;
+  }
   if (mode == "all") {
     const uint32_t v = argc > 2 ? static_cast<uint32_t>(std::atoi(argv[2])) : 1;
     const auto q = dds::Qos::reliableAll(std::chrono::milliseconds(1000));

@@ -8,6 +8,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <climits>
+#include <limits>
 #include <random>
 
 using namespace helimap::core;
@@ -296,4 +298,31 @@ TEST_CASE("map version: packs (incarnation, tree) and 0 means none", "[unit][del
   CHECK(MapVersion::unpack(v.packed()) == v);
   CHECK(MapVersion{}.none());
   CHECK_FALSE(v.none());
+}
+
+TEST_CASE("delta limits: each finding of a hostile peer is refused with its reason", "[unit][delta][security]") {
+  DeltaLimits lim;
+  const Box ok{Vec3(0, 0, -5), Vec3(0.5, 0.5, -4.5)};
+  auto check = [&](std::vector<DeltaLeaf> leaves, uint64_t base = 0, uint64_t version = (1ull << 32) | 2,
+                   uint64_t known = 0) {
+    const DeltaIn d{1, 1, 1, base, version, leaves};
+    const std::string why = checkDelta(d, lim, known);
+    return why.substr(0, why.find(':'));
+  };
+  CHECK(check({{ok, 1000}}).empty());
+  // one box of +-9.9e6 m with value +3000 (the whole site occupied)
+  CHECK(check({{Box{Vec3(-9.9e6, -9.9e6, -9.9e6), Vec3(9.9e6, 9.9e6, 9.9e6)}, 3000}}) == "leaf_outside_site");
+  CHECK(check({{Box{Vec3(0, 0, 0), Vec3(9000, 1, 1)}, 10}}) == "leaf_too_large");
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  CHECK(check({{Box{Vec3(nan, 0, 0), Vec3(1, 1, 1)}, 10}}) == "leaf_not_finite");
+  CHECK(check({{Box{Vec3(0, 0, 0), Vec3(inf, 1, 1)}, 10}}) == "leaf_not_finite");
+  CHECK(check({{Box{Vec3(1, 0, 0), Vec3(0, 1, 1)}, 10}}) == "leaf_inverted");
+  CHECK(check({{ok, INT32_MAX}}) == "leaf_value_out_of_range");
+  CHECK(check({{ok, INT32_MIN}}) == "leaf_value_out_of_range");
+  // a version near UINT64_MAX after a real one: refused, so later real deltas are not duplicates
+  CHECK(check({{ok, 1}}, 0, UINT64_MAX - 1, (3ull << 32) | 7) == "version_jump");
+  CHECK(check({{ok, 1}}, 0, (4ull << 32) | 1, (3ull << 32) | 7).empty());  // a restart: incarnation + 1
+  CHECK(check({{ok, 1}}, 9, 8) == "version_backwards");
+  std::vector<DeltaLeaf> many(lim.max_leaves + 1, {ok, 1});
+  CHECK(check(many) == "too_many_leaves");
 }

@@ -5,6 +5,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <climits>
+#include <limits>
 #include <random>
 
 using namespace helimap::core;
@@ -137,4 +139,42 @@ TEST_CASE(
     CHECK(m.shared().sameFunction(m.expected()));
     CHECK(d.map.shared().sameFunction(d.map.expected()));
   }
+}
+
+TEST_CASE("arbiter: the queue is bounded; requesters beyond max_queue are denied, a place frees when one leaves",
+          "[unit][arbiter][security]") {
+  LockArbiter a(1, 3'000'000'000, 2);
+  REQUIRE(a.request(1, 1, 1'000'000'000, false, 0, 0).back().kind == LockEvent::Kind::kGranted);
+  CHECK(a.request(2, 1, 1'000'000'000, false, 0, 1).back().kind == LockEvent::Kind::kQueued);
+  CHECK(a.request(3, 1, 1'000'000'000, false, 0, 2).back().kind == LockEvent::Kind::kQueued);
+  CHECK(a.request(4, 1, 1'000'000'000, false, 0, 3).back().kind == LockEvent::Kind::kDenied);
+  CHECK(a.queueLength() == 2);
+  // a requester already waiting may ask again (a retry), it keeps its place
+  CHECK(a.request(2, 2, 1'000'000'000, false, 0, 4).back().kind == LockEvent::Kind::kQueued);
+  a.release(3, 0, 5);  // 3 gives up its wait
+  CHECK(a.request(4, 2, 1'000'000'000, false, 0, 6).back().kind == LockEvent::Kind::kQueued);
+}
+
+TEST_CASE("arbiter: a lease asked for INT64_MAX is held at most max_lease", "[unit][arbiter][security]") {
+  LockArbiter a(1, 3'000'000'000);
+  const auto ev = a.request(7, 1, INT64_MAX, false, 0, 100);
+  REQUIRE(ev.back().kind == LockEvent::Kind::kGranted);
+  CHECK(ev.back().expiry_ns == 100 + 3'000'000'000);
+  CHECK(a.tick(100 + 3'000'000'000).front().kind == LockEvent::Kind::kExpired);
+}
+
+TEST_CASE("shared map: values near the int32 limits saturate instead of wrapping the sum", "[unit][shared][security]") {
+  KdTreeOptions o;
+  o.initial_box = Box{Vec3(0, 0, 0), Vec3(8, 8, 8)};
+  o.min_cell_size_m = 1;
+  o.add_mode = AddMode::kAdd;
+  SharedMap sm(o, o);
+  const Box b{Vec3(0, 0, 0), Vec3(1, 1, 1)};
+  std::vector<DeltaLeaf> l1{{b, INT32_MAX}}, l2{{b, INT32_MAX - 5}}, l3{{b, INT32_MIN}};
+  REQUIRE(sm.apply(1, 0, 1, l1) == DeltaResult::kApplied);
+  REQUIRE(sm.apply(2, 0, 1, l2) == DeltaResult::kApplied);
+  CHECK(sm.shared().leafAt(Vec3(0.5, 0.5, 0.5))->value == INT32_MAX);  // not negative
+  // from INT32_MAX to INT32_MIN: a change of -2^32 + 1, held at the limit, not wrapped to +1
+  REQUIRE(sm.apply(1, 1, 2, l3) == DeltaResult::kApplied);
+  CHECK(sm.shared().leafAt(Vec3(0.5, 0.5, 0.5))->value < 0);
 }

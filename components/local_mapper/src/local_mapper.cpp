@@ -1,5 +1,7 @@
 #include "helimap/local_mapper/local_mapper.hpp"
 
+#include "helimap/core/input_checks.hpp"
+
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/window_frame.hpp"
 #include "helimap/io/bt_reader.hpp"
@@ -237,6 +239,12 @@ void LocalMapper::setNavLost(bool lost, const std::string& why) {
 void LocalMapper::onNav() {
   nav_reader_->take([&](const helimap_msg_NavState& m, const dds_sample_info_t& info) {
     if (m.vehicle_id != ctx_.vehicle_id) return;
+    if (const std::string why = core::checkNav(m.stamp_ns, m.position_ned_m, m.rpy_rad, core::NavLimits{});
+        !why.empty()) {
+      health_.reject(why.substr(0, why.find(':')));
+      ctx_.log.throttled(runtime::LogLevel::kWarn, "nav_check", "a NavState refused: " + why);
+      return;
+    }
     nav_writer_ = info.publication_handle;
     last_nav_ = std::chrono::steady_clock::now();
     core::StampedPose sp;
@@ -270,6 +278,17 @@ void LocalMapper::onNav() {
 void LocalMapper::onScan() {
   scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
     if (b.vehicle_id != ctx_.vehicle_id) return;
+    uint64_t max_slot_seen = 0;
+    for (const auto& s : dds::view<helimap_msg_ScanSample>(b.samples))
+      max_slot_seen = std::max<uint64_t>(max_slot_seen, s.slot);
+    if (const std::string why =
+            core::checkScanHeader(b.min_range_m, b.max_range_m, b.first_stamp_ns, b.sample_period_ns, b.samples._length,
+                                  max_slot_seen, b.mount.offset_body_m, b.mount.rpy_rad, core::ScanLimits{});
+        !why.empty()) {
+      health_.reject(why.substr(0, why.find(':')), std::max<uint64_t>(1, b.samples._length));
+      ctx_.log.throttled(runtime::LogLevel::kWarn, "scan_check", "a ScanBatch refused: " + why);
+      return;
+    }
     Pending p;
     p.first_stamp_ns = b.first_stamp_ns;
     p.period_ns = b.sample_period_ns;
@@ -321,6 +340,11 @@ bool LocalMapper::integrate(const Pending& p) {
   for (const auto& s : p.samples) {
     if (s.status != helimap_msg_SAMPLE_HIT && s.status != helimap_msg_SAMPLE_MISS) {
       health_.reject("status_rejected");
+      continue;
+    }
+    if (!std::isfinite(s.azimuth_rad) || !std::isfinite(s.elevation_rad) || !std::isfinite(s.range_m) ||
+        s.range_m < 0) {
+      health_.reject("sample_not_finite");
       continue;
     }
     core::TimedSample x;

@@ -33,6 +33,23 @@ void describe(config::Schema& s, Options& o) {
   s.field("forget_threshold", ft,
           "forget_contradicted: the magnitude at which a value contradicts (two clamped misses: 810)", {1, 1e9});
   o.forget_threshold = ft;
+  s.section("limits", [&](config::Schema& l) {
+    l.field("site_extent_m", o.limits.site_extent_m, "every leaf of a delta lies within +-this of the origin (m)",
+            {1, 1e7});
+    l.field("max_leaf_edge_m", o.limits.max_leaf_edge_m, "the longest edge of a leaf (m)", {0.01, 1e7});
+    int mv = o.limits.max_leaf_value;
+    l.field("max_leaf_value", mv, "the largest |value| of a leaf", {1, 2e9});
+    o.limits.max_leaf_value = mv;
+    uint64_t ml = o.limits.max_leaves;
+    l.field("max_leaves", ml,
+            "leaves in one delta (a vehicle with more changes at once sends pieces: global_mapper link budget)",
+            {1, 1e8});
+    o.limits.max_leaves = ml;
+    l.field("max_incarnation_jump", o.limits.max_incarnation_jump,
+            "how far a vehicle's incarnation (restart count) may jump between two deltas", {1, 1e9});
+  });
+  s.field("max_lock_queue", o.max_lock_queue, "requesters that may wait for the lock at once; more are denied",
+          {1, 1e6});
 }
 
 struct MapMerger::Impl {
@@ -78,7 +95,7 @@ struct MapMerger::Impl {
         health(h),
         opt(std::move(o)),
         shared(opt.tree, opt.tree),
-        arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9)) {
+        arbiter(1, static_cast<int64_t>(opt.max_lease_s * 1e9), opt.max_lock_queue) {
     shared.setRule(opt.merge_rule, opt.forget_threshold);
   }
 
@@ -135,15 +152,37 @@ struct MapMerger::Impl {
     }
   }
 
+  // May the writer of this sample speak for vehicle `vid`? A writer in partition "vehicle/N" only
+  // for N (DDS Security grants a vehicle's identity its own partition alone); one in the default
+  // partition only while this participant is unsecured (plain DDS tools, tests); nobody else.
+  template <class R>
+  bool writerMayClaim(const R& reader, const dds_sample_info_t& info, uint32_t vid, const char* what) {
+    const auto part = reader.writerPartition(info);
+    bool ok = false;
+    if (part) ok = part->empty() ? !ctx.participant.secure() : dds::vehicleOfPartition(*part) == vid && vid > 0;
+    if (!ok) {
+      health.reject(std::string(what) + "_wrong_vehicle");
+      ctx.log.throttled(runtime::LogLevel::kWarn, std::string("claim_") + what,
+                        std::string(what) + " claiming vehicle " + std::to_string(vid) +
+                            " from a writer in partition '" + part.value_or("<unknown writer>") + "' refused");
+    }
+    return ok;
+  }
+
   void onRequest() {
-    req_reader->take([&](const helimap_msg_LockRequest& r, const dds_sample_info_t&) {
+    req_reader->take([&](const helimap_msg_LockRequest& r, const dds_sample_info_t& info) {
       health.count("lock_requests");
-      emit(arbiter.request(r.requester_id, r.request_id, r.lease_ns, r.renew, r.token, now()));
+      if (!writerMayClaim(*req_reader, info, r.requester_id, "lock_request")) return;
+      const size_t queued = arbiter.queueLength();
+      auto ev = arbiter.request(r.requester_id, r.request_id, r.lease_ns, r.renew, r.token, now());
+      if (arbiter.queueLength() == queued && queued >= opt.max_lock_queue) health.reject("lock_queue_full");
+      emit(ev);
     });
   }
 
   void onRelease() {
-    rel_reader->take([&](const helimap_msg_LockRelease& r, const dds_sample_info_t&) {
+    rel_reader->take([&](const helimap_msg_LockRelease& r, const dds_sample_info_t& info) {
+      if (!writerMayClaim(*rel_reader, info, r.requester_id, "lock_release")) return;
       emit(arbiter.release(r.requester_id, r.token, now()));
     });
   }
@@ -176,9 +215,33 @@ struct MapMerger::Impl {
   }
 
   void onDelta() {
-    delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t&) {
+    delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t& info) {
       health.in();
       const auto t0 = std::chrono::steady_clock::now();
+      // a forged vehicle id gets no ack: the real vehicle would read it as its own
+      if (!writerMayClaim(*delta_reader, info, d.vehicle_id, "delta")) return;
+      const uint64_t known =
+          shared.contributions().count(d.vehicle_id) ? shared.contributions().at(d.vehicle_id).version : 0;
+      auto refuse = [&](const std::string& why) {
+        const std::string reason = why.substr(0, why.find(':'));
+        health.reject(reason);
+        ++rejected;
+        ctx.log.throttled(runtime::LogLevel::kWarn, "limit_" + reason,
+                          "delta of vehicle " + std::to_string(d.vehicle_id) + " refused: " + why);
+        logLine("invalid", d.vehicle_id, d.fencing_token, 0, reason);
+        core::AckOut bad{};
+        bad.result = core::AckResult::kInvalid;
+        bad.applied_version = known;
+        bad.shared_version = shared.shared().version();
+        ack(d, bad);
+      };
+      // sizes first, before anything is decoded or allocated
+      if (uint64_t(d.leaves._length) + (d.leaf_encoding == 1 ? uint64_t(d.packed_leaf_count) : 0) >
+          opt.limits.max_leaves) {
+        refuse("too_many_leaves: " + std::to_string(d.leaves._length + d.packed_leaf_count) + " leaves, at most " +
+               std::to_string(opt.limits.max_leaves) + " in one delta");
+        return;
+      }
       std::vector<core::DeltaLeaf> leaves;
       const auto v = dds::view<helimap_msg_MapBox>(d.leaves);
       leaves.reserve(v.size());
@@ -207,8 +270,12 @@ struct MapMerger::Impl {
         ack(d, bad);
         return;
       }
-      const auto r = core::applyDelta(arbiter, shared,
-                                      {d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves}, now());
+      const core::DeltaIn in{d.vehicle_id, d.seq, d.fencing_token, d.base_version, d.version, leaves};
+      if (const std::string why = core::checkDelta(in, opt.limits, known); !why.empty()) {
+        refuse(why);
+        return;
+      }
+      const auto r = core::applyDelta(arbiter, shared, in, now());
       emit(r.lock_events);
       const std::string seq = "seq=" + std::to_string(d.seq);
       switch (r.result) {

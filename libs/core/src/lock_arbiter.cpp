@@ -4,8 +4,8 @@
 
 namespace helimap::core {
 
-LockArbiter::LockArbiter(uint64_t first_token, int64_t max_lease_ns)
-    : next_token_(std::max<uint64_t>(first_token, 1)), max_lease_ns_(max_lease_ns) {}
+LockArbiter::LockArbiter(uint64_t first_token, int64_t max_lease_ns, size_t max_queue)
+    : next_token_(std::max<uint64_t>(first_token, 1)), max_lease_ns_(max_lease_ns), max_queue_(max_queue) {}
 
 void LockArbiter::grantNext(int64_t now, std::vector<LockEvent>& ev) {
   if (holder_ || queue_.empty()) return;
@@ -40,6 +40,10 @@ std::vector<LockEvent> LockArbiter::request(uint32_t requester, uint64_t request
   }
   auto it = std::find_if(queue_.begin(), queue_.end(), [&](const Waiting& w) { return w.requester == requester; });
   if (it == queue_.end()) {
+    if (queue_.size() >= max_queue_) {
+      ev.push_back({LockEvent::Kind::kDenied, requester, request_id, 0, 0, 0});
+      return ev;
+    }
     queue_.push_back({requester, request_id, lease_ns});
     it = queue_.end() - 1;
   } else {

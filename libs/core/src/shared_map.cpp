@@ -6,6 +6,16 @@
 
 namespace helimap::core {
 
+namespace {
+// a - b without int32 overflow (clamped): values near the int32 limits from a
+// hostile or corrupt delta must not wrap the shared sum
+int32_t saturatedDifference(int32_t a, int32_t b) {
+  const int64_t d = int64_t(a) - int64_t(b);
+  return static_cast<int32_t>(
+      std::clamp<int64_t>(d, std::numeric_limits<int32_t>::min(), std::numeric_limits<int32_t>::max()));
+}
+}  // namespace
+
 SharedMap::SharedMap(const KdTreeOptions& shared_options, const KdTreeOptions& vehicle_options)
     : vehicle_opt_(vehicle_options), shared_([&] {
         KdTreeOptions o = shared_options;
@@ -59,13 +69,13 @@ DeltaResult SharedMap::apply(uint32_t vehicle, uint64_t base_version, uint64_t v
     double covered = 0;
     for (const auto& p : pieces) {
       covered += p.box.volume();
-      if (p.value != l.value) shared_.addBox(p.box, l.value - p.value);
+      if (p.value != l.value) shared_.addBox(p.box, saturatedDifference(l.value, p.value));
     }
     const bool outside = covered < l.box.volume() * (1 - 1e-9) && pieces.empty();
     if (outside && l.value != init) {
       // outside the mirror's root so far: the old value was the init value
       // (the shared tree grows along the same fixed lattice)
-      shared_.addBox(l.box, l.value - init);
+      shared_.addBox(l.box, saturatedDifference(l.value, init));
     }
     mirror.addBox(l.box, l.value);
     // where the value became confident (from below the threshold or from the other sign): the

@@ -13,6 +13,7 @@
 #pragma once
 
 #include "helimap/config/core_options.hpp"
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/lock_arbiter.hpp"
 #include "helimap/core/shared_map.hpp"
 #include "helimap/runtime/component.hpp"
@@ -33,6 +34,9 @@ struct Options {
   // where vehicles contradict each other, the newer confident observation wins (docs/accuracy.md)
   core::MergeRule merge_rule = core::MergeRule::kForgetContradicted;
   int32_t forget_threshold = 810;  // |value| of a change that contradicts (810: two misses of the clamped rule)
+  // what one delta may carry (docs/security.md); beyond it the delta is refused whole
+  core::DeltaLimits limits;
+  uint32_t max_lock_queue = 64;  // requesters waiting for the lock at once; more are denied
 };
 
 void describe(config::Schema& s, Options& o);

@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace helimap::core {
@@ -135,5 +136,21 @@ struct AckOut {
   std::vector<LockEvent> lock_events;  // the arbiter's tick before the check
 };
 AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int64_t now_ns);
+
+// What the site accepts in one delta (docs/security.md, "Every input
+// validated"): a delta outside these is refused whole (DELTA_INVALID) before
+// it reaches the arbiter or the shared map.
+struct DeltaLimits {
+  double site_extent_m = 100000;       // every leaf inside [-extent, extent]^3 (NED, metres)
+  double max_leaf_edge_m = 8192;       // the longest edge of one leaf
+  int32_t max_leaf_value = 1000000;    // |value| of a leaf
+  size_t max_leaves = 262144;          // leaves in one delta
+  uint32_t max_incarnation_jump = 64;  // a version's incarnation (high 32 bits) may grow this much at once
+};
+// "" when the delta is within the limits; else the reason, a short word
+// for the reject counter ("too_many_leaves", "leaf_not_finite", ...), then
+// ": " and what was wrong. `known_version` is the site's version of this
+// vehicle (0: none yet).
+std::string checkDelta(const DeltaIn& d, const DeltaLimits& limits, uint64_t known_version);
 
 }  // namespace helimap::core

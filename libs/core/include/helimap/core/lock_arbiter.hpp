@@ -30,7 +30,9 @@ struct LockEvent {
 
 class LockArbiter {
  public:
-  explicit LockArbiter(uint64_t first_token = 1, int64_t max_lease_ns = 30'000'000'000);
+  // At most max_queue requesters wait (one entry each); a request beyond that
+  // is denied, so no peer can grow the queue without bound.
+  explicit LockArbiter(uint64_t first_token = 1, int64_t max_lease_ns = 30'000'000'000, size_t max_queue = 64);
 
   // A request; a renewal when renew and token is the holder's current token.
   std::vector<LockEvent> request(uint32_t requester, uint64_t request_id, int64_t lease_ns, bool renew, uint64_t token,
@@ -63,6 +65,7 @@ class LockArbiter {
   std::deque<Waiting> queue_;
   uint64_t next_token_;
   int64_t max_lease_ns_;
+  size_t max_queue_;
   uint64_t grants_ = 0, expirations_ = 0;
 };
 

@@ -1,0 +1,217 @@
+// DDS Security over real processes on loopback: identities made by helimap-pki,
+// a secured map merger, and the attacks of docs/security.md — each must reach
+// 0 samples into the shared map, and the saved shared map must hold exactly
+// what the one authorised vehicle wrote. (Cyclone 0.10 allows one secured
+// participant per process, so every peer here is its own process.)
+#include "helpers.hpp"
+
+#include "helimap/dds/dds.hpp"
+#include "helimap/dds/types.hpp"
+#include "helimap/io/map_files.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+using namespace helimap;
+using namespace std::chrono_literals;
+using testing::Child;
+
+namespace {
+std::string tmp(const std::string& name) {
+  return "/tmp/helimap_it_" + std::to_string(::getpid()) + "_" + name;
+}
+
+void sh(const std::string& cmd) {
+  INFO(cmd);
+  REQUIRE(std::system(cmd.c_str()) == 0);
+}
+
+// A deployment's PKI and a rogue one (another identity CA and permissions CA).
+struct Pki {
+  std::string dir = tmp("pki"), rogue = tmp("rogue");
+  Pki() {
+    std::filesystem::remove_all(dir);
+    std::filesystem::remove_all(rogue);
+    const std::string tool = testing::binDir() + "/helimap-pki";
+    sh(tool + " mission " + dir + " merger=merger heli1=vehicle:1 heli2=vehicle:2 observer=reader >/dev/null");
+    sh(tool + " mission " + rogue + " heli1=vehicle:1 >/dev/null");
+  }
+  [[nodiscard]] std::string id(const std::string& name) const { return dir + "/identities/" + name; }
+};
+
+std::string readAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A probe run to its end: its output.
+std::string probe(const std::vector<std::string>& args, const std::string& identity, int vehicle) {
+  std::vector<std::string> argv{testing::binDir() + "/helimap-test-probe"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  std::vector<std::pair<std::string, std::string>> env{{"HELIMAP_PROBE_VEHICLE", std::to_string(vehicle)}};
+  if (!identity.empty()) env.emplace_back("HELIMAP_IDENTITY", identity);
+  Child c(argv, env);
+  c.wait(40s);
+  return c.output();
+}
+
+// The merger's reject and other counters, from its Diagnostics.
+std::map<std::string, uint64_t> mergerCounters(dds::Reader<helimap_msg_Diagnostics>& r) {
+  std::map<std::string, uint64_t> out;
+  r.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
+    if (!d.component || std::string(d.component) != "map_merger") return;
+    for (const auto& c : dds::view<helimap_msg_Counter>(d.rejected))
+      if (c.name) out[std::string("rejected.") + c.name] = c.value;
+    for (const auto& c : dds::view<helimap_msg_Counter>(d.counters))
+      if (c.name) out[c.name] = c.value;
+    out["samples_in"] = d.samples_in;
+  });
+  return out;
+}
+}  // namespace
+
+TEST_CASE("security: helimap-pki makes two different CAs, signed documents and refuses bad input",
+          "[integration][security]") {
+  Pki pki;
+  // the identity CA and the permissions CA are different keys (CVE-2023-24011)
+  CHECK(readAll(pki.dir + "/ca/identity_ca.pem") != readAll(pki.dir + "/ca/permissions_ca.pem"));
+  const std::string perm = readAll(pki.id("heli1") + "/permissions.xml");
+  CHECK(perm.find("<partition>vehicle/1</partition>") != std::string::npos);
+  CHECK(perm.find("helimap/lock/grant") == std::string::npos);  // a vehicle may not write grants
+  CHECK(perm.find("<subject_name>CN=heli1,O=helimap</subject_name>") != std::string::npos);
+  CHECK(readAll(pki.dir + "/ca/governance.xml").find("<allow_unauthenticated_participants>false") != std::string::npos);
+  // re-runnable: the same call keeps every key
+  const std::string key = readAll(pki.id("heli1") + "/key.pem");
+  sh(testing::binDir() + "/helimap-pki mission " + pki.dir + " heli1=vehicle:1 >/dev/null");
+  CHECK(readAll(pki.id("heli1") + "/key.pem") == key);
+  const std::string tool = testing::binDir() + "/helimap-pki";
+  CHECK(std::system((tool + " identity " + pki.dir + " 'bad name' reader 2>/dev/null").c_str()) != 0);
+  CHECK(std::system((tool + " identity " + pki.dir + " x vehicle:abc 2>/dev/null").c_str()) != 0);
+  CHECK(std::system((tool + " identity " + pki.dir + " x admin 2>/dev/null").c_str()) != 0);
+  CHECK(std::system((tool + " identity /nonexistent x reader 2>/dev/null").c_str()) != 0);
+}
+
+TEST_CASE("security: a secured merger takes the authorised vehicle's delta and refuses every attack",
+          "[integration][security]") {
+  Pki pki;
+  const std::string state = tmp("sec_state");
+  std::filesystem::remove_all(state);
+  Child merger(
+      {testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state},
+      {{"HELIMAP_IDENTITY", pki.id("merger")}});
+  REQUIRE(merger.waitFor("active", 20s));
+  CHECK(merger.output().find("DDS Security on") != std::string::npos);
+
+  // the control: vehicle 1 with its own identity, through the lock, is applied (ack 0)
+  const std::string ok = probe({"delta", "1", "500"}, pki.id("heli1"), 1);
+  INFO(ok);
+  REQUIRE(ok.find("ack 0") != std::string::npos);
+
+  // 1. no identity at all: never matches, so never granted
+  const std::string none = probe({"delta", "1", "3000"}, "", 0);
+  CHECK(none.find("no grant") != std::string::npos);
+  CHECK(probe({"raw-delta", "1"}, "", 0).find("no reader") != std::string::npos);
+
+  // 2. an identity of another CA (its own permissions CA too): the handshake fails
+  const std::string rogue = probe({"delta", "1", "3000"}, pki.rogue + "/identities/heli1", 1);
+  CHECK(rogue.find("no grant") != std::string::npos);
+
+  // 3. vehicle 2's identity claiming vehicle 1: it cannot write in vehicle/1 ...
+  const std::string part = probe({"raw-delta", "1"}, pki.id("heli2"), 1);
+  CHECK(part.find("refused: ") != std::string::npos);
+  CHECK(part.find("Not Allowed By Security") != std::string::npos);
+  // ... and from its own partition the merger refuses the claim (counted, no grant, no ack)
+  CHECK(probe({"delta", "1", "3000"}, pki.id("heli2"), 2).find("no grant") != std::string::npos);
+  CHECK(probe({"raw-delta", "1"}, pki.id("heli2"), 2).find("sent") != std::string::npos);
+
+  // 4. a vehicle identity writing a grant: refused at once
+  const std::string grant = probe({"write-grant"}, pki.id("heli2"), 2);
+  CHECK(grant.find("refused: ") != std::string::npos);
+  CHECK(probe({"write-grant"}, pki.id("merger"), 0).find("allowed") != std::string::npos);  // the control
+
+  // 5. a permissions document edited after signing (vehicle/2 -> vehicle/1): refused
+  const std::string forged = tmp("forged");
+  std::filesystem::remove_all(forged);
+  std::filesystem::copy(pki.id("heli2"), forged);
+  sh("sed -i 's#vehicle/2#vehicle/1#g' " + forged + "/permissions.p7s");
+  const std::string f = probe({"raw-delta", "1"}, forged, 1);
+  CHECK(f.find("refused: ") != std::string::npos);
+  // 6. a governance document edited after signing (unauthenticated participants allowed): refused
+  std::filesystem::remove_all(forged);
+  std::filesystem::copy(pki.id("heli1"), forged);
+  sh("sed -i 's#<allow_unauthenticated_participants>false#<allow_unauthenticated_participants>true#' " + forged +
+     "/governance.p7s");
+  CHECK(probe({"delta", "1", "3000"}, forged, 1).find("refused: ") != std::string::npos);
+
+  // 7. an expired certificate, signed by the right CA: refused
+  std::filesystem::remove_all(forged);
+  std::filesystem::copy(pki.id("heli1"), forged);
+  const std::string ca = pki.dir + "/ca";
+  sh("cd " + forged + " && openssl req -new -key key.pem -subj /O=helimap/CN=heli1 -out c.csr 2>/dev/null && " +
+     "printf '[ca]\\ndefault_ca=x\\n[x]\\ndatabase=" + forged + "/i.txt\\nnew_certs_dir=" + forged +
+     "\\ndefault_md=sha256\\npolicy=p\\nserial=" + forged +
+     "/serial\\n[p]\\nCN=supplied\\n' > ca.cnf && : > i.txt && " +
+     "echo 1000 > serial && openssl ca -batch -config ca.cnf -cert " + ca + "/identity_ca.pem -keyfile " + ca +
+     "/identity_ca.key -startdate 20200101000000Z -enddate 20200201000000Z -in c.csr -out cert.pem 2>/dev/null");
+  REQUIRE(std::system(("openssl x509 -in " + forged + "/cert.pem -noout -checkend 0 >/dev/null").c_str()) != 0);
+  CHECK(probe({"delta", "1", "3000"}, forged, 1).find("refused: ") != std::string::npos);
+
+  // the refusals the merger itself sees are counted in its Diagnostics
+  {
+    // the test's own participant: one secured reader (the observer identity)
+    setenv("HELIMAP_IDENTITY", pki.id("observer").c_str(), 1);
+    dds::Participant p = dds::processParticipant(static_cast<dds_domainid_t>(testing::testDomain()), 0);
+    unsetenv("HELIMAP_IDENTITY");
+    dds::Subscription<helimap_msg_Diagnostics> diag(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+    std::map<std::string, uint64_t> c;
+    dds::waitFor(
+        [&] {
+          for (const auto& [k, v] : mergerCounters(diag)) c[k] = v;
+          return c["rejected.lock_request_wrong_vehicle"] > 0 && c["rejected.delta_wrong_vehicle"] > 0;
+        },
+        10s);
+    CHECK(c["rejected.lock_request_wrong_vehicle"] >= 1);
+    CHECK(c["rejected.delta_wrong_vehicle"] >= 1);
+    CHECK(c["leaves_applied"] == 1);  // the control's one leaf, nothing else
+  }
+  REQUIRE(WEXITSTATUS(merger.stop()) == 0);
+  // the saved shared map, cell for cell: the control's leaf (500) and nothing else
+  const core::KdTree saved = io::loadAnyMap(state + "/shared.hmap");
+  size_t known = 0;
+  saved.forEachLeaf([&](const core::Leaf& l) {
+    if (l.value == 0) return;
+    ++known;
+    CHECK(l.value == 500);
+    CHECK(l.box.lo.minCoeff() >= -1e-6);
+    CHECK(l.box.hi.maxCoeff() <= 0.5 + 1e-6);
+  });
+  CHECK(known >= 1);
+}
+
+TEST_CASE("security: the merger refuses a hostile delta of an authorised vehicle, with its reason",
+          "[integration][security]") {
+  // allowed identity, hostile content: the partition check passes, the limits do not
+  Pki pki;
+  const std::string state = tmp("sec_state2");
+  std::filesystem::remove_all(state);
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
+                "state_dir=" + state, "--set", "limits.site_extent_m=40"},
+               {{"HELIMAP_IDENTITY", pki.id("merger")}});
+  REQUIRE(merger.waitFor("active", 20s));
+  // a box of +-50 m (beyond the site's 40 m) under a real lease: DELTA_INVALID (4), not applied
+  CHECK(probe({"raw-delta", "1"}, pki.id("heli1"), 1).find("sent") != std::string::npos);
+  REQUIRE(merger.waitFor("leaf_outside_site", 10s));
+  REQUIRE(WEXITSTATUS(merger.stop()) == 0);
+  if (std::filesystem::exists(state + "/shared.hmap")) {
+    size_t known = 0;
+    io::loadAnyMap(state + "/shared.hmap").forEachLeaf([&](const core::Leaf& l) { known += l.value != 0; });
+    CHECK(known == 0);
+  }
+}
