@@ -250,6 +250,12 @@ std::string identityRole(const Mission& m, const PlannedProcess& p) {
   const ProcessSpec& s = m.processes.at(p.spec);
   if (p.vehicle > 0) return "vehicle:" + std::to_string(p.vehicle);
   if (!s.role.empty()) return s.role;
+  // a site entry that runs as one vehicle's process (e.g. its planner: --vehicle-id N)
+  for (size_t i = 0; i + 1 < s.args.size(); ++i)
+    if (s.args[i] == "--vehicle-id") {
+      const std::string& n = s.args[i + 1];
+      if (!n.empty() && n.find_first_not_of("0123456789") == std::string::npos && n != "0") return "vehicle:" + n;
+    }
   const std::string base = std::filesystem::path(s.exe).filename().string();
   return base == "helimap-map-merger" ? "merger" : "reader";
 }

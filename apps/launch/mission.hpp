@@ -21,8 +21,9 @@ struct ProcessSpec {
   bool ends_mission = false;  // the mission ends when all of these exited 0
   bool restart = true;
   // the DDS Security role of its identity (docs/security.md): "merger" or
-  // "reader" for a site process; "" : vehicle:N per vehicle, "merger" for
-  // helimap-map-merger, "reader" for any other site process
+  // "reader" for a site process; "" : vehicle:N per vehicle or for a site
+  // process given --vehicle-id N, "merger" for helimap-map-merger, "reader"
+  // for any other site process
   std::string role;
 };
 

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -114,6 +115,17 @@ inline std::string writeFile(const std::string& name, const std::string& text) {
   const std::string p = "/tmp/helimap_it_" + std::to_string(::getpid()) + "_" + name;
   std::ofstream(p) << text;
   return p;
+}
+
+// Makes (or keeps) the PKI a mission launched with `--out out_dir` will use,
+// with an identity `observer` (role reader) for the test's own participant,
+// and returns that identity's folder. Missions are secured: a test that
+// watches one over DDS needs an identity of the mission's PKI.
+inline std::string observerIdentity(const std::string& out_dir) {
+  const std::string pki = out_dir + "/pki";
+  const std::string cmd = binDir() + "/helimap-pki mission " + pki + " observer=reader >/dev/null";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return pki + "/identities/observer";
 }
 
 }  // namespace helimap::testing

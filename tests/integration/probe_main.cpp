@@ -10,9 +10,10 @@
 //                          "granted", "ack RESULT" or "no grant", release
 //   raw-delta V            write a delta of vehicle V with no lock (a box of +-50 m, 3000)
 //   write-grant            create a LockGrant writer ("refused: ..." when not allowed)
-// With HELIMAP_IDENTITY the probe's participant is secured (HELIMAP_PROBE_VEHICLE: the
-// vehicle whose partition it writes in, 0 or unset: the site's); "refused: WHAT" and exit
-// 3 when its participant or an entity is not allowed.
+// With HELIMAP_IDENTITY the probe's participant is secured; HELIMAP_PROBE_VEHICLE N > 0:
+// it writes in vehicle N's partition, else the site's (without an identity either: the
+// default partition, a plain DDS peer). "refused: WHAT" and exit 3 when its participant
+// or an entity is not allowed.
 #include "samples.hpp"
 
 #include <chrono>
@@ -40,7 +41,12 @@ int main(int argc, char** argv) {
   std::optional<dds::Participant> pp;
   try {
     const char* pv = std::getenv("HELIMAP_PROBE_VEHICLE");
-    pp.emplace(dds::processParticipant(domain(), pv ? static_cast<uint32_t>(std::atoi(pv)) : 0));
+    const uint32_t vehicle = pv ? static_cast<uint32_t>(std::atoi(pv)) : 0;
+    const char* id = std::getenv("HELIMAP_IDENTITY");
+    if (vehicle == 0 && (id == nullptr || *id == 0))
+      pp.emplace(domain());  // a plain DDS peer: the default partition
+    else
+      pp.emplace(dds::processParticipant(domain(), vehicle));
   } catch (const std::exception& e) {
     std::printf("refused: %s\n", e.what());
     return 3;

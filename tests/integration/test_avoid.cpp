@@ -51,7 +51,11 @@ TEST_CASE(
 
   const std::string out = "/tmp/helimap_it_avoid_" + std::to_string(::getpid());
   fs::remove_all(out);
-  dds::Participant p(testing::testDomain());
+  // the mission is secured: watch it with an identity of its PKI
+  const std::string observer = testing::observerIdentity(out);
+  REQUIRE(!observer.empty());
+  dds::Participant p(static_cast<dds_domainid_t>(testing::testDomain()), dds::Identity::fromDirectory(observer),
+                     dds::Partitions::site());
   dds::Subscription<helimap_msg_Route> routes(p, dds::topics::kRoute, dds::profiles::route(),
                                               dds::Qos::reliableAll(1000ms));
   dds::Subscription<helimap_msg_NavState> nav(p, dds::topics::kNavState, dds::profiles::nav(), dds::profiles::nav(64));

@@ -174,9 +174,11 @@ TEST_CASE("security: a secured merger takes the authorised vehicle's delta and r
     dds::waitFor(
         [&] {
           for (const auto& [k, v] : mergerCounters(diag)) c[k] = v;
-          return c["rejected.lock_request_wrong_vehicle"] > 0 && c["rejected.delta_wrong_vehicle"] > 0;
+          return c["rejected.lock_request_wrong_vehicle"] > 0 && c["rejected.delta_wrong_vehicle"] > 0 &&
+                 c["dds_security_handshake_failed"] > 0;
         },
         10s);
+    CHECK(c["dds_security_handshake_failed"] >= 1);  // the rogue CA's identity, seen by the merger
     CHECK(c["rejected.lock_request_wrong_vehicle"] >= 1);
     CHECK(c["rejected.delta_wrong_vehicle"] >= 1);
     CHECK(c["leaves_applied"] == 1);  // the control's one leaf, nothing else

@@ -152,3 +152,36 @@ TEST_CASE("latency table: per vehicle stamp -> local and stamp -> shared from th
              Catch::Contains("\"latency\": [{\"vehicle\": 2, \"stamp_to_local_ms\": {\"p50\": 2.400, \"p99\": 4.800"));
   CHECK_THAT(j, Catch::Contains("{\"vehicle\": 3, \"stamp_to_local_ms\": {\"p50\": null"));
 }
+
+TEST_CASE("mission security: on by default, roles per process, off only when the mission says so",
+          "[unit][launch][security]") {
+  const auto m = loadMission(write("sec.yaml", kMission));
+  CHECK(m.security);
+  CHECK(m.pki_days == 30);
+  const auto p = plan(m, "/bin/dir", "/out", [](const std::string&) { return true; });
+  CHECK(identityRole(m, p[0]) == "merger");     // helimap-map-merger
+  CHECK(identityRole(m, p[1]) == "vehicle:1");  // local_mapper.1
+  CHECK(identityRole(m, p[4]) == "vehicle:2");  // the container of vehicle 2
+  const std::string extra = std::string(kMission) + "  \nsecurity: {enabled: false, pki_dir: /keys, days: 7}\n";
+  const auto off = loadMission(write("sec_off.yaml", extra));
+  CHECK_FALSE(off.security);
+  CHECK(off.pki_dir == "/keys");
+  CHECK(off.pki_days == 7);
+  auto withSite = [](const std::string& entry) {
+    return std::string("name: t\nvehicles: [1]\nsite:\n  - ") + entry +
+           "\nper_vehicle:\n  - {name: n, exe: helimap-nav-source}\n";
+  };
+  const auto g = loadMission(write("sec_g.yaml", withSite("{name: ground, exe: helimap-ground}")));
+  CHECK(identityRole(g, plan(g, "/b", "/o", [](const std::string&) { return true; })[0]) == "reader");
+  const auto r = loadMission(write("sec_r.yaml", withSite("{name: m2, exe: my-merger, role: merger}")));
+  CHECK(identityRole(r, plan(r, "/b", "/o", [](const std::string&) { return true; })[0]) == "merger");
+  const auto pl =
+      loadMission(write("sec_p.yaml", withSite("{name: planner, exe: helimap-planner, args: [--vehicle-id, \"2\"]}")));
+  CHECK(identityRole(pl, plan(pl, "/b", "/o", [](const std::string&) { return true; })[0]) == "vehicle:2");
+  CHECK_THROWS_WITH(loadMission(write("sec_bad.yaml", withSite("{name: m2, exe: x, role: admin}"))),
+                    Catch::Contains("role"));
+  CHECK_THROWS_WITH(loadMission(write("sec_bad2.yaml", std::string(kMission) + "security: {enabled: maybe}\n")),
+                    Catch::Contains("security.enabled"));
+  CHECK_THROWS_WITH(loadMission(write("sec_bad3.yaml", std::string(kMission) + "security: {days: 0}\n")),
+                    Catch::Contains("security.days"));
+}

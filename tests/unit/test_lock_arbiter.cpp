@@ -141,7 +141,7 @@ TEST_CASE(
   }
 }
 
-TEST_CASE("arbiter: the queue is bounded; requesters beyond max_queue are denied, a place frees when one leaves",
+TEST_CASE("arbiter: the queue is bounded, requesters beyond max_queue are denied, a place frees when one leaves",
           "[unit][arbiter][security]") {
   LockArbiter a(1, 3'000'000'000, 2);
   REQUIRE(a.request(1, 1, 1'000'000'000, false, 0, 0).back().kind == LockEvent::Kind::kGranted);

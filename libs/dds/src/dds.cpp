@@ -6,8 +6,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <mutex>
 #include <string_view>
 #include <thread>
 
@@ -208,9 +211,55 @@ Participant::Participant(dds_domainid_t domain, const std::optional<Identity>& i
       secure_(identity.has_value()),
       partitions_(std::move(partitions)) {}
 
+namespace {
+struct SecurityCounters {
+  std::atomic<uint64_t> handshake_failed{0}, not_allowed{0}, suppressed{0};
+  std::atomic<int64_t> last_print[3] = {0, 0, 0};
+};
+SecurityCounters& securityCounters() {
+  static SecurityCounters c;
+  return c;
+}
+
+void logSink(void*, const dds_log_data_t* d) {
+  auto& c = securityCounters();
+  const std::string_view msg(d->message, d->size);
+  int kind = 2;
+  if (msg.find("andshake") != std::string_view::npos && msg.find("failed") != std::string_view::npos) {
+    kind = 0;
+    ++c.handshake_failed;
+  } else if (msg.find("not allowed") != std::string_view::npos || msg.find("Not Allowed") != std::string_view::npos) {
+    kind = 1;
+    ++c.not_allowed;
+  }
+  // a refused peer retries every second: its lines are throttled, everything else printed as Cyclone would
+  if (kind < 2) {
+    const int64_t now = dds_time();
+    if (now - c.last_print[kind].load() < DDS_SECS(5)) {
+      ++c.suppressed;
+      return;
+    }
+    c.last_print[kind] = now;
+  }
+  std::fwrite(d->message, 1, d->size, stderr);
+  if (d->size == 0 || d->message[d->size - 1] != '\n') std::fputc('\n', stderr);
+}
+}  // namespace
+
+void countSecurityEvents() {
+  static std::once_flag once;
+  std::call_once(once, [] { dds_set_log_sink(logSink, nullptr); });
+}
+
+SecurityEvents securityEvents() {
+  auto& c = securityCounters();
+  return {c.handshake_failed.load(), c.not_allowed.load(), c.suppressed.load()};
+}
+
 Participant processParticipant(dds_domainid_t domain, uint32_t vehicle_id) {
-  return Participant(domain, Identity::fromEnvironment(),
-                     vehicle_id > 0 ? Partitions::vehicle(vehicle_id) : Partitions::site());
+  auto id = Identity::fromEnvironment();
+  if (id) countSecurityEvents();
+  return Participant(domain, id, vehicle_id > 0 ? Partitions::vehicle(vehicle_id) : Partitions::site());
 }
 
 Qos Participant::writerQos(const Qos& q) const {

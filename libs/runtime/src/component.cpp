@@ -228,6 +228,11 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
     for (auto& sl : slots) sl.comp->configure(exec);
     std::vector<helimap_msg_Counter> rej, cnt;
     auto publish_diag = [&](Slot& sl) {
+      if (participant.secure()) {
+        const dds::SecurityEvents se = dds::securityEvents();
+        sl.comp->health().set("dds_security_handshake_failed", se.handshake_failed);
+        sl.comp->health().set("dds_security_not_allowed", se.not_allowed);
+      }
       helimap_msg_Diagnostics d{};
       d.component = const_cast<char*>(sl.spec->name.c_str());
       d.vehicle_id = ho.vehicle_id;

@@ -133,6 +133,20 @@ class Participant : public Entity {
   Partitions partitions_;
 };
 
+// What Cyclone's security plugins refused, as this process saw it: counted
+// from Cyclone's log lines (0.10 has no other way to tell the application),
+// which still go to stderr, at most one line per kind every 5 s. A peer
+// without any identity is dropped by Cyclone without a word and is not
+// counted here.
+struct SecurityEvents {
+  uint64_t handshake_failed = 0;  // a peer's certificate or permissions did not validate
+  uint64_t not_allowed = 0;       // a remote participant, reader or writer its permissions do not allow
+  uint64_t lines_suppressed = 0;  // log lines not printed (throttled)
+};
+// Starts counting (idempotent; processParticipant calls it for a secured participant).
+void countSecurityEvents();
+SecurityEvents securityEvents();
+
 // The participant of a helimap process: secured with the identity in
 // $HELIMAP_IDENTITY when that is set (throws when the folder is incomplete or
 // Cyclone refuses it), in the partitions of vehicle `vehicle_id`, or of the
