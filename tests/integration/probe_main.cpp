@@ -10,18 +10,28 @@
 //                          "granted", "ack RESULT" or "no grant", release
 //   raw-delta V            write a delta of vehicle V with no lock (a box of +-50 m, 3000)
 //   write-grant            create a LockGrant writer ("refused: ..." when not allowed)
+//   chunk-pub SIZE COUNT HZ  write COUNT MapSnapshotChunks of SIZE bytes at HZ (the
+//                          merger's topic; each carries its send time), print "sent"
+//   chunk-sub COUNT        take them; print the one-way latency p50/p99 and the rate
+//   hostile V SECONDS      as vehicle V, for SECONDS: every topic a vehicle may write, with
+//                          hostile content (NaN, Inf, 1e30, 10^6-element sequences, forged
+//                          and future tokens, others' leases, versions going back, made-up
+//                          vehicle ids); prints "hostile done N" with the samples written
 // With HELIMAP_IDENTITY the probe's participant is secured; HELIMAP_PROBE_VEHICLE N > 0:
 // it writes in vehicle N's partition, else the site's (without an identity either: the
 // default partition, a plain DDS peer). "refused: WHAT" and exit 3 when its participant
 // or an entity is not allowed.
 #include "samples.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -56,6 +66,171 @@ int main(int argc, char** argv) {
     if (mode == "write-grant") {
       Pub<helimap_msg_LockGrant> g(p, dds::topics::kLockGrant, dds::profiles::lock());
       std::puts("allowed");
+      return 0;
+    }
+    if (mode == "chunk-pub" && argc >= 5) {
+      const size_t size = static_cast<size_t>(std::atol(argv[2]));
+      const int count = std::atoi(argv[3]);
+      const double hz = std::atof(argv[4]);
+      Pub<helimap_msg_MapSnapshotChunk> w(p, dds::topics::kSnapshotReply, dds::Qos::reliableAll(5000ms));
+      if (!w.waitForReaders(1, 15s)) {
+        std::puts("no reader");
+        return 4;
+      }
+      std::this_thread::sleep_for(500ms);
+      std::vector<uint8_t> data(size, 0x5a);
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int k = 0; k < count; ++k) {
+        helimap_msg_MapSnapshotChunk c{};
+        c.client_id = 1;
+        c.request_id = static_cast<uint64_t>(k);
+        c.chunk_count = static_cast<uint32_t>(count);
+        c.version = static_cast<uint64_t>(dds::nowNs());
+        c.error_text = const_cast<char*>("");
+        dds::borrow(c.data, data);
+        w.write(c);
+        if (hz > 0) std::this_thread::sleep_until(t0 + std::chrono::duration<double>((k + 1) / hz));
+      }
+      std::puts("sent");
+      std::fflush(stdout);
+      std::this_thread::sleep_for(2s);
+      return 0;
+    }
+    if (mode == "chunk-sub" && argc >= 3) {
+      const int count = std::atoi(argv[2]);
+      dds::Subscription<helimap_msg_MapSnapshotChunk> r(p, dds::topics::kSnapshotReply, dds::Qos::reliableAll(5000ms));
+      std::puts("ready");
+      std::fflush(stdout);
+      std::vector<double> lat;
+      size_t bytes = 0;
+      int64_t first = 0, last = 0;
+      // polled every 20 us: a waitFor's 5 ms would be the latency measured
+      const auto until = std::chrono::steady_clock::now() + 120s;
+      while (static_cast<int>(lat.size()) < count && std::chrono::steady_clock::now() < until) {
+        const size_t n = r.take([&](const helimap_msg_MapSnapshotChunk& c, const dds_sample_info_t&) {
+          const int64_t now = dds::nowNs();
+          if (first == 0) first = now;
+          last = now;
+          lat.push_back((now - static_cast<int64_t>(c.version)) * 1e-3);
+          bytes += c.data._length;
+        });
+        if (n == 0) std::this_thread::sleep_for(20us);
+      }
+      std::sort(lat.begin(), lat.end());
+      const auto q = [&](double f) { return lat.empty() ? 0.0 : lat[static_cast<size_t>(f * (lat.size() - 1))]; };
+      const double s_ = std::max(1e-9, (last - first) * 1e-9);
+      std::printf("received %zu p50_us %.0f p99_us %.0f MBps %.1f\n", lat.size(), q(0.5), q(0.99), bytes / s_ / 1e6);
+      return 0;
+    }
+    if (mode == "hostile" && argc >= 4) {
+      const uint32_t v = static_cast<uint32_t>(std::atoi(argv[2]));
+      const double seconds = std::atof(argv[3]);
+      const float nanf = std::numeric_limits<float>::quiet_NaN(), inff = std::numeric_limits<float>::infinity();
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      Pub<helimap_msg_ScanBatch> scan(p, dds::topics::kScanBatch, dds::profiles::scan());
+      Pub<helimap_msg_NavState> navw(p, dds::topics::kNavState, dds::profiles::nav());
+      Pub<helimap_msg_LocalMapSnapshot> snap(p, dds::topics::kLocalMap, dds::profiles::snapshot());
+      Pub<helimap_msg_MapDelta> delta(p, dds::topics::kMapDelta, dds::profiles::delta());
+      Pub<helimap_msg_LockRequest> req(p, dds::topics::kLockRequest, dds::profiles::lock());
+      Pub<helimap_msg_LockRelease> rel(p, dds::topics::kLockRelease, dds::profiles::lock());
+      Pub<helimap_msg_Route> route(p, dds::topics::kRoute, dds::profiles::route());
+      Pub<helimap_msg_MapQueryRequest> query(p, dds::topics::kQueryRequest, dds::profiles::service());
+      Pub<helimap_msg_MapSnapshotRequest> sreq(p, dds::topics::kSnapshotRequest, dds::profiles::service());
+      std::this_thread::sleep_for(2s);  // matched (secured discovery takes a moment)
+      std::puts("hostile ready");
+      std::fflush(stdout);
+      uint64_t n = 0;
+      std::vector<helimap_msg_ScanSample> samples(100000);
+      for (size_t i = 0; i < samples.size(); ++i) samples[i] = {uint32_t(i), nanf, inff, 1e30f, 0, 0, 0};
+      std::vector<helimap_msg_MapBox> big(1000000, helimap_msg_MapBox{{0, 0, 0}, {0.5f, 0.5f, 0.5f}, INT32_MIN});
+      std::vector<helimap_msg_MapBox> bad{{{nanf, 0, 0}, {1, 1, 1}, 5},
+                                          {{-9.9e6f, -9.9e6f, -9.9e6f}, {9.9e6f, 9.9e6f, 9.9e6f}, 3000},
+                                          {{1, 1, 1}, {0, 0, 0}, 7},
+                                          {{0, 0, 0}, {1, 1, 1}, INT32_MAX}};
+      std::vector<helimap_msg_PathPoint> wps{{{nan, 0, 0}}, {{1e30, 1e30, 1e30}}};
+      const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+      for (uint64_t k = 0; std::chrono::steady_clock::now() < end; ++k) {
+        const int variant = static_cast<int>(k % 4);
+        helimap_msg_ScanBatch b{};
+        b.vehicle_id = variant == 3 ? 424242 : v;
+        b.seq = k;
+        b.first_stamp_ns = variant == 0 ? INT64_MAX : (variant == 1 ? -5 : 1'000'000'000);
+        b.sample_period_ns = variant == 2 ? INT64_MAX : 2'000'000;
+        b.min_range_m = variant == 1 ? -1.f : 0.f;
+        b.max_range_m = variant == 0 ? 1e30f : (variant == 2 ? nanf : 30.f);
+        b.mount.offset_body_m[0] = variant == 3 ? nanf : 0.f;
+        std::vector<helimap_msg_ScanSample> few(samples.begin(), samples.begin() + 10);
+        if (k % 16 == 0)
+          dds::borrow(b.samples, samples);
+        else
+          dds::borrow(b.samples, few);
+        scan.write(b);
+        helimap_msg_NavState m{};
+        m.vehicle_id = variant == 3 ? 5000 + static_cast<uint32_t>(k) : v;  // made-up vehicles
+        m.stamp_ns = variant == 0 ? INT64_MIN : 1'000'000'000 + static_cast<int64_t>(k);
+        m.position_ned_m[0] = variant == 1 ? 1e9 : (variant == 2 ? nan : 0);
+        m.rpy_rad[2] = variant == 0 ? nan : 0;
+        m.quality = variant == 2 ? 77 : 0;
+        if (variant == 3) m.position_ned_m[2] = 1e30;
+        navw.write(m);
+        helimap_msg_LocalMapSnapshot ls{};
+        ls.vehicle_id = v;
+        ls.seq = k;
+        ls.cell_size_m = variant == 0 ? nanf : 0.5f;
+        ls.origin_ned_m[0] = variant == 1 ? 1e30 : 0;
+        std::vector<helimap_msg_MapBox> one(1, bad[k % bad.size()]);
+        if (k % 32 == 5)
+          dds::borrow(ls.boxes, big);  // 10^6 boxes in one sample
+        else
+          dds::borrow(ls.boxes, one);
+        snap.write(ls);
+        helimap_msg_MapDelta d{};
+        d.vehicle_id = variant == 3 ? 2 : v;  // another vehicle's id from this partition
+        d.seq = k;
+        d.fencing_token = variant == 0 ? UINT64_MAX : 1000 + k;  // forged and future tokens
+        d.base_version = variant == 1 ? UINT64_MAX : 0;          // versions going back
+        d.version = variant == 2 ? UINT64_MAX - 1 : (1ULL << 32) | (k + 1);
+        d.leaf_encoding = variant == 3 ? 9 : 0;
+        dds::borrow(d.leaves, one);
+        delta.write(d);
+        helimap_msg_LockRequest r{};
+        r.requester_id = variant == 3 ? 1000 + static_cast<uint32_t>(k) : v;
+        r.request_id = k;
+        r.lease_ns = INT64_MAX;
+        r.renew = variant == 1;
+        r.token = variant == 1 ? 777 : 0;
+        req.write(r);
+        helimap_msg_LockRelease lr{};
+        lr.requester_id = variant == 2 ? 2 : v;  // another vehicle's lease
+        lr.token = k;
+        rel.write(lr);
+        helimap_msg_Route ro{};
+        ro.vehicle_id = v;
+        ro.speed_mps = variant == 0 ? nan : 1e30;
+        ro.hover_s = 1e30;
+        dds::borrow(ro.waypoints, wps);
+        route.write(ro);
+        helimap_msg_MapQueryRequest q{};
+        q.client_id = k;
+        q.request_id = k;
+        q.map_id = variant == 3 ? 999 : 0;
+        q.kind = static_cast<uint8_t>(variant == 2 ? 200 : 4);
+        q.point[0] = nan;
+        q.point2[0] = 1e30;
+        q.range_m = 1e30;
+        q.clearance_m = -1;
+        query.write(q);
+        helimap_msg_MapSnapshotRequest sr{};
+        sr.client_id = k;
+        sr.request_id = k;
+        sr.map_id = variant == 3 ? 77 : 0;
+        sr.max_chunk_bytes = variant == 0 ? 1 : UINT32_MAX;
+        sreq.write(sr);
+        n += 9;
+        std::this_thread::sleep_for(20ms);
+      }
+      std::printf("hostile done %llu\n", static_cast<unsigned long long>(n));
+      std::fflush(stdout);
       return 0;
     }
     if (mode == "raw-delta" && argc >= 3) {

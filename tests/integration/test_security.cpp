@@ -217,3 +217,77 @@ TEST_CASE("security: the merger refuses a hostile delta of an authorised vehicle
     CHECK(known == 0);
   }
 }
+
+TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing and changes no map",
+          "[integration][security][slow]") {
+  // a secured mission with no flight (no scanner, no nav source): any leaf in any map came from the attacker
+  const std::string out = tmp("hostile");
+  std::filesystem::remove_all(out);
+  const std::string pki = out + "/pki";
+  sh(testing::binDir() + "/helimap-pki mission " + pki + " hostile=vehicle:1 observer=reader >/dev/null");
+  const std::string mission = testing::writeFile(
+      "hostile.yaml",
+      "name: hostile\nvehicles: [1]\ndds: config/dds/loopback.xml\nmax_duration_s: 40\ndrain_s: 0.5\n"
+      "site:\n"
+      "  - {name: map_merger, exe: helimap-map-merger, config: config/map_merger.yaml, set: "
+      "[\"state_dir={out}/state\"]}\n"
+      "  - {name: ground, exe: helimap-ground, set: [\"port=0\"]}\n"
+      "per_vehicle:\n"
+      "  - {name: global_mapper, exe: helimap-global-mapper, config: config/global_mapper.yaml, set: "
+      "[\"state_dir={out}/state\"]}\n"
+      "  - {name: local_mapper, exe: helimap-local-mapper, config: config/local_mapper.yaml, set: "
+      "[\"frames_dir={out}/frames\"]}\n");
+  Child l({testing::binDir() + "/helimap-launch", mission, "--out", out});
+  REQUIRE(l.waitFor("local_mapper.1: active", 30s));
+  // the test watches the components' Diagnostics with an identity of the mission's PKI
+  dds::Participant p(static_cast<dds_domainid_t>(testing::testDomain()),
+                     dds::Identity::fromDirectory(pki + "/identities/observer"), dds::Partitions::site());
+  dds::Subscription<helimap_msg_Diagnostics> diag(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+  Child h({testing::binDir() + "/helimap-test-probe", "hostile", "1", "15"},
+          {{"HELIMAP_IDENTITY", pki + "/identities/hostile"}, {"HELIMAP_PROBE_VEHICLE", "1"}});
+  std::map<std::string, std::map<std::string, uint64_t>> rejected;  // component -> reason -> count
+  auto pump = [&] {
+    diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
+      if (!d.component) return;
+      for (const auto& c : dds::view<helimap_msg_Counter>(d.rejected))
+        if (c.name) rejected[d.component][c.name] = c.value;
+    });
+  };
+  while (h.wait(100ms) == -1) pump();
+  INFO(h.output());
+  REQUIRE(h.output().find("hostile done") != std::string::npos);
+  for (int k = 0; k < 30; ++k) {
+    pump();
+    std::this_thread::sleep_for(100ms);
+  }
+  // every process is still running: none crashed or was restarted
+  l.signal(SIGINT);
+  const int st = l.wait(60s);
+  const std::string log = l.output();
+  INFO(log.substr(log.size() > 5000 ? log.size() - 5000 : 0));
+  REQUIRE(st != -1);
+  CHECK(log.find("; restart") == std::string::npos);
+  CHECK(log.find("killed by signal") == std::string::npos);
+  CHECK(log.find("fatal") == std::string::npos);
+  // every class of hostile sample was refused and counted where it arrived
+  auto any = [&](const std::string& comp, const std::string& prefix) {
+    for (const auto& [k, v] : rejected[comp])
+      if (k.rfind(prefix, 0) == 0 && v > 0) return true;
+    return false;
+  };
+  CHECK(any("local_mapper", "scan_"));
+  CHECK(any("local_mapper", "nav_"));
+  CHECK(any("global_mapper", "snapshot_"));
+  CHECK(any("map_merger", "delta_wrong_vehicle"));
+  CHECK(any("map_merger", "lock_request_wrong_vehicle"));
+  CHECK(any("map_merger", "lock_release_wrong_vehicle"));
+  CHECK(any("ground_station", "nav_wrong_vehicle"));
+  // no map holds anything: the shared map and vehicle 1's map, leaf for leaf
+  for (const std::string f : {"/state/shared.hmap", "/state/vehicle1.hmap"}) {
+    if (!std::filesystem::exists(out + f)) continue;
+    size_t known = 0;
+    io::loadAnyMap(out + f).forEachLeaf([&](const core::Leaf& leaf) { known += leaf.value != 0; });
+    INFO(f);
+    CHECK(known == 0);
+  }
+}

@@ -183,9 +183,25 @@ struct GlobalMapper::Impl {
       if (s.vehicle_id != ctx.vehicle_id) return;
       const auto t0 = std::chrono::steady_clock::now();
       const auto v = dds::view<helimap_msg_MapBox>(s.boxes);
+      // the same limits as the site puts on a delta (docs/security.md), before anything is allocated
+      core::DeltaLimits lim;
+      lim.max_leaves = size_t(1) << 22;
+      auto refuse = [&](const std::string& why) {
+        health.reject("snapshot_" + why.substr(0, why.find(':')));
+        ctx.log.throttled(runtime::LogLevel::kWarn, "snapshot_check", "a LocalMapSnapshot refused: " + why);
+      };
+      if (v.size() > lim.max_leaves) {
+        refuse("too_many_leaves: " + std::to_string(v.size()) + " boxes");
+        return;
+      }
       boxes.clear();
       boxes.reserve(v.size());
       for (const auto& b : v) boxes.push_back({live::coreBox(b), b.value});
+      for (size_t i = 0; i < boxes.size(); ++i)
+        if (const std::string why = core::checkLeaf(boxes[i].box, boxes[i].value, lim, i); !why.empty()) {
+          refuse(why);
+          return;
+        }
       const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
       const auto version0 = tree().version();
       const size_t n =

@@ -352,7 +352,12 @@ struct GroundStation::Impl {
 
   // ---- inputs (executor thread) ----
   void onNav() {
-    nav_reader->take([&](const helimap_msg_NavState& m, const dds_sample_info_t&) {
+    nav_reader->take([&](const helimap_msg_NavState& m, const dds_sample_info_t& info) {
+      // a vehicle speaks only for itself (and cannot grow the vehicle table with made-up ids)
+      if (!dds::writerMayClaim(*nav_reader, info, m.vehicle_id, ctx.participant.secure())) {
+        health.reject("nav_wrong_vehicle");
+        return;
+      }
       const core::Vec3 p(m.position_ned_m[0], m.position_ned_m[1], m.position_ned_m[2]);
       const core::Vec3 r(m.rpy_rad[0], m.rpy_rad[1], m.rpy_rad[2]);
       if (!p.allFinite() || !r.allFinite() || p.cwiseAbs().maxCoeff() > 1e6 || m.vehicle_id == 0) {

@@ -157,10 +157,9 @@ struct MapMerger::Impl {
   // partition only while this participant is unsecured (plain DDS tools, tests); nobody else.
   template <class R>
   bool writerMayClaim(const R& reader, const dds_sample_info_t& info, uint32_t vid, const char* what) {
-    const auto part = reader.writerPartition(info);
-    bool ok = false;
-    if (part) ok = part->empty() ? !ctx.participant.secure() : dds::vehicleOfPartition(*part) == vid && vid > 0;
+    const bool ok = dds::writerMayClaim(reader, info, vid, ctx.participant.secure());
     if (!ok) {
+      const auto part = reader.writerPartition(info);
       health.reject(std::string(what) + "_wrong_vehicle");
       ctx.log.throttled(runtime::LogLevel::kWarn, std::string("claim_") + what,
                         std::string(what) + " claiming vehicle " + std::to_string(vid) +

@@ -159,6 +159,20 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
   return out;
 }
 
+std::string checkLeaf(const Box& box, int32_t value, const DeltaLimits& lim, size_t index) {
+  const std::string at = "leaf " + std::to_string(index);
+  if (!box.lo.allFinite() || !box.hi.allFinite()) return "leaf_not_finite: " + at + " has a NaN or Inf corner";
+  if (!box.valid()) return "leaf_inverted: " + at + " has lo >= hi";
+  if (box.lo.minCoeff() < -lim.site_extent_m || box.hi.maxCoeff() > lim.site_extent_m)
+    return "leaf_outside_site: " + at + " reaches beyond +-" + std::to_string(lim.site_extent_m) + " m";
+  if ((box.hi - box.lo).maxCoeff() > lim.max_leaf_edge_m)
+    return "leaf_too_large: " + at + " has an edge over " + std::to_string(lim.max_leaf_edge_m) + " m";
+  if (value > lim.max_leaf_value || value < -lim.max_leaf_value)
+    return "leaf_value_out_of_range: " + at + " value " + std::to_string(value) + " beyond +-" +
+           std::to_string(lim.max_leaf_value);
+  return {};
+}
+
 std::string checkDelta(const DeltaIn& d, const DeltaLimits& lim, uint64_t known_version) {
   if (d.leaves.size() > lim.max_leaves)
     return "too_many_leaves: " + std::to_string(d.leaves.size()) + " leaves, at most " +
@@ -170,19 +184,8 @@ std::string checkDelta(const DeltaIn& d, const DeltaLimits& lim, uint64_t known_
   if (known_version > 0 && inc > known_inc + lim.max_incarnation_jump)
     return "version_jump: incarnation " + std::to_string(inc) + " after " + std::to_string(known_inc) + " (at most +" +
            std::to_string(lim.max_incarnation_jump) + ")";
-  for (size_t i = 0; i < d.leaves.size(); ++i) {
-    const DeltaLeaf& l = d.leaves[i];
-    const std::string at = "leaf " + std::to_string(i);
-    if (!l.box.lo.allFinite() || !l.box.hi.allFinite()) return "leaf_not_finite: " + at + " has a NaN or Inf corner";
-    if (!l.box.valid()) return "leaf_inverted: " + at + " has lo >= hi";
-    if (l.box.lo.minCoeff() < -lim.site_extent_m || l.box.hi.maxCoeff() > lim.site_extent_m)
-      return "leaf_outside_site: " + at + " reaches beyond +-" + std::to_string(lim.site_extent_m) + " m";
-    if ((l.box.hi - l.box.lo).maxCoeff() > lim.max_leaf_edge_m)
-      return "leaf_too_large: " + at + " has an edge over " + std::to_string(lim.max_leaf_edge_m) + " m";
-    if (l.value > lim.max_leaf_value || l.value < -lim.max_leaf_value)
-      return "leaf_value_out_of_range: " + at + " value " + std::to_string(l.value) + " beyond +-" +
-             std::to_string(lim.max_leaf_value);
-  }
+  for (size_t i = 0; i < d.leaves.size(); ++i)
+    if (std::string why = checkLeaf(d.leaves[i].box, d.leaves[i].value, lim, i); !why.empty()) return why;
   return {};
 }
 

@@ -228,7 +228,10 @@ void logSink(void*, const dds_log_data_t* d) {
   if (msg.find("andshake") != std::string_view::npos && msg.find("failed") != std::string_view::npos) {
     kind = 0;
     ++c.handshake_failed;
-  } else if (msg.find("not allowed") != std::string_view::npos || msg.find("Not Allowed") != std::string_view::npos) {
+  } else if ((msg.find("not allowed") != std::string_view::npos || msg.find("Not Allowed") != std::string_view::npos) &&
+             // "Remote secure participant ... not allowed": its announcement came before this process's own
+             // participant existed (a start-up race; it is matched at its next announcement), not a refusal
+             msg.find("Remote secure participant") == std::string_view::npos) {
     kind = 1;
     ++c.not_allowed;
   }

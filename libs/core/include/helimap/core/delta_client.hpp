@@ -152,5 +152,8 @@ struct DeltaLimits {
 // ": " and what was wrong. `known_version` is the site's version of this
 // vehicle (0: none yet).
 std::string checkDelta(const DeltaIn& d, const DeltaLimits& limits, uint64_t known_version);
+// One leaf (or any valued box) against the limits: finite, lo < hi, inside
+// the site, edge and value; `index` names it in the message.
+std::string checkLeaf(const Box& box, int32_t value, const DeltaLimits& limits, size_t index);
 
 }  // namespace helimap::core

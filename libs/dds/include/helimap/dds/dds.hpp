@@ -276,6 +276,18 @@ class Reader : public Entity {
   detail::PartitionCache partition_cache_;
 };
 
+// May the writer of this sample speak for vehicle `vid`? A writer in partition
+// "vehicle/N" only for N (DDS Security grants a vehicle's identity its own
+// partition alone); one in the default partition only when the reader's
+// participant is unsecured (plain DDS tools, tests); nobody else.
+template <class T>
+bool writerMayClaim(const Reader<T>& r, const dds_sample_info_t& info, uint32_t vid, bool reader_secure) {
+  const auto part = r.writerPartition(info);
+  if (!part) return false;
+  if (part->empty()) return !reader_secure;
+  return vid > 0 && vehicleOfPartition(*part) == vid;
+}
+
 namespace detail {
 template <class T>
 struct TopicHolder {
