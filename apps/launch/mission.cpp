@@ -141,9 +141,10 @@ Mission loadMissionUnchecked(const std::string& path) {
         s.ends_mission = scalar<bool>(p["ends_mission"], path, at + "ends_mission", "true or false");
       if (p["restart"]) s.restart = scalar<bool>(p["restart"], path, at + "restart", "true or false");
       if (p["role"]) {
-        s.role = scalar<std::string>(p["role"], path, at + "role", "merger or reader");
+        s.role = scalar<std::string>(p["role"], path, at + "role", "merger, reader or replica");
         if (per_vehicle) bad(path, at + "role", "a per-vehicle process has its vehicle's role");
-        if (s.role != "merger" && s.role != "reader") bad(path, at + "role", "expected merger or reader");
+        if (s.role != "merger" && s.role != "reader" && s.role != "replica")
+          bad(path, at + "role", "expected merger, reader or replica");
       }
       m.processes.push_back(s);
     }
@@ -254,10 +255,16 @@ std::string identityRole(const Mission& m, const PlannedProcess& p) {
   for (size_t i = 0; i + 1 < s.args.size(); ++i)
     if (s.args[i] == "--vehicle-id") {
       const std::string& n = s.args[i + 1];
-      if (!n.empty() && n.find_first_not_of("0123456789") == std::string::npos && n != "0") return "vehicle:" + n;
+      // as the process parses it ("02" is vehicle 2, whose partition is vehicle/2)
+      if (!n.empty() && n.size() < 10 && n.find_first_not_of("0123456789") == std::string::npos) {
+        const long id = std::stol(n);
+        if (id > 0) return "vehicle:" + std::to_string(id);
+      }
     }
   const std::string base = std::filesystem::path(s.exe).filename().string();
-  return base == "helimap-map-merger" ? "merger" : "reader";
+  if (base == "helimap-map-merger") return "merger";
+  if (base == "helimap-map-replica") return "replica";  // it may serve queries of its copy
+  return "reader";
 }
 
 }  // namespace helimap::launch

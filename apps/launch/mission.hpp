@@ -22,8 +22,8 @@ struct ProcessSpec {
   bool restart = true;
   // the DDS Security role of its identity (docs/security.md): "merger" or
   // "reader" for a site process; "" : vehicle:N per vehicle or for a site
-  // process given --vehicle-id N, "merger" for helimap-map-merger, "reader"
-  // for any other site process
+  // process given --vehicle-id N, "merger" for helimap-map-merger, "replica"
+  // for helimap-map-replica, "reader" for any other site process
   std::string role;
 };
 

@@ -146,7 +146,7 @@ int main(int argc, char** argv) {
       std::vector<helimap_msg_MapBox> bad{{{nanf, 0, 0}, {1, 1, 1}, 5},
                                           {{-9.9e6f, -9.9e6f, -9.9e6f}, {9.9e6f, 9.9e6f, 9.9e6f}, 3000},
                                           {{1, 1, 1}, {0, 0, 0}, 7},
-                                          {{0, 0, 0}, {1, 1, 1}, INT32_MAX}};
+                                          {{0, 0, 0}, {1, 1, 1}, INT32_MIN}};
       std::vector<helimap_msg_PathPoint> wps{{{nan, 0, 0}}, {{1e30, 1e30, 1e30}}};
       const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
       for (uint64_t k = 0; std::chrono::steady_clock::now() < end; ++k) {

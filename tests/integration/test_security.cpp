@@ -211,11 +211,10 @@ TEST_CASE("security: the merger refuses a hostile delta of an authorised vehicle
   CHECK(probe({"raw-delta", "1"}, pki.id("heli1"), 1).find("sent") != std::string::npos);
   REQUIRE(merger.waitFor("leaf_outside_site", 10s));
   REQUIRE(WEXITSTATUS(merger.stop()) == 0);
-  if (std::filesystem::exists(state + "/shared.hmap")) {
-    size_t known = 0;
-    io::loadAnyMap(state + "/shared.hmap").forEachLeaf([&](const core::Leaf& l) { known += l.value != 0; });
-    CHECK(known == 0);
-  }
+  REQUIRE(std::filesystem::exists(state + "/shared.hmap"));  // saved at shutdown, empty or not
+  size_t known = 0;
+  io::loadAnyMap(state + "/shared.hmap").forEachLeaf([&](const core::Leaf& l) { known += l.value != 0; });
+  CHECK(known == 0);
 }
 
 TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing and changes no map",
@@ -284,10 +283,36 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
   CHECK(any("ground_station", "nav_wrong_vehicle"));
   // no map holds anything: the shared map and vehicle 1's map, leaf for leaf
   for (const std::string f : {"/state/shared.hmap", "/state/vehicle1.hmap"}) {
-    if (!std::filesystem::exists(out + f)) continue;
+    INFO(f);
+    REQUIRE(std::filesystem::exists(out + f));  // both save at shutdown
     size_t known = 0;
     io::loadAnyMap(out + f).forEachLeaf([&](const core::Leaf& leaf) { known += leaf.value != 0; });
     INFO(f);
     CHECK(known == 0);
   }
+}
+
+TEST_CASE("security: a revoked identity is refused by a merger that holds the new revocation list",
+          "[integration][security]") {
+  Pki pki;
+  const std::string tool = testing::binDir() + "/helimap-pki";
+  // the attacker keeps a copy of vehicle 1's folder from before the revocation, without the list
+  const std::string stolen = tmp("stolen");
+  std::filesystem::remove_all(stolen);
+  std::filesystem::copy(pki.id("heli1"), stolen);
+  std::filesystem::remove(stolen + "/crl.pem");
+  sh(tool + " revoke " + pki.dir + " heli1 >/dev/null");
+  CHECK(readAll(pki.id("merger") + "/crl.pem") == readAll(pki.dir + "/ca/identity_crl.pem"));
+  const std::string state = tmp("sec_state3");
+  std::filesystem::remove_all(state);
+  Child merger(
+      {testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state},
+      {{"HELIMAP_IDENTITY", pki.id("merger")}});
+  REQUIRE(merger.waitFor("active", 20s));
+  // the revoked folder itself (with the new list) does not start; the stolen copy is refused in the handshake
+  CHECK(probe({"delta", "1", "3000"}, pki.id("heli1"), 1).find("refused: ") != std::string::npos);
+  CHECK(probe({"delta", "1", "3000"}, stolen, 1).find("no grant") != std::string::npos);
+  CHECK(merger.waitFor("certificate revoked", 10s));
+  // vehicle 2, not revoked, still works
+  CHECK(probe({"delta", "2", "500"}, pki.id("heli2"), 2).find("ack 0") != std::string::npos);
 }

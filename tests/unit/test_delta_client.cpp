@@ -302,6 +302,8 @@ TEST_CASE("map version: packs (incarnation, tree) and 0 means none", "[unit][del
 
 TEST_CASE("delta limits: each finding of a hostile peer is refused with its reason", "[unit][delta][security]") {
   DeltaLimits lim;
+  CHECK(lim.max_leaf_value == INT32_MAX);  // by default only INT32_MIN: the thesis' integers are unbounded
+  lim.max_leaf_value = 1000000;            // a deployment that bounds them
   const Box ok{Vec3(0, 0, -5), Vec3(0.5, 0.5, -4.5)};
   auto check = [&](std::vector<DeltaLeaf> leaves, uint64_t base = 0, uint64_t version = (1ull << 32) | 2,
                    uint64_t known = 0) {
@@ -321,7 +323,8 @@ TEST_CASE("delta limits: each finding of a hostile peer is refused with its reas
   CHECK(check({{ok, INT32_MIN}}) == "leaf_value_out_of_range");
   // a version near UINT64_MAX after a real one: refused, so later real deltas are not duplicates
   CHECK(check({{ok, 1}}, 0, UINT64_MAX - 1, (3ull << 32) | 7) == "version_jump");
-  CHECK(check({{ok, 1}}, 0, (4ull << 32) | 1, (3ull << 32) | 7).empty());  // a restart: incarnation + 1
+  CHECK(check({{ok, 1}}, 0, (4ull << 32) | 1, (3ull << 32) | 7).empty());    // a restart: incarnation + 1
+  CHECK(check({{ok, 1}}, 0, (903ull << 32) | 1, (3ull << 32) | 7).empty());  // 900 sorties the site never saw
   CHECK(check({{ok, 1}}, 9, 8) == "version_backwards");
   std::vector<DeltaLeaf> many(lim.max_leaves + 1, {ok, 1});
   CHECK(check(many) == "too_many_leaves");

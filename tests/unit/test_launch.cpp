@@ -178,6 +178,12 @@ TEST_CASE("mission security: on by default, roles per process, off only when the
   const auto pl =
       loadMission(write("sec_p.yaml", withSite("{name: planner, exe: helimap-planner, args: [--vehicle-id, \"2\"]}")));
   CHECK(identityRole(pl, plan(pl, "/b", "/o", [](const std::string&) { return true; })[0]) == "vehicle:2");
+  // as the process parses it: "02" is vehicle 2
+  const auto p02 = loadMission(
+      write("sec_p02.yaml", withSite("{name: planner, exe: helimap-planner, args: [--vehicle-id, \"02\"]}")));
+  CHECK(identityRole(p02, plan(p02, "/b", "/o", [](const std::string&) { return true; })[0]) == "vehicle:2");
+  const auto rep = loadMission(write("sec_rep.yaml", withSite("{name: replica, exe: helimap-map-replica}")));
+  CHECK(identityRole(rep, plan(rep, "/b", "/o", [](const std::string&) { return true; })[0]) == "replica");
   CHECK_THROWS_WITH(loadMission(write("sec_bad.yaml", withSite("{name: m2, exe: x, role: admin}"))),
                     Catch::Contains("role"));
   CHECK_THROWS_WITH(loadMission(write("sec_bad2.yaml", std::string(kMission) + "security: {enabled: maybe}\n")),

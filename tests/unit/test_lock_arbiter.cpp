@@ -178,3 +178,20 @@ TEST_CASE("shared map: values near the int32 limits saturate instead of wrapping
   REQUIRE(sm.apply(1, 1, 2, l3) == DeltaResult::kApplied);
   CHECK(sm.shared().leafAt(Vec3(0.5, 0.5, 0.5))->value < 0);
 }
+
+TEST_CASE("shared map: a leaf straddling a mirror's root is counted whole, so shared = the sum of the mirrors",
+          "[unit][shared][security]") {
+  KdTreeOptions o;
+  o.initial_box = Box{Vec3(0, 0, 0), Vec3(8, 8, 8)};
+  o.min_cell_size_m = 1;
+  SharedMap sm(o, o);
+  std::vector<DeltaLeaf> a{{Box{Vec3(0, 0, 0), Vec3(1, 1, 1)}, 100}};
+  REQUIRE(sm.apply(1, 0, 1, a) == DeltaResult::kApplied);
+  // half inside the mirror's root (x 7..8), half outside (x 8..9)
+  std::vector<DeltaLeaf> b{{Box{Vec3(7, 0, 0), Vec3(9, 1, 1)}, 50}};
+  REQUIRE(sm.apply(1, 1, 2, b) == DeltaResult::kApplied);
+  REQUIRE(sm.shared().leafAt(Vec3(8.5, 0.5, 0.5)));
+  CHECK(sm.shared().leafAt(Vec3(8.5, 0.5, 0.5))->value == 50);  // was dropped: 0
+  CHECK(sm.shared().leafAt(Vec3(7.5, 0.5, 0.5))->value == 50);
+  CHECK(sm.shared().sameFunction(sm.expected()));
+}

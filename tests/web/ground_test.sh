@@ -25,6 +25,9 @@ work=$(mktemp -d /tmp/helimap-ground-test.XXXXXX)
 export CYCLONEDDS_URI="file://$src/config/dds/loopback.xml"
 export PATH="$bin:$PATH"
 cd "$src"
+# the mission is secured: helimap-mapctl --live (called by the clients below) needs an identity of its PKI
+"$bin/helimap-pki" mission "$work/out/pki" observer=reader > /dev/null
+export HELIMAP_IDENTITY="$work/out/pki/identities/observer"
 "$bin/helimap-launch" tests/data/mission-test-ground.yaml --out "$work/out" > "$work/launch.log" 2>&1 &
 launch=$!
 cleanup() {

@@ -38,12 +38,12 @@ void describe(config::Schema& s, Options& o) {
             {1, 1e7});
     l.field("max_leaf_edge_m", o.limits.max_leaf_edge_m, "the longest edge of a leaf (m)", {0.01, 1e7});
     int mv = o.limits.max_leaf_value;
-    l.field("max_leaf_value", mv, "the largest |value| of a leaf", {1, 2e9});
+    l.field("max_leaf_value", mv, "the largest |value| of a leaf", {1, 2147483647});
     o.limits.max_leaf_value = mv;
     uint64_t ml = o.limits.max_leaves;
     l.field("max_leaves", ml,
             "leaves in one delta (a vehicle with more changes at once sends pieces: global_mapper link budget)",
-            {1, 1e8});
+            {1, 1e9});
     o.limits.max_leaves = ml;
     l.field("max_incarnation_jump", o.limits.max_incarnation_jump,
             "how far a vehicle's incarnation (restart count) may jump between two deltas", {1, 1e9});
@@ -172,9 +172,8 @@ struct MapMerger::Impl {
     req_reader->take([&](const helimap_msg_LockRequest& r, const dds_sample_info_t& info) {
       health.count("lock_requests");
       if (!writerMayClaim(*req_reader, info, r.requester_id, "lock_request")) return;
-      const size_t queued = arbiter.queueLength();
       auto ev = arbiter.request(r.requester_id, r.request_id, r.lease_ns, r.renew, r.token, now());
-      if (arbiter.queueLength() == queued && queued >= opt.max_lock_queue) health.reject("lock_queue_full");
+      if (!r.renew && !ev.empty() && ev.back().kind == core::LockEvent::Kind::kDenied) health.reject("lock_queue_full");
       emit(ev);
     });
   }

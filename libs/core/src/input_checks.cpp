@@ -5,7 +5,8 @@
 namespace helimap::core {
 
 namespace {
-// mission stamps are ns since the epoch; past 2^62 the arithmetic on them can overflow
+// mission stamps are ns since the epoch (a replay may start before it: negative); past +-2^62
+// the arithmetic on them can overflow
 constexpr int64_t kMaxStampNs = int64_t(1) << 62;
 }  // namespace
 
@@ -20,7 +21,7 @@ std::string checkScanHeader(double min_range_m, double max_range_m, int64_t firs
     return "scan_too_many_samples: " + std::to_string(samples) + " (at most " + std::to_string(lim.max_samples) + ")";
   if (sample_period_ns < 0 || sample_period_ns > lim.max_sample_period_ns)
     return "scan_bad_period: sample_period_ns " + std::to_string(sample_period_ns);
-  if (first_stamp_ns < 0 || first_stamp_ns > kMaxStampNs)
+  if (first_stamp_ns < -kMaxStampNs || first_stamp_ns > kMaxStampNs)
     return "scan_bad_stamp: first_stamp_ns " + std::to_string(first_stamp_ns);
   // the last sample's stamp must not overflow either
   if (max_slot > 0 && double(max_slot) * double(sample_period_ns) > double(kMaxStampNs - first_stamp_ns))
@@ -35,7 +36,7 @@ std::string checkScanHeader(double min_range_m, double max_range_m, int64_t firs
 }
 
 std::string checkNav(int64_t stamp_ns, const double position_m[3], const double rpy_rad[3], const NavLimits& lim) {
-  if (stamp_ns < 0 || stamp_ns > kMaxStampNs) return "nav_bad_stamp: stamp_ns " + std::to_string(stamp_ns);
+  if (stamp_ns < -kMaxStampNs || stamp_ns > kMaxStampNs) return "nav_bad_stamp: stamp_ns " + std::to_string(stamp_ns);
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(position_m[i]) || std::fabs(position_m[i]) > lim.max_abs_position_m)
       return "nav_out_of_range: position " + std::to_string(position_m[i]) +

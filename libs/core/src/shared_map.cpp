@@ -60,6 +60,9 @@ DeltaResult SharedMap::apply(uint32_t vehicle, uint64_t base_version, uint64_t v
   KdTree& mirror = it->second;
   const int32_t init = vehicle_opt_.init_value;
   for (const auto& l : leaves) {
+    // the mirror grows over the whole leaf first (new parts hold the init value), so a leaf
+    // straddling its root is counted whole, not only its inside part
+    mirror.reserve(l.box);
     // add (new - old) over each piece of the mirror the leaf covers
     std::vector<Leaf> pieces;
     mirror.leavesInBox(l.box, [&](const Leaf& m) {

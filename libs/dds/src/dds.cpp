@@ -213,7 +213,7 @@ Participant::Participant(dds_domainid_t domain, const std::optional<Identity>& i
 
 namespace {
 struct SecurityCounters {
-  std::atomic<uint64_t> handshake_failed{0}, not_allowed{0}, suppressed{0};
+  std::atomic<uint64_t> handshake_failed{0}, not_allowed{0}, unmatched{0}, suppressed{0};
   std::atomic<int64_t> last_print[3] = {0, 0, 0};
 };
 SecurityCounters& securityCounters() {
@@ -228,10 +228,11 @@ void logSink(void*, const dds_log_data_t* d) {
   if (msg.find("andshake") != std::string_view::npos && msg.find("failed") != std::string_view::npos) {
     kind = 0;
     ++c.handshake_failed;
-  } else if ((msg.find("not allowed") != std::string_view::npos || msg.find("Not Allowed") != std::string_view::npos) &&
-             // "Remote secure participant ... not allowed": its announcement came before this process's own
-             // participant existed (a start-up race; it is matched at its next announcement), not a refusal
-             msg.find("Remote secure participant") == std::string_view::npos) {
+  } else if (msg.find("Remote secure participant") != std::string_view::npos &&
+             msg.find("not allowed") != std::string_view::npos) {
+    kind = 1;
+    ++c.unmatched;
+  } else if (msg.find("not allowed") != std::string_view::npos || msg.find("Not Allowed") != std::string_view::npos) {
     kind = 1;
     ++c.not_allowed;
   }
@@ -256,7 +257,7 @@ void countSecurityEvents() {
 
 SecurityEvents securityEvents() {
   auto& c = securityCounters();
-  return {c.handshake_failed.load(), c.not_allowed.load(), c.suppressed.load()};
+  return {c.handshake_failed.load(), c.not_allowed.load(), c.unmatched.load(), c.suppressed.load()};
 }
 
 Participant processParticipant(dds_domainid_t domain, uint32_t vehicle_id) {
@@ -301,6 +302,12 @@ std::optional<std::string> PartitionCache::lookup(dds_entity_t reader, dds_insta
   if (known_.size() >= 4096) known_.erase(known_.begin());
   known_.emplace_back(writer, part);
   return part;
+}
+
+void PartitionCache::refresh(dds_entity_t reader) const {
+  dds_instance_handle_t hs[256];
+  const dds_return_t n = dds_get_matched_publications(reader, hs, 256);
+  for (dds_return_t i = 0; i < n && i < 256; ++i) (void)lookup(reader, hs[i]);
 }
 }  // namespace detail
 

@@ -38,6 +38,8 @@ uint64_t newClientId() {
 
 std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r) {
   RouteIn out{r.vehicle_id, r.seq, r.start_stamp_ns, r.speed_mps, r.hover_s, {}};
+  // bounded: a route is a planner's few dozen waypoints, flown from a mission time
+  if (r.waypoints._length > 10000 || r.start_stamp_ns < 0 || r.start_stamp_ns > (int64_t(1) << 62)) return std::nullopt;
   for (const auto& p : dds::view<helimap_msg_PathPoint>(r.waypoints)) {
     const core::Vec3 v(p.ned_m[0], p.ned_m[1], p.ned_m[2]);
     if (!v.allFinite() || v.cwiseAbs().maxCoeff() > 1e5) return std::nullopt;

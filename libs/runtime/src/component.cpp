@@ -232,6 +232,7 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
         const dds::SecurityEvents se = dds::securityEvents();
         sl.comp->health().set("dds_security_handshake_failed", se.handshake_failed);
         sl.comp->health().set("dds_security_not_allowed", se.not_allowed);
+        sl.comp->health().set("dds_security_participant_unmatched", se.participant_unmatched);
       }
       helimap_msg_Diagnostics d{};
       d.component = const_cast<char*>(sl.spec->name.c_str());

@@ -141,11 +141,13 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
 // validated"): a delta outside these is refused whole (DELTA_INVALID) before
 // it reaches the arbiter or the shared map.
 struct DeltaLimits {
-  double site_extent_m = 100000;       // every leaf inside [-extent, extent]^3 (NED, metres)
-  double max_leaf_edge_m = 8192;       // the longest edge of one leaf
-  int32_t max_leaf_value = 1000000;    // |value| of a leaf
-  size_t max_leaves = 262144;          // leaves in one delta
-  uint32_t max_incarnation_jump = 64;  // a version's incarnation (high 32 bits) may grow this much at once
+  double site_extent_m = 100000;  // every leaf inside [-extent, extent]^3 (NED, metres)
+  double max_leaf_edge_m = 8192;  // the longest edge of one leaf
+  // |value| of a leaf: the thesis' integer occupancy is unbounded (summed, saturating at the int32
+  // limits), so by default only INT32_MIN is refused; a deployment on milli-log-odds can say 10000
+  int32_t max_leaf_value = 2147483647;
+  size_t max_leaves = size_t(1) << 22;       // leaves in one delta (a full resync of a large map)
+  uint32_t max_incarnation_jump = 1u << 20;  // a version's incarnation (restarts) may grow this much at once
 };
 // "" when the delta is within the limits; else the reason, a short word
 // for the reject counter ("too_many_leaves", "leaf_not_finite", ...), then

@@ -17,7 +17,7 @@ struct ScanLimits {
   double max_mount_offset_m = 100;  // sensor offset from the body origin
 };
 
-// A ScanBatch's header: ranges, stamps, size and mount.
+// A ScanBatch's header: ranges, stamps (|stamp| <= 2^62), size and mount.
 std::string checkScanHeader(double min_range_m, double max_range_m, int64_t first_stamp_ns, int64_t sample_period_ns,
                             size_t samples, uint64_t max_slot, const float offset_m[3], const float rpy_rad[3],
                             const ScanLimits& limits);

@@ -178,6 +178,10 @@ class KdTree {
 
   [[nodiscard]] uint32_t version() const { return version_; }
   [[nodiscard]] const Box& rootBox() const { return root_box_; }
+  // Grows the root (when the options allow) until it contains b; the new
+  // parts hold init_value. False when it cannot (grow off, or beyond the
+  // world limit): then b's outside part is dropped by addBox too.
+  bool reserve(const Box& b) { return growToContain(b); }
   [[nodiscard]] const KdTreeOptions& options() const { return opt_; }
   [[nodiscard]] size_t nodeCount() const { return pool_.size() - free_pairs_.size() * 2; }
   [[nodiscard]] size_t leafCount() const { return (nodeCount() + 1) / 2; }

@@ -140,7 +140,10 @@ class Participant : public Entity {
 // counted here.
 struct SecurityEvents {
   uint64_t handshake_failed = 0;  // a peer's certificate or permissions did not validate
-  uint64_t not_allowed = 0;       // a remote participant, reader or writer its permissions do not allow
+  uint64_t not_allowed = 0;       // a remote reader or writer its permissions do not allow
+  // "Remote secure participant ... not allowed": a secured peer that matched no local participant
+  // (another governance, or only a start-up race: its announcement came before ours existed)
+  uint64_t participant_unmatched = 0;
   uint64_t lines_suppressed = 0;  // log lines not printed (throttled)
 };
 // Starts counting (idempotent; processParticipant calls it for a secured participant).
@@ -197,6 +200,9 @@ namespace detail {
 class PartitionCache {
  public:
   std::optional<std::string> lookup(dds_entity_t reader, dds_instance_handle_t writer) const;
+  // Caches every writer matched now (called when the match changes, so that a writer that
+  // writes and goes away at once is still known when its last samples are taken).
+  void refresh(dds_entity_t reader) const;
 
  private:
   mutable std::mutex mu_;
@@ -219,8 +225,8 @@ class Reader : public Entity {
  public:
   Reader(const Participant& p, const Topic<T>& t, const Qos& qos)
       : Entity(check(dds_create_reader(p.handle(), t.handle(), p.readerQos(qos).get(), nullptr), "dds_create_reader")) {
-    check(dds_set_status_mask(
-              h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS | DDS_REQUESTED_DEADLINE_MISSED_STATUS),
+    check(dds_set_status_mask(h_, DDS_DATA_AVAILABLE_STATUS | DDS_LIVELINESS_CHANGED_STATUS |
+                                      DDS_REQUESTED_DEADLINE_MISSED_STATUS | DDS_SUBSCRIPTION_MATCHED_STATUS),
           "dds_set_status_mask");
   }
 
@@ -270,6 +276,12 @@ class Reader : public Entity {
   // several vehicles checks a sample's vehicle id against it.
   [[nodiscard]] std::optional<std::string> writerPartition(const dds_sample_info_t& info) const {
     return partition_cache_.lookup(h_, info.publication_handle);
+  }
+  // Learns the partitions of the writers matched now and resets the matched status.
+  void refreshWriters() const {
+    dds_subscription_matched_status_t st{};
+    dds_get_subscription_matched_status(h_, &st);
+    partition_cache_.refresh(h_);
   }
 
  private:
@@ -332,6 +344,7 @@ class Executor {
     const Reader<T>* rp = &r;
     addEntity(r.handle(), [rp, h] {
       const uint32_t st = statusChanges(rp->handle());
+      if (st & DDS_SUBSCRIPTION_MATCHED_STATUS) rp->refreshWriters();
       if (st & DDS_LIVELINESS_CHANGED_STATUS) {
         const LivelinessChange lc = rp->liveliness();
         if (h.on_liveliness) h.on_liveliness(lc);
