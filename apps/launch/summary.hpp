@@ -15,9 +15,10 @@ struct ProcessRecord {
   std::string state;  // "finished", "stopped", "failed"
 };
 
-// latency_json: LatencyTable::json() (per vehicle stamp -> local / shared map), "[]" for none.
+// latency_json: LatencyTable::json() (per vehicle stamp -> local / shared map), "[]" for none;
+// security: 1 DDS Security on, 0 off, -1 not recorded.
 inline std::string summaryJson(const std::string& mission, double wall_s, const std::vector<ProcessRecord>& ps,
-                               const std::string& latency_json = "[]") {
+                               const std::string& latency_json = "[]", int security = -1) {
   std::ostringstream js;
   js << "{\n  \"mission\": \"" << mission << "\",\n  \"wall_s\": " << wall_s << ",\n  \"processes\": [\n";
   for (size_t i = 0; i < ps.size(); ++i) {
@@ -26,7 +27,9 @@ inline std::string summaryJson(const std::string& mission, double wall_s, const 
        << ", \"cpu_sys_s\": " << p.cpu_sys_s << ", \"max_rss_kb\": " << p.max_rss_kb << ", \"state\": \"" << p.state
        << "\"}" << (i + 1 < ps.size() ? ",\n" : "\n");
   }
-  js << "  ],\n  \"latency\": " << latency_json << "\n}\n";
+  js << "  ],\n  \"latency\": " << latency_json;
+  if (security >= 0) js << ",\n  \"security\": " << (security ? "true" : "false");
+  js << "\n}\n";
   return js.str();
 }
 

@@ -426,7 +426,8 @@ int run(const Mission& m, const std::string& bin_dir) {
                        p.state == Proc::State::kFailed    ? "failed"
                        : p.state == Proc::State::kStopped ? "stopped"
                                                           : "finished"});
-  std::ofstream(fs::path(out_abs) / "summary.json") << summaryJson(m.name, nowS() - t0, records, latency.json());
+  std::ofstream(fs::path(out_abs) / "summary.json")
+      << summaryJson(m.name, nowS() - t0, records, latency.json(), m.security ? 1 : 0);
   std::cout << "[launch] processes:\n";
   for (const auto& p : procs) {
     char line[256];

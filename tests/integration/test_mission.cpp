@@ -427,14 +427,19 @@ struct TwoHosts {
     sh("ip netns del " + a);
     sh("ip netns del " + b);
   }
-  std::unique_ptr<Child> on(const std::string& ns, std::vector<std::string> argv) const {
-    return onWith(ns, ns == a ? xa : xb, std::move(argv));
+  // identity: a folder of helimap-pki (the process is secured), or "" (unsecured)
+  std::unique_ptr<Child> on(const std::string& ns, std::vector<std::string> argv,
+                            const std::string& identity = "") const {
+    return onWith(ns, ns == a ? xa : xb, std::move(argv), identity);
   }
-  std::unique_ptr<Child> onWith(const std::string& ns, const std::string& xml, std::vector<std::string> argv) const {
+  std::unique_ptr<Child> onWith(const std::string& ns, const std::string& xml, std::vector<std::string> argv,
+                                const std::string& identity = "") const {
     std::vector<std::string> full{ip, "netns", "exec", ns};
     full.insert(full.end(), argv.begin(), argv.end());
-    return std::make_unique<Child>(full, std::vector<std::pair<std::string, std::string>>{
-                                             {"CYCLONEDDS_URI", "file://" + xml}, {"HELIMAP_MISSION_EPOCH_NS", epoch}});
+    std::vector<std::pair<std::string, std::string>> env{{"CYCLONEDDS_URI", "file://" + xml},
+                                                         {"HELIMAP_MISSION_EPOCH_NS", epoch}};
+    if (!identity.empty()) env.emplace_back("HELIMAP_IDENTITY", identity);
+    return std::make_unique<Child>(full, env);
   }
   // bytes the vehicle's end of the veth sent so far
   [[nodiscard]] uint64_t vehicleTxBytes() const {
@@ -456,8 +461,9 @@ void skipWithoutNetns() {
 }
 }  // namespace
 
-TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger",
-          "[integration][mission][netns][slow]") {
+TEST_CASE(
+    "two hosts (network namespaces joined by a veth pair): a vehicle's map reaches the site's merger, DDS Security on",
+    "[integration][mission][netns][slow][security]") {
   skipWithoutNetns();
   TwoHosts h;
   REQUIRE(h.ok);
@@ -465,15 +471,29 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
   const std::string& a = h.a;
   const std::string& b = h.b;
   const std::string& state = h.state;
+  // every process with its own identity of one PKI, as helimap-launch would hand them out
+  const std::string pki = state + "/pki";
+  REQUIRE(std::system((bin + "/helimap-pki mission " + pki +
+                       " merger=merger gm=vehicle:1 lm=vehicle:1 nav=vehicle:1 drv=vehicle:1 >/dev/null")
+                          .c_str()) == 0);
+  auto id = [&](const std::string& n) { return pki + "/identities/" + n; };
   auto merger = h.on(
-      b, {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"});
-  auto gm = h.on(a, {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1",
-                     "--set", "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"});
-  auto lm = h.on(a, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
-  auto nav = h.on(a, {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
-                      "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"});
-  auto drv = h.on(a, {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
-                      "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"});
+      b, {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state + "/site"},
+      id("merger"));
+  auto gm = h.on(a,
+                 {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
+                  "state_dir=" + state + "/vehicle", "--set", "delta_period_s=0.3"},
+                 id("gm"));
+  auto lm =
+      h.on(a, {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"}, id("lm"));
+  auto nav = h.on(a,
+                  {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
+                   "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=1.0"},
+                  id("nav"));
+  auto drv = h.on(a,
+                  {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
+                   "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=1.0"},
+                  id("drv"));
   REQUIRE(nav->wait(120s) == 0);  // the flight is over
   REQUIRE(drv->wait(20s) == 0);
   CHECK(lm->stop() == 0);
@@ -487,6 +507,7 @@ TEST_CASE("two hosts (network namespaces joined by a veth pair): a vehicle's map
   INFO("local mapper: " << lm->output().substr(0, 3000) << "\ndriver: " << drv->output().substr(0, 2000));
   CHECK(occ > 10);
   CHECK(s.sameFunction(core::mergeOf({&v}, s.options())));
+  CHECK_THAT(merger->output(), Catch::Contains("DDS Security on"));
 }
 
 namespace {
@@ -520,9 +541,19 @@ std::string radioXml(const std::string& iface, const std::string& index, const s
          index + "</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex><Peers>" + p +
          "</Peers></Discovery></Domain></CycloneDDS>";
 }
-RadioFigures radioFlight(TwoHosts& h, bool faults) {
+RadioFigures radioFlight(TwoHosts& h, bool faults, bool secure = false) {
   RadioFigures f;
   const std::string bin = testing::binDir();
+  // secure: each process with its own identity of one PKI (as helimap-launch hands them out)
+  const std::string pki = h.state + "/pki";
+  if (secure)
+    REQUIRE(std::system((bin + "/helimap-pki mission " + pki +
+                         " merger=merger gm=vehicle:1 lm=vehicle:1 nav=vehicle:1 drv=vehicle:1 >/dev/null")
+                            .c_str()) == 0);
+  auto id = [&](const std::string& n) { return secure ? pki + "/identities/" + n : std::string(); };
+  // what the budget leaves DDS itself: secured, discovery, liveliness, heartbeats and acks are encrypted
+  // and each data submessage carries its crypto header and tag (~1.4 kB/s more, measured: docs/security.md)
+  const double reserved = secure ? 3000 : 1500;
   // RTPS port mapping: SPDP unicast of participant 0 = 7400 + 250 * domain + 10
   const std::string link_port = std::to_string(7400 + 250 * testing::testDomain() + 10);
   const std::string x_link =
@@ -551,24 +582,30 @@ RadioFigures radioFlight(TwoHosts& h, bool faults) {
   }
   auto merger = h.onWith(
       h.b, x_site,
-      {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + h.state + "/site"});
+      {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + h.state + "/site"},
+      id("merger"));
   auto gm = h.onWith(h.a, x_link,
                      {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1",
                       "--set", "state_dir=" + h.state + "/vehicle", "--set", "delta_period_s=0.25", "--set",
-                      "link.budget_bytes_per_s=7200", "--set", "link.reserved_bytes_per_s=1500", "--set",
-                      "link.burst_s=2", "--set", "compress=true", "--set", "final_flush_s=300"});
+                      "link.budget_bytes_per_s=7200", "--set",
+                      "link.reserved_bytes_per_s=" + std::to_string(static_cast<int>(reserved)), "--set",
+                      "link.burst_s=2", "--set", "compress=true", "--set", "final_flush_s=300"},
+                     id("gm"));
   std::this_thread::sleep_for(1s);  // the link process holds participant index 0
-  auto lm = h.onWith(h.a, x_internal,
-                     {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"});
-  std::this_thread::sleep_for(2s);  // discovery done before the count starts
+  auto lm =
+      h.onWith(h.a, x_internal,
+               {bin + "/helimap-local-mapper", "--config", "config/local_mapper.yaml", "--vehicle-id", "1"}, id("lm"));
+  std::this_thread::sleep_for(secure ? 5s : 2s);  // discovery (and the handshakes) done before the count starts
   const uint64_t tx0 = h.vehicleTxBytes();
   const auto t0 = std::chrono::steady_clock::now();
   auto nav = h.onWith(h.a, x_internal,
                       {bin + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "1", "--set",
-                       "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=0.5"});
+                       "flight_plan=tests/data/flight1.yaml", "--set", "start_delay_s=0.5"},
+                      id("nav"));
   auto drv = h.onWith(h.a, x_internal,
                       {bin + "/helimap-scanner-driver", "--config", "config/scanner_driver.yaml", "--vehicle-id", "1",
-                       "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=0.5"});
+                       "--set", "sim.flight_plan=tests/data/flight1.yaml", "--set", "sim.start_delay_s=0.5"},
+                      id("drv"));
   double heal_s = 0;
   if (faults) {
     std::this_thread::sleep_for(8s);
@@ -603,7 +640,7 @@ RadioFigures radioFlight(TwoHosts& h, bool faults) {
   }
   // what was left to send when the changes stopped, at the budget's rate
   const double needed = f.payload + f.pieces * 1000;  // the per-piece overhead the budget counts
-  const double rate = kBudget - 1500;                 // the budget less what it reserves for DDS itself
+  const double rate = kBudget - reserved;             // the budget less what it reserves for DDS itself
   f.backlog_s = std::max(0.0, needed - rate * (std::max(f.flight_s, heal_s) - (faults ? 30 : 0))) / rate;
   const core::KdTree v = io::loadAnyMap(h.state + "/vehicle/vehicle1.hmap");
   const core::KdTree s = io::loadAnyMap(h.state + "/site/shared.hmap");
@@ -644,6 +681,18 @@ TEST_CASE(
   CHECK(f.wire_bytes_per_s <= 1.10 * kBudget);
   CHECK(f.payload < f.raw);                    // compressed
   CHECK(f.converge_s <= f.backlog_s + 1 + 8);  // ceil(backlog / budget) + a few seconds
+}
+
+TEST_CASE(
+    "two hosts over a 57.6 kbit/s radio with DDS Security: the secured deltas keep to the budget on the wire and the "
+    "shared map converges",
+    "[integration][mission][netns][slow][security]") {
+  skipWithoutNetns();
+  TwoHosts h;
+  REQUIRE(h.ok);
+  const RadioFigures f = radioFlight(h, false, true);
+  CHECK(f.wire_bytes_per_s <= 1.10 * kBudget);
+  CHECK(f.converge_s <= f.backlog_s + 1 + 8);
 }
 
 TEST_CASE(

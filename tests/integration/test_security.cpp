@@ -203,13 +203,20 @@ TEST_CASE("security: the merger refuses a hostile delta of an authorised vehicle
   Pki pki;
   const std::string state = tmp("sec_state2");
   std::filesystem::remove_all(state);
-  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
-                "state_dir=" + state, "--set", "limits.site_extent_m=40"},
-               {{"HELIMAP_IDENTITY", pki.id("merger")}});
+  Child merger(
+      {testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + state,
+       "--set", "limits.site_extent_m=40", "--set", "limits.max_leaves=2", "--set", "max_leaves_per_s=0.001"},
+      {{"HELIMAP_IDENTITY", pki.id("merger")}});
   REQUIRE(merger.waitFor("active", 20s));
   // a box of +-50 m (beyond the site's 40 m) under a real lease: DELTA_INVALID (4), not applied
   CHECK(probe({"raw-delta", "1"}, pki.id("heli1"), 1).find("sent") != std::string::npos);
   REQUIRE(merger.waitFor("leaf_outside_site", 10s));
+  // the leaves-per-second budget (2 leaves, refilled at 0.001/s): a 1-leaf delta is applied, the same
+  // again is a duplicate (its leaf still counts), a third is refused until the budget refills
+  CHECK(probe({"delta", "1", "0"}, pki.id("heli1"), 1).find("ack 0") != std::string::npos);
+  CHECK(probe({"delta", "1", "0"}, pki.id("heli1"), 1).find("ack 1") != std::string::npos);
+  CHECK(probe({"delta", "1", "0"}, pki.id("heli1"), 1).find("ack 4") != std::string::npos);
+  CHECK(merger.waitFor("rate_limited", 5s));
   REQUIRE(WEXITSTATUS(merger.stop()) == 0);
   REQUIRE(std::filesystem::exists(state + "/shared.hmap"));  // saved at shutdown, empty or not
   size_t known = 0;

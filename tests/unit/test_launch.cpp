@@ -104,6 +104,9 @@ TEST_CASE("summary: one entry per process", "[unit][launch]") {
   const std::string j = summaryJson("m", 1.5, {{"a.1", 1, 0.5, 0.25, 1024, "stopped"}});
   CHECK(j.find("\"name\": \"a.1\", \"restarts\": 1") != std::string::npos);
   CHECK(j.find("\"state\": \"stopped\"") != std::string::npos);
+  CHECK(j.find("security") == std::string::npos);
+  CHECK(summaryJson("m", 1, {}, "[]", 1).find("\"security\": true") != std::string::npos);
+  CHECK(summaryJson("m", 1, {}, "[]", 0).find("\"security\": false") != std::string::npos);
 }
 
 TEST_CASE("status line: rates, map sizes, delta age and the lock holder at a glance") {

@@ -1,5 +1,7 @@
 #include "helimap/map_merger/map_merger.hpp"
 
+#include "helimap/core/link_budget.hpp"
+
 #include "helimap/core/delta_client.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/shared_map_codec.hpp"
@@ -48,6 +50,8 @@ void describe(config::Schema& s, Options& o) {
     l.field("max_incarnation_jump", o.limits.max_incarnation_jump,
             "how far a vehicle's incarnation (restart count) may jump between two deltas", {1, 1e9});
   });
+  s.field("max_leaves_per_s", o.max_leaves_per_s,
+          "leaves one vehicle may have applied per second, burst limits.max_leaves (0: no limit)", {0, 1e9});
   s.field("max_lock_queue", o.max_lock_queue, "requesters that may wait for the lock at once; more are denied",
           {1, 1e6});
 }
@@ -72,6 +76,7 @@ struct MapMerger::Impl {
   runtime::Percentiles delta_age_us;  // the oldest change a delta carries -> applied
   // per vehicle: the oldest laser sample behind an applied delta -> in the shared map
   std::map<uint32_t, runtime::Percentiles> stamp_to_shared;
+  std::map<uint32_t, core::TokenBucket> leaf_budget;  // per vehicle: max_leaves_per_s
   // the percentiles sort their windows: reported once per publish_period_s, not per delta
   void reportAges() {
     runtime::reportPercentiles(health, "delta_age", delta_age_us);
@@ -272,6 +277,19 @@ struct MapMerger::Impl {
       if (const std::string why = core::checkDelta(in, opt.limits, known); !why.empty()) {
         refuse(why);
         return;
+      }
+      if (opt.max_leaves_per_s > 0 && !leaves.empty()) {
+        auto& b = leaf_budget
+                      .try_emplace(d.vehicle_id, opt.max_leaves_per_s,
+                                   static_cast<double>(opt.limits.max_leaves) / opt.max_leaves_per_s)
+                      .first->second;
+        b.refill(now());
+        if (b.tokens() < static_cast<double>(leaves.size())) {
+          refuse("rate_limited: " + std::to_string(leaves.size()) + " leaves over the vehicle's " +
+                 std::to_string(opt.max_leaves_per_s) + " leaves/s (try again later)");
+          return;
+        }
+        b.take(static_cast<double>(leaves.size()));
       }
       const auto r = core::applyDelta(arbiter, shared, in, now());
       emit(r.lock_events);

@@ -36,6 +36,9 @@ struct Options {
   int32_t forget_threshold = 810;  // |value| of a change that contradicts (810: two misses of the clamped rule)
   // what one delta may carry (docs/security.md); beyond it the delta is refused whole
   core::DeltaLimits limits;
+  // leaves one vehicle may have applied per second, with a burst of limits.max_leaves (0: no limit);
+  // a delta beyond it is refused (DELTA_INVALID) and the vehicle's next try carries it
+  double max_leaves_per_s = 1e6;
   uint32_t max_lock_queue = 64;  // requesters waiting for the lock at once; more are denied
 };
 
