@@ -584,13 +584,13 @@ RadioFigures radioFlight(TwoHosts& h, bool faults, bool secure = false) {
       h.b, x_site,
       {bin + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set", "state_dir=" + h.state + "/site"},
       id("merger"));
-  auto gm = h.onWith(h.a, x_link,
-                     {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1",
-                      "--set", "state_dir=" + h.state + "/vehicle", "--set", "delta_period_s=0.25", "--set",
-                      "link.budget_bytes_per_s=7200", "--set",
-                      "link.reserved_bytes_per_s=" + std::to_string(static_cast<int>(reserved)), "--set",
-                      "link.burst_s=2", "--set", "compress=true", "--set", "final_flush_s=300"},
-                     id("gm"));
+  auto gm = h.onWith(
+      h.a, x_link,
+      {bin + "/helimap-global-mapper", "--config", "config/global_mapper.yaml", "--vehicle-id", "1", "--set",
+       "state_dir=" + h.state + "/vehicle", "--set", "delta_period_s=0.25", "--set", "link.budget_bytes_per_s=7200",
+       "--set", "link.reserved_bytes_per_s=" + std::to_string(static_cast<int>(reserved)), "--set", "link.burst_s=2",
+       "--set", "compress=true", "--set", "final_flush_s=300"},
+      id("gm"));
   std::this_thread::sleep_for(1s);  // the link process holds participant index 0
   auto lm =
       h.onWith(h.a, x_internal,

@@ -257,6 +257,9 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
       if (!d.component) return;
       for (const auto& c : dds::view<helimap_msg_Counter>(d.rejected))
         if (c.name) rejected[d.component][c.name] = c.value;
+      for (const auto& c : dds::view<helimap_msg_Counter>(d.counters))
+        if (c.name && std::string(c.name) == "snapshot_requests_rate_limited")
+          rejected[d.component]["snapshot_rate_limited"] = c.value;
     });
   };
   while (h.wait(100ms) == -1) pump();
@@ -288,6 +291,7 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
   CHECK(any("map_merger", "lock_request_wrong_vehicle"));
   CHECK(any("map_merger", "lock_release_wrong_vehicle"));
   CHECK(any("ground_station", "nav_wrong_vehicle"));
+  CHECK(any("map_merger", "snapshot_rate_limited"));  // 50 snapshot requests a second from one writer
   // no map holds anything: the shared map and vehicle 1's map, leaf for leaf
   for (const std::string f : {"/state/shared.hmap", "/state/vehicle1.hmap"}) {
     INFO(f);

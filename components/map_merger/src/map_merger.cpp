@@ -430,6 +430,7 @@ struct MapMerger::Impl {
     stats_writer->write(s);
     health.set("shared_leaves", t.leafCount());
     health.set("snapshot_requests", snapshots->counters().requests);
+    health.set("snapshot_requests_rate_limited", snapshots->counters().rate_limited);
     health.set("queries", queries->counters().requests);
     health.set("query_errors", queries->counters().errors);
     health.set("lock_waits", lock_waits);

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <map>
 #include <random>
 
 namespace helimap::live {
@@ -206,6 +207,9 @@ void QueryServer::onRequest() {
 struct SnapshotServer::Impl {
   dds::Subscription<helimap_msg_MapSnapshotRequest> req;
   dds::Publication<helimap_msg_MapSnapshotChunk> rep;
+  // per requesting writer: when it was last served (a peer may not have the map encoded for it
+  // over and over; a client id is the client's own word, its writer is not)
+  std::map<dds_instance_handle_t, std::chrono::steady_clock::time_point> served;
   Impl(const dds::Participant& p)
       : req(p, dds::topics::kSnapshotRequest, dds::profiles::service()),
         rep(p, dds::topics::kSnapshotReply, dds::profiles::service()) {}
@@ -219,9 +223,18 @@ SnapshotServer::SnapshotServer(const dds::Participant& p, dds::Executor& exec, u
 SnapshotServer::~SnapshotServer() = default;
 
 void SnapshotServer::onRequest() {
-  impl_->req.take([&](const helimap_msg_MapSnapshotRequest& m, const dds_sample_info_t&) {
+  impl_->req.take([&](const helimap_msg_MapSnapshotRequest& m, const dds_sample_info_t& info) {
     if (m.map_id != map_id_) return;
     ++counters_.requests;
+    // at most one snapshot per writer every kMinSnapshotInterval: more are dropped (the client asks again)
+    const auto now = std::chrono::steady_clock::now();
+    auto& last = impl_->served[info.publication_handle];
+    if (last.time_since_epoch().count() != 0 && now - last < kMinSnapshotInterval) {
+      ++counters_.rate_limited;
+      return;
+    }
+    last = now;
+    if (impl_->served.size() > 4096) impl_->served.clear();
     const auto [bytes, version] = encode_();
     const size_t max = m.max_chunk_bytes ? std::clamp<size_t>(m.max_chunk_bytes, 1024, 8 << 20) : chunk_bytes_;
     const auto chunks = core::chunkBytes(bytes, max);

@@ -59,7 +59,7 @@ class QueryClient {
 
 // Counters a server reports into its component's Diagnostics.
 struct ServerCounters {
-  uint64_t requests = 0, errors = 0;
+  uint64_t requests = 0, errors = 0, rate_limited = 0;
 };
 
 class QueryServer {
@@ -79,6 +79,10 @@ class QueryServer {
   VersionFn version_;
   ServerCounters counters_;
 };
+
+// A peer (one DDS writer) is served at most one snapshot this often; requests
+// in between are dropped and counted (its replica asks again).
+inline constexpr std::chrono::milliseconds kMinSnapshotInterval{250};
 
 class SnapshotServer {
  public:
