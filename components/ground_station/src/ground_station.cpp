@@ -380,7 +380,8 @@ struct GroundStation::Impl {
     });
   }
   void onRoute() {
-    route_reader->take([&](const helimap_msg_Route& m, const dds_sample_info_t&) {
+    route_reader->take([&](const helimap_msg_Route& m, const dds_sample_info_t& info) {
+      if (!fromOwner(*route_reader, info, m.vehicle_id, "route")) return;
       auto r = live::routeFromWire(m);
       if (!r) {
         health.reject("bad_route");
@@ -393,7 +394,8 @@ struct GroundStation::Impl {
     });
   }
   void onChange() {
-    change_reader->take([&](const helimap_msg_MapChangeEvent& m, const dds_sample_info_t&) {
+    change_reader->take([&](const helimap_msg_MapChangeEvent& m, const dds_sample_info_t& info) {
+      if (!fromOwner(*change_reader, info, m.vehicle_id, "change_event")) return;
       const core::Box b = live::coreBox(m.cell);
       if (!b.lo.allFinite() || !b.hi.allFinite() || (b.hi - b.lo).minCoeff() <= 0) {
         health.reject("bad_change_event");
@@ -417,7 +419,8 @@ struct GroundStation::Impl {
     });
   }
   void onDiag() {
-    diag_reader->take([&](const helimap_msg_Diagnostics& m, const dds_sample_info_t&) {
+    diag_reader->take([&](const helimap_msg_Diagnostics& m, const dds_sample_info_t& info) {
+      if (!fromOwner(*diag_reader, info, m.vehicle_id, "diagnostics")) return;
       Diag d;
       d.level = m.level;
       d.message = m.message ? m.message : "";
@@ -450,8 +453,24 @@ struct GroundStation::Impl {
       v.diag[comp] = std::move(d);
     });
   }
+  // A sample about vehicle `id` (0: the site) only from a writer that may speak for it: a vehicle's
+  // own partition, the site's for 0 (docs/security.md); else refused and counted
+  template <class R>
+  bool fromOwner(const R& r, const dds_sample_info_t& info, uint32_t id, const char* what) {
+    bool ok = false;
+    if (id == 0) {
+      const auto part = r.writerPartition(info);
+      ok = part && (*part == "site" || (part->empty() && !ctx.participant.secure()));
+    } else {
+      ok = dds::writerMayClaim(r, info, id, ctx.participant.secure());
+    }
+    if (!ok) health.reject(std::string(what) + "_wrong_vehicle");
+    return ok;
+  }
+
   void onStats() {
-    stats_reader->take([&](const helimap_msg_MapStats& m, const dds_sample_info_t&) {
+    stats_reader->take([&](const helimap_msg_MapStats& m, const dds_sample_info_t& info) {
+      if (!fromOwner(*stats_reader, info, m.map_id < 1'000'000 ? m.map_id : 1'000'000, "stats")) return;
       std::lock_guard lk(mu);
       if (m.map_id == 0) {
         shared_leaves = m.leaves;

@@ -54,6 +54,7 @@ void MapReplica::configure(dds::Executor& exec) {
     health_.set("snapshot_requests", c.snapshot_requests);
     health_.set("snapshots_loaded", c.snapshots_loaded);
     health_.set("bad_snapshots", c.bad_snapshots);
+    health_.set("bad_deltas", c.bad_deltas);
     health_.set("resyncs", c.resyncs);
     health_.set("deltas_applied", s.applied);
     health_.set("deltas_stale", s.stale);

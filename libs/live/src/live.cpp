@@ -304,6 +304,13 @@ void ReplicaClient::onDelta() {
     ++counters_.deltas;
     leaves.clear();
     for (const auto& b : dds::view<helimap_msg_MapBox>(d.leaves)) leaves.push_back({coreBox(b), b.value});
+    // the same limits as the merger's (only the merger may write here, but a copy is not trusted blindly):
+    // a bad delta is dropped whole, and the next one's gap brings a snapshot
+    for (size_t i = 0; i < leaves.size(); ++i)
+      if (!core::checkLeaf(leaves[i].box, leaves[i].value, core::DeltaLimits{}, i).empty()) {
+        ++counters_.bad_deltas;
+        return;
+      }
     const auto r = replica_.apply(d.base_version, d.version, leaves);
     if (r == core::ReplicaResult::kApplied) {
       changed = true;

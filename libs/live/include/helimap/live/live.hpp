@@ -12,6 +12,7 @@
 // Topics, QoS and the wire rules are in docs/live-map.md.
 #pragma once
 
+#include "helimap/core/delta_client.hpp"
 #include "helimap/core/map_query.hpp"
 #include "helimap/core/map_replica.hpp"
 #include "helimap/dds/dds.hpp"
@@ -111,6 +112,7 @@ struct ReplicaOptions {
 
 struct ReplicaCounters {
   uint64_t snapshot_requests = 0, snapshots_loaded = 0, bad_snapshots = 0, deltas = 0, resyncs = 0;
+  uint64_t bad_deltas = 0;           // dropped: a leaf outside core::DeltaLimits
   uint64_t last_snapshot_bytes = 0;  // the encoding of the last snapshot loaded
   double last_snapshot_ms = 0;       // request -> loaded (transfer, check, decode)
 };
