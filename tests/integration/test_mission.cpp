@@ -177,8 +177,12 @@ TEST_CASE("a van drives off: helicopter 2 sees through its place and clears heli
   fs::remove_all(out);
   std::string text = missionText("[1, 2]");
   text = std::regex_replace(text, std::regex("tests/data/flight\\{vehicle\\}"), "tests/data/van-heli{vehicle}");
+  // 3 s before the flights start (not 1.5): the secured discovery of every pair of processes must be done, or
+  // helicopter 1's first scans of the van are written before its local mapper matched (the world's clock is the
+  // flight's, so the van still leaves 40 s into it)
+  text = std::regex_replace(text, std::regex("\"start_delay_s=1.5\""), "\"start_delay_s=3.0\"");
   text = std::regex_replace(text, std::regex("\"sim.start_delay_s=1.5\""),
-                            "\"sim.start_delay_s=1.5\", \"sim.world=tests/data/van-world.yaml\"");
+                            "\"sim.start_delay_s=3.0\", \"sim.world=tests/data/van-world.yaml\"");
   REQUIRE(text.find("van-heli{vehicle}") != std::string::npos);
   REQUIRE(text.find("van-world.yaml") != std::string::npos);
   const std::string m = testing::writeFile("mvan.yaml", text);
