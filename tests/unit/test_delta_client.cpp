@@ -304,6 +304,7 @@ TEST_CASE("delta limits: each finding of a hostile peer is refused with its reas
   DeltaLimits lim;
   CHECK(lim.max_leaf_value == INT32_MAX);  // by default only INT32_MIN: the thesis' integers are unbounded
   lim.max_leaf_value = 1000000;            // a deployment that bounds them
+  lim.max_leaf_edge_m = 8192;              // and the size of a leaf
   const Box ok{Vec3(0, 0, -5), Vec3(0.5, 0.5, -4.5)};
   auto check = [&](std::vector<DeltaLeaf> leaves, uint64_t base = 0, uint64_t version = (1ull << 32) | 2,
                    uint64_t known = 0) {

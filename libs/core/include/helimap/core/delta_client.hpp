@@ -142,7 +142,9 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
 // it reaches the arbiter or the shared map.
 struct DeltaLimits {
   double site_extent_m = 100000;  // every leaf inside [-extent, extent]^3 (NED, metres)
-  double max_leaf_edge_m = 8192;  // the longest edge of one leaf
+  // the longest edge of one leaf: by default the whole site (a large site's tree conglomerates
+  // free or unknown space into leaves kilometres long); smaller for a deployment that knows better
+  double max_leaf_edge_m = 200000;
   // |value| of a leaf: the thesis' integer occupancy is unbounded (summed, saturating at the int32
   // limits), so by default only INT32_MIN is refused; a deployment on milli-log-odds can say 10000
   int32_t max_leaf_value = 2147483647;
