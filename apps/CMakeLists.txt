@@ -17,7 +17,7 @@ helimap_app(helimap-ground SOURCES ground_main.cpp LINKS helimap_ground_station)
 # the launcher: a pure mission plan (library, unit-tested), the supervisor and its main
 add_library(helimap_launch STATIC launch/mission.cpp)
 target_include_directories(helimap_launch PUBLIC launch)
-target_link_libraries(helimap_launch PRIVATE yaml-cpp)
+target_link_libraries(helimap_launch PRIVATE helimap_schema yaml-cpp)
 target_compile_options(helimap_launch PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_launch applib)
 helimap_app(helimap-launch SOURCES launch/launch_main.cpp launch/supervisor.cpp LINKS helimap_launch helimap_dds)

@@ -561,7 +561,13 @@ int cmdImportBt(const Args& a) {
   o.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
   o.min_cell_size_m = optNum(a, "--min-cell", bt.resolution);
   core::KdTree t(o);
-  const size_t n = interchange::importBt(bt, t);
+  size_t n = 0;
+  try {
+    n = interchange::importBt(bt, t);
+  } catch (const interchange::BtFormatError& e) {
+    std::cerr << "helimap-mapctl: rejected: " << e.what() << "\n";
+    return 1;
+  }
   io::atomicWriteFile(a.pos[1], core::encodeMap(t, "source=" + a.pos[0] + "\n"));
   std::cout << "imported " << n << " leaves (res " << bt.resolution << " m) into " << a.pos[1] << "\n";
   return 0;

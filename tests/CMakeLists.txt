@@ -101,3 +101,10 @@ add_test(NAME "integration:helimap-ground serves the shared map to the Foxglove 
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/web/ground_test.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
 set_tests_properties("integration:helimap-ground serves the shared map to the Foxglove client and to headless Chromium"
                      PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 420 RUN_SERIAL TRUE)
+
+# The write-ahead journal and crash recovery (core + io).
+add_executable(helimap_journal_tests unit/test_journal.cpp)
+target_link_libraries(helimap_journal_tests PRIVATE helimap_io helimap_core Catch2::Catch2WithMain)
+helimap_layer(helimap_journal_tests test)
+target_compile_options(helimap_journal_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_journal_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)

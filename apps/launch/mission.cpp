@@ -1,5 +1,7 @@
 #include "mission.hpp"
 
+#include "helimap/config/yaml_checked.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <sys/wait.h>
@@ -21,7 +23,7 @@ void onlyKeys(const YAML::Node& n, const std::string& file, const std::string& w
               std::initializer_list<const char*> keys) {
   for (const auto& kv : n) {
     if (!kv.first.IsScalar()) bad(file, where + "?", "a key must be a plain word, not a list or a map");
-    const std::string k = kv.first.as<std::string>();
+    const std::string k = kv.first.Scalar();
     if (std::none_of(keys.begin(), keys.end(), [&](const char* a) { return k == a; })) {
       std::string list;
       for (const char* a : keys) list += (list.empty() ? "" : ", ") + std::string(a);
@@ -68,13 +70,7 @@ namespace {
 Mission loadMissionUnchecked(const std::string& path) {
   YAML::Node root;
   if (std::filesystem::is_directory(path)) throw std::runtime_error(path + ": is a directory, not a mission file");
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(path + ": cannot open the mission file");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path + ": not valid YAML: " + e.what());
-  }
+  root = config::loadYamlFile(path);  // a regular file; keys plain and unique
   if (!root.IsMap()) throw std::runtime_error(path + ": expected a YAML map at the top level");
   onlyKeys(root, path, "",
            {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",

@@ -1,5 +1,5 @@
 # Durable files (atomic writes, bounded reads, quarantine) and saved maps.
-add_library(helimap_io STATIC src/files.cpp src/map_files.cpp src/bt_reader.cpp)
+add_library(helimap_io STATIC src/files.cpp src/map_files.cpp src/bt_reader.cpp src/journal_file.cpp)
 target_include_directories(helimap_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(helimap_io PUBLIC helimap_core)
 target_compile_options(helimap_io PRIVATE ${HELIMAP_WARNINGS})

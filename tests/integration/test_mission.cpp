@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <random>
 #include <regex>
 #include <set>
 #include <thread>
@@ -708,4 +709,139 @@ TEST_CASE(
   REQUIRE(h.ok);
   const RadioFigures f = radioFlight(h, true);
   CHECK(f.converge_s < 120);
+}
+
+// The crash test of docs/reliability.md: kill -9 of the merger and of both global mappers at random
+// moments of a mission, over and over. HELIMAP_CRASH_KILLS sets how many (the suite: 12; the
+// figures in docs/reliability.md: 400). After every restart of the merger, what it holds of each
+// vehicle is at least what it had applied (and so acknowledged) before the kill; no delta is applied
+// twice; at the end the shared map is the merge of the vehicles' maps, cell for cell.
+TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random moments loses nothing acknowledged",
+          "[integration][mission][slow][crash]") {
+  const char* env = std::getenv("HELIMAP_CRASH_KILLS");
+  const int kills = env ? std::max(3, std::atoi(env)) : 12;
+  const std::string out = "/tmp/helimap_it_crash_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  // flights long enough for the kills (about one a second): orbits over the block
+  const double turns = 0.5 + kills / 5.0;
+  for (int v = 1; v <= 2; ++v)
+    testing::writeFile("crashflight" + std::to_string(v) + ".yaml",
+                       "start: [" + std::string(v == 1 ? "60, -60" : "40, 8") +
+                           ", -1.0]\nsteps:\n"
+                           "  - takeoff: {altitude_m: 9, speed_mps: 3}\n"
+                           "  - orbit: {center: [30, -20], radius_m: " +
+                           std::string(v == 1 ? "30" : "45") + ", speed_mps: 6, turns: " + std::to_string(turns) +
+                           ", clockwise: " + (v == 1 ? "true" : "false") +
+                           "}\n"
+                           "  - land: {speed_mps: 3}\nnav_noise: {position_sigma_m: 0.02, seed: " +
+                           std::to_string(20 + v) + "}\n");
+  std::string text = missionText("[1, 2]");
+  text = std::regex_replace(text, std::regex("restart: \\{[^}]*\\}"),
+                            "restart: {max_restarts: 1000, backoff_s: 0.1, backoff_max_s: 0.2}");
+  text = std::regex_replace(text, std::regex("max_duration_s: 240"), "max_duration_s: 3000");
+  text = std::regex_replace(text, std::regex("tests/data/flight\\{vehicle\\}.yaml"),
+                            "/tmp/helimap_it_" + std::to_string(::getpid()) + "_crashflight{vehicle}.yaml");
+  const std::string m = testing::writeFile("crash.yaml", text);
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  auto pidOf = [&](const std::string& label) {
+    const std::regex re("started " + label + " \\(pid ([0-9]+)\\)");
+    const std::string log = l.output();
+    int pid = -1;
+    for (auto it = std::sregex_iterator(log.begin(), log.end(), re); it != std::sregex_iterator(); ++it)
+      pid = std::stoi((*it)[1]);
+    return pid;
+  };
+  REQUIRE(l.waitFor("started scanner_driver.2", 30s));
+  std::this_thread::sleep_for(4s);  // the flights are up (start delay 1.5 s)
+  std::mt19937 rng(static_cast<unsigned>(::getpid()));
+  const std::vector<std::string> targets{"map_merger", "global_mapper.1", "global_mapper.2"};
+  std::map<std::string, int> killed;
+  // deltas applied so far (of one vehicle; 0: any), from the merger's lock log
+  auto appliedCount = [&](uint32_t vehicle) {
+    std::ifstream in(out + "/state/lock_log.csv");
+    size_t n = 0;
+    for (std::string line; std::getline(in, line);) {
+      const auto a = line.find(",apply,");
+      if (a != std::string::npos &&
+          (vehicle == 0 || line.compare(a + 7, std::to_string(vehicle).size() + 1, std::to_string(vehicle) + ",") == 0))
+        ++n;
+    }
+    return n;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<double> recover_s;  // kill -> the next delta of the killed one applied
+  for (int k = 0; k < kills; ++k) {
+    const std::string& who = targets[static_cast<size_t>(k) % targets.size()];
+    const uint32_t vehicle = who == "map_merger" ? 0 : static_cast<uint32_t>(who.back() - '0');
+    // a kill at a random moment while deltas flow: after the last restart has applied one again
+    const size_t before = appliedCount(vehicle);
+    const auto t_kill = std::chrono::steady_clock::now();
+    const int pid = pidOf(who);
+    REQUIRE(pid > 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(std::uniform_int_distribution<int>(0, 1200)(rng)));
+    if (l.output().find("mission complete") != std::string::npos) break;
+    if (::kill(pid, SIGKILL) != 0) continue;
+    ++killed[who];
+    const auto until = std::chrono::steady_clock::now() + 60s;
+    while ((pidOf(who) == pid || appliedCount(vehicle) <= before) && std::chrono::steady_clock::now() < until &&
+           l.output().find("mission complete") == std::string::npos)
+      std::this_thread::sleep_for(50ms);
+    REQUIRE(pidOf(who) != pid);
+    recover_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count());
+  }
+  const double kill_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const int st = l.wait(std::chrono::seconds(600 + kills * 3));
+  INFO(l.output().substr(l.output().size() > 6000 ? l.output().size() - 6000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  const std::string log = l.output();
+  std::cout << "crash loop: " << killed["map_merger"] << " kills of the merger, " << killed["global_mapper.1"] << " + "
+            << killed["global_mapper.2"] << " of the global mappers in " << kill_s << " s" << std::endl;
+  if (!recover_s.empty()) {
+    std::sort(recover_s.begin(), recover_s.end());
+    std::cout << "crash loop: kill -> next delta of the killed process applied: median "
+              << recover_s[recover_s.size() / 2] << " s, max " << recover_s.back() << " s" << std::endl;
+  }
+  CHECK(killed["map_merger"] + killed["global_mapper.1"] + killed["global_mapper.2"] >= kills * 2 / 3);
+  // every restart loaded its state: nothing quarantined
+  CHECK(log.find("rejected (") == std::string::npos);
+  CHECK(log.find("journal entry skipped") == std::string::npos);
+  // the lock log: after each start of the merger, each vehicle's version is at least the newest one
+  // applied before it; (vehicle, version) applied once; tokens increase
+  const auto rows = readLockLog(out + "/state/lock_log.csv");
+  std::map<uint32_t, uint64_t> applied_max;
+  std::set<std::pair<uint32_t, uint64_t>> applied;
+  size_t starts = 0, applies = 0;
+  uint64_t last_token = 0;
+  auto field = [](const std::string& detail, const std::string& key) -> std::string {
+    const auto p = detail.find(key + "=");
+    if (p == std::string::npos) return {};
+    const auto e = detail.find(' ', p);
+    return detail.substr(p + key.size() + 1, e == std::string::npos ? std::string::npos : e - p - key.size() - 1);
+  };
+  for (const auto& r : rows) {
+    if (r.event == "start") {
+      ++starts;
+      std::map<uint32_t, uint64_t> held;
+      std::stringstream vs(r.detail.substr(r.detail.find('=') + 1));
+      for (std::string kv; vs >> kv;)
+        held[static_cast<uint32_t>(std::stoul(kv.substr(0, kv.find(':'))))] = std::stoull(kv.substr(kv.find(':') + 1));
+      for (const auto& [v, ver] : applied_max) {
+        INFO("merger start " << starts << ": vehicle " << v << " applied up to " << ver << " before it");
+        CHECK(held[v] >= ver);
+      }
+    } else if (r.event == "apply") {
+      ++applies;
+      const uint64_t ver = std::stoull(field(r.detail, "version"));
+      CHECK(applied.insert({r.vehicle, ver}).second);
+      applied_max[r.vehicle] = std::max(applied_max[r.vehicle], ver);
+    } else if (r.event == "grant") {
+      CHECK(r.token > last_token);
+      last_token = r.token;
+    }
+  }
+  std::cout << "crash loop: " << starts << " merger starts, " << applies << " deltas applied" << std::endl;
+  CHECK(starts == static_cast<size_t>(killed["map_merger"]) + 1);
+  CHECK(applies > static_cast<size_t>(kills));
+  checkSharedEqualsMerge(out, {1, 2});
 }

@@ -158,6 +158,14 @@ TEST_CASE("a corrupt or hostile .bt is rejected and never crashes the reader", "
   io::atomicWriteFile(kDir + "/res.bt", std::string("# Octomap OcTree binary file\nid OcTree\nres -1\ndata\n"));
   CHECK_THROWS_WITH(interchange::readBt(kDir + "/res.bt"), Catch::Contains("resolution"));
   CHECK(mapctl("import-bt " + kDir + "/deep.bt " + kDir + "/x.hmap").code == 1);
+  // a few bytes that are eight free leaves of 3.3 km: cut along the tree's split planes down to
+  // 0.1 m cells they would be ~10^10 leaves (it took 0.95 GB from a 9.5 kB file before the bound)
+  io::atomicWriteFile(kDir + "/wide.bt",
+                      std::string("# Octomap OcTree binary file\nid OcTree\nres 0.1\ndata\n") + "\x55\x55");
+  REQUIRE(interchange::readBt(kDir + "/wide.bt").leaves.size() == 8);
+  const auto r = mapctl("import-bt " + kDir + "/wide.bt " + kDir + "/w.hmap");
+  CHECK(r.code == 1);
+  CHECK_THAT(r.out, Catch::Contains("could make up to") && Catch::Contains("more than"));
 }
 
 TEST_CASE("mapctl render, diff and plan write pictures and give known answers", "[unit][mapctl]") {

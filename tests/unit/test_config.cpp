@@ -133,3 +133,50 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   CHECK(kt.merge_tolerance == 3);
   CHECK(kt.add_mode == core::AddMode::kAdd);
 }
+
+// Regression cases of the parser fuzzing (docs/reliability.md): each aborted a process or was
+// accepted silently before.
+TEST_CASE("config: a key that is a list or a map, a key twice, a directory or a FIFO are refused by name",
+          "[unit][config]") {
+  core::LocalMapOptions o;
+  auto d = [&](config::Schema& s) { s.section("local_map", [&](config::Schema& l) { config::describe(l, o); }); };
+  CHECK_THROWS_WITH(config::loadString("? [a, b]\n: 1\n", "k.yaml", d),
+                    Catch::Contains("k.yaml") && Catch::Contains("a key must be a plain word, not a list"));
+  CHECK_THROWS_WITH(config::loadString("local_map:\n  ? {a: 1}\n  : 2\n", "k.yaml", d),
+                    Catch::Contains("local_map.?") && Catch::Contains("not a map"));
+  CHECK_THROWS_WITH(config::loadString("local_map: {cell_size_m: 1, cell_size_m: 2}", "dup.yaml", d),
+                    Catch::Contains("local_map.cell_size_m") && Catch::Contains("appears twice"));
+  CHECK_THROWS_WITH(config::loadString("a: [{x: 1, x: 2}]", "dup.yaml", d), Catch::Contains("a[0].x"));
+  CHECK_THROWS_WITH(config::loadFile("/tmp", d), Catch::Contains("/tmp: is a directory"));
+  CHECK_THROWS_WITH(config::loadFile("/dev/null", d), Catch::Contains("not a regular file"));
+  CHECK_THROWS_WITH(config::loadFile("/tmp/helimap_no_such_config.yaml", d), Catch::Contains("no such file"));
+  CHECK_THROWS_WITH(config::loadString(std::string(200, '[') + std::string(200, ']'), "deep.yaml", d),
+                    Catch::Contains("deep.yaml"));
+  CHECK_THROWS_WITH(config::loadFileWithOverrides("", {"local_map.? [a]=1"}, d), Catch::Contains("--set"));
+  // the calibration and the flight plan walk YAML themselves: the same checks
+  const std::string cal = writeTemp("cal_key.yaml", "angle0_rad: 0\n? [a, b]\n: 1\n");
+  CHECK_THROWS_WITH(config::loadCalibration(cal), Catch::Contains("a key must be a plain word"));
+  const std::string fl = writeTemp("flight_key.yaml", "start: [0, 0, 0]\nsteps:\n  - ? [x]\n    : 1\n");
+  CHECK_THROWS_WITH(config::loadFlightPlan(fl), Catch::Contains("a key must be a plain word"));
+  const std::string w =
+      writeTemp("world_name.yaml", "buildings:\n  - {name: {a: 1}, center: [0, 0], size: [1, 1, 1]}\n");
+  CHECK_THROWS_WITH(config::loadWorld(w), Catch::Contains("buildings[0].name") && Catch::Contains("a string"));
+}
+
+TEST_CASE("config: flight plans are bounded (hover, orbit turns and radius, positions, steps that are not maps)",
+          "[unit][config]") {
+  auto plan = [](const std::string& step) {
+    return writeTemp("flight_b.yaml", "start: [0, 0, 0]\nsteps:\n  - {takeoff: {altitude_m: 10}}\n  - " + step + "\n");
+  };
+  CHECK_NOTHROW(config::loadFlightPlan(plan("{hover: {duration_s: 5}}")));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{hover: {duration_s: 1e300}}")), Catch::Contains("duration_s"));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{orbit: {center: [0, 0], radius_m: 10, turns: 1e6}}")),
+                    Catch::Contains("turns in (0, 1000]"));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{orbit: {center: [0, 0], radius_m: 1e9}}")),
+                    Catch::Contains("radius_m"));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{waypoint: {ned: [1e12, 0, -10]}}")), Catch::Contains("1000 km"));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{hover: 5}")),
+                    Catch::Contains("steps[1].hover") && Catch::Contains("expected a map"));
+  CHECK_THROWS_WITH(config::loadFlightPlan(plan("{orbit: {center: [0, 0], radius_m: 5, clockwise: maybe}}")),
+                    Catch::Contains("clockwise") && Catch::Contains("true or false"));
+}

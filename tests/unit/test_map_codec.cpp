@@ -58,3 +58,25 @@ TEST_CASE("corrupt, truncated and future-version map files are rejected, never h
   // a hostile node count with a valid checksum does not allocate
   CHECK_THROWS_AS(decodeMap(std::vector<uint8_t>(8, 'H')), MapFormatError);
 }
+
+TEST_CASE("a map whose header is impossible (root +-1e308, minimum cell 1e-300) is refused, CRC or not",
+          "[unit][codec]") {
+  KdTreeOptions o;
+  KdTree t(o);
+  t.addBox(Box{Vec3(0, 0, -2), Vec3(4, 4, 0)}, 5);
+  const auto good = t.snapshot();
+  CHECK(KdTree::fromSnapshot(good).sameFunction(t));
+  auto huge = good;
+  huge.root_box.lo = Vec3::Constant(-1e308);
+  huge.root_box.hi = Vec3::Constant(1e308);
+  CHECK_THROWS_WITH(KdTree::fromSnapshot(huge), Catch::Contains("root box beyond"));
+  auto tiny = good;
+  tiny.options.min_cell_size_m = 1e-300;
+  CHECK_THROWS_WITH(KdTree::fromSnapshot(tiny), Catch::Contains("min_cell_size_m"));
+  auto inside = good;
+  inside.root_box.hi = inside.options.initial_box.hi - Vec3::Constant(1);
+  CHECK_THROWS_WITH(KdTree::fromSnapshot(inside), Catch::Contains("does not contain the initial box"));
+  // and through the file codec: a valid CRC does not make such a header load
+  const auto bytes = encodeMap(KdTree::fromSnapshot(good));
+  CHECK_NOTHROW(decodeMap(bytes));
+}

@@ -1,8 +1,10 @@
 #include "helimap/global_mapper/global_mapper.hpp"
 
 #include "helimap/core/delta_client.hpp"
+#include "helimap/core/journal.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/io/journal_file.hpp"
 #include "helimap/link/leaf_pack.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
@@ -39,6 +41,9 @@ void describe(config::Schema& s, Options& o) {
             "of the budget, left to what DDS sends anyway (discovery, liveliness)", {0, 1e10});
   });
   s.field("compress", o.compress, "send the leaves packed (byte-shuffled, zstd)");
+  s.field("journal", o.journal,
+          "journal every applied snapshot (fsynced before a delta carries it), replayed at start (false: a crash "
+          "loses what was sent since the last save)");
 }
 
 namespace {
@@ -64,6 +69,9 @@ struct GlobalMapper::Impl {
   core::GlobalPipeline pipeline;
   std::string path;
   uint32_t incarnation = 0;
+  std::unique_ptr<io::JournalFile> journal;  // null: off
+  uint64_t journal_generation = 0;           // the saved map's; its journal has the same
+  bool journal_ok = true;
   std::optional<core::DeltaClient> client;  // built once the incarnation is known (load)
   int64_t oldest_unsent_ns = -1;            // stamp of the oldest snapshot not yet in a delta
   bool dirty = false;
@@ -128,13 +136,113 @@ struct GlobalMapper::Impl {
 
   void save() {
     std::ostringstream meta;
+    const uint64_t gen = journal_generation + 1;
     meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation
-         << "\nseq=" << (client ? client->seq() : 0) << "\nacked_version=" << (client ? client->acked() : 0) << "\n";
+         << "\nseq=" << (client ? client->seq() : 0) << "\nacked_version=" << (client ? client->acked() : 0)
+         << "\njournal_generation=" << gen << "\n";
     const auto bytes = core::encodeMap(tree(), meta.str());
     io::atomicWriteFile(path, bytes);
     health.count("saves");
     dirty = false;
     last_save = std::chrono::steady_clock::now();
+    // the map holds everything journaled; the old journal (generation gen - 1) no longer applies
+    journal_generation = gen;
+    if (opt.journal) {
+      if (!journal) journal = std::make_unique<io::JournalFile>(path + ".journal");
+      journal->reset(gen);
+      health.count("journal_resets");
+      health.set("journal_bytes", journal->bytes());
+    }
+    if (!journal_ok) ctx.log.info("journal writable again");
+    journal_ok = true;
+    health.set("durable", 1);
+  }
+
+  void journalFailed(const std::exception& e) {
+    health.count("journal_failures");
+    journal_ok = false;
+    health.set("durable", 0);
+    ctx.log.throttled(runtime::LogLevel::kError, "journal",
+                      std::string("map changes kept in memory only, NOT durable until the next save: ") + e.what());
+  }
+  // an applied snapshot into the journal (durable at the next sync, before a delta leaves)
+  void journalSnapshot(bool evicted, const std::vector<core::ValuedBox>& b) {
+    if (!opt.journal) return;
+    try {
+      if (!journal || !journal->open()) throw std::runtime_error("the journal is closed after an earlier failure");
+      std::vector<core::DeltaLeaf> leaves;
+      leaves.reserve(b.size());
+      for (const auto& x : b) leaves.push_back({x.box, x.value});
+      journal->append(
+          core::encodeJournalEntry(evicted ? core::JournalEntry::Kind::kEvicted : core::JournalEntry::Kind::kWindow,
+                                   ctx.vehicle_id, 0, 0, 0, 0, leaves));
+      health.count("journal_records");
+    } catch (const std::exception& e) {
+      journalFailed(e);
+    }
+  }
+  void journalSync() {
+    if (!opt.journal || !journal || !journal->pending()) return;
+    try {
+      journal->sync();
+      health.set("journal_bytes", journal->bytes());
+    } catch (const std::exception& e) {
+      journalFailed(e);
+    }
+  }
+
+  // The journal of this map's generation on top of it: the snapshots applied since it was saved.
+  void replayJournal(uint64_t generation) {
+    journal = std::make_unique<io::JournalFile>(path + ".journal");
+    io::JournalFile::Recovered r;
+    try {
+      r = journal->recover();
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot read the journal: ") + e.what());
+      health.reject("journal_unreadable");
+      return;
+    }
+    if (r.foreign) {
+      ctx.log.error("the journal is not a journal; moved to " + r.quarantined_to);
+      health.reject("journal_foreign");
+    }
+    if (r.torn_bytes > 0) {
+      ctx.log.warn("journal: " + std::to_string(r.torn_bytes) + " bytes after the last whole record cut off (" +
+                   r.tail_error + ")");
+      health.count("journal_torn_bytes", r.torn_bytes);
+    }
+    if (!r.existed || r.records.empty()) return;
+    if (r.generation != generation) {
+      // older: saved into the map already (a crash between the save and the reset); newer: the map it
+      // follows is gone (quarantined or removed): its changes alone are not a map
+      ctx.log.info("journal of generation " + std::to_string(r.generation) + " does not follow the map's " +
+                   std::to_string(generation) + ": " + std::to_string(r.records.size()) + " records not replayed");
+      health.count("journal_stale_records", r.records.size());
+      return;
+    }
+    size_t applied = 0, bad = 0;
+    std::vector<core::ValuedBox> b;
+    for (const auto& rec : r.records) {
+      try {
+        const auto e = core::decodeJournalEntry(rec);
+        if (e.kind == core::JournalEntry::Kind::kDelta || e.vehicle != ctx.vehicle_id)
+          throw core::MapFormatError("not a snapshot entry of this vehicle");
+        b.clear();
+        for (const auto& l : e.leaves) b.push_back({l.box, l.value});
+        if (e.kind == core::JournalEntry::Kind::kEvicted)
+          pipeline.applyEvicted(b);
+        else
+          pipeline.applyWindow(b);
+        ++applied;
+      } catch (const core::MapFormatError& e) {
+        ++bad;
+        ctx.log.throttled(runtime::LogLevel::kError, "journal_entry",
+                          std::string("journal entry skipped: ") + e.what());
+      }
+    }
+    health.count("journal_replayed", applied);
+    if (bad) health.reject("journal_bad_entries", bad);
+    ctx.log.info("journal replayed: " + std::to_string(applied) + " snapshots, " + std::to_string(bad) + " skipped");
   }
 
   void load() {
@@ -152,6 +260,7 @@ struct GlobalMapper::Impl {
         const auto m = parseMeta(d.metadata);
         incarnation = static_cast<uint32_t>(metaNum(m, "incarnation"));
         seq = metaNum(m, "seq");
+        journal_generation = metaNum(m, "journal_generation");
         ctx.log.info("reloaded " + path + ": " + std::to_string(tree().leafCount()) + " leaves, incarnation " +
                      std::to_string(incarnation));
         health.count("reloads");
@@ -161,6 +270,7 @@ struct GlobalMapper::Impl {
         health.reject("corrupt_map_file");
       }
     }
+    if (opt.journal) replayJournal(journal_generation);
     ++incarnation;
     // the merger's copy is unknown after a restart: the client resyncs fully
     core::DeltaClientOptions co;
@@ -214,6 +324,7 @@ struct GlobalMapper::Impl {
       // only a snapshot that changed the map dates the next delta (boxes that set what the tree holds do not)
       if (tree().version() != version0 && (oldest_unsent_ns < 0 || origin_ns < oldest_unsent_ns))
         oldest_unsent_ns = origin_ns;
+      if (tree().version() != version0) journalSnapshot(s.kind == helimap_msg_SNAPSHOT_EVICTED, boxes);
       dirty = dirty || n > 0;
       health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       health.set("leaves", tree().leafCount());
@@ -348,6 +459,7 @@ struct GlobalMapper::Impl {
     health.count("leaves_raw_bytes", changed.size() * link::kRecordBytes);
     if (bucket) bucket->take(static_cast<double>(payload + opt.link.overhead_bytes));
     if (planner) planner->sentPiece(core::MapVersion::unpack(out.version).tree);
+    journalSync();  // what this delta carries is durable before the merger can acknowledge it
     helimap_msg_MapDelta d{};
     d.vehicle_id = ctx.vehicle_id;
     d.seq = out.seq;

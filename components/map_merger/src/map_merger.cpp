@@ -3,9 +3,11 @@
 #include "helimap/core/link_budget.hpp"
 
 #include "helimap/core/delta_client.hpp"
+#include "helimap/core/journal.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/shared_map_codec.hpp"
 #include "helimap/io/files.hpp"
+#include "helimap/io/journal_file.hpp"
 #include "helimap/link/leaf_pack.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
@@ -54,6 +56,9 @@ void describe(config::Schema& s, Options& o) {
           "leaves one vehicle may have applied per second, burst limits.max_leaves (0: no limit)", {0, 1e9});
   s.field("max_lock_queue", o.max_lock_queue, "requesters that may wait for the lock at once; more are denied",
           {1, 1e6});
+  s.field("journal", o.journal,
+          "journal every applied delta (fsynced) before acknowledging it; replayed at start (false: a crash loses "
+          "what was acknowledged since the last save)");
 }
 
 struct MapMerger::Impl {
@@ -63,6 +68,7 @@ struct MapMerger::Impl {
   core::SharedMap shared;
   core::LockArbiter arbiter;
   std::string state_path, token_path, log_path;
+  std::unique_ptr<io::JournalFile> journal;  // null: journal off, or failed until the next save
   FILE* log = nullptr;
   bool dirty = false;
   int64_t oldest_source_ns = -1;   // the oldest vehicle change applied since the last SharedMapDelta
@@ -297,6 +303,7 @@ struct MapMerger::Impl {
       switch (r.result) {
         case core::AckResult::kApplied:
           dirty = true;
+          journalDelta(in);
           if (d.stamp_ns > 0 && (oldest_source_ns < 0 || d.stamp_ns < oldest_source_ns)) oldest_source_ns = d.stamp_ns;
           if (d.stamp_ns > 0) {
             const double age_us = std::max(0.0, (runtime::missionNowNs() - d.stamp_ns) * 1e-3);
@@ -306,7 +313,8 @@ struct MapMerger::Impl {
           publish_pending = true;
           health.out();
           health.count("leaves_applied", leaves.size());
-          logLine("apply", d.vehicle_id, d.fencing_token, 0, seq + " leaves=" + std::to_string(leaves.size()));
+          logLine("apply", d.vehicle_id, d.fencing_token, 0,
+                  seq + " leaves=" + std::to_string(leaves.size()) + " version=" + std::to_string(d.version));
           break;
         case core::AckResult::kStaleToken:
           ++rejected;
@@ -331,11 +339,97 @@ struct MapMerger::Impl {
     });
   }
 
+  // Durable before the ack. A journal that cannot be written leaves the merger mapping in memory
+  // (counted, logged); the next save that succeeds makes everything durable again.
+  bool journal_ok = true;
+  void journalDelta(const core::DeltaIn& in) {
+    if (!opt.journal) return;
+    try {
+      if (!journal || !journal->open()) throw std::runtime_error("the journal is closed after an earlier failure");
+      journal->append(core::encodeJournalEntry(core::JournalEntry::Kind::kDelta, in.vehicle, in.seq, in.token,
+                                               in.base_version, in.version, in.leaves));
+      journal->sync();
+      health.count("journal_records");
+      health.set("journal_bytes", journal->bytes());
+      if (!journal_ok) ctx.log.info("journal writable again");
+      journal_ok = true;
+    } catch (const std::exception& e) {
+      health.count("journal_failures");
+      journal_ok = false;
+      health.set("durable", 0);
+      ctx.log.throttled(runtime::LogLevel::kError, "journal",
+                        std::string("delta applied in memory only, NOT durable until the next save: ") + e.what());
+    }
+  }
+
+  uint64_t journal_generation = 0;
   void save() {
     io::atomicWriteFile(state_path, core::encodeShared(shared, arbiter.nextToken()));
     dirty = false;
     last_save = std::chrono::steady_clock::now();
     health.count("saves");
+    // the map holds everything journaled: a fresh journal (a crash before this leaves the old one,
+    // whose deltas replay as duplicates of the map's versions)
+    if (opt.journal) {
+      if (!journal) journal = std::make_unique<io::JournalFile>(opt.state_dir + "/shared.journal");
+      journal->reset(++journal_generation);
+      health.count("journal_resets");
+      health.set("journal_bytes", journal->bytes());
+    }
+    health.set("durable", 1);
+    journal_ok = true;
+  }
+
+  // The journal on top of the loaded map: every delta applied since the last save, in order;
+  // one the map already holds is a duplicate by its version and changes nothing.
+  void replayJournal() {
+    journal = std::make_unique<io::JournalFile>(opt.state_dir + "/shared.journal");
+    io::JournalFile::Recovered r;
+    try {
+      r = journal->recover();
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot read the journal: ") + e.what());
+      health.reject("journal_unreadable");
+      return;
+    }
+    if (r.foreign) {
+      ctx.log.error("the journal is not a journal; moved to " + r.quarantined_to);
+      health.reject("journal_foreign");
+    }
+    if (r.torn_bytes > 0) {
+      ctx.log.warn("journal: " + std::to_string(r.torn_bytes) + " bytes after the last whole record cut off (" +
+                   r.tail_error + ")");
+      health.count("journal_torn_bytes", r.torn_bytes);
+    }
+    journal_generation = r.generation;
+    size_t applied = 0, duplicates = 0, bad = 0;
+    for (const auto& rec : r.records) {
+      try {
+        const auto e = core::decodeJournalEntry(rec);
+        if (e.kind != core::JournalEntry::Kind::kDelta) throw core::MapFormatError("not a delta entry");
+        switch (shared.apply(e.vehicle, e.base_version, e.version, e.leaves)) {
+          case core::DeltaResult::kApplied:
+            ++applied;
+            break;
+          case core::DeltaResult::kDuplicate:
+            ++duplicates;
+            break;
+          default:
+            ++bad;
+        }
+      } catch (const core::MapFormatError& e) {
+        ++bad;
+        ctx.log.throttled(runtime::LogLevel::kError, "journal_entry",
+                          std::string("journal entry skipped: ") + e.what());
+      }
+    }
+    health.count("journal_replayed", applied);
+    health.count("journal_replay_duplicates", duplicates);
+    if (bad) health.reject("journal_bad_entries", bad);
+    if (r.existed)
+      ctx.log.info("journal replayed: " + std::to_string(applied) + " deltas applied, " + std::to_string(duplicates) +
+                   " already in the map, " + std::to_string(bad) + " skipped");
+    if (applied) dirty = true;
   }
 
   void load() {
@@ -366,7 +460,18 @@ struct MapMerger::Impl {
         ctx.log.error("shared map " + state_path + " rejected (" + e.what() + "); moved to " + q + ", starting empty");
       }
     }
-    arbiter = core::LockArbiter(next, static_cast<int64_t>(opt.max_lease_s * 1e9));
+    arbiter = core::LockArbiter(next, static_cast<int64_t>(opt.max_lease_s * 1e9), opt.max_lock_queue);
+    if (opt.journal) {
+      replayJournal();
+      // the replayed deltas into the map, and a fresh journal; when that cannot be saved, the
+      // recovered journal takes the next deltas after its last whole record
+      try {
+        save();
+      } catch (const std::exception& e) {
+        ctx.log.error(std::string("cannot save the shared map at start: ") + e.what());
+        health.count("save_failures");
+      }
+    }
     try {
       if (auto e = io::readFile(epoch_path, 64))
         epoch = static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10));
@@ -454,7 +559,12 @@ void MapMerger::configure(dds::Executor& exec) {
     const bool fresh = !std::filesystem::exists(im.log_path);
     im.log = std::fopen(im.log_path.c_str(), "a");
     if (im.log && fresh) std::fprintf(im.log, "t_ns,event,vehicle,token,expiry_ns,detail\n");
-    im.logLine("start", 0, im.arbiter.nextToken(), 0);
+    // what the map holds of each vehicle after the reload and the journal (the crash test compares
+    // it with the versions applied before)
+    std::string versions = "versions=";
+    for (const auto& [v, c] : im.shared.contributions())
+      versions += std::to_string(v) + ":" + std::to_string(c.version) + " ";
+    im.logLine("start", 0, im.arbiter.nextToken(), 0, versions);
   }
   const auto all = dds::profiles::delta();
   im.delta_reader = std::make_unique<dds::Subscription<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
@@ -498,7 +608,9 @@ void MapMerger::configure(dds::Executor& exec) {
       try {
         i.save();
       } catch (const std::exception& e) {
-        ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("save failed: ") + e.what());
+        health_.count("save_failures");
+        ctx_.log.throttled(runtime::LogLevel::kError, "save",
+                           std::string("save failed (mapping goes on in memory, retried): ") + e.what());
       }
     }
   });

@@ -7,18 +7,26 @@
 namespace helimap::core {
 
 void FlightPlan::validate() const {
-  if (!start.allFinite()) throw std::invalid_argument("flight plan: start must be finite");
-  if (!(max_accel_mps2 > 0)) throw std::invalid_argument("flight plan: max_accel_mps2 must be > 0");
+  // a site is at most 1000 km across; beyond it a flight is a mistake (and a cost: docs/formats.md)
+  constexpr double kFar = 1e6;
+  if (!start.allFinite() || start.cwiseAbs().maxCoeff() > kFar)
+    throw std::invalid_argument("flight plan: start must be finite and within 1000 km");
+  if (!(max_accel_mps2 > 0 && max_accel_mps2 <= 100))
+    throw std::invalid_argument("flight plan: max_accel_mps2 must be in (0, 100]");
+  if (!(max_yaw_rate_rps > 0 && max_yaw_rate_rps <= 100))
+    throw std::invalid_argument("flight plan: max_yaw_rate must be in (0, 100] rad/s");
   for (size_t i = 0; i < steps.size(); ++i) {
     const auto& s = steps[i];
     const std::string at = "flight plan: step " + std::to_string(i) + ": ";
     if (!s.target.allFinite() || !s.center.allFinite()) throw std::invalid_argument(at + "non-finite position");
+    if (s.target.cwiseAbs().maxCoeff() > kFar || s.center.cwiseAbs().maxCoeff() > kFar)
+      throw std::invalid_argument(at + "a position more than 1000 km out");
     if (s.kind != FlightStep::Kind::kHover && !(s.speed_mps > 0 && s.speed_mps < 100))
       throw std::invalid_argument(at + "speed_mps must be in (0, 100)");
-    if (s.kind == FlightStep::Kind::kHover && !(s.duration_s >= 0))
-      throw std::invalid_argument(at + "duration_s must be >= 0");
-    if (s.kind == FlightStep::Kind::kOrbit && !(s.radius_m > 0 && s.turns > 0))
-      throw std::invalid_argument(at + "orbit needs radius_m > 0 and turns > 0");
+    if (s.kind == FlightStep::Kind::kHover && !(s.duration_s >= 0 && s.duration_s <= 1e6))
+      throw std::invalid_argument(at + "duration_s must be in [0, 1e6]");
+    if (s.kind == FlightStep::Kind::kOrbit && !(s.radius_m > 0 && s.radius_m <= 1e5 && s.turns > 0 && s.turns <= 1000))
+      throw std::invalid_argument(at + "orbit needs radius_m in (0, 1e5] and turns in (0, 1000]");
   }
 }
 

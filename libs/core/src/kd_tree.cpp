@@ -17,12 +17,15 @@ constexpr int kGrowDir[6] = {-1, -1, +1, +1, -1, +1};
 
 void KdTreeOptions::validate() const {
   if (!initial_box.valid()) throw std::invalid_argument("kd-tree: initial_box must be finite with lo < hi");
-  if (!(min_cell_size_m > 0) || !std::isfinite(min_cell_size_m))
-    throw std::invalid_argument("kd-tree: min_cell_size_m must be > 0");
+  if ((initial_box.lo.array().abs() > kWorldLimit).any() || (initial_box.hi.array().abs() > kWorldLimit).any())
+    throw std::invalid_argument("kd-tree: initial_box must lie within +-1e7 m");
+  if (!(min_cell_size_m >= 1e-6 && min_cell_size_m <= 1e6))
+    throw std::invalid_argument("kd-tree: min_cell_size_m must be in [1e-6, 1e6] m");
   if ((initial_box.size().array() < min_cell_size_m).any())
     throw std::invalid_argument("kd-tree: initial_box must be at least min_cell_size_m on every axis");
   if (merge_tolerance < 0) throw std::invalid_argument("kd-tree: merge_tolerance must be >= 0");
-  if (!(flat_z_weight >= 1.0)) throw std::invalid_argument("kd-tree: flat_z_weight must be >= 1");
+  if (!(flat_z_weight >= 1.0 && flat_z_weight <= 1e6))
+    throw std::invalid_argument("kd-tree: flat_z_weight must be in [1, 1e6]");
 }
 
 KdTree::KdTree(const KdTreeOptions& options) : opt_(options) {
@@ -496,6 +499,12 @@ KdTree KdTree::fromSnapshot(const Snapshot& s) {
   KdTreeOptions o = s.options;
   KdTree t(o);  // validates options
   if (!s.root_box.valid()) throw std::invalid_argument("kd-tree snapshot: invalid root box");
+  // the root only ever grows from the initial box, and never past twice the world limit
+  if ((s.root_box.lo.array().abs() > 2 * kWorldLimit).any() || (s.root_box.hi.array().abs() > 2 * kWorldLimit).any())
+    throw std::invalid_argument("kd-tree snapshot: root box beyond +-2e7 m");
+  if ((s.root_box.lo.array() > o.initial_box.lo.array()).any() ||
+      (s.root_box.hi.array() < o.initial_box.hi.array()).any())
+    throw std::invalid_argument("kd-tree snapshot: root box does not contain the initial box");
   if (s.preorder.empty()) throw std::invalid_argument("kd-tree snapshot: no nodes");
   if (s.grow_steps > kMaxGrowSteps) throw std::invalid_argument("kd-tree snapshot: too many grow steps");
   t.root_box_ = s.root_box;

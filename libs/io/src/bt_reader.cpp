@@ -94,7 +94,20 @@ BtMap readBt(const std::string& path, size_t max_bytes) {
   throw BtFormatError(path + ": no 'data' line in the header");
 }
 
-size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value, int32_t free_value) {
+size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value, int32_t free_value, size_t max_leaves) {
+  // at worst every face of a leaf is cut into minimum cells: a bound on the leaves it can make
+  const double cell = into.options().min_cell_size_m;
+  double bound = static_cast<double>(into.leafCount());
+  for (const auto& l : bt.leaves) {
+    const core::Vec3 e = (l.box.hi - l.box.lo).cwiseMax(cell) / cell;
+    bound += 2 * (e.x() * e.y() + e.y() * e.z() + e.x() * e.z()) + 1;
+  }
+  if (bound > static_cast<double>(max_leaves))
+    throw BtFormatError("importing " + std::to_string(bt.leaves.size()) + " leaves of " +
+                        std::to_string(bt.resolution) + " m into a tree of " + std::to_string(cell) +
+                        " m cells could make up to " + std::to_string(static_cast<uint64_t>(bound)) +
+                        " leaves, more than " + std::to_string(max_leaves) +
+                        " (a larger minimum cell, or a smaller map)");
   size_t n = 0;
   for (const auto& l : bt.leaves)
     n += into.addBox(l.box, l.occupied ? occ_value : free_value, core::AddMode::kSet) ? 1 : 0;

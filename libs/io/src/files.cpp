@@ -69,6 +69,11 @@ std::optional<std::vector<uint8_t>> readFile(const std::string& path, size_t max
     ::close(fd);
     fail("cannot stat", path);
   }
+  if (!S_ISREG(st.st_mode)) {
+    ::close(fd);
+    throw std::runtime_error("'" + path + "' is " + (S_ISDIR(st.st_mode) ? "a directory" : "not a regular file") +
+                             ", not a file");
+  }
   if (static_cast<size_t>(st.st_size) > max_bytes) {
     ::close(fd);
     throw std::runtime_error("file '" + path + "' is larger than " + std::to_string(max_bytes) + " bytes");

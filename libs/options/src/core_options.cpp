@@ -1,5 +1,7 @@
 #include "helimap/config/core_options.hpp"
 
+#include "helimap/config/yaml_checked.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -152,16 +154,22 @@ core::LaserCalibration loadCalibration(const std::string& path, std::vector<std:
 
 namespace {
 YAML::Node loadYaml(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  YAML::Node n = loadYamlFile(path);
+  if (!n.IsMap()) throw ConfigError(path + ": expected a YAML map at the top level");
+  return n;
+}
+
+std::string str(const YAML::Node& n, const std::string& file, const std::string& key) {
+  if (!n.IsScalar()) throw ConfigError(file + ": key '" + key + "': expected a string");
+  return n.Scalar();
+}
+
+bool flag(const YAML::Node& n, const std::string& file, const std::string& key) {
+  if (!n.IsScalar()) throw ConfigError(file + ": key '" + key + "': expected true or false");
   try {
-    YAML::Node n = YAML::Load(ss.str());
-    if (!n.IsMap()) throw ConfigError(path + ": expected a YAML map at the top level");
-    return n;
-  } catch (const YAML::Exception& e) {
-    throw ConfigError(path + ": not valid YAML: " + e.what());
+    return n.as<bool>();
+  } catch (const YAML::Exception&) {
+    throw ConfigError(file + ": key '" + key + "': expected true or false, got '" + n.Scalar() + "'");
   }
 }
 
@@ -187,7 +195,7 @@ std::vector<double> nums(const YAML::Node& n, const std::string& file, const std
 void onlyKeys(const YAML::Node& n, const std::string& file, const std::string& where,
               std::initializer_list<const char*> keys) {
   for (const auto& kv : n) {
-    const std::string k = kv.first.as<std::string>();
+    const std::string k = kv.first.Scalar();  // parseYaml: every key is a scalar
     bool ok = false;
     for (const char* a : keys) ok |= (k == a);
     if (!ok) {
@@ -216,7 +224,7 @@ core::World loadWorld(const std::string& path) {
       if (!b.IsMap()) throw ConfigError(path + ": key '" + at.substr(0, at.size() - 1) + "': expected a map");
       onlyKeys(b, path, at, {"name", "center", "size", "yaw_deg", "kind", "courtyard", "base_m", "present_s"});
       core::Building x;
-      x.name = b["name"] ? b["name"].as<std::string>() : "building_" + std::to_string(i);
+      x.name = b["name"] ? str(b["name"], path, at + "name") : "building_" + std::to_string(i);
       const auto c = nums(b["center"], path, at + "center", 2);
       const auto s = nums(b["size"], path, at + "size", 3);
       x.center_n = c[0];
@@ -265,10 +273,12 @@ FlightFile loadFlightPlan(const std::string& path) {
     if (!s.IsMap() || s.size() != 1)
       throw ConfigError(path + ": key '" + at.substr(0, at.size() - 1) +
                         "': expected one of {takeoff: ...}, {waypoint: ...}, {hover: ...}, {orbit: ...}, {land: ...}");
-    const std::string kind = s.begin()->first.as<std::string>();
+    const std::string kind = s.begin()->first.Scalar();
     const YAML::Node a = s.begin()->second;
     core::FlightStep fs;
     const std::string k = at + kind + ".";
+    if (kind != "land" && !a.IsMap())
+      throw ConfigError(path + ": key '" + at + kind + "': expected a map of its settings");
     if (kind == "takeoff") {
       onlyKeys(a, path, k, {"altitude_m", "speed_mps"});
       fs.kind = core::FlightStep::Kind::kTakeoff;
@@ -292,7 +302,7 @@ FlightFile loadFlightPlan(const std::string& path) {
       fs.radius_m = num(a["radius_m"], path, k + "radius_m");
       fs.speed_mps = a["speed_mps"] ? num(a["speed_mps"], path, k + "speed_mps") : 4.0;
       fs.turns = a["turns"] ? num(a["turns"], path, k + "turns") : 1.0;
-      fs.clockwise = a["clockwise"] ? a["clockwise"].as<bool>() : true;
+      fs.clockwise = a["clockwise"] ? flag(a["clockwise"], path, k + "clockwise") : true;
     } else if (kind == "land") {
       if (a && a.IsMap()) onlyKeys(a, path, k, {"speed_mps"});
       fs.kind = core::FlightStep::Kind::kLand;
@@ -312,7 +322,12 @@ FlightFile loadFlightPlan(const std::string& path) {
     if (nn["attitude_sigma_rad"])
       f.noise.attitude_sigma_rad = num(nn["attitude_sigma_rad"], path, "nav_noise.attitude_sigma_rad");
     if (nn["drift_rate_mps"]) f.noise.drift_rate_mps = num(nn["drift_rate_mps"], path, "nav_noise.drift_rate_mps");
-    if (nn["seed"]) f.noise.seed = static_cast<uint64_t>(num(nn["seed"], path, "nav_noise.seed"));
+    if (nn["seed"]) {
+      const double seed = num(nn["seed"], path, "nav_noise.seed");
+      if (!(seed >= 0 && seed <= 9007199254740992.0 && seed == std::floor(seed)))
+        throw ConfigError(path + ": key 'nav_noise.seed': expected an integer in [0, 2^53]");
+      f.noise.seed = static_cast<uint64_t>(seed);
+    }
     if (const YAML::Node d = nn["gps_dropouts"]) {
       if (!d.IsSequence())
         throw ConfigError(path + ": key 'nav_noise.gps_dropouts': expected a list of [start_s, duration_s]");

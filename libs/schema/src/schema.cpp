@@ -1,5 +1,9 @@
 #include "helimap/config/schema.hpp"
 
+#include "helimap/config/yaml_checked.hpp"
+
+#include <sys/stat.h>
+
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -193,7 +197,7 @@ namespace {
 void checkUnknown(Schema::Impl& im) {
   if (im.mode != Schema::Impl::Mode::Load) return;
   for (const auto& kv : im.node) {
-    const std::string k = kv.first.as<std::string>();
+    const std::string k = kv.first.Scalar();  // parseYaml: a scalar
     if (im.known.count(k)) continue;
     bool ignored = false;
     for (const auto& p : im.ignore_preds)
@@ -237,6 +241,61 @@ Schema& Schema::section(const char* key, const std::function<void(Schema&)>& f) 
   return *this;
 }
 
+std::string readConfigText(const std::string& path, size_t max_bytes) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) throw ConfigError(path + ": cannot open the file: no such file");
+  if (S_ISDIR(st.st_mode)) throw ConfigError(path + ": is a directory, not a file");
+  if (!S_ISREG(st.st_mode)) throw ConfigError(path + ": is not a regular file (a device, a FIFO or a socket)");
+  if (static_cast<uint64_t>(st.st_size) > max_bytes)
+    throw ConfigError(path + ": " + std::to_string(st.st_size) + " bytes, more than a config file may have (" +
+                      std::to_string(max_bytes) + ")");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path + ": cannot open the file");
+  std::string text;
+  text.resize(static_cast<size_t>(st.st_size));
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<size_t>(in.gcount()));
+  if (in.bad()) throw ConfigError(path + ": cannot read the file");
+  return text;
+}
+
+namespace {
+void checkTree(const YAML::Node& n, const std::string& name, const std::string& at, int depth) {
+  if (depth > 64) throw ConfigError(name + ": key '" + at + "': nested more than 64 levels deep");
+  if (n.IsMap()) {
+    std::set<std::string> seen;
+    for (const auto& kv : n) {
+      if (!kv.first.IsScalar())
+        throw ConfigError(name + ": key '" + at + (at.empty() ? "" : ".") + "?': a key must be a plain word, not a " +
+                          (kv.first.IsMap()        ? "map"
+                           : kv.first.IsSequence() ? "list"
+                                                   : "null"));
+      const std::string k = kv.first.Scalar();
+      const std::string here = at.empty() ? k : at + "." + k;
+      if (!seen.insert(k).second) throw ConfigError(name + ": key '" + here + "': appears twice in the same map");
+      checkTree(kv.second, name, here, depth + 1);
+    }
+  } else if (n.IsSequence()) {
+    for (size_t i = 0; i < n.size(); ++i) checkTree(n[i], name, at + "[" + std::to_string(i) + "]", depth + 1);
+  }
+}
+}  // namespace
+
+YAML::Node parseYaml(const std::string& text, const std::string& name) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(name + ": not valid YAML: " + e.what());
+  }
+  checkTree(root, name, "", 0);
+  return root;
+}
+
+YAML::Node loadYamlFile(const std::string& path) {
+  return parseYaml(readConfigText(path), path);
+}
+
 namespace {
 void loadNode(const YAML::Node& root, const std::string& name, const std::function<void(Schema&)>& describe,
               std::vector<std::string>* warnings) {
@@ -258,22 +317,12 @@ void loadNode(const YAML::Node& root, const std::string& name, const std::functi
 
 void loadFile(const std::string& path, const std::function<void(Schema&)>& describe,
               std::vector<std::string>* warnings) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  loadString(ss.str(), path, describe, warnings);
+  loadString(readConfigText(path), path, describe, warnings);
 }
 
 void loadString(const std::string& text, const std::string& name, const std::function<void(Schema&)>& describe,
                 std::vector<std::string>* warnings) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw ConfigError(name + ": not valid YAML: " + e.what());
-  }
-  loadNode(root, name, describe, warnings);
+  loadNode(parseYaml(text, name), name, describe, warnings);
 }
 
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
@@ -282,15 +331,7 @@ void loadFileWithOverrides(const std::string& path, const std::vector<std::strin
   YAML::Node root(YAML::NodeType::Map);
   std::string name = path.empty() ? std::string("<defaults>") : path;
   if (!path.empty()) {
-    std::ifstream in(path);
-    if (!in) throw ConfigError(path + ": cannot open the file");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    try {
-      root = YAML::Load(ss.str());
-    } catch (const YAML::Exception& e) {
-      throw ConfigError(path + ": not valid YAML: " + e.what());
-    }
+    root = parseYaml(readConfigText(path), path);
     if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
     if (!root.IsMap()) throw ConfigError(path + ": expected a YAML map at the top level");
     if (!section.empty()) {
@@ -305,9 +346,9 @@ void loadFileWithOverrides(const std::string& path, const std::vector<std::strin
     const std::string key = o.substr(0, eq);
     YAML::Node value;
     try {
-      value = YAML::Load(o.substr(eq + 1));
-    } catch (const YAML::Exception& e) {
-      throw ConfigError("--set '" + o + "': value is not valid YAML");
+      value = parseYaml(o.substr(eq + 1), "--set '" + o + "'");
+    } catch (const ConfigError& e) {
+      throw ConfigError("--set '" + o + "': value is not valid YAML (" + e.what() + ")");
     }
     std::vector<std::string> parts;
     std::stringstream ks(key);

@@ -5,6 +5,8 @@
 // under a lease from the locking arbiter (request -> grant -> delta -> ack ->
 // release). Versions are (incarnation << 32 | tree version); the incarnation
 // is bumped and saved at every start, so a restarted mapper resyncs fully.
+// Every applied snapshot is journaled and the journal fsynced before a delta
+// carrying it leaves, so a crash never takes back what the merger holds.
 #pragma once
 
 #include "helimap/config/core_options.hpp"
@@ -30,6 +32,10 @@ struct Options {
   // > 0 sends pieces in priority order within the budget (core/link_budget.hpp, docs/protocols.md)
   core::LinkBudgetOptions link;
   bool compress = false;  // leaves packed (byte-shuffled, zstd) instead of raw MapBox records
+  // every applied snapshot is appended to <map_file>.journal, fsynced before a delta carrying it is
+  // sent; replayed on top of the saved map at start, emptied at each save (false: what the merger
+  // acknowledged since the last save is lost by a crash, and the restart's resync takes it back)
+  bool journal = true;
 };
 
 void describe(config::Schema& s, Options& o);

@@ -7,7 +7,9 @@
 //    (vehicle, version); every delta is answered with a DeltaAck.
 //  * Conglomeration and snapshots run in the same single thread as deltas, so
 //    they are mutually exclusive with writes; readers see whole versions.
-//  * Saves and reloads the shared tree and the per-vehicle mirrors atomically.
+//  * Saves and reloads the shared tree and the per-vehicle mirrors atomically;
+//    an applied delta is journaled (fsynced) before its ack, so a crash loses
+//    nothing acknowledged (docs/reliability.md).
 //  * Publishes SharedMapDelta and MapStats; appends every lock and delta event
 //    to <state_dir>/lock_log.csv.
 #pragma once
@@ -40,6 +42,10 @@ struct Options {
   // a delta beyond it is refused (DELTA_INVALID) and the vehicle's next try carries it
   double max_leaves_per_s = 1e6;
   uint32_t max_lock_queue = 64;  // requesters waiting for the lock at once; more are denied
+  // every applied delta is appended to <state_dir>/shared.journal and fsynced before it is acknowledged;
+  // replayed on top of the shared map at start, emptied at each save (false: acknowledged deltas since
+  // the last save are lost by a crash)
+  bool journal = true;
 };
 
 void describe(config::Schema& s, Options& o);

@@ -29,6 +29,10 @@ class BtFormatError : public std::runtime_error {
 // size. Throws BtFormatError naming what is wrong.
 BtMap readBt(const std::string& path, size_t max_bytes = size_t(1) << 30);
 // Adds a .bt as an a-priori map: occupied leaves get occ_value, free leaves free_value.
-size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value = 3476, int32_t free_value = -1992);
+// A leaf whose faces do not fall on the tree's split planes is cut down to its
+// minimum cell along them, so the cost is bounded before anything is added: an
+// import that would make more than max_leaves leaves throws BtFormatError.
+size_t importBt(const BtMap& bt, core::KdTree& into, int32_t occ_value = 3476, int32_t free_value = -1992,
+                size_t max_leaves = size_t(1) << 24);
 
 }  // namespace helimap::io

@@ -91,6 +91,9 @@ void loadString(const std::string& text, const std::string& name, const std::fun
 void loadFileWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
                            const std::function<void(Schema&)>& describe, std::vector<std::string>* warnings = nullptr,
                            const std::string& section = {});
+// The text of a config file: a regular file (not a directory, a device or a
+// FIFO) of at most max_bytes. Throws ConfigError naming the path.
+std::string readConfigText(const std::string& path, size_t max_bytes = size_t(16) << 20);
 // Renders the current values (defaults) as commented YAML.
 std::string dump(const std::function<void(Schema&)>& describe);
 
