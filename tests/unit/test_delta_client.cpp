@@ -302,7 +302,7 @@ TEST_CASE("map version: packs (incarnation, tree) and 0 means none", "[unit][del
 
 TEST_CASE("delta limits: each finding of a hostile peer is refused with its reason", "[unit][delta][security]") {
   DeltaLimits lim;
-  CHECK(lim.max_leaf_value == INT32_MAX);  // by default only INT32_MIN: the thesis' integers are unbounded
+  CHECK(lim.max_leaf_value == (1 << 24));  // 128 vehicles' sum stays exact in int32
   lim.max_leaf_value = 1000000;            // a deployment that bounds them
   lim.max_leaf_edge_m = 8192;              // and the size of a leaf
   const Box ok{Vec3(0, 0, -5), Vec3(0.5, 0.5, -4.5)};
@@ -329,4 +329,47 @@ TEST_CASE("delta limits: each finding of a hostile peer is refused with its reas
   CHECK(check({{ok, 1}}, 9, 8) == "version_backwards");
   std::vector<DeltaLeaf> many(lim.max_leaves + 1, {ok, 1});
   CHECK(check(many) == "too_many_leaves");
+}
+
+TEST_CASE("delta cost: a leaf off the map's lattice is refused before it is cut into millions of cells",
+          "[unit][delta][security]") {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(-128, -128, -32), Vec3(128, 128, 32)};
+  o.min_cell_size_m = 0.5;
+  // the leaves of a tree on the same lattice cost tens of nodes, also where it grew
+  KdTree t(o);
+  t.addBox(Box{Vec3(-3, 5, -2), Vec3(40, 41, 0)}, 100);
+  t.addBox(Box{Vec3(-700, 5, -2), Vec3(-600, 41, 0)}, 100);
+  t.conglomerate();
+  size_t max_cost = 0;
+  std::vector<DeltaLeaf> leaves;
+  t.forEachLeaf([&](const Leaf& l) {
+    max_cost = std::max(max_cost, KdTree::addCost(l.box, o, 1 << 20));
+    leaves.push_back({l.box, l.value});
+  });
+  CHECK(max_cost < 200);
+  DeltaLimits lim;
+  double charge = 0;
+  CHECK(checkDeltaCost(leaves, o, lim, &charge).empty());
+  CHECK(charge == Approx(double(leaves.size())));
+  // the same leaves really cost that little in a fresh tree
+  KdTree fresh(o);
+  for (const auto& l : leaves) fresh.addBox(l.box, l.value);
+  CHECK(fresh.sameFunction(t));
+  CHECK(fresh.leafCount() <= t.leafCount() * 2);
+  // one 800 m box whose faces are off the lattice: ~12 million nodes if applied
+  const Box wide{Vec3(0.3, 0.3, -10.3), Vec3(800.3, 800.3, -0.3)};
+  CHECK(KdTree::addCost(wide, o, 1 << 24) > 10'000'000);
+  const std::vector<DeltaLeaf> hostile{{wide, 500}};
+  CHECK_THAT(checkDeltaCost(hostile, o, lim), Catch::StartsWith("leaf_too_costly: leaf 0"));
+  // a small off-lattice box: refused for the merger (the sum would not be exact), else weighted
+  const std::vector<DeltaLeaf> small{{Box{Vec3(0.3, 0.3, -1.3), Vec3(10.3, 10.3, -0.3)}, 500}};
+  CHECK_THAT(checkDeltaCost(small, o, lim), Catch::StartsWith("leaf_off_lattice: leaf 0"));
+  lim.require_lattice = false;
+  CHECK(checkDeltaCost(small, o, lim, &charge).empty());
+  CHECK(charge > 10);
+  // smaller than a cell: not a node either
+  lim.require_lattice = true;
+  const std::vector<DeltaLeaf> tiny{{Box{Vec3(0, 0, 0), Vec3(1e-300, 1e-300, 1e-300)}, 5}};
+  CHECK_THAT(checkDeltaCost(tiny, o, lim), Catch::StartsWith("leaf_off_lattice"));
 }

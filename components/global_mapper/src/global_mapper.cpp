@@ -296,6 +296,7 @@ struct GlobalMapper::Impl {
       // the same limits as the site puts on a delta (docs/security.md), before anything is allocated
       core::DeltaLimits lim;
       lim.max_leaves = size_t(1) << 22;
+      lim.require_lattice = false;  // local cells need not lie on the tree's lattice (the thesis' do not)
       auto refuse = [&](const std::string& why) {
         health.reject("snapshot_" + why.substr(0, why.find(':')));
         ctx.log.throttled(runtime::LogLevel::kWarn, "snapshot_check", "a LocalMapSnapshot refused: " + why);
@@ -312,6 +313,15 @@ struct GlobalMapper::Impl {
           refuse(why);
           return;
         }
+      {
+        std::vector<core::DeltaLeaf> cells;
+        cells.reserve(boxes.size());
+        for (const auto& b : boxes) cells.push_back({b.box, b.value});
+        if (const std::string why = core::checkDeltaCost(cells, opt.tree, lim); !why.empty()) {
+          refuse(why);
+          return;
+        }
+      }
       const uint64_t bad0 = pipeline.stats().bad_boxes, merges0 = pipeline.stats().merges;
       const auto version0 = tree().version();
       const size_t n =

@@ -51,6 +51,15 @@ void describe(config::Schema& s, Options& o) {
     o.limits.max_leaves = ml;
     l.field("max_incarnation_jump", o.limits.max_incarnation_jump,
             "how far a vehicle's incarnation (restart count) may jump between two deltas", {1, 1e9});
+    uint64_t mc = o.limits.max_leaf_cost;
+    l.field("max_leaf_cost", mc,
+            "nodes one leaf may create in the shared tree (a leaf off the tree's lattice is cut down to the minimum "
+            "cell along its faces)",
+            {64, 1e9});
+    o.limits.max_leaf_cost = mc;
+    l.field("require_lattice", o.limits.require_lattice,
+            "every leaf one cell of the tree's lattice (the vehicles' tree options are the merger's): only then is "
+            "the shared map exactly the sum of the vehicles' maps");
   });
   s.field("max_leaves_per_s", o.max_leaves_per_s,
           "leaves one vehicle may have applied per second, burst limits.max_leaves (0: no limit)", {0, 1e9});
@@ -284,18 +293,26 @@ struct MapMerger::Impl {
         refuse(why);
         return;
       }
+      // what the leaves would cost the shared tree: off-lattice boxes are cut to the minimum cell
+      double charge = 0;
+      if (const std::string why = core::checkDeltaCost(leaves, opt.tree, opt.limits, &charge); !why.empty()) {
+        refuse(why);
+        return;
+      }
       if (opt.max_leaves_per_s > 0 && !leaves.empty()) {
-        auto& b = leaf_budget
-                      .try_emplace(d.vehicle_id, opt.max_leaves_per_s,
-                                   static_cast<double>(opt.limits.max_leaves) / opt.max_leaves_per_s)
-                      .first->second;
+        const double burst = static_cast<double>(opt.limits.max_leaves);
+        auto& b =
+            leaf_budget.try_emplace(d.vehicle_id, opt.max_leaves_per_s, burst / opt.max_leaves_per_s).first->second;
         b.refill(now());
-        if (b.tokens() < static_cast<double>(leaves.size())) {
-          refuse("rate_limited: " + std::to_string(leaves.size()) + " leaves over the vehicle's " +
+        // the charge: a leaf per leaf, more for costly ones (never more than the burst, or it never fits)
+        charge = std::min(charge, burst);
+        if (b.tokens() < charge) {
+          refuse("rate_limited: " + std::to_string(leaves.size()) + " leaves (weight " +
+                 std::to_string(static_cast<uint64_t>(charge)) + ") over the vehicle's " +
                  std::to_string(opt.max_leaves_per_s) + " leaves/s (try again later)");
           return;
         }
-        b.take(static_cast<double>(leaves.size()));
+        b.take(charge);
       }
       const auto r = core::applyDelta(arbiter, shared, in, now());
       emit(r.lock_events);

@@ -159,6 +159,24 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
   return out;
 }
 
+std::string checkDeltaCost(std::span<const DeltaLeaf> leaves, const KdTreeOptions& options, const DeltaLimits& lim,
+                           double* charge) {
+  double w = 0;
+  for (size_t i = 0; i < leaves.size(); ++i) {
+    bool node = false;
+    const size_t c = KdTree::addCost(leaves[i].box, options, lim.max_leaf_cost, &node);
+    if (c > lim.max_leaf_cost)
+      return "leaf_too_costly: leaf " + std::to_string(i) + " would be cut into more than " +
+             std::to_string(lim.max_leaf_cost) + " nodes (its faces are off the map's lattice)";
+    if (lim.require_lattice && !node)
+      return "leaf_off_lattice: leaf " + std::to_string(i) +
+             " is not one cell of the map's lattice (a vehicle's tree options differ from the merger's?)";
+    w += std::max(1.0, static_cast<double>(c) / 64.0);
+  }
+  if (charge) *charge = w;
+  return {};
+}
+
 std::string checkLeaf(const Box& box, int32_t value, const DeltaLimits& lim, size_t index) {
   const std::string at = "leaf " + std::to_string(index);
   if (!box.lo.allFinite() || !box.hi.allFinite()) return "leaf_not_finite: " + at + " has a NaN or Inf corner";

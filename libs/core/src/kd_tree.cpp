@@ -71,6 +71,10 @@ void KdTree::freeSubtree(uint32_t n) {
 }
 
 uint8_t KdTree::chooseSplit(const Box& b) const {
+  return chooseSplit(b, opt_);
+}
+
+uint8_t KdTree::chooseSplit(const Box& b, const KdTreeOptions& opt_) {
   const Vec3 s = b.size();
   const double dbl = 2.0 * opt_.min_cell_size_m;
   if (opt_.split_policy == SplitPolicy::kLongestAxis) {
@@ -172,6 +176,69 @@ void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int3
     add(c + 1, childBox(nb, a, 1), l1, hi, value, mode);
   }
   refreshParent(n);
+}
+
+size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, bool* on_lattice) {
+  if (on_lattice) *on_lattice = false;
+  if (!box.valid()) return 0;
+  // the roots the tree grows through (the fixed sequence of growToContain): roots[j] is made of
+  // roots[j - 1] and a fresh half along grow axis (j - 1) % 6
+  std::vector<Box> roots{o.initial_box};
+  while (!((box.lo.array() >= roots.back().lo.array()).all() && (box.hi.array() <= roots.back().hi.array()).all())) {
+    const auto g = static_cast<uint32_t>(roots.size() - 1);
+    if (!o.grow || g >= kMaxGrowSteps) return 0;  // addBox refuses it: no cost
+    Box r = roots.back();
+    const int k = static_cast<int>(g % 6);
+    const double len = r.hi[kGrowAxis[k]] - r.lo[kGrowAxis[k]];
+    if (kGrowDir[k] > 0)
+      r.hi[kGrowAxis[k]] += len;
+    else
+      r.lo[kGrowAxis[k]] -= len;
+    if ((r.lo.array().abs() > 2 * kWorldLimit).any() || (r.hi.array().abs() > 2 * kWorldLimit).any()) return 0;
+    roots.push_back(r);
+  }
+  const double minc = o.min_cell_size_m;
+  const double rounddown = minc - kCubeRootOneHalf * minc;
+  size_t nodes = 0;
+  // the recursion of add(), creating nothing; an explicit stack (the cuts can be deep). level j > 0:
+  // the node is roots[j], split at roots[j - 1]'s face; 0: split by the policy
+  struct Item {
+    Box nb;
+    Vec3 lo, hi;
+    size_t level;
+  };
+  std::vector<Item> stack{{roots.back(), box.lo, box.hi, roots.size() - 1}};
+  bool cut = false;  // the box was cut in two somewhere: not one node of the lattice
+  while (!stack.empty() && nodes <= limit) {
+    const Item it = stack.back();
+    stack.pop_back();
+    if ((it.lo.array() < it.nb.lo.array() + rounddown).all() && (it.hi.array() >= it.nb.hi.array() - rounddown).all())
+      continue;
+    const uint8_t a = it.level > 0 ? static_cast<uint8_t>(kGrowAxis[(it.level - 1) % 6]) : chooseSplit(it.nb, o);
+    if (a == kLeaf) {
+      cut = true;  // smaller than the minimum cell: marks a whole cell it only partly covers
+      continue;
+    }
+    nodes += 2;
+    // children 0 (low) and 1 (high), and which of them is the older root when growing
+    const size_t lvl0 = it.level > 0 && kGrowDir[(it.level - 1) % 6] > 0 ? it.level - 1 : 0;
+    const size_t lvl1 = it.level > 0 && kGrowDir[(it.level - 1) % 6] < 0 ? it.level - 1 : 0;
+    const double sp = 0.5 * (it.nb.lo[a] + it.nb.hi[a]);
+    if (it.lo[a] < sp + rounddown && it.hi[a] < sp + rounddown) {
+      stack.push_back({childBox(it.nb, a, 0), it.lo, it.hi, lvl0});
+    } else if (it.lo[a] >= sp - rounddown && it.hi[a] >= sp - rounddown) {
+      stack.push_back({childBox(it.nb, a, 1), it.lo, it.hi, lvl1});
+    } else {
+      Vec3 h0 = it.hi, l1 = it.lo;
+      h0[a] = sp;
+      l1[a] = sp;
+      cut = true;
+      stack.push_back({childBox(it.nb, a, 0), it.lo, h0, lvl0});
+      stack.push_back({childBox(it.nb, a, 1), l1, it.hi, lvl1});
+    }
+  }
+  if (on_lattice) *on_lattice = !cut && nodes <= limit;
+  return nodes;
 }
 
 bool KdTree::growToContain(const Box& b) {

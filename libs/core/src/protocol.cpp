@@ -423,6 +423,14 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
       held_ = false;
     }
     q_.push_back(r);
+    if (q_.size() > size_t(opt_.max_pending) + 1) {
+      // the latency bound holds for every record, not only the '!' ones: a stream of rejected
+      // lines behind a '!' must not pile up waiting for a valid range
+      held_ = false;
+      resolvePending(nullptr);
+      releaseUpTo(q_.size(), out);
+      return;
+    }
     if (r.kind == RawRecord::Kind::kNoReturn && !r.angle_known) {
       size_t pending = 0;
       for (const auto& x : q_) pending += (x.kind == RawRecord::Kind::kNoReturn && !x.angle_known);

@@ -18,7 +18,10 @@ BtMap readBt(const std::string& path, size_t max_bytes) {
     throw BtFormatError(e.what());
   }
   if (!bytes) throw BtFormatError(path + ": no such file");
-  const auto& b = *bytes;
+  return parseBt(*bytes, path);
+}
+
+BtMap parseBt(std::span<const uint8_t> b, const std::string& path) {
   size_t pos = 0;
   auto line = [&]() -> std::string {
     std::string s;

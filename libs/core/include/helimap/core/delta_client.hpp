@@ -145,17 +145,35 @@ struct DeltaLimits {
   // the longest edge of one leaf: by default the whole site (a large site's tree conglomerates
   // free or unknown space into leaves kilometres long); smaller for a deployment that knows better
   double max_leaf_edge_m = 200000;
-  // |value| of a leaf: the thesis' integer occupancy is unbounded (summed, saturating at the int32
-  // limits), so by default only INT32_MIN is refused; a deployment on milli-log-odds can say 10000
-  int32_t max_leaf_value = 2147483647;
+  // |value| of a leaf: 2^24, so that the shared sum of up to 128 vehicles never reaches the int32
+  // limits and stays exact (beyond them it saturates, and the shared map is no longer the sum of the
+  // mirrors: found by fuzzing, docs/reliability.md). The thesis' integer occupancy stays far below
+  // it; a deployment on milli-log-odds can say 10000
+  int32_t max_leaf_value = 1 << 24;
   size_t max_leaves = size_t(1) << 22;       // leaves in one delta (a full resync of a large map)
   uint32_t max_incarnation_jump = 1u << 20;  // a version's incarnation (restarts) may grow this much at once
+  // nodes adding one leaf may create (KdTree::addCost): a leaf of a tree on the same lattice costs
+  // tens; one whose faces are off it is cut down to the minimum cell (an 800 m box: 12 million nodes,
+  // 380 MB), found by fuzzing (docs/reliability.md)
+  size_t max_leaf_cost = 65536;
+  // every leaf one node of the map's lattice (as the leaves of a vehicle's tree with the same tree
+  // options are): only then is the shared map exactly the sum of the mirrors (a box cut in pieces is
+  // rounded to the cells piece by piece, and the pieces' rounding is not the whole's)
+  bool require_lattice = true;
 };
 // "" when the delta is within the limits; else the reason, a short word
 // for the reject counter ("too_many_leaves", "leaf_not_finite", ...), then
 // ": " and what was wrong. `known_version` is the site's version of this
 // vehicle (0: none yet).
 std::string checkDelta(const DeltaIn& d, const DeltaLimits& limits, uint64_t known_version);
+// What the leaves cost the tree they go into (options: its lattice): "" when
+// no leaf would create more than limits.max_leaf_cost nodes, else
+// "leaf_too_costly: ...", or with limits.require_lattice a leaf that is not
+// one node of the lattice: "leaf_off_lattice: ...". `charge` (may be null)
+// gets the delta's weight for a rate limit: one per leaf, more for a leaf
+// that costs more than 64 nodes.
+std::string checkDeltaCost(std::span<const DeltaLeaf> leaves, const KdTreeOptions& options, const DeltaLimits& limits,
+                           double* charge = nullptr);
 // One leaf (or any valued box) against the limits: finite, lo < hi, inside
 // the site, edge and value; `index` names it in the message.
 std::string checkLeaf(const Box& box, int32_t value, const DeltaLimits& limits, size_t index);

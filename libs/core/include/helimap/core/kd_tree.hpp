@@ -176,6 +176,17 @@ class KdTree {
   // above that size), with their parent value (mean or max).
   void forEachCoarse(double cell_size_m, const std::function<void(const Leaf&)>& f) const;
 
+  // How many nodes adding `box` would create in a tree of these options
+  // where the box's region is one leaf (a dry run of addBox's cutting, on
+  // the lattice the tree grows along), stopping at `limit` + 1. A leaf of a
+  // tree with the same options costs a few nodes per level; a box whose faces
+  // are off the lattice is cut down to the minimum cell along them (an 800 m
+  // box at 0.5 m: ~6 million), which is why the merger asks first.
+  // on_lattice (may be null): the box is one node of the lattice (to within
+  // addBox's rounding), as every leaf of such a tree is.
+  [[nodiscard]] static size_t addCost(const Box& box, const KdTreeOptions& options, size_t limit,
+                                      bool* on_lattice = nullptr);
+
   [[nodiscard]] uint32_t version() const { return version_; }
   [[nodiscard]] const Box& rootBox() const { return root_box_; }
   // Grows the root (when the options allow) until it contains b; the new
@@ -210,6 +221,7 @@ class KdTree {
   uint32_t allocPair();
   void freeSubtree(uint32_t n);
   uint8_t chooseSplit(const Box& b) const;
+  static uint8_t chooseSplit(const Box& b, const KdTreeOptions& o);
   bool split(uint32_t n, const Box& b);
   void markAll(uint32_t n, int32_t value, AddMode mode);
   void add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value, AddMode mode);

@@ -5,6 +5,7 @@
 
 #include "helimap/core/kd_tree.hpp"
 
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -28,6 +29,8 @@ class BtFormatError : public std::runtime_error {
 // never hands a hostile file to anything else. Memory is bounded by the file
 // size. Throws BtFormatError naming what is wrong.
 BtMap readBt(const std::string& path, size_t max_bytes = size_t(1) << 30);
+// The same from the file's bytes (`name` in messages).
+BtMap parseBt(std::span<const uint8_t> bytes, const std::string& name);
 // Adds a .bt as an a-priori map: occupied leaves get occ_value, free leaves free_value.
 // A leaf whose faces do not fall on the tree's split planes is cut down to its
 // minimum cell along them, so the cost is bounded before anything is added: an
