@@ -2,9 +2,11 @@
 # Fuzzes one of helimap's parsers with libFuzzer (Debian's clang 14, ASan +
 # UBSan); docs/reliability.md lists the targets and the figures.
 #
-#   scripts/fuzz.sh TARGET SECONDS   run TARGET that long (from its corpus; new inputs kept)
+#   scripts/fuzz.sh TARGET SECONDS [RUNS]  run TARGET that long, or RUNS inputs if fewer
+#                                    (from its corpus; new inputs kept)
 #   scripts/fuzz.sh TARGET --regress run TARGET once over its seeds and kept regression inputs
 #   scripts/fuzz.sh --list           the targets
+#   scripts/fuzz.sh --build          only build them (and the seeds)
 #
 # Installs clang and libFuzzer when missing, builds into build-fuzz/. The
 # corpus grows in build-fuzz/corpus/TARGET; a crash is written to
@@ -13,15 +15,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGETS=(ascii binary map_codec journal bt nav_log calibration config world_flight mission packed_leaves delta)
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
 [ $# -ge 1 ] || usage
 if [ "$1" = "--list" ]; then printf '%s\n' "${TARGETS[@]}"; exit 0; fi
-[ "$1" = "-h" ] || [ "$1" = "--help" ] && usage
+if [ "$1" = "-h" ] || [ "$1" = "--help" ]; then usage; fi
 target=$1
 mode=${2:-}
-[[ " ${TARGETS[*]} " == *" $target "* ]] || { echo "fuzz.sh: unknown target '$target' (--list)" >&2; exit 2; }
-[ -n "$mode" ] || usage
-if [ "$mode" != "--regress" ] && ! [[ "$mode" =~ ^[0-9]+$ ]]; then echo "fuzz.sh: SECONDS must be a number" >&2; exit 2; fi
+runs=${3:--1}
+if [ "$target" != "--build" ]; then
+  [[ " ${TARGETS[*]} " == *" $target "* ]] || { echo "fuzz.sh: unknown target '$target' (--list)" >&2; exit 2; }
+  [ -n "$mode" ] || usage
+  if [ "$mode" != "--regress" ] && ! [[ "$mode" =~ ^[0-9]+$ ]]; then echo "fuzz.sh: SECONDS must be a number" >&2; exit 2; fi
+fi
 
 PKGS=(clang libclang-rt-14-dev cmake ninja-build pkg-config libeigen3-dev libyaml-cpp-dev libzstd-dev)
 missing=()
@@ -56,6 +61,7 @@ if [ ! -d "$seeds" ] || [ build-fuzz/fuzz_seeds -nt "$seeds" ]; then
   touch "$seeds"
 fi
 flock -u 9
+if [ "$target" = "--build" ]; then echo "fuzz.sh: built ${#TARGETS[@]} targets in build-fuzz/"; exit 0; fi
 corpus=build-fuzz/corpus/$target
 crashes=build-fuzz/crashes/$target
 mkdir -p "$corpus" "$crashes" "$seeds/$target"
@@ -73,7 +79,7 @@ dirs=("$corpus" "$seeds/$target")
 [ -d "$regress" ] && dirs+=("$regress")
 echo "fuzz.sh: $bin -max_total_time=$mode ${dirs[*]}"
 set +e
-"$bin" -max_total_time="$mode" -max_len=8192 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
+"$bin" -max_total_time="$mode" -runs="$runs" -max_len=8192 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
   -artifact_prefix="$crashes/" "${dirs[@]}" 2>build-fuzz/$target.log
 rc=$?
 set -e

@@ -15,6 +15,8 @@ PKGS=(build-essential cmake ninja-build pkg-config
 if [ "$tests" = 1 ]; then
   # nftables: the radio tests' packet loss and partition; python3: the README options check
   PKGS+=(chromium fonts-dejavu-core nftables python3)
+  # clang and libFuzzer: the fuzz targets' smoke runs (scripts/fuzz.sh, docs/reliability.md)
+  PKGS+=(clang libclang-rt-14-dev)
   # the image may bring its own Node; a bare Debian 12 gets Debian's
   command -v node >/dev/null || PKGS+=(nodejs)
   command -v npm >/dev/null || PKGS+=(npm)

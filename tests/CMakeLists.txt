@@ -108,3 +108,16 @@ target_link_libraries(helimap_journal_tests PRIVATE helimap_io helimap_core Catc
 helimap_layer(helimap_journal_tests test)
 target_compile_options(helimap_journal_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_journal_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
+# Fuzz smoke (docs/reliability.md): every libFuzzer target for 10 s from its seeds, its corpus and
+# its kept regression inputs. Needs Debian's clang and libFuzzer (scripts/setup.sh --tests installs
+# them); scripts/fuzz.sh builds the targets into build-fuzz/ once.
+find_program(HELIMAP_CLANGXX clang++)
+if(HELIMAP_CLANGXX)
+  add_test(NAME "fuzz: build" COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --build)
+  set_tests_properties("fuzz: build" PROPERTIES FIXTURES_SETUP fuzz_build LABELS fuzz TIMEOUT 1200)
+  foreach(t ascii binary map_codec journal bt nav_log calibration config world_flight mission packed_leaves delta)
+    add_test(NAME "fuzz: ${t} 10 s" COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh ${t} 10)
+    set_tests_properties("fuzz: ${t} 10 s" PROPERTIES FIXTURES_REQUIRED fuzz_build LABELS fuzz TIMEOUT 300)
+  endforeach()
+endif()

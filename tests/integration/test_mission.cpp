@@ -711,6 +711,26 @@ TEST_CASE(
   CHECK(f.converge_s < 120);
 }
 
+// The test mission with flights of `turns` orbits over the block (long enough for the faults a test
+// injects), and max_duration_s to match.
+std::string longMission(double turns) {
+  for (int v = 1; v <= 2; ++v)
+    testing::writeFile("longflight" + std::to_string(v) + ".yaml",
+                       "start: [" + std::string(v == 1 ? "60, -60" : "40, 8") +
+                           ", -1.0]\nsteps:\n"
+                           "  - takeoff: {altitude_m: 9, speed_mps: 3}\n"
+                           "  - orbit: {center: [30, -20], radius_m: " +
+                           std::string(v == 1 ? "30" : "45") + ", speed_mps: 6, turns: " + std::to_string(turns) +
+                           ", clockwise: " + (v == 1 ? "true" : "false") +
+                           "}\n"
+                           "  - land: {speed_mps: 3}\nnav_noise: {position_sigma_m: 0.02, seed: " +
+                           std::to_string(20 + v) + "}\n");
+  std::string text = missionText("[1, 2]");
+  text = std::regex_replace(text, std::regex("max_duration_s: 240"), "max_duration_s: 3000");
+  return std::regex_replace(text, std::regex("tests/data/flight\\{vehicle\\}.yaml"),
+                            "/tmp/helimap_it_" + std::to_string(::getpid()) + "_longflight{vehicle}.yaml");
+}
+
 // The crash test of docs/reliability.md: kill -9 of the merger and of both global mappers at random
 // moments of a mission, over and over. HELIMAP_CRASH_KILLS sets how many (the suite: 12; the
 // figures in docs/reliability.md: 400). After every restart of the merger, what it holds of each
@@ -722,25 +742,9 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
   const int kills = env ? std::max(3, std::atoi(env)) : 12;
   const std::string out = "/tmp/helimap_it_crash_" + std::to_string(::getpid());
   fs::remove_all(out);
-  // flights long enough for the kills (about one a second): orbits over the block
-  const double turns = 0.5 + kills / 5.0;
-  for (int v = 1; v <= 2; ++v)
-    testing::writeFile("crashflight" + std::to_string(v) + ".yaml",
-                       "start: [" + std::string(v == 1 ? "60, -60" : "40, 8") +
-                           ", -1.0]\nsteps:\n"
-                           "  - takeoff: {altitude_m: 9, speed_mps: 3}\n"
-                           "  - orbit: {center: [30, -20], radius_m: " +
-                           std::string(v == 1 ? "30" : "45") + ", speed_mps: 6, turns: " + std::to_string(turns) +
-                           ", clockwise: " + (v == 1 ? "true" : "false") +
-                           "}\n"
-                           "  - land: {speed_mps: 3}\nnav_noise: {position_sigma_m: 0.02, seed: " +
-                           std::to_string(20 + v) + "}\n");
-  std::string text = missionText("[1, 2]");
+  std::string text = longMission(0.5 + kills / 5.0);
   text = std::regex_replace(text, std::regex("restart: \\{[^}]*\\}"),
                             "restart: {max_restarts: 1000, backoff_s: 0.1, backoff_max_s: 0.2}");
-  text = std::regex_replace(text, std::regex("max_duration_s: 240"), "max_duration_s: 3000");
-  text = std::regex_replace(text, std::regex("tests/data/flight\\{vehicle\\}.yaml"),
-                            "/tmp/helimap_it_" + std::to_string(::getpid()) + "_crashflight{vehicle}.yaml");
   const std::string m = testing::writeFile("crash.yaml", text);
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
   auto pidOf = [&](const std::string& label) {
@@ -843,5 +847,86 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
   std::cout << "crash loop: " << starts << " merger starts, " << applies << " deltas applied" << std::endl;
   CHECK(starts == static_cast<size_t>(killed["map_merger"]) + 1);
   CHECK(applies > static_cast<size_t>(kills));
+  checkSharedEqualsMerge(out, {1, 2});
+}
+
+// Disk faults (docs/reliability.md): the state directory is a small tmpfs the test mounts, filled
+// up, made read-only and a saved map replaced by a directory, each mid-mission and then cleared.
+// Each fault: a clear error in the log, the last good map intact on disk, mapping goes on in
+// memory; when it clears, saving resumes; at the end the shared map is the merge of the vehicles'.
+TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directory; saving resumes after each",
+          "[integration][mission][slow][disk]") {
+  if (::geteuid() != 0) {
+    WARN("not root: cannot mount the test's tmpfs; skipped");
+    return;
+  }
+  const std::string out = "/tmp/helimap_it_disk_" + std::to_string(::getpid());
+  const std::string state = out + "/state";
+  fs::remove_all(out);
+  fs::create_directories(state);
+  REQUIRE(std::system(("mount -t tmpfs -o size=16m helimap-test " + state).c_str()) == 0);
+  struct Unmount {
+    std::string dir;
+    ~Unmount() { (void)std::system(("umount -l " + dir + " 2>/dev/null").c_str()); }
+  } unmount{state};
+  const std::string m = testing::writeFile("disk.yaml", longMission(3.5));
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  REQUIRE(l.waitFor("started scanner_driver.2", 30s));
+  auto loads = [&](const std::string& path) {
+    try {
+      const auto b = io::readFile(path);
+      if (!b) return false;
+      (void)core::decodeShared(*b, core::KdTreeOptions{});
+      return true;
+    } catch (const std::exception&) {
+      return false;
+    }
+  };
+  auto mtime = [&](const std::string& p) {
+    std::error_code ec;
+    return fs::last_write_time(p, ec);
+  };
+  auto savedAfter = [&](const std::string& p, fs::file_time_type t, std::chrono::seconds within) {
+    const auto until = std::chrono::steady_clock::now() + within;
+    while (std::chrono::steady_clock::now() < until) {
+      if (mtime(p) > t && loads(p)) return true;
+      std::this_thread::sleep_for(100ms);
+    }
+    return false;
+  };
+  const std::string shared = state + "/shared.hmap";
+  REQUIRE(savedAfter(shared, fs::file_time_type::min(), 20s));
+  std::this_thread::sleep_for(5s);  // deltas flow
+
+  // 1. full
+  REQUIRE(std::system(("dd if=/dev/zero of=" + state + "/filler bs=64k 2>/dev/null; sync").c_str()) >= 0);
+  CHECK(l.waitFor("No space left on device", 10s));
+  CHECK(loads(shared));  // the last good map
+  auto t = fs::file_time_type::clock::now();
+  fs::remove(state + "/filler");
+  CHECK(savedAfter(shared, t, 15s));
+
+  // 2. read-only: a read-only bind mount over the directory (the files the processes hold open
+  // stay writable, as after a remount with open files refused; every new file is refused)
+  REQUIRE(std::system(("mount --bind " + state + " " + state + " && mount -o remount,ro,bind " + state).c_str()) == 0);
+  CHECK(l.waitFor("Read-only file system", 10s));
+  CHECK(loads(shared));
+  t = fs::file_time_type::clock::now();
+  REQUIRE(std::system(("umount " + state).c_str()) == 0);
+  CHECK(savedAfter(shared, t, 15s));
+
+  // 3. the shared map replaced by a directory (the last good one kept aside)
+  fs::rename(shared, shared + ".good");
+  fs::create_directory(shared);
+  CHECK(l.waitFor("Is a directory", 10s));
+  CHECK(loads(shared + ".good"));
+  t = fs::file_time_type::clock::now();
+  fs::remove(shared);
+  CHECK(savedAfter(shared, t, 15s));
+
+  waitMissionOk(l);
+  const std::string log = l.output();
+  CHECK(log.find("fatal") == std::string::npos);  // no process gave up
+  CHECK(log.find("killed by signal") == std::string::npos);
   checkSharedEqualsMerge(out, {1, 2});
 }

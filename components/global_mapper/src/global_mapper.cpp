@@ -9,6 +9,7 @@
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
+#include <ctime>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -285,7 +286,17 @@ struct GlobalMapper::Impl {
       planner->markAll(tree(), ++mark_seq, true);
       marked_tree = tree().version();
     }
-    save();  // the new incarnation is durable before any delta uses it
+    try {
+      save();  // the new incarnation is durable before any delta uses it
+    } catch (const std::exception& e) {
+      // a disk that cannot be written: map in memory, under an incarnation an earlier start is
+      // unlikely to have used (a jump well inside the merger's max_incarnation_jump)
+      incarnation += 1 + static_cast<uint32_t>(std::time(nullptr) % 4096);
+      client.emplace(co, incarnation, seq);
+      ctx.log.error(std::string("cannot save the map at start (mapping in memory, incarnation ") +
+                    std::to_string(incarnation) + "): " + e.what());
+      health.count("save_failures");
+    }
   }
 
   void onSnapshot() {

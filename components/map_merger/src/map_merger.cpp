@@ -13,6 +13,7 @@
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <map>
 
@@ -136,6 +137,20 @@ struct MapMerger::Impl {
 
   void emit(const std::vector<core::LockEvent>& events) {
     for (const auto& e : events) {
+      if (e.kind == core::LockEvent::Kind::kGranted) {
+        // the token is durable before anyone can use it: a grant whose token cannot be saved is
+        // not sent, and the lease is taken back at once (the requester asks again later)
+        try {
+          persistToken(e.token);
+        } catch (const std::exception& x) {
+          health.count("grants_not_durable");
+          ctx.log.throttled(runtime::LogLevel::kError, "token",
+                            "lease for vehicle " + std::to_string(e.requester) + " not granted: " + x.what());
+          logLine("grant_not_durable", e.requester, e.token, e.expiry_ns);
+          emit(arbiter.release(e.requester, e.token, now()));
+          continue;
+        }
+      }
       helimap_msg_LockGrant g{};
       g.requester_id = e.requester;
       g.request_id = e.request_id;
@@ -145,7 +160,6 @@ struct MapMerger::Impl {
       g.queue_position = e.queue_position;
       switch (e.kind) {
         case core::LockEvent::Kind::kGranted:
-          persistToken(e.token);  // durable before anyone can use it
           g.status = helimap_msg_LOCK_GRANTED;
           logLine("grant", e.requester, e.token, e.expiry_ns);
           health.count("grants");
@@ -496,7 +510,16 @@ struct MapMerger::Impl {
       ctx.log.error(std::string("cannot read the epoch file: ") + e.what());
     }
     ++epoch;
-    io::atomicWriteFile(epoch_path, std::to_string(epoch) + "\n");  // durable before any version of it is published
+    try {
+      io::atomicWriteFile(epoch_path, std::to_string(epoch) + "\n");  // durable before any version of it is published
+    } catch (const std::exception& e) {
+      // a disk that cannot be written: go on in memory with an epoch no earlier start can have had
+      // (the seconds of the clock, when later than the saved one)
+      epoch = std::max<uint32_t>(epoch, static_cast<uint32_t>(std::time(nullptr)));
+      ctx.log.error(std::string("cannot save the epoch (going on with epoch ") + std::to_string(epoch) +
+                    ", from the clock): " + e.what());
+      health.count("save_failures");
+    }
   }
 
   // A SharedMapDelta right after an applied delta, rate-limited.
