@@ -22,7 +22,7 @@ struct SampleStore {
 inline helimap_msg_MapBox box(int i) {
   helimap_msg_MapBox b{};
   for (int k = 0; k < 3; ++k) {
-    b.lo_m[k] = -10.5f + i + 0.25f * k;
+    b.lo_m[k] = -10.5f + i + 0.5f * k;  // one cell of the merger's lattice (0.5 m cells)
     b.hi_m[k] = b.lo_m[k] + 0.5f;
   }
   b.value = -405 * (i % 3) + 847 * (i % 2);

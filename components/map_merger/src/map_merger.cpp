@@ -96,6 +96,7 @@ struct MapMerger::Impl {
   // the percentiles sort their windows: reported once per publish_period_s, not per delta
   void reportAges() {
     runtime::reportPercentiles(health, "delta_age", delta_age_us);
+    runtime::reportPercentiles(health, "journal_sync", sync_us);
     for (const auto& [v, a] : stamp_to_shared)
       runtime::reportPercentiles(health, "stamp_to_shared", a, "_v" + std::to_string(v));
   }
@@ -243,8 +244,29 @@ struct MapMerger::Impl {
     }
     a.applied_version = r.applied_version;
     a.shared_version = r.shared_version;
-    ack_writer->write(a);
+    after_durable.push_back([this, a] { ack_writer->write(a); });
   }
+
+  // Group commit: the deltas of one take are journaled, synced once, then acknowledged.
+  std::vector<std::function<void()>> after_durable;
+  void commit() {
+    if (opt.journal && journal && journal->pending()) {
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        journal->sync();
+        health.count("journal_syncs");
+        health.set("journal_bytes", journal->bytes());
+        if (!journal_ok) ctx.log.info("journal writable again");
+        journal_ok = true;
+      } catch (const std::exception& e) {
+        journalFailed(e);
+      }
+      sync_us.add(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    }
+    for (auto& f : after_durable) f();
+    after_durable.clear();
+  }
+  runtime::Percentiles sync_us{1000};  // one journal fsync (a take's deltas)
 
   void onDelta() {
     delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t& info) {
@@ -344,8 +366,10 @@ struct MapMerger::Impl {
           publish_pending = true;
           health.out();
           health.count("leaves_applied", leaves.size());
-          logLine("apply", d.vehicle_id, d.fencing_token, 0,
-                  seq + " leaves=" + std::to_string(leaves.size()) + " version=" + std::to_string(d.version));
+          // logged once durable (the crash test reads an "apply" row as a promise)
+          after_durable.push_back([this, v = d.vehicle_id, t = d.fencing_token,
+                                   detail = seq + " leaves=" + std::to_string(leaves.size()) + " version=" +
+                                            std::to_string(d.version)] { logLine("apply", v, t, 0, detail); });
           break;
         case core::AckResult::kStaleToken:
           ++rejected;
@@ -370,26 +394,26 @@ struct MapMerger::Impl {
     });
   }
 
-  // Durable before the ack. A journal that cannot be written leaves the merger mapping in memory
-  // (counted, logged); the next save that succeeds makes everything durable again.
+  // Durable before the ack (commit() syncs once per take). A journal that cannot be written leaves
+  // the merger mapping in memory (counted, logged); the next save that succeeds makes everything
+  // durable again.
   bool journal_ok = true;
+  void journalFailed(const std::exception& e) {
+    health.count("journal_failures");
+    journal_ok = false;
+    health.set("durable", 0);
+    ctx.log.throttled(runtime::LogLevel::kError, "journal",
+                      std::string("delta applied in memory only, NOT durable until the next save: ") + e.what());
+  }
   void journalDelta(const core::DeltaIn& in) {
     if (!opt.journal) return;
     try {
       if (!journal || !journal->open()) throw std::runtime_error("the journal is closed after an earlier failure");
       journal->append(core::encodeJournalEntry(core::JournalEntry::Kind::kDelta, in.vehicle, in.seq, in.token,
                                                in.base_version, in.version, in.leaves));
-      journal->sync();
       health.count("journal_records");
-      health.set("journal_bytes", journal->bytes());
-      if (!journal_ok) ctx.log.info("journal writable again");
-      journal_ok = true;
     } catch (const std::exception& e) {
-      health.count("journal_failures");
-      journal_ok = false;
-      health.set("durable", 0);
-      ctx.log.throttled(runtime::LogLevel::kError, "journal",
-                        std::string("delta applied in memory only, NOT durable until the next save: ") + e.what());
+      journalFailed(e);
     }
   }
 
@@ -630,6 +654,7 @@ void MapMerger::configure(dds::Executor& exec) {
   exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});
   exec.add(*im.delta_reader, {[this] {
                                 impl_->onDelta();
+                                impl_->commit();
                                 impl_->publishSoon();
                               },
                               nullptr, nullptr});

@@ -162,7 +162,14 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
 std::string checkDeltaCost(std::span<const DeltaLeaf> leaves, const KdTreeOptions& options, const DeltaLimits& lim,
                            double* charge) {
   double w = 0;
+  const double small = 4 * options.min_cell_size_m;
   for (size_t i = 0; i < leaves.size(); ++i) {
+    // a box of a few cells is cheap whatever its alignment (at most ~10^3 nodes): no dry run needed
+    // unless it must be a lattice cell (the global mapper's local cells, at 20 Hz, take this path)
+    if (!lim.require_lattice && (leaves[i].box.hi - leaves[i].box.lo).maxCoeff() <= small) {
+      w += 1;
+      continue;
+    }
     bool node = false;
     const size_t c = KdTree::addCost(leaves[i].box, options, lim.max_leaf_cost, &node);
     if (c > lim.max_leaf_cost)

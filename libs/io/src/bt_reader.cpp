@@ -50,8 +50,10 @@ BtMap parseBt(std::span<const uint8_t> b, const std::string& path) {
       have_id = true;
     } else if (key == "res") {
       ls >> m.resolution;
-      if (!ls || !std::isfinite(m.resolution) || m.resolution <= 1e-4 || m.resolution > 1e3)
-        throw BtFormatError(path + ": bad resolution in the header");
+      // OctoMap's resolutions are centimetres to a few metres; beyond 10 m no importer's tree (a
+      // 256 x 256 x 64 m root) can hold one cell (found by fuzzing: the tree refused its options)
+      if (!ls || !std::isfinite(m.resolution) || m.resolution <= 1e-4 || m.resolution > 10)
+        throw BtFormatError(path + ": bad resolution in the header (expected (0.0001, 10] m)");
       have_res = true;
     } else if (key == "size") {
       // informational; the tree is checked against the data itself
