@@ -854,7 +854,7 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
 // up, made read-only and a saved map replaced by a directory, each mid-mission and then cleared.
 // Each fault: a clear error in the log, the last good map intact on disk, mapping goes on in
 // memory; when it clears, saving resumes; at the end the shared map is the merge of the vehicles'.
-TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directory; saving resumes after each",
+TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directory, and saving resumes after each",
           "[integration][mission][slow][disk]") {
   if (::geteuid() != 0) {
     WARN("not root: cannot mount the test's tmpfs; skipped");
