@@ -33,6 +33,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   lim.site_extent_m = 200;  // a small site, so that the fuzzer's boxes can be applied quickly
   lim.max_leaf_edge_m = 64;
   lim.max_leaf_cost = 4096;
+  lim.require_lattice = true;  // the invariant below holds for leaves on the lattice
   lim.max_leaves = 64;
   KdTreeOptions o;
   o.initial_box = {Vec3(-64, -64, -16), Vec3(64, 64, 16)};

@@ -840,7 +840,7 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
       CHECK(applied.insert({r.vehicle, ver}).second);
       applied_max[r.vehicle] = std::max(applied_max[r.vehicle], ver);
     } else if (r.event == "grant") {
-      CHECK(r.token > last_token);
+      CHECK(r.token >= last_token);  // equal: a renewal of the same lease
       last_token = r.token;
     }
   }

@@ -362,8 +362,11 @@ TEST_CASE("delta cost: a leaf off the map's lattice is refused before it is cut 
   CHECK(KdTree::addCost(wide, o, 1 << 24) > 10'000'000);
   const std::vector<DeltaLeaf> hostile{{wide, 500}};
   CHECK_THAT(checkDeltaCost(hostile, o, lim), Catch::StartsWith("leaf_too_costly: leaf 0"));
-  // a small off-lattice box: refused for the merger (the sum would not be exact), else weighted
+  // a small off-lattice box: refused where the lattice is required (the sum would not be exact),
+  // else weighted by its cost
   const std::vector<DeltaLeaf> small{{Box{Vec3(0.3, 0.3, -1.3), Vec3(10.3, 10.3, -0.3)}, 500}};
+  CHECK_FALSE(lim.require_lattice);
+  lim.require_lattice = true;
   CHECK_THAT(checkDeltaCost(small, o, lim), Catch::StartsWith("leaf_off_lattice: leaf 0"));
   lim.require_lattice = false;
   CHECK(checkDeltaCost(small, o, lim, &charge).empty());
@@ -372,4 +375,38 @@ TEST_CASE("delta cost: a leaf off the map's lattice is refused before it is cut 
   lim.require_lattice = true;
   const std::vector<DeltaLeaf> tiny{{Box{Vec3(0, 0, 0), Vec3(1e-300, 1e-300, 1e-300)}, 5}};
   CHECK_THAT(checkDeltaCost(tiny, o, lim), Catch::StartsWith("leaf_off_lattice"));
+}
+
+TEST_CASE("delta cost: the leaves of trees that grew and conglomerated their grown roots are cells of the lattice",
+          "[unit][delta][security]") {
+  // a grown root that conglomerated into one leaf is split again by the policy: the dry run must
+  // follow either history (a rectangular box and flat_z make the two axes differ early)
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 40; ++trial) {
+    KdTreeOptions o;
+    o.initial_box =
+        trial % 2 ? Box{Vec3(-200, -100, -25), Vec3(200, 100, 25)} : Box{Vec3(-128, -128, -32), Vec3(128, 128, 32)};
+    o.min_cell_size_m = 0.5;
+    if (trial % 3 == 0) o.split_policy = SplitPolicy::kFlatZ;
+    KdTree t(o);
+    std::uniform_real_distribution<double> far(-3000, 3000), near(-60, 60);
+    for (int k = 0; k < 6; ++k) {
+      const Vec3 c = k % 2 ? Vec3(far(rng), far(rng), near(rng) / 4) : Vec3(near(rng), near(rng), near(rng) / 4);
+      t.addBox(Box{c, c + Vec3(3, 2, 1)}, k % 3 == 0 ? -400 : 800);
+      t.conglomerate();
+      // everything known goes back to unknown now and then: grown roots become leaves
+      if (k == 2) {
+        t.addBox(t.rootBox(), 0);
+        t.conglomerate();
+      }
+    }
+    size_t off = 0;
+    t.forEachLeaf([&](const Leaf& l) {
+      bool node = false;
+      (void)KdTree::addCost(l.box, o, 1 << 20, &node);
+      off += !node;
+    });
+    INFO("trial " << trial);
+    CHECK(off == 0);
+  }
 }

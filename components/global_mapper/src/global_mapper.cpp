@@ -135,7 +135,9 @@ struct GlobalMapper::Impl {
         .count();
   }
 
+  bool journal_unreadable = false;
   void save() {
+    if (journal_unreadable) throw std::runtime_error("not saving over the journal that could not be read at start");
     std::ostringstream meta;
     const uint64_t gen = journal_generation + 1;
     meta << "vehicle_id=" << ctx.vehicle_id << "\nincarnation=" << incarnation
@@ -182,13 +184,25 @@ struct GlobalMapper::Impl {
       journalFailed(e);
     }
   }
-  void journalSync() {
-    if (!opt.journal || !journal || !journal->pending()) return;
+  // true when what a delta would carry is durable (journal synced, or saved in the map)
+  bool journalSync() {
+    if (!opt.journal) return true;
+    if (journal_ok && journal && journal->open()) {
+      if (!journal->pending()) return true;
+      try {
+        journal->sync();
+        health.set("journal_bytes", journal->bytes());
+        return true;
+      } catch (const std::exception& e) {
+        journalFailed(e);
+      }
+    }
     try {
-      journal->sync();
-      health.set("journal_bytes", journal->bytes());
+      save();  // everything at once
+      return true;
     } catch (const std::exception& e) {
-      journalFailed(e);
+      health.count("save_failures");
+      return false;
     }
   }
 
@@ -199,10 +213,16 @@ struct GlobalMapper::Impl {
     try {
       r = journal->recover();
     } catch (const std::exception& e) {
-      ctx.log.error(std::string("cannot read the journal: ") + e.what());
+      // kept as it is: the map is not saved over it (a save would replace the journal) until a
+      // restart can read it
+      ctx.log.error(std::string("cannot read the journal (kept, not replaced): ") + e.what());
       health.reject("journal_unreadable");
+      journal_unreadable = true;
+      journal.reset();
       return;
     }
+    if (!r.write_error.empty())
+      ctx.log.error("journal replayed, but it cannot take appends (" + r.write_error + "): not durable until a save");
     if (r.foreign) {
       ctx.log.error("the journal is not a journal; moved to " + r.quarantined_to);
       health.reject("journal_foreign");
@@ -219,6 +239,7 @@ struct GlobalMapper::Impl {
       ctx.log.info("journal of generation " + std::to_string(r.generation) + " does not follow the map's " +
                    std::to_string(generation) + ": " + std::to_string(r.records.size()) + " records not replayed");
       health.count("journal_stale_records", r.records.size());
+      journal.reset();  // not this map's: nothing more goes into it (the next save starts a fresh one)
       return;
     }
     size_t applied = 0, bad = 0;
@@ -307,7 +328,6 @@ struct GlobalMapper::Impl {
       // the same limits as the site puts on a delta (docs/security.md), before anything is allocated
       core::DeltaLimits lim;
       lim.max_leaves = size_t(1) << 22;
-      lim.require_lattice = false;  // local cells need not lie on the tree's lattice (the thesis' do not)
       auto refuse = [&](const std::string& why) {
         health.reject("snapshot_" + why.substr(0, why.find(':')));
         ctx.log.throttled(runtime::LogLevel::kWarn, "snapshot_check", "a LocalMapSnapshot refused: " + why);
@@ -451,6 +471,13 @@ struct GlobalMapper::Impl {
   }
 
   void sendDelta(const core::DeltaOut& out) {
+    // what this delta carries is durable before the merger can acknowledge it; when it cannot be
+    // made so, the delta waits (the client retries after its ack timeout)
+    if (!journalSync()) {
+      health.count("deltas_withheld");
+      ctx.log.throttled(runtime::LogLevel::kError, "withheld", "a delta waits: its changes cannot be made durable");
+      return;
+    }
     std::vector<core::DeltaLeaf> changed;
     if (budgeted()) {
       // the most urgent regions that fit what the bucket holds
@@ -480,7 +507,6 @@ struct GlobalMapper::Impl {
     health.count("leaves_raw_bytes", changed.size() * link::kRecordBytes);
     if (bucket) bucket->take(static_cast<double>(payload + opt.link.overhead_bytes));
     if (planner) planner->sentPiece(core::MapVersion::unpack(out.version).tree);
-    journalSync();  // what this delta carries is durable before the merger can acknowledge it
     helimap_msg_MapDelta d{};
     d.vehicle_id = ctx.vehicle_id;
     d.seq = out.seq;

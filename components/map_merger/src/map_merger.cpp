@@ -127,9 +127,11 @@ struct MapMerger::Impl {
 
   static int64_t now() { return runtime::missionNowNs(); }
 
-  void logLine(const char* event, uint32_t vehicle, uint64_t token, int64_t expiry, const std::string& extra = {}) {
+  // t_ns: when it happened (0: now); a row written after the fact (an apply, once durable) keeps it
+  void logLine(const char* event, uint32_t vehicle, uint64_t token, int64_t expiry, const std::string& extra = {},
+               int64_t t_ns = 0) {
     if (!log) return;
-    std::fprintf(log, "%lld,%s,%u,%llu,%lld,%s\n", static_cast<long long>(now()), event, vehicle,
+    std::fprintf(log, "%lld,%s,%u,%llu,%lld,%s\n", static_cast<long long>(t_ns ? t_ns : now()), event, vehicle,
                  static_cast<unsigned long long>(token), static_cast<long long>(expiry), extra.c_str());
     std::fflush(log);
   }
@@ -263,6 +265,21 @@ struct MapMerger::Impl {
       }
       sync_us.add(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
     }
+    if (opt.journal && !journal_ok) {
+      // the journal failed: a save makes everything durable at once; if that fails too, nothing is
+      // acknowledged (the vehicles retry; their retries are answered once a save succeeds)
+      try {
+        save();
+      } catch (const std::exception& e) {
+        health.count("save_failures");
+        health.count("acks_withheld", after_durable.size());
+        ctx.log.throttled(
+            runtime::LogLevel::kError, "withheld",
+            std::string("deltas applied in memory, not acknowledged until they are durable: ") + e.what());
+        after_durable.clear();
+        return;
+      }
+    }
     for (auto& f : after_durable) f();
     after_durable.clear();
   }
@@ -367,9 +384,9 @@ struct MapMerger::Impl {
           health.out();
           health.count("leaves_applied", leaves.size());
           // logged once durable (the crash test reads an "apply" row as a promise)
-          after_durable.push_back([this, v = d.vehicle_id, t = d.fencing_token,
+          after_durable.push_back([this, v = d.vehicle_id, t = d.fencing_token, at = now(),
                                    detail = seq + " leaves=" + std::to_string(leaves.size()) + " version=" +
-                                            std::to_string(d.version)] { logLine("apply", v, t, 0, detail); });
+                                            std::to_string(d.version)] { logLine("apply", v, t, 0, detail, at); });
           break;
         case core::AckResult::kStaleToken:
           ++rejected;
@@ -418,7 +435,12 @@ struct MapMerger::Impl {
   }
 
   uint64_t journal_generation = 0;
+  bool journal_unreadable = false;  // at start: then nothing may replace it (no saves) until a restart reads it
+  bool state_unreadable = false;    // the same for shared.hmap
   void save() {
+    if (journal_unreadable || state_unreadable)
+      throw std::runtime_error(std::string("not saving over the ") + (state_unreadable ? "shared map" : "journal") +
+                               " that could not be read at start");
     io::atomicWriteFile(state_path, core::encodeShared(shared, arbiter.nextToken()));
     dirty = false;
     last_save = std::chrono::steady_clock::now();
@@ -443,10 +465,15 @@ struct MapMerger::Impl {
     try {
       r = journal->recover();
     } catch (const std::exception& e) {
-      ctx.log.error(std::string("cannot read the journal: ") + e.what());
+      ctx.log.error(std::string("cannot read the journal (kept as it is, not replaced until it can be read): ") +
+                    e.what());
       health.reject("journal_unreadable");
+      journal_unreadable = true;
+      journal.reset();
       return;
     }
+    if (!r.write_error.empty())
+      ctx.log.error("journal replayed, but it cannot take appends (" + r.write_error + "): not durable until a save");
     if (r.foreign) {
       ctx.log.error("the journal is not a journal; moved to " + r.quarantined_to);
       health.reject("journal_foreign");
@@ -499,7 +526,8 @@ struct MapMerger::Impl {
     try {
       bytes = io::readFile(state_path);
     } catch (const std::exception& e) {
-      ctx.log.error(std::string("cannot read the shared map: ") + e.what());
+      ctx.log.error(std::string("cannot read the shared map (kept as it is, not saved over): ") + e.what());
+      state_unreadable = true;
     }
     if (bytes) {
       try {

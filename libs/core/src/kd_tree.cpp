@@ -214,15 +214,31 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
     stack.pop_back();
     if ((it.lo.array() < it.nb.lo.array() + rounddown).all() && (it.hi.array() >= it.nb.hi.array() - rounddown).all())
       continue;
-    const uint8_t a = it.level > 0 ? static_cast<uint8_t>(kGrowAxis[(it.level - 1) % 6]) : chooseSplit(it.nb, o);
+    uint8_t a = it.level > 0 ? static_cast<uint8_t>(kGrowAxis[(it.level - 1) % 6]) : chooseSplit(it.nb, o);
+    size_t level = it.level;
+    if (level > 0) {
+      // a grown root that conglomerated into one leaf is split again by the policy, whose axis may
+      // not be the growth axis: a tree may hold either, so a box cut by one but not the other
+      // follows the other (the policy's lattice from there down)
+      const uint8_t p = chooseSplit(it.nb, o);
+      auto straddles = [&](uint8_t ax) {
+        const double m = 0.5 * (it.nb.lo[ax] + it.nb.hi[ax]);
+        return !(it.lo[ax] < m + rounddown && it.hi[ax] < m + rounddown) &&
+               !(it.lo[ax] >= m - rounddown && it.hi[ax] >= m - rounddown);
+      };
+      if (p != kLeaf && p != a && straddles(a) && !straddles(p)) {
+        a = p;
+        level = 0;
+      }
+    }
     if (a == kLeaf) {
       cut = true;  // smaller than the minimum cell: marks a whole cell it only partly covers
       continue;
     }
     nodes += 2;
     // children 0 (low) and 1 (high), and which of them is the older root when growing
-    const size_t lvl0 = it.level > 0 && kGrowDir[(it.level - 1) % 6] > 0 ? it.level - 1 : 0;
-    const size_t lvl1 = it.level > 0 && kGrowDir[(it.level - 1) % 6] < 0 ? it.level - 1 : 0;
+    const size_t lvl0 = level > 0 && kGrowDir[(level - 1) % 6] > 0 ? level - 1 : 0;
+    const size_t lvl1 = level > 0 && kGrowDir[(level - 1) % 6] < 0 ? level - 1 : 0;
     const double sp = 0.5 * (it.nb.lo[a] + it.nb.hi[a]);
     if (it.lo[a] < sp + rounddown && it.hi[a] < sp + rounddown) {
       stack.push_back({childBox(it.nb, a, 0), it.lo, it.hi, lvl0});

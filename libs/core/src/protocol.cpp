@@ -425,7 +425,9 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
     q_.push_back(r);
     if (q_.size() > size_t(opt_.max_pending) + 1) {
       // the latency bound holds for every record, not only the '!' ones: a stream of rejected
-      // lines behind a '!' must not pile up waiting for a valid range
+      // lines behind a '!' must not pile up waiting for a valid range; a held sample released
+      // untested is no spike reference for the next one
+      if (held_) have_prev_ = false;
       held_ = false;
       resolvePending(nullptr);
       releaseUpTo(q_.size(), out);

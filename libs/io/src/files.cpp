@@ -59,7 +59,8 @@ void atomicWriteFile(const std::string& path, const std::string& text) {
 }
 
 std::optional<std::vector<uint8_t>> readFile(const std::string& path, size_t max_bytes) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // O_NONBLOCK: a FIFO in a file's place must not block the open (it is refused below)
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) {
     if (errno == ENOENT) return std::nullopt;
     fail("cannot open", path);

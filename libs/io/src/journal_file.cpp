@@ -47,20 +47,21 @@ JournalFile::Recovered JournalFile::recover() {
   for (const auto& [off, len] : scan.records)
     r.records.emplace_back(bytes->begin() + static_cast<std::ptrdiff_t>(off),
                            bytes->begin() + static_cast<std::ptrdiff_t>(off + len));
+  // the records are returned whatever happens next: a journal that cannot be opened for writing
+  // (a read-only disk) is still replayed; it then stays closed until a reset() can replace it
+  generation_ = scan.generation;
   const int fd = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
-  if (fd < 0) fail("cannot open", path_, errno);
-  if (scan.torn_bytes > 0 && (::ftruncate(fd, static_cast<off_t>(scan.good_end)) != 0 || ::fsync(fd) != 0)) {
-    const int e = errno;
-    ::close(fd);
-    fail("cannot cut the torn tail of", path_, e);
+  if (fd < 0) {
+    r.write_error = std::string("cannot open for appends: ") + std::strerror(errno);
+    return r;
   }
-  if (::lseek(fd, static_cast<off_t>(scan.good_end), SEEK_SET) < 0) {
-    const int e = errno;
+  if ((scan.torn_bytes > 0 && (::ftruncate(fd, static_cast<off_t>(scan.good_end)) != 0 || ::fsync(fd) != 0)) ||
+      ::lseek(fd, static_cast<off_t>(scan.good_end), SEEK_SET) < 0) {
+    r.write_error = std::string("cannot cut the torn tail: ") + std::strerror(errno);
     ::close(fd);
-    fail("cannot seek in", path_, e);
+    return r;
   }
   fd_ = fd;
-  generation_ = scan.generation;
   size_ = scan.good_end;
   records_ = scan.records.size();
   unsynced_ = false;

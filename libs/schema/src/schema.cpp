@@ -260,8 +260,10 @@ std::string readConfigText(const std::string& path, size_t max_bytes) {
 }
 
 namespace {
-void checkTree(const YAML::Node& n, const std::string& name, const std::string& at, int depth) {
+void checkTree(const YAML::Node& n, const std::string& name, const std::string& at, int depth, size_t& visited) {
   if (depth > 64) throw ConfigError(name + ": key '" + at + "': nested more than 64 levels deep");
+  // aliases share nodes: a few lines of &a [*b, *b, ...] can stand for billions of them
+  if (++visited > 1000000) throw ConfigError(name + ": more than a million values (aliases nested too far?)");
   if (n.IsMap()) {
     std::set<std::string> seen;
     for (const auto& kv : n) {
@@ -273,10 +275,10 @@ void checkTree(const YAML::Node& n, const std::string& name, const std::string& 
       const std::string k = kv.first.Scalar();
       const std::string here = at.empty() ? k : at + "." + k;
       if (!seen.insert(k).second) throw ConfigError(name + ": key '" + here + "': appears twice in the same map");
-      checkTree(kv.second, name, here, depth + 1);
+      checkTree(kv.second, name, here, depth + 1, visited);
     }
   } else if (n.IsSequence()) {
-    for (size_t i = 0; i < n.size(); ++i) checkTree(n[i], name, at + "[" + std::to_string(i) + "]", depth + 1);
+    for (size_t i = 0; i < n.size(); ++i) checkTree(n[i], name, at + "[" + std::to_string(i) + "]", depth + 1, visited);
   }
 }
 }  // namespace
@@ -288,7 +290,8 @@ YAML::Node parseYaml(const std::string& text, const std::string& name) {
   } catch (const YAML::Exception& e) {
     throw ConfigError(name + ": not valid YAML: " + e.what());
   }
-  checkTree(root, name, "", 0);
+  size_t visited = 0;
+  checkTree(root, name, "", 0, visited);
   return root;
 }
 

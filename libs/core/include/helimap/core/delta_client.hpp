@@ -158,8 +158,11 @@ struct DeltaLimits {
   size_t max_leaf_cost = 65536;
   // every leaf one node of the map's lattice (as the leaves of a vehicle's tree with the same tree
   // options are): only then is the shared map exactly the sum of the mirrors (a box cut in pieces is
-  // rounded to the cells piece by piece, and the pieces' rounding is not the whole's)
-  bool require_lattice = true;
+  // rounded to the cells piece by piece, and the pieces' rounding is not the whole's). Off by
+  // default: a tree's lattice near its grown roots depends on its history (a conglomerated grown root
+  // is split again by the policy), so a strict check could refuse a real vehicle's leaves; the cost
+  // bound above is what keeps a hostile leaf from exhausting the merger
+  bool require_lattice = false;
 };
 // "" when the delta is within the limits; else the reason, a short word
 // for the reject counter ("too_many_leaves", "leaf_not_finite", ...), then

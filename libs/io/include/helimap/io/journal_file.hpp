@@ -26,9 +26,11 @@ class JournalFile {
     std::vector<std::vector<uint8_t>> records;  // the good records' payloads, in order
     size_t torn_bytes = 0;                      // a torn or corrupt tail, cut off
     std::string tail_error;
+    std::string write_error;  // the records were read but the file cannot take appends (left closed)
   };
   // Reads what the file holds and cuts off a torn tail, so appends follow the
-  // last good record. Throws std::runtime_error when the file cannot be read.
+  // last good record. Throws std::runtime_error when the file cannot be read
+  // (then nothing may replace it: the caller must not reset() it).
   Recovered recover();
   // Replaces the file by an empty journal of this generation (atomically:
   // the old one stays whole until the new one is in place) and opens it for
