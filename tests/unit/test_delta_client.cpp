@@ -371,6 +371,11 @@ TEST_CASE("delta cost: a leaf off the map's lattice is refused before it is cut 
   lim.require_lattice = false;
   CHECK(checkDeltaCost(small, o, lim, &charge).empty());
   CHECK(charge > 10);
+  // many costly leaves in one delta: the sum is bounded too
+  DeltaLimits tight;
+  tight.max_delta_cost = 20000;
+  const std::vector<DeltaLeaf> many(10, small[0]);
+  CHECK_THAT(checkDeltaCost(many, o, tight), Catch::StartsWith("delta_too_costly"));
   // smaller than a cell: not a node either
   lim.require_lattice = true;
   const std::vector<DeltaLeaf> tiny{{Box{Vec3(0, 0, 0), Vec3(1e-300, 1e-300, 1e-300)}, 5}};

@@ -58,6 +58,9 @@ void describe(config::Schema& s, Options& o) {
             "cell along its faces)",
             {64, 1e9});
     o.limits.max_leaf_cost = mc;
+    uint64_t dc = o.limits.max_delta_cost;
+    l.field("max_delta_cost", dc, "nodes one delta's leaves may create in the shared tree, summed", {1024, 1e12});
+    o.limits.max_delta_cost = dc;
     l.field("require_lattice", o.limits.require_lattice,
             "every leaf one cell of the tree's lattice (the vehicles' tree options are the merger's): only then is "
             "the shared map exactly the sum of the vehicles' maps");

@@ -162,12 +162,14 @@ AckOut applyDelta(LockArbiter& arbiter, SharedMap& shared, const DeltaIn& d, int
 std::string checkDeltaCost(std::span<const DeltaLeaf> leaves, const KdTreeOptions& options, const DeltaLimits& lim,
                            double* charge) {
   double w = 0;
+  size_t total = 0;
   const double small = 4 * options.min_cell_size_m;
   for (size_t i = 0; i < leaves.size(); ++i) {
     // a box of a few cells is cheap whatever its alignment (at most ~10^3 nodes): no dry run needed
     // unless it must be a lattice cell (the global mapper's local cells, at 20 Hz, take this path)
     if (!lim.require_lattice && (leaves[i].box.hi - leaves[i].box.lo).maxCoeff() <= small) {
       w += 1;
+      total += 1;
       continue;
     }
     bool node = false;
@@ -179,6 +181,10 @@ std::string checkDeltaCost(std::span<const DeltaLeaf> leaves, const KdTreeOption
       return "leaf_off_lattice: leaf " + std::to_string(i) +
              " is not one cell of the map's lattice (a vehicle's tree options differ from the merger's?)";
     w += std::max(1.0, static_cast<double>(c) / 64.0);
+    total += c;
+    if (total > lim.max_delta_cost)
+      return "delta_too_costly: its leaves would create more than " + std::to_string(lim.max_delta_cost) +
+             " nodes (limits.max_delta_cost)";
   }
   if (charge) *charge = w;
   return {};

@@ -156,6 +156,10 @@ struct DeltaLimits {
   // tens; one whose faces are off it is cut down to the minimum cell (an 800 m box: 12 million nodes,
   // 380 MB), found by fuzzing (docs/reliability.md)
   size_t max_leaf_cost = 65536;
+  // the nodes of a whole delta at most (the sum of its leaves' costs, each counted on an empty
+  // lattice, so shared ancestors count once per leaf): a full resync of the 2-mile survey, 365 053
+  // leaves, sums to ~15 million; 2^26 bounds what one delta can cost the merger to about 1 GB
+  size_t max_delta_cost = size_t(1) << 26;
   // every leaf one node of the map's lattice (as the leaves of a vehicle's tree with the same tree
   // options are): only then is the shared map exactly the sum of the mirrors (a box cut in pieces is
   // rounded to the cells piece by piece, and the pieces' rounding is not the whole's). Off by
