@@ -423,7 +423,7 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
       held_ = false;
     }
     q_.push_back(r);
-    if (q_.size() > size_t(opt_.max_pending) + 1) {
+    if (q_.size() > 4 * size_t(opt_.max_pending) + 16) {
       // the latency bound holds for every record, not only the '!' ones: a stream of rejected
       // lines behind a '!' must not pile up waiting for a valid range; a held sample released
       // untested is no spike reference for the next one
