@@ -46,3 +46,5 @@ helimap_app(helimap-container SOURCES container_main.cpp
                   helimap_map_replica helimap_planner helimap_ground_station)
 # The user guide's example of a planner asking the live map (run by tests/integration/test_live.cpp).
 helimap_app(helimap-example-live-query SOURCES ${PROJECT_SOURCE_DIR}/examples/live_query.cpp LINKS helimap_live)
+# ros2 topic in spirit, for every helimap topic (docs/topic-tool.md)
+helimap_app(helimap-topic SOURCES topic_main.cpp LINKS helimap_introspect helimap_io)

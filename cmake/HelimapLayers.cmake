@@ -2,7 +2,7 @@
 #
 #   rank 0  core                          pure algorithms (std + Eigen)
 #   rank 1  schema, dds, io, link         YAML schema; the Cyclone wrapper; files; the link's packed leaves (zstd)
-#   rank 2  options, interchange, render, replay
+#   rank 2  options, interchange, render, replay, introspect   (introspect: the IDL types as data)
 #   rank 3  runtime, live, web            component base, process host; the live map over DDS;
 #                                         the ground link's web server (Foxglove WebSocket protocol)
 #   rank 4  process                       scanner_driver, nav_source, local_mapper, ...
@@ -25,6 +25,7 @@ set(_HELIMAP_RANK_options 2)
 set(_HELIMAP_RANK_interchange 2)
 set(_HELIMAP_RANK_render 2)
 set(_HELIMAP_RANK_replay 2)
+set(_HELIMAP_RANK_introspect 2)
 set(_HELIMAP_RANK_runtime 3)
 set(_HELIMAP_RANK_live 3)
 set(_HELIMAP_RANK_web 3)

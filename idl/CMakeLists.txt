@@ -5,3 +5,12 @@ add_library(helimap_msgs STATIC ${CMAKE_CURRENT_SOURCE_DIR}/msgs_anchor.c)
 target_link_libraries(helimap_msgs PRIVATE helimap_idl PUBLIC CycloneDDS::ddsc)
 target_include_directories(helimap_msgs PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 set_target_properties(helimap_msgs PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# The member lists of every struct, for helimap::introspect (libs/introspect):
+# written from the IDL at build time, so the description cannot drift from it.
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/helimap_reflect.inc
+  COMMAND ${CMAKE_COMMAND} -DIDL=${CMAKE_CURRENT_SOURCE_DIR}/helimap.idl -DOUT=${CMAKE_CURRENT_BINARY_DIR}/helimap_reflect.inc
+          -P ${PROJECT_SOURCE_DIR}/cmake/HelimapReflect.cmake
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/helimap.idl ${PROJECT_SOURCE_DIR}/cmake/HelimapReflect.cmake
+  COMMENT "Describing the IDL types (helimap_reflect.inc)" VERBATIM)
+add_custom_target(helimap_reflect DEPENDS ${CMAKE_CURRENT_BINARY_DIR}/helimap_reflect.inc)

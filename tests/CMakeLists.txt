@@ -46,6 +46,13 @@ target_compile_options(helimap_config_tests PRIVATE ${HELIMAP_WARNINGS})
 target_compile_definitions(helimap_config_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(helimap_config_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The IDL types as data (libs/introspect): layout, JSON / text / YAML.
+add_executable(helimap_introspect_tests unit/test_introspect.cpp)
+target_link_libraries(helimap_introspect_tests PRIVATE helimap_introspect Catch2::Catch2WithMain)
+helimap_layer(helimap_introspect_tests test)
+target_compile_options(helimap_introspect_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_introspect_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 add_subdirectory(integration)
 
 # Accuracy against ground truth (links liboctomap for the comparison).

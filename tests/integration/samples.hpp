@@ -16,6 +16,8 @@ struct SampleStore {
   std::vector<helimap_msg_MapBox> boxes;
   std::vector<helimap_msg_Counter> counters;
   std::vector<helimap_msg_VehicleContribution> contrib;
+  std::vector<uint8_t> bytes;
+  std::vector<helimap_msg_PathPoint> path;
   std::string s1 = "local_mapper", s2 = "all good", c1 = "bad_line", c2 = "no_pose";
 };
 
@@ -86,6 +88,7 @@ inline void fill(SampleStore& st, helimap_msg_LocalMapSnapshot& m, uint32_t vid)
   m.cell_size_m = 0.5f;
   m.value_kind = 1;
   dds::borrow(m.boxes, st.boxes);
+  m.oldest_sample_stamp_ns = 41;
 }
 
 inline void fill(SampleStore& st, helimap_msg_MapDelta& m, uint32_t vid) {
@@ -99,6 +102,10 @@ inline void fill(SampleStore& st, helimap_msg_MapDelta& m, uint32_t vid) {
   m.version = (3ULL << 32) | 140;
   m.stamp_ns = -7;
   dds::borrow(m.leaves, st.boxes);
+  st.bytes = {0, 1, 127, 128, 255, 40};
+  m.leaf_encoding = 1;
+  m.packed_leaf_count = 17;
+  dds::borrow(m.packed_leaves, st.bytes);
 }
 
 inline void fill(SampleStore&, helimap_msg_DeltaAck& m, uint32_t vid) {
@@ -144,6 +151,9 @@ inline void fill(SampleStore& st, helimap_msg_SharedMapDelta& m, uint32_t) {
   m.version = 31;
   m.stamp_ns = 1;
   dds::borrow(m.leaves, st.boxes);
+  m.base_version = 30;
+  m.map_id = 0;
+  m.source_stamp_ns = -1;
 }
 
 inline void fill(SampleStore& st, helimap_msg_MapStats& m, uint32_t vid) {
@@ -178,6 +188,92 @@ inline void fill(SampleStore& st, helimap_msg_Diagnostics& m, uint32_t vid) {
   dds::borrow(m.counters, st.counters);
 }
 
+inline void fill(SampleStore&, helimap_msg_MapSnapshotRequest& m, uint32_t vid) {
+  m = {};
+  m.client_id = 0xfedcba9876543210ULL;
+  m.request_id = 3;
+  m.map_id = vid;
+  m.max_chunk_bytes = 65536;
+}
+
+inline void fill(SampleStore& st, helimap_msg_MapSnapshotChunk& m, uint32_t vid) {
+  st.bytes = {'H', 'M', 0, 9, 255};
+  m = {};
+  m.client_id = 17;
+  m.request_id = 4;
+  m.map_id = vid;
+  m.version = (2ULL << 32) | 7;
+  m.chunk_index = 1;
+  m.chunk_count = 3;
+  m.total_bytes = 123456;
+  m.crc32 = 0xdeadbeef;
+  m.error = helimap_msg_MAP_ERROR_NOT_READY;
+  m.error_text = st.s2.data();
+  dds::borrow(m.data, st.bytes);
+}
+
+inline void fill(SampleStore&, helimap_msg_MapQueryRequest& m, uint32_t vid) {
+  m = {};
+  m.client_id = 18;
+  m.request_id = 5;
+  m.map_id = vid;
+  m.kind = helimap_msg_QUERY_PATH;
+  for (int k = 0; k < 3; ++k) {
+    m.point[k] = -1.25 * (k + 1);
+    m.point2[k] = 100.0 / 3.0 * (k + 1);
+  }
+  m.range_m = 50.5;
+  m.clearance_m = 1.75;
+  m.unknown_is_free = true;
+}
+
+inline void fill(SampleStore& st, helimap_msg_MapQueryReply& m, uint32_t vid) {
+  st.path.clear();
+  for (int i = 0; i < 4; ++i) st.path.push_back({{1.0 * i, -2.0 * i, 0.1 + i}});
+  m = {};
+  m.client_id = 19;
+  m.request_id = 6;
+  m.map_id = vid;
+  m.kind = helimap_msg_QUERY_RAY;
+  m.error = 0;
+  m.error_text = st.s1.data();
+  m.map_version = (5ULL << 32) | 9;
+  m.found = true;
+  m.value = -300;
+  m.cell = box(4);
+  m.distance_m = 12.125;
+  m.occupied = 10;
+  m.free = 20;
+  m.unknown = 30;
+  m.occupied_volume_m3 = 1.25;
+  dds::borrow(m.path, st.path);
+}
+
+inline void fill(SampleStore& st, helimap_msg_Route& m, uint32_t vid) {
+  st.path.clear();
+  for (int i = 0; i < 3; ++i) st.path.push_back({{10.0 * i, 5.0, -30.0 - i}});
+  m = {};
+  m.vehicle_id = vid;
+  m.seq = 2;
+  m.stamp_ns = 1000;
+  m.start_stamp_ns = 2000;
+  m.speed_mps = 4.5;
+  m.hover_s = 2.5;
+  m.reason = helimap_msg_ROUTE_REPLANNED;
+  m.map_version = 77;
+  dds::borrow(m.waypoints, st.path);
+}
+
+inline void fill(SampleStore&, helimap_msg_MapChangeEvent& m, uint32_t vid) {
+  m = {};
+  m.vehicle_id = vid;
+  m.seq = 4;
+  m.stamp_ns = 5;
+  m.kind = helimap_msg_CHANGE_VANISHED_OBSTACLE;
+  m.cell = box(7);
+  m.prior_value = 900;
+}
+
 // Field-by-field equality (no memcmp: loaned samples carry padding bytes).
 #define EQ(f) (a.f == b.f)
 #define EQ3(f) (a.f[0] == b.f[0] && a.f[1] == b.f[1] && a.f[2] == b.f[2])
@@ -190,6 +286,12 @@ inline bool equal(const helimap_msg_MapBox& a, const helimap_msg_MapBox& b) {
 }
 inline bool equal(const helimap_msg_VehicleContribution& a, const helimap_msg_VehicleContribution& b) {
   return EQ(vehicle_id) && EQ(deltas_applied) && EQ(leaves_applied) && EQ(version);
+}
+inline bool equal(const uint8_t& a, const uint8_t& b) {
+  return a == b;
+}
+inline bool equal(const helimap_msg_PathPoint& a, const helimap_msg_PathPoint& b) {
+  return EQ3(ned_m);
 }
 inline bool equal(const helimap_msg_Counter& a, const helimap_msg_Counter& b) {
   return std::string(a.name) == b.name && EQ(value);
@@ -212,11 +314,12 @@ inline bool equal(const helimap_msg_NavState& a, const helimap_msg_NavState& b, 
 }
 inline bool equal(const helimap_msg_LocalMapSnapshot& a, const helimap_msg_LocalMapSnapshot& b, const SampleStore& st) {
   return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(kind) && EQ3(origin_ned_m) && EQ(cell_size_m) && EQ3(dims) &&
-         EQ(value_kind) && sameSeq(a.boxes, st.boxes);
+         EQ(value_kind) && sameSeq(a.boxes, st.boxes) && EQ(oldest_sample_stamp_ns);
 }
 inline bool equal(const helimap_msg_MapDelta& a, const helimap_msg_MapDelta& b, const SampleStore& st) {
   return EQ(vehicle_id) && EQ(seq) && EQ(fencing_token) && EQ(base_version) && EQ(version) && EQ(stamp_ns) &&
-         sameSeq(a.leaves, st.boxes);
+         sameSeq(a.leaves, st.boxes) && EQ(leaf_encoding) && EQ(packed_leaf_count) &&
+         sameSeq(a.packed_leaves, st.bytes);
 }
 inline bool equal(const helimap_msg_DeltaAck& a, const helimap_msg_DeltaAck& b, const SampleStore&) {
   return EQ(vehicle_id) && EQ(seq) && EQ(fencing_token) && EQ(result) && EQ(applied_version) && EQ(shared_version);
@@ -232,7 +335,8 @@ inline bool equal(const helimap_msg_LockRelease& a, const helimap_msg_LockReleas
   return EQ(requester_id) && EQ(token);
 }
 inline bool equal(const helimap_msg_SharedMapDelta& a, const helimap_msg_SharedMapDelta& b, const SampleStore& st) {
-  return EQ(version) && EQ(stamp_ns) && sameSeq(a.leaves, st.boxes);
+  return EQ(version) && EQ(stamp_ns) && sameSeq(a.leaves, st.boxes) && EQ(base_version) && EQ(map_id) &&
+         EQ(source_stamp_ns);
 }
 inline bool equal(const helimap_msg_MapStats& a, const helimap_msg_MapStats& b, const SampleStore& st) {
   return EQ(map_id) && EQ(version) && EQ(stamp_ns) && EQ(leaves) && EQ(nodes) && EQ(memory_bytes) && EQ(lock_waits) &&
@@ -243,6 +347,32 @@ inline bool equal(const helimap_msg_Diagnostics& a, const helimap_msg_Diagnostic
          std::string(a.message) == b.message && EQ(samples_in) && EQ(samples_out) && EQ(processing_time_ms_mean) &&
          EQ(processing_time_ms_max) && EQ(queue_depth) && sameSeq(a.rejected, st.counters) &&
          sameSeq(a.counters, st.counters);
+}
+inline bool equal(const helimap_msg_MapSnapshotRequest& a, const helimap_msg_MapSnapshotRequest& b,
+                  const SampleStore&) {
+  return EQ(client_id) && EQ(request_id) && EQ(map_id) && EQ(max_chunk_bytes);
+}
+inline bool equal(const helimap_msg_MapSnapshotChunk& a, const helimap_msg_MapSnapshotChunk& b, const SampleStore& st) {
+  return EQ(client_id) && EQ(request_id) && EQ(map_id) && EQ(version) && EQ(chunk_index) && EQ(chunk_count) &&
+         EQ(total_bytes) && EQ(crc32) && EQ(error) && std::string(a.error_text) == b.error_text &&
+         sameSeq(a.data, st.bytes);
+}
+inline bool equal(const helimap_msg_MapQueryRequest& a, const helimap_msg_MapQueryRequest& b, const SampleStore&) {
+  return EQ(client_id) && EQ(request_id) && EQ(map_id) && EQ(kind) && EQ3(point) && EQ3(point2) && EQ(range_m) &&
+         EQ(clearance_m) && EQ(unknown_is_free);
+}
+inline bool equal(const helimap_msg_MapQueryReply& a, const helimap_msg_MapQueryReply& b, const SampleStore& st) {
+  return EQ(client_id) && EQ(request_id) && EQ(map_id) && EQ(kind) && EQ(error) &&
+         std::string(a.error_text) == b.error_text && EQ(map_version) && EQ(found) && EQ(value) &&
+         equal(a.cell, b.cell) && EQ(distance_m) && EQ(occupied) && EQ(free) && EQ(unknown) && EQ(occupied_volume_m3) &&
+         sameSeq(a.path, st.path);
+}
+inline bool equal(const helimap_msg_Route& a, const helimap_msg_Route& b, const SampleStore& st) {
+  return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(start_stamp_ns) && EQ(speed_mps) && EQ(hover_s) &&
+         EQ(reason) && EQ(map_version) && sameSeq(a.waypoints, st.path);
+}
+inline bool equal(const helimap_msg_MapChangeEvent& a, const helimap_msg_MapChangeEvent& b, const SampleStore&) {
+  return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(kind) && equal(a.cell, b.cell) && EQ(prior_value);
 }
 #undef EQ
 #undef EQ3

@@ -1,0 +1,28 @@
+// The helimap topics as data: name, IDL type, the type's description and
+// descriptor, and the QoS profile its writers and readers use
+// (docs/architecture.md), for tools that work on any topic (helimap-topic).
+#pragma once
+
+#include "helimap/dds/dds.hpp"
+#include "helimap/introspect/introspect.hpp"
+
+#include <string>
+#include <vector>
+
+namespace helimap::introspect {
+
+struct TopicEntry {
+  std::string name;                // e.g. "helimap/scan"
+  const TypeDesc* type = nullptr;  // its IDL type
+  const dds_topic_descriptor_t* descriptor = nullptr;
+  dds::Qos qos;                          // the profile helimap's own writers and readers use
+  const char* vehicle_member = nullptr;  // the member naming the vehicle, or nullptr (site topics)
+};
+
+// Every topic helimap's components write or read, in the order of
+// docs/architecture.md's table.
+const std::vector<TopicEntry>& helimapTopics();
+// The topic `name` ("helimap/nav", or "nav" for short), or nullptr.
+const TopicEntry* findTopic(const std::string& name);
+
+}  // namespace helimap::introspect

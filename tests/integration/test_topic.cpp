@@ -1,0 +1,293 @@
+// helimap-topic over real DDS: echo prints every topic type exactly as a typed
+// writer published it, pub writes every type exactly as a typed reader reads it
+// (both checked against the hand-written samples of samples.hpp, not against
+// the introspection under test), and list / info / hz / echo on a running
+// mission report what its processes publish.
+#include "helimap/introspect/introspect.hpp"
+#include "helimap/introspect/topics.hpp"
+#include "helpers.hpp"
+#include "samples.hpp"
+
+#include <yaml-cpp/yaml.h>
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <regex>
+#include <sstream>
+
+using namespace helimap;
+using namespace std::chrono_literals;
+using testing::Child;
+namespace fs = std::filesystem;
+namespace is = helimap::introspect;
+
+namespace {
+
+std::string topicExe() {
+  return testing::binDir() + "/helimap-topic";
+}
+
+// f.template operator()<T>(topic) for every helimap topic's type.
+template <class F>
+void forEachTopic(F&& f) {
+  namespace t = dds::topics;
+  f.template operator()<helimap_msg_ScanBatch>(t::kScanBatch);
+  f.template operator()<helimap_msg_NavState>(t::kNavState);
+  f.template operator()<helimap_msg_LocalMapSnapshot>(t::kLocalMap);
+  f.template operator()<helimap_msg_MapDelta>(t::kMapDelta);
+  f.template operator()<helimap_msg_DeltaAck>(t::kDeltaAck);
+  f.template operator()<helimap_msg_LockRequest>(t::kLockRequest);
+  f.template operator()<helimap_msg_LockGrant>(t::kLockGrant);
+  f.template operator()<helimap_msg_LockRelease>(t::kLockRelease);
+  f.template operator()<helimap_msg_SharedMapDelta>(t::kSharedMapDelta);
+  f.template operator()<helimap_msg_MapStats>(t::kMapStats);
+  f.template operator()<helimap_msg_Diagnostics>(t::kDiagnostics);
+  f.template operator()<helimap_msg_MapSnapshotRequest>(t::kSnapshotRequest);
+  f.template operator()<helimap_msg_MapSnapshotChunk>(t::kSnapshotReply);
+  f.template operator()<helimap_msg_MapQueryRequest>(t::kQueryRequest);
+  f.template operator()<helimap_msg_MapQueryReply>(t::kQueryReply);
+  f.template operator()<helimap_msg_Route>(t::kRoute);
+  f.template operator()<helimap_msg_MapChangeEvent>(t::kMapChanges);
+}
+
+std::vector<std::string> jsonLines(const std::string& out) {
+  std::vector<std::string> lines;
+  std::stringstream ss(out);
+  std::string line;
+  while (std::getline(ss, line))
+    if (!line.empty() && (line[0] == '{' || line[0] == '[')) lines.push_back(line);
+  return lines;
+}
+
+// The JSON line parsed back into T (with the introspection's parser) and
+// compared with the canonical sample by samples.hpp's hand-written equality.
+template <class T>
+bool sameAsCanonical(const std::string& json, uint32_t vid) {
+  testing::SampleStore st;
+  T expected{};
+  testing::fill(st, expected, vid);
+  T back{};
+  bool same = false;
+  try {
+    is::fromText(json, &back, is::typeOf<T>());
+    same = testing::equal(back, expected, st);
+  } catch (const std::exception& e) {
+    UNSCOPED_INFO("parse: " << e.what());
+  }
+  dds_sample_free(&back, dds::TopicTraits<T>::descriptor(), DDS_FREE_CONTENTS);
+  return same;
+}
+
+}  // namespace
+
+TEST_CASE("helimap-topic echo prints every topic type as a typed writer published it", "[integration][topic]") {
+  const uint32_t vid = 2;
+  std::vector<std::pair<std::string, std::unique_ptr<Child>>> echoes;
+  forEachTopic([&]<class T>(const char* topic) {
+    echoes.emplace_back(topic, std::make_unique<Child>(std::vector<std::string>{topicExe(), "echo", topic, "--json",
+                                                                                "--count", "1", "--timeout", "60"}));
+  });
+  REQUIRE(echoes.size() == is::helimapTopics().size());
+  for (auto& [topic, c] : echoes) {
+    INFO(topic << ": " << c->output());
+    REQUIRE(c->waitFor("echoing", 30s));
+  }
+  dds::Participant p(testing::testDomain());
+  std::vector<std::shared_ptr<void>> writers;
+  forEachTopic([&]<class T>(const char* topic) {
+    const is::TopicEntry* e = is::findTopic(topic);
+    REQUIRE(e != nullptr);
+    auto w = std::make_shared<dds::Publication<T>>(p, topic, e->qos);
+    INFO(topic);
+    REQUIRE(w->waitForReaders(1, 30s));
+    testing::SampleStore st;
+    T m{};
+    testing::fill(st, m, vid);
+    w->write(m);
+    writers.push_back(w);
+  });
+  size_t i = 0;
+  forEachTopic([&]<class T>(const char* topic) {
+    Child& c = *echoes[i++].second;
+    const int st = c.wait(60s);
+    INFO(topic << ": " << c.output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 0);
+    const auto lines = jsonLines(c.output());
+    REQUIRE(lines.size() == 1);
+    CHECK(sameAsCanonical<T>(lines[0], vid));
+  });
+}
+
+TEST_CASE("helimap-topic pub writes every topic type as a typed reader reads it", "[integration][topic]") {
+  const uint32_t vid = 3;
+  dds::Participant p(testing::testDomain());
+  std::vector<std::function<bool()>> received;  // per topic: took the canonical sample
+  std::vector<std::shared_ptr<void>> readers;
+  std::vector<std::pair<std::string, std::unique_ptr<Child>>> pubs;
+  forEachTopic([&]<class T>(const char* topic) {
+    const is::TopicEntry* e = is::findTopic(topic);
+    REQUIRE(e != nullptr);
+    auto r = std::make_shared<dds::Subscription<T>>(p, topic, e->qos);
+    readers.push_back(r);
+    received.push_back([r, vid] {
+      bool same = false;
+      testing::SampleStore st;
+      T expected{};
+      testing::fill(st, expected, vid);
+      r->take([&](const T& s, const dds_sample_info_t&) { same = same || testing::equal(s, expected, st); });
+      return same;
+    });
+    testing::SampleStore st;
+    T m{};
+    testing::fill(st, m, vid);
+    pubs.emplace_back(topic, std::make_unique<Child>(std::vector<std::string>{
+                                 topicExe(), "pub", topic, is::toJson(&m, is::typeOf<T>()), "--wait", "30"}));
+  });
+  for (size_t i = 0; i < pubs.size(); ++i) {
+    Child& c = *pubs[i].second;
+    const int st = c.wait(60s);
+    INFO(pubs[i].first << ": " << c.output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 0);
+    CHECK(c.output().find("published 1 sample(s)") != std::string::npos);
+    bool got = false;
+    for (int k = 0; k < 500 && !got; ++k) {
+      got = received[i]();
+      if (!got) std::this_thread::sleep_for(10ms);
+    }
+    CHECK(got);
+  }
+}
+
+TEST_CASE("helimap-topic pub reads YAML, defaults what is not given, and refuses bad data naming the member",
+          "[integration][topic]") {
+  dds::Participant p(testing::testDomain());
+  dds::Subscription<helimap_msg_NavState> r(p, dds::topics::kNavState, dds::profiles::nav());
+  Child ok({topicExe(), "pub", "nav", "{vehicle_id: 4, position_ned_m: [1.5, -2, -30.25], rpy_rad: [0, 0, .nan]}",
+            "--wait", "30"});
+  REQUIRE(ok.wait(60s) != -1);
+  INFO(ok.output());
+  bool got = false;
+  for (int k = 0; k < 500 && !got; ++k) {
+    r.take([&](const helimap_msg_NavState& s, const dds_sample_info_t&) {
+      got = true;
+      CHECK(s.vehicle_id == 4);
+      CHECK(s.position_ned_m[0] == 1.5);
+      CHECK(s.position_ned_m[1] == -2.0);
+      CHECK(s.position_ned_m[2] == -30.25);
+      CHECK(std::isnan(s.rpy_rad[2]));
+      CHECK(s.stamp_ns == 0);  // not given
+      CHECK(s.quality == 0);
+    });
+    if (!got) std::this_thread::sleep_for(10ms);
+  }
+  CHECK(got);
+  const std::vector<std::pair<std::string, std::string>> bad{
+      {"{vehicle_id: -1}", "vehicle_id: expected uint32, got '-1'"},
+      {"{quality: 256}", "quality: '256' is out of range for uint8"},
+      {"{position_ned_m: [1, 2]}", "position_ned_m: expected 3 elements, got 2"},
+      {"{vehicle: 1}", "NavState has no member 'vehicle'"},
+      {"[1, 2]", "expected a map of NavState's members, got a list"},
+  };
+  for (const auto& [data, msg] : bad) {
+    Child c({topicExe(), "pub", "nav", data, "--wait", "0"});
+    const int st = c.wait(20s);
+    INFO(data << ": " << c.output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 2);
+    CHECK(c.output().find(msg) != std::string::npos);
+  }
+  r.take([&](const helimap_msg_NavState&, const dds_sample_info_t&) { FAIL("a refused sample was published"); });
+}
+
+TEST_CASE("helimap-topic list, info, hz and echo on a running secured mission report what its processes publish",
+          "[integration][topic][mission]") {
+  const std::string out = "/tmp/helimap_it_topic_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  std::ifstream in(testing::srcDir() + "/tests/data/mission-test.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string m = testing::writeFile("mtopic.yaml", ss.str());
+  const std::string id = testing::observerIdentity(out);
+  REQUIRE(!id.empty());
+  const std::vector<std::pair<std::string, std::string>> env{{"HELIMAP_IDENTITY", id}};
+  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
+  // the first map statistics: the pipeline runs
+  Child stats({topicExe(), "echo", "helimap/map_stats", "--json", "--count", "1", "--timeout", "90"}, env);
+  {
+    const int st = stats.wait(100s);
+    INFO(stats.output() << "\nlaunch: " << l.output());
+    REQUIRE(st != -1);
+    REQUIRE(WEXITSTATUS(st) == 0);
+    const auto lines = jsonLines(stats.output());
+    REQUIRE(lines.size() == 1);
+    helimap_msg_MapStats s{};
+    is::fromText(lines[0], &s, is::typeOf<helimap_msg_MapStats>());
+    CHECK(s.version > 0);
+    dds_sample_free(&s, &helimap_msg_MapStats_desc, DDS_FREE_CONTENTS);
+  }
+  Child list({topicExe(), "list", "--json", "--wait", "3"}, env);
+  Child info({topicExe(), "info", "helimap/map_delta", "--json", "--wait", "3"}, env);
+  Child hz({topicExe(), "hz", "helimap/nav", "--vehicle", "1", "--duration", "5"}, env);
+  Child nav({topicExe(), "echo", "helimap/nav", "--vehicle", "2", "--json", "--count", "20", "--timeout", "30"}, env);
+  for (Child* c : {&list, &info, &hz, &nav}) {
+    const int st = c->wait(60s);
+    INFO(c->output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 0);
+  }
+  {
+    INFO(list.output());
+    const auto lines = jsonLines(list.output());
+    REQUIRE(lines.size() == 1);
+    const YAML::Node rows = YAML::Load(lines[0]);
+    std::map<std::string, std::pair<int, int>> seen;  // topic -> writers, readers
+    for (const auto& r : rows) seen[r["topic"].as<std::string>()] = {r["writers"].as<int>(), r["readers"].as<int>()};
+    // two vehicles: a nav source, a scanner driver, a local and a global mapper each; one merger
+    CHECK(seen["helimap/nav"].first >= 2);
+    CHECK(seen["helimap/scan"].first == 2);
+    CHECK(seen["helimap/scan"].second >= 2);
+    CHECK(seen["helimap/local_map"].first == 2);
+    CHECK(seen["helimap/map_delta"].first == 2);
+    CHECK(seen["helimap/map_delta"].second >= 1);
+    CHECK(seen["helimap/lock/grant"].first == 1);
+  }
+  {
+    INFO(info.output());
+    const auto lines = jsonLines(info.output());
+    REQUIRE(lines.size() == 1);
+    const YAML::Node n = YAML::Load(lines[0]);
+    CHECK(n["type"].as<std::string>() == "helimap::msg::MapDelta");
+    CHECK(n["writers"].as<int>() == 2);
+    CHECK(n["readers"].as<int>() >= 1);
+    CHECK(n["vehicle_member"].as<std::string>() == "vehicle_id");
+  }
+  {
+    // nav_source publishes at rate_hz 100 (config/nav_source.yaml)
+    INFO(hz.output());
+    std::smatch mt;
+    const std::string o = hz.output();
+    REQUIRE(std::regex_search(o, mt, std::regex("summary: rate ([0-9.]+) Hz")));
+    const double rate = std::stod(mt[1]);
+    CHECK(rate > 70.0);
+    CHECK(rate < 130.0);
+  }
+  {
+    INFO(nav.output());
+    const auto lines = jsonLines(nav.output());
+    REQUIRE(lines.size() == 20);
+    int64_t last = INT64_MIN;
+    for (const auto& line : lines) {
+      helimap_msg_NavState s{};
+      is::fromText(line, &s, is::typeOf<helimap_msg_NavState>());
+      CHECK(s.vehicle_id == 2);
+      CHECK(s.stamp_ns > last);
+      last = s.stamp_ns;
+      CHECK(std::isfinite(s.position_ned_m[0]));
+    }
+  }
+  l.stop(60s);
+}
