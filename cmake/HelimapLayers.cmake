@@ -5,7 +5,7 @@
 #   rank 2  options, interchange, render, replay, introspect   (introspect: the IDL types as data)
 #   rank 3  runtime, live, web            component base, process host; the live map over DDS;
 #                                         the ground link's web server (Foxglove WebSocket protocol)
-#   rank 4  process                       scanner_driver, nav_source, local_mapper, ...
+#   rank 4  process, testing              scanner_driver, nav_source, local_mapper, ...; the test harness
 #   rank 5  applib                        libraries of the tools (the launcher's mission plan)
 #   rank 6  app                           executables
 #   rank 7  test
@@ -30,6 +30,7 @@ set(_HELIMAP_RANK_runtime 3)
 set(_HELIMAP_RANK_live 3)
 set(_HELIMAP_RANK_web 3)
 set(_HELIMAP_RANK_process 4)
+set(_HELIMAP_RANK_testing 4)
 set(_HELIMAP_RANK_applib 5)
 set(_HELIMAP_RANK_app 6)
 set(_HELIMAP_RANK_test 7)

@@ -2,8 +2,11 @@
 # adapters (components/dds and the process components) link it.
 idlc_generate(TARGET helimap_idl FILES ${CMAKE_CURRENT_SOURCE_DIR}/helimap.idl DEFAULT_EXTENSIBILITY final)
 add_library(helimap_msgs STATIC ${CMAKE_CURRENT_SOURCE_DIR}/msgs_anchor.c)
-target_link_libraries(helimap_msgs PRIVATE helimap_idl PUBLIC CycloneDDS::ddsc)
-target_include_directories(helimap_msgs PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(helimap_msgs PRIVATE $<BUILD_INTERFACE:helimap_idl> PUBLIC CycloneDDS::ddsc)
+# installed: the generated header (and the member lists) in include/helimap/msgs
+target_include_directories(helimap_msgs PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>
+                                               $<INSTALL_INTERFACE:include/helimap/msgs>)
+set_target_properties(helimap_msgs PROPERTIES EXPORT_NAME msgs)
 set_target_properties(helimap_msgs PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # The member lists of every struct, for helimap::introspect (libs/introspect):

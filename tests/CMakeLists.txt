@@ -102,6 +102,12 @@ set_tests_properties("build: the layering check refuses an upward link and a pro
                      "build: each component README lists the options its --print-config prints"
                      PROPERTIES LABELS build RUN_SERIAL TRUE)
 
+# A user's project on the installed harness (examples/mission_test, docs/testing.md).
+add_test(NAME "integration: the example project builds against an installed helimap::testing and its mission test passes"
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/cmake/check_example.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/example_check)
+set_tests_properties("integration: the example project builds against an installed helimap::testing and its mission test passes"
+                     PROPERTIES LABELS integration TIMEOUT 600 RUN_SERIAL TRUE)
+
 # The ground station with real clients: the official Foxglove WebSocket client
 # (Node, npm) and the page in Debian's Chromium, headless (tests/web/).
 add_test(NAME "integration:helimap-ground serves the shared map to the Foxglove client and to headless Chromium"

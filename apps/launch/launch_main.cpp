@@ -1,4 +1,4 @@
-// helimap-launch MISSION.yaml [--out DIR] [--max-duration S]
+// helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X]
 #include <unistd.h>
 
 #include <cstdlib>
@@ -9,11 +9,11 @@
 
 int main(int argc, char** argv) {
   std::string mission_file, out;
-  double max_duration = -1;
+  double max_duration = -1, speed = -1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::cout << "usage: helimap-launch MISSION.yaml [--out DIR] [--max-duration S]\n\n"
+      std::cout << "usage: helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X]\n\n"
                    "Starts every process of a mission (site components, then N vehicles x the\n"
                    "per-vehicle components) with their configs and vehicle ids, prefixes their\n"
                    "logs with [name.vehicle], forwards SIGINT/SIGTERM, restarts a crashed process\n"
@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
                    "exports and pictures are made afterwards by `helimap-mapctl report DIR`.\n\n"
                    "  --out DIR           output directory (default: the mission's out_dir)\n"
                    "  --max-duration S    stop after S seconds (exit 4)\n"
+                   "  --speed X           simulated time: the mission clock runs X times as fast as\n"
+                   "                      real time (0.01..100; default: the mission's speed, or 1).\n"
+                   "                      Every process follows it; real sensors refuse it.\n"
 
                    "Exit: 0 done, 2 a process cannot start / bad mission file, 3 a process keeps\n"
                    "crashing, 4 max duration reached, 130 interrupted.\n";
@@ -31,6 +34,14 @@ int main(int argc, char** argv) {
       out = argv[++i];
     } else if (a == "--max-duration" && i + 1 < argc) {
       max_duration = std::atof(argv[++i]);
+    } else if (a == "--speed" && i + 1 < argc) {
+      char* end = nullptr;
+      const std::string v = argv[++i];
+      speed = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(speed >= 0.01 && speed <= 100)) {
+        std::cerr << "helimap-launch: --speed expects a number in [0.01, 100], got '" << v << "'\n";
+        return 2;
+      }
     } else if (!a.empty() && a[0] != '-' && mission_file.empty()) {
       mission_file = a;
     } else {
@@ -46,6 +57,7 @@ int main(int argc, char** argv) {
     auto m = helimap::launch::loadMission(mission_file);
     if (!out.empty()) m.out_dir = out;
     if (max_duration >= 0) m.max_duration_s = max_duration;
+    if (speed > 0) m.speed = speed;
     const std::string bin = std::filesystem::canonical("/proc/self/exe").parent_path().string();
     return helimap::launch::run(m, bin);
   } catch (const std::exception& e) {

@@ -74,7 +74,7 @@ Mission loadMissionUnchecked(const std::string& path) {
   if (!root.IsMap()) throw std::runtime_error(path + ": expected a YAML map at the top level");
   onlyKeys(root, path, "",
            {"name", "description", "vehicles", "domain", "dds", "restart", "stop_timeout_s", "drain_s",
-            "max_duration_s", "out_dir", "per_vehicle", "site", "security"});
+            "max_duration_s", "out_dir", "per_vehicle", "site", "security", "speed"});
   Mission m;
   m.file = path;
   m.name = root["name"] ? scalar<std::string>(root["name"], path, "name", "a string") : path;
@@ -108,6 +108,7 @@ Mission loadMissionUnchecked(const std::string& path) {
   if (root["drain_s"]) m.drain_s = scalar<double>(root["drain_s"], path, "drain_s", "a number");
   if (root["max_duration_s"])
     m.max_duration_s = scalar<double>(root["max_duration_s"], path, "max_duration_s", "a number");
+  if (root["speed"]) m.speed = scalar<double>(root["speed"], path, "speed", "a number");
   if (root["out_dir"]) m.out_dir = scalar<std::string>(root["out_dir"], path, "out_dir", "a path");
   if (const YAML::Node sec = root["security"]) {
     if (!sec.IsMap()) bad(path, "security", "expected a map {enabled, pki_dir, days}");
@@ -173,6 +174,8 @@ void validate(const Mission& m) {
   if (!(m.stop_timeout_s > 0) || m.stop_timeout_s > 3600) bad(f, "stop_timeout_s", "expected a number in (0, 3600]");
   if (!(m.drain_s >= 0) || m.drain_s > 3600) bad(f, "drain_s", "expected a number in [0, 3600]");
   if (!(m.max_duration_s >= 0)) bad(f, "max_duration_s", "expected a number >= 0");
+  if (!(m.speed >= 0.01 && m.speed <= 100))
+    bad(f, "speed", "expected a number in [0.01, 100] (mission seconds per real second)");
 }
 
 std::string substitute(std::string s, int vehicle, const std::string& out) {

@@ -92,8 +92,14 @@ int run(const Mission& m, const std::string& bin_dir) {
 
   timespec ts{};
   clock_gettime(CLOCK_REALTIME, &ts);
-  const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + 500'000'000LL;
+  // mission time 0 is 0.5 s from now; under simulated time 3 s (real): the processes start and
+  // match in real time, and a start delay of 1.5 mission seconds is only 0.15 s at --speed 10
+  const long long head_start = m.speed == 1.0 ? 500'000'000LL : 3'000'000'000LL;
+  const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + head_start;
   const std::string epoch_s = std::to_string(epoch);
+  char speed_buf[32];
+  std::snprintf(speed_buf, sizeof speed_buf, "%.17g", m.speed);
+  const std::string speed_s = speed_buf;
   std::string domain =
       m.domain >= 0 ? std::to_string(m.domain) : (std::getenv("HELIMAP_DOMAIN") ? std::getenv("HELIMAP_DOMAIN") : "0");
   std::string uri = std::getenv("CYCLONEDDS_URI") ? std::getenv("CYCLONEDDS_URI") : "";
@@ -145,6 +151,7 @@ int run(const Mission& m, const std::string& bin_dir) {
     out("[launch] " + msg);
     std::cout.flush();
   };
+  if (m.speed != 1.0) say("simulated time: the mission clock runs at " + speed_s + "x real time");
 
   auto start = [&](Proc& p) -> bool {
     int fds[2];
@@ -163,6 +170,7 @@ int run(const Mission& m, const std::string& bin_dir) {
       dup2(fds[1], 1);
       dup2(fds[1], 2);
       setenv("HELIMAP_MISSION_EPOCH_NS", epoch_s.c_str(), 1);
+      setenv("HELIMAP_MISSION_SPEED", speed_s.c_str(), 1);
       setenv("HELIMAP_DOMAIN", domain.c_str(), 1);
       if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
       if (auto it = identity_of.find(p.label); it != identity_of.end())

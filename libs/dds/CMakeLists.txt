@@ -1,5 +1,6 @@
 add_library(helimap_dds STATIC src/dds.cpp)
-target_include_directories(helimap_dds PUBLIC include)
+target_include_directories(helimap_dds PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+set_target_properties(helimap_dds PROPERTIES EXPORT_NAME dds)
 target_link_libraries(helimap_dds PUBLIC helimap_msgs CycloneDDS::ddsc Threads::Threads)
 target_compile_options(helimap_dds PRIVATE ${HELIMAP_WARNINGS})
 helimap_layer(helimap_dds dds)

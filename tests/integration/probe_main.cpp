@@ -413,6 +413,9 @@ int main(int argc, char** argv) {
         testing::SampleStore st;
         helimap_msg_MapDelta d{};
         fill(st, d, v);
+        d.leaf_encoding = 0;  // the leaves travel in `leaves` (the canonical sample carries packed ones too)
+        d.packed_leaf_count = 0;
+        d.packed_leaves = {};
         d.fencing_token = token;
         d.base_version = 0;
         d.version = (1ULL << 32) | 10;

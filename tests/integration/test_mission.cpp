@@ -238,28 +238,21 @@ TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, 
           "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_kill_" + std::to_string(::getpid());
   fs::remove_all(out);
-  const std::string m = testing::writeFile("mk.yaml", missionText("[1, 2]"));
-  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
-  auto pidOf = [&](const std::string& label) {
-    const std::regex re("started " + label + " \\(pid ([0-9]+)\\)");
-    std::smatch mm;
-    const std::string log = l.output();
-    int pid = -1;
-    for (auto it = std::sregex_iterator(log.begin(), log.end(), re); it != std::sregex_iterator(); ++it)
-      pid = std::stoi((*it)[1]);
-    return pid;
-  };
-  REQUIRE(l.waitFor("started scanner_driver.2", 20s));
-  REQUIRE(l.waitFor("[global_mapper.1] info global_mapper.1: reloaded", 1ms) == false);
+  testing::Mission mission(testing::writeFile("mk.yaml", missionText("[1, 2]")), {}, out);
+  REQUIRE(mission.waitForLog("started scanner_driver.2", 20s));
+  REQUIRE(mission.logOf("global_mapper.1").find("reloaded") == std::string::npos);
   std::this_thread::sleep_for(7s);
-  ::kill(pidOf("global_mapper.1"), SIGKILL);
-  REQUIRE(l.waitFor("global_mapper.1 killed by signal 9", 5s));
-  REQUIRE(l.waitFor("reloaded " + out + "/state/vehicle1.hmap", 10s));
+  const pid_t mapper = mission.pidOf("global_mapper.1");
+  REQUIRE(mission.kill("global_mapper.1"));
+  REQUIRE(mission.waitForLog("global_mapper.1 killed by signal 9", 5s));
+  REQUIRE(mission.waitForRestart("global_mapper.1", mapper, 10s));
+  REQUIRE(mission.waitForLog("reloaded " + out + "/state/vehicle1.hmap", 10s));
   std::this_thread::sleep_for(3s);
-  ::kill(pidOf("map_merger"), SIGKILL);
-  REQUIRE(l.waitFor("map_merger killed by signal 9", 5s));
-  REQUIRE(l.waitFor("reloaded " + out + "/state/shared.hmap", 10s));
-  const int st = l.wait(240s);
+  REQUIRE(mission.kill("map_merger"));
+  REQUIRE(mission.waitForLog("map_merger killed by signal 9", 5s));
+  REQUIRE(mission.waitForLog("reloaded " + out + "/state/shared.hmap", 10s));
+  const int st = mission.wait(240s);
+  INFO(mission.log());
   REQUIRE(st != -1);
   REQUIRE(WEXITSTATUS(st) == 0);
   // no (vehicle, seq) applied twice, across the merger's restart
@@ -929,4 +922,83 @@ TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directo
   CHECK(log.find("fatal") == std::string::npos);  // no process gave up
   CHECK(log.find("killed by signal") == std::string::npos);
   checkSharedEqualsMerge(out, {1, 2});
+}
+
+namespace {
+// How alike two maps are, over the 0.5 m cells of the union of their leaves' extent:
+// `classes`: the share of the cells known to either (occupied or free) that both
+// classify alike (occupied / free / unknown); `occupied`: the occupied cells of
+// both over those of either (Jaccard).
+struct Likeness {
+  double classes = 0, occupied = 0;
+};
+Likeness likeness(const core::KdTree& a, const core::KdTree& b) {
+  core::Vec3 lo = core::Vec3::Constant(1e9), hi = core::Vec3::Constant(-1e9);
+  for (const core::KdTree* t : {&a, &b})
+    t->forEachLeaf([&](const core::Leaf& l) {
+      if (l.value == 0) return;
+      lo = lo.cwiseMin(l.box.lo);
+      hi = hi.cwiseMax(l.box.hi);
+    });
+  const auto cls = [](const core::KdTree& t, const core::Vec3& p) {
+    const auto leaf = t.leafAt(p);
+    return !leaf || leaf->value == 0 ? 0 : (leaf->value > 0 ? 1 : -1);
+  };
+  size_t known = 0, same = 0, occ_any = 0, occ_both = 0;
+  for (double x = lo.x() + 0.25; x < hi.x(); x += 0.5)
+    for (double y = lo.y() + 0.25; y < hi.y(); y += 0.5)
+      for (double z = lo.z() + 0.25; z < hi.z(); z += 0.5) {
+        const core::Vec3 p(x, y, z);
+        const int ca = cls(a, p), cb = cls(b, p);
+        if (ca == 0 && cb == 0) continue;
+        ++known;
+        same += ca == cb;
+        occ_any += ca == 1 || cb == 1;
+        occ_both += ca == 1 && cb == 1;
+      }
+  return {known ? static_cast<double>(same) / static_cast<double>(known) : 0.0,
+          occ_any ? static_cast<double>(occ_both) / static_cast<double>(occ_any) : 0.0};
+}
+}  // namespace
+
+TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a tenth of the time and maps the same",
+          "[integration][mission][simtime][slow]") {
+  struct Run {
+    double real_s;
+    std::string out;
+  };
+  const auto run = [&](const std::string& speed, const std::string& tag) {
+    const std::string out = "/tmp/helimap_it_speed" + tag + "_" + std::to_string(::getpid());
+    fs::remove_all(out);
+    const auto t0 = std::chrono::steady_clock::now();
+    testing::Mission m(testing::writeFile("ms" + tag + ".yaml", missionText("[1, 2]")), {"--speed", speed}, out);
+    const int st = m.wait(240s);
+    INFO(m.log().substr(m.log().size() > 6000 ? m.log().size() - 6000 : 0));
+    REQUIRE(st != -1);
+    REQUIRE(WEXITSTATUS(st) == 0);
+    if (speed != "1")
+      CHECK(m.log().find("simulated time: the mission clock runs at " + speed + "x") != std::string::npos);
+    return Run{std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), out};
+  };
+  // two runs at real time: how much thread timing alone changes the maps; then one at 10x
+  const Run real = run("1", "1a"), again = run("1", "1b"), fast = run("10", "10");
+  std::cout << "simulated time: the test mission took " << real.real_s << " s and " << again.real_s << " s at 1x, "
+            << fast.real_s << " s at 10x" << std::endl;
+  // the flights (27 mission seconds) take a tenth; the real-time parts (3 s head start, 2 s drain, the stops) do not
+  CHECK(fast.real_s < real.real_s / 2.5);
+  for (const std::string map : {"vehicle1", "vehicle2", "shared"}) {
+    const core::KdTree a = io::loadAnyMap(real.out + "/state/" + map + ".hmap");
+    const core::KdTree b = io::loadAnyMap(again.out + "/state/" + map + ".hmap");
+    const core::KdTree c = io::loadAnyMap(fast.out + "/state/" + map + ".hmap");
+    const Likeness base = likeness(a, b), sim = likeness(a, c);
+    std::cout << "simulated time: " << map << ": 1x vs 1x: classes " << base.classes << ", occupied " << base.occupied
+              << "; 1x vs 10x: classes " << sim.classes << ", occupied " << sim.occupied << std::endl;
+    // Thread timing alone makes two runs at 1x differ (measured: occupied 0.62-0.69, classes 0.77-0.96);
+    // 10x adds little on the occupied cells (0.62-0.63) and some on free space (classes 0.70-0.89:
+    // up to 5 % more free volume; docs/conventions.md, "Simulated time")
+    CHECK(sim.occupied >= base.occupied - 0.15);
+    CHECK(sim.occupied >= 0.5);
+    CHECK(sim.classes >= 0.6);
+  }
+  checkSharedEqualsMerge(fast.out, {1, 2});
 }

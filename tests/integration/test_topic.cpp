@@ -11,8 +11,6 @@
 #include <yaml-cpp/yaml.h>
 #include <catch2/catch.hpp>
 
-#include <filesystem>
-#include <fstream>
 #include <memory>
 #include <regex>
 #include <sstream>
@@ -20,7 +18,6 @@
 using namespace helimap;
 using namespace std::chrono_literals;
 using testing::Child;
-namespace fs = std::filesystem;
 namespace is = helimap::introspect;
 
 namespace {
@@ -205,21 +202,23 @@ TEST_CASE("helimap-topic pub reads YAML, defaults what is not given, and refuses
 
 TEST_CASE("helimap-topic list, info, hz and echo on a running secured mission report what its processes publish",
           "[integration][topic][mission]") {
-  const std::string out = "/tmp/helimap_it_topic_" + std::to_string(::getpid());
-  fs::remove_all(out);
-  std::ifstream in(testing::srcDir() + "/tests/data/mission-test.yaml");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string m = testing::writeFile("mtopic.yaml", ss.str());
-  const std::string id = testing::observerIdentity(out);
-  REQUIRE(!id.empty());
-  const std::vector<std::pair<std::string, std::string>> env{{"HELIMAP_IDENTITY", id}};
-  Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
-  // the first map statistics: the pipeline runs
-  Child stats({topicExe(), "echo", "helimap/map_stats", "--json", "--count", "1", "--timeout", "90"}, env);
+  testing::Mission mission("tests/data/mission-test.yaml");
+  REQUIRE(!mission.identity().empty());
+  const std::vector<std::pair<std::string, std::string>> env{{"HELIMAP_IDENTITY", mission.identity()}};
+  // the first map statistics with a version: the pipeline runs (read by the harness, printed by echo)
+  uint64_t version = 0;
+  REQUIRE(testing::waitForSample<helimap_msg_MapStats>(
+      mission.participant(), dds::topics::kMapStats,
+      [&](const helimap_msg_MapStats& s) {
+        version = s.version;
+        return s.version > 0;
+      },
+      90s));
+  INFO("launch: " << mission.log());
+  Child stats({topicExe(), "echo", "helimap/map_stats", "--json", "--count", "1", "--timeout", "30"}, env);
   {
-    const int st = stats.wait(100s);
-    INFO(stats.output() << "\nlaunch: " << l.output());
+    const int st = stats.wait(60s);
+    INFO(stats.output());
     REQUIRE(st != -1);
     REQUIRE(WEXITSTATUS(st) == 0);
     const auto lines = jsonLines(stats.output());
@@ -289,5 +288,7 @@ TEST_CASE("helimap-topic list, info, hz and echo on a running secured mission re
       CHECK(std::isfinite(s.position_ned_m[0]));
     }
   }
-  l.stop(60s);
+  const int st = mission.stop();
+  INFO(mission.log());
+  CHECK(st != -1);
 }

@@ -62,6 +62,11 @@ TEST_CASE("mission plan: bad files name the file and the key", "[unit][launch]")
   fails("name: t\n", "no processes");
   fails("? [a, b]\n: 1\nsite: [{name: a, exe: x}]\n", "plain word");
   fails("name: [\n", "not valid YAML");
+  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 0\n", "speed");
+  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 1000\n", "[0.01, 100]");
+  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: fast\n", "speed");
+  CHECK(loadMission(write("fast.yaml", "name: t\nsite: [{name: a, exe: x}]\nspeed: 10\n")).speed == 10.0);
+  CHECK(loadMission(write("real.yaml", "name: t\nsite: [{name: a, exe: x}]\n")).speed == 1.0);
   CHECK_THROWS_WITH(loadMission("/nonexistent/m.yaml"), Catch::Contains("cannot open"));
 }
 

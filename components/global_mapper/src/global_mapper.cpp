@@ -129,11 +129,9 @@ struct GlobalMapper::Impl {
     tree().changedSince(marked_tree, [&](const core::Leaf& l) { planner->mark(l.box, mark_seq); });
     marked_tree = v;
   }
-  // the client's timeouts run on this host's monotonic clock (never a remote one)
-  static int64_t now() {
-    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-        .count();
-  }
+  // the client's timeouts run on this host's monotonic clock (never a remote one), at mission
+  // speed: a lease's lease_ns is mission time, as the merger's arbiter counts it
+  static int64_t now() { return runtime::missionSteadyNs(); }
 
   bool journal_unreadable = false;
   void save() {
@@ -452,17 +450,15 @@ struct GlobalMapper::Impl {
     }
   }
 
-  std::chrono::steady_clock::time_point last_offer{};
-  // changes are offered as soon as a snapshot brings some, at most every delta_period_s
+  int64_t last_offer_ns = INT64_MIN / 2;  // now()'s clock
+  // changes are offered as soon as a snapshot brings some, at most every delta_period_s (mission time)
   void offerSoon() {
-    if (std::chrono::steady_clock::now() - last_offer <
-        std::chrono::microseconds(static_cast<int64_t>(opt.delta_period_s * 1e6)))
-      return;
+    if (now() - last_offer_ns < static_cast<int64_t>(opt.delta_period_s * 1e9)) return;
     offer();
   }
   void offer() {
     if (!opt.send_deltas) return;
-    last_offer = std::chrono::steady_clock::now();
+    last_offer_ns = now();
     if (budgeted()) {
       bucket->refill(now());
       markChanges();
@@ -625,7 +621,7 @@ void GlobalMapper::configure(dds::Executor& exec) {
                              nullptr, nullptr});
   exec.add(*im.grant_reader, {[this] { impl_->onGrant(); }, nullptr, nullptr});
   exec.add(*im.ack_reader, {[this] { impl_->onAck(); }, nullptr, nullptr});
-  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.delta_period_s * 1000)), [this] { impl_->offer(); });
+  exec.every(runtime::toRealSeconds(im.opt.delta_period_s), [this] { impl_->offer(); });
   exec.every(std::chrono::milliseconds(200), [this] {
     auto& i = *impl_;
     if (i.dirty && std::chrono::steady_clock::now() - i.last_save >

@@ -518,7 +518,10 @@ struct GroundStation::Impl {
     const uint64_t ns = nowNs();
     if (replica->ready() && scene.pending()) {
       const auto t0 = std::chrono::steady_clock::now();
-      const int64_t src = pending_source_ns > 0 ? runtime::missionEpochNs() + pending_source_ns : 0;
+      const int64_t src =
+          pending_source_ns > 0
+              ? runtime::missionEpochNs() + runtime::toReal(std::chrono::nanoseconds(pending_source_ns)).count()
+              : 0;
       const std::string u = scene.update(replica->replica().tree(), ns, src);
       pending_source_ns = 0;
       if (!u.empty()) {

@@ -181,8 +181,7 @@ void LocalMapper::configure(dds::Executor& exec) {
       [this] { return snap_seq_; });
   // percentiles sort their window: once a second (the Diagnostics period), not per batch
   exec.every(std::chrono::seconds(1), [this] { reportLatency(); });
-  if (!opt_.frames_dir.empty())
-    exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.frame_period_s * 1000)), [this] { writeFrame(); });
+  if (!opt_.frames_dir.empty()) exec.every(runtime::toRealSeconds(opt_.frame_period_s), [this] { writeFrame(); });
   // the nav deadline and batches waiting for a pose (a pose's arrival releases them at once; this
   // clock only bounds the deadline check and drops batches that waited pending_limit_s)
   exec.every(std::chrono::milliseconds(25), [this] {

@@ -104,7 +104,7 @@ struct MapMerger::Impl {
       runtime::reportPercentiles(health, "stamp_to_shared", a, "_v" + std::to_string(v));
   }
   bool publish_pending = false;
-  std::chrono::steady_clock::time_point last_publish{};
+  int64_t last_publish_ns = INT64_MIN / 2;  // mission-speed steady clock
   std::chrono::steady_clock::time_point last_save = std::chrono::steady_clock::now();
 
   std::unique_ptr<dds::Subscription<helimap_msg_MapDelta>> delta_reader;
@@ -580,9 +580,7 @@ struct MapMerger::Impl {
   // A SharedMapDelta right after an applied delta, rate-limited.
   void publishSoon() {
     if (!publish_pending) return;
-    if (std::chrono::steady_clock::now() - last_publish <
-        std::chrono::microseconds(static_cast<int64_t>(opt.publish_min_interval_s * 1e6)))
-      return;
+    if (runtime::missionSteadyNs() - last_publish_ns < static_cast<int64_t>(opt.publish_min_interval_s * 1e9)) return;
     publishDelta();
   }
 
@@ -592,7 +590,7 @@ struct MapMerger::Impl {
     if (publish_pending) health.count("merges", shared.conglomerate());
     const core::KdTree& t = shared.shared();
     publish_pending = false;
-    last_publish = std::chrono::steady_clock::now();
+    last_publish_ns = runtime::missionSteadyNs();
     std::vector<helimap_msg_MapBox> leaves;
     t.changedSince(published_version, [&](const core::Leaf& l) { leaves.push_back(live::wireBox(l.box, l.value)); });
     if (!leaves.empty() || published_version == 0) {
@@ -689,14 +687,14 @@ void MapMerger::configure(dds::Executor& exec) {
                                 impl_->publishSoon();
                               },
                               nullptr, nullptr});
-  exec.every(std::chrono::milliseconds(20), [this] {
+  // lease expiry and the publish throttle are in mission time (runtime/mission_clock.hpp)
+  exec.every(runtime::toReal(std::chrono::milliseconds(20)), [this] {
     impl_->emit(impl_->arbiter.tick(Impl::now()));
     impl_->publishSoon();
   });
-  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.conglomerate_period_s * 1000)),
+  exec.every(runtime::toRealSeconds(im.opt.conglomerate_period_s),
              [this] { health_.count("merges", impl_->shared.conglomerate()); });
-  exec.every(std::chrono::milliseconds(static_cast<int64_t>(im.opt.publish_period_s * 1000)),
-             [this] { impl_->publish(); });
+  exec.every(runtime::toRealSeconds(im.opt.publish_period_s), [this] { impl_->publish(); });
   exec.every(std::chrono::milliseconds(200), [this] {
     auto& i = *impl_;
     if (i.dirty && std::chrono::steady_clock::now() - i.last_save >

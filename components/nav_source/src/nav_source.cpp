@@ -70,7 +70,10 @@ void NavSource::configure(dds::Executor& exec) {
   dds::Qos wq = qos;
   wq.deadline(std::chrono::milliseconds(200));
   writer_ = std::make_unique<dds::Publication<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos, wq);
-  exec.every(std::chrono::milliseconds(opt_.paced ? 5 : 1), [this] { tick(); });
+  // paced: a pose goes out within 5 ms of mission time after its stamp, at any mission speed (at 10x
+  // a 5 ms real tick would hand the local mapper poses in 50 ms bursts: scans extrapolated 25 ms on average)
+  exec.every(opt_.paced ? runtime::toReal(std::chrono::milliseconds(5)) : std::chrono::milliseconds(1),
+             [this] { tick(); });
   if (opt_.follow_route && opt_.source == Options::Source::kSim) {
     route_reader_ = std::make_unique<dds::Subscription<helimap_msg_Route>>(ctx_.participant, dds::topics::kRoute,
                                                                            dds::profiles::route());

@@ -35,7 +35,7 @@ void Planner::configure(dds::Executor& exec) {
                                                                           dds::profiles::nav(), dds::profiles::nav(16));
   route_writer_ = std::make_unique<dds::Publication<helimap_msg_Route>>(p, dds::topics::kRoute, dds::profiles::route());
   exec.add(*nav_reader_, {[this] { onNav(); }, nullptr, nullptr});
-  exec.every(std::chrono::milliseconds(static_cast<int64_t>(opt_.replan_period_s * 1000)), [this] { tick(); });
+  exec.every(runtime::toRealSeconds(opt_.replan_period_s), [this] { tick(); });
 }
 
 void Planner::onNav() {

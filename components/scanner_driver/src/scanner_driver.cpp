@@ -530,7 +530,7 @@ struct ScannerDriver::Impl {
         const int64_t wp = static_cast<int64_t>(opt.sim_write_period_ms * 1e6);
         const int64_t next = (runtime::missionNowNs() / wp + 1) * wp;
         std::this_thread::sleep_for(
-            std::chrono::nanoseconds(std::max<int64_t>(100'000, next - runtime::missionNowNs())));
+            runtime::toReal(std::chrono::nanoseconds(std::max<int64_t>(100'000, next - runtime::missionNowNs()))));
       }
       // let the reader drain, then hang up: the driver sees EOF
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -555,6 +555,11 @@ ScannerDriver::~ScannerDriver() {
 
 void ScannerDriver::configure(dds::Executor& exec) {
   auto& im = *impl_;
+  if (im.opt.source == Options::Source::kSerial && runtime::simulatedTime())
+    throw std::runtime_error(
+        "source=serial is a real rangefinder: it runs in real time only, not under simulated time "
+        "(HELIMAP_MISSION_SPEED=" +
+        std::to_string(runtime::missionSpeed()) + "; run the mission without --speed)");
   im.cal = config::loadCalibration(im.opt.calibration);
   im.period_ns = static_cast<int64_t>(std::llround(1e9 / im.cal.sample_rate_hz));
   im.slots_per_batch =
@@ -575,16 +580,18 @@ void ScannerDriver::configure(dds::Executor& exec) {
   im.exec = &exec;
   // capture: paced on a 5 ms clock; a device: read when the watcher sees bytes,
   // the clock only (re)opens it
-  exec.every(std::chrono::milliseconds(im.opt.source == Options::Source::kCapture ? 5 : 50), [this] {
-    auto& i = *impl_;
-    i.pollTimed();
-    if (i.opt.protocol != Options::Protocol::kAscii) {  // the frame parser's counters, on this clock
-      health_.set("binary_lost_slots", i.binary.lostFrames());
-      health_.set("binary_out_of_order_frames", i.binary.outOfOrder());
-      health_.set("binary_bad_crc", i.binary.badCrc());
-      health_.set("binary_sequence_restarts", i.binary.resyncs());
-    }
-  });
+  exec.every(im.opt.source == Options::Source::kCapture ? runtime::toReal(std::chrono::milliseconds(5))
+                                                        : std::chrono::milliseconds(50),
+             [this] {
+               auto& i = *impl_;
+               i.pollTimed();
+               if (i.opt.protocol != Options::Protocol::kAscii) {  // the frame parser's counters, on this clock
+                 health_.set("binary_lost_slots", i.binary.lostFrames());
+                 health_.set("binary_out_of_order_frames", i.binary.outOfOrder());
+                 health_.set("binary_bad_crc", i.binary.badCrc());
+                 health_.set("binary_sequence_restarts", i.binary.resyncs());
+               }
+             });
 }
 
 void ScannerDriver::activate() {

@@ -2,8 +2,21 @@
 // mission epoch (docs/conventions.md). The launcher sets HELIMAP_MISSION_EPOCH_NS
 // (CLOCK_REALTIME ns) for all its processes; a process started by hand uses
 // its own start time.
+//
+// Simulated time (docs/conventions.md, "Mission time"): the launcher's
+// --speed S sets HELIMAP_MISSION_SPEED = S for every process, and mission time
+// runs S times as fast as real time from the epoch on:
+//   mission_ns = (CLOCK_REALTIME - epoch) * S.
+// Every process computes the same mission time from the same two numbers, so
+// stamps, leases, lock expiries, delta periods and the simulators all follow
+// one clock; the launcher also publishes it (helimap/clock) for tools and
+// tests. Periods and intervals that mean mission time go through toReal() /
+// missionSteadyNs(); what is about the machine (polls, save intervals,
+// diagnostics, DDS QoS, socket and device timeouts) stays in real time.
 #pragma once
 
+#include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <ctime>
@@ -28,9 +41,50 @@ inline int64_t missionEpochNs() {
   return epoch;
 }
 
-// ns since the mission epoch, now.
+// Bounds of the speed of mission time (a value outside them, or one that does not parse: 1).
+inline constexpr double kMinSpeed = 0.01;
+inline constexpr double kMaxSpeed = 100.0;
+
+// $HELIMAP_MISSION_SPEED: mission seconds per real second (1: real time).
+inline double missionSpeed() {
+  static const double speed = [] {
+    if (const char* e = std::getenv("HELIMAP_MISSION_SPEED")) {
+      char* end = nullptr;
+      const double v = std::strtod(e, &end);
+      if (end && end != e && *end == '\0' && std::isfinite(v) && v >= kMinSpeed && v <= kMaxSpeed) return v;
+    }
+    return 1.0;
+  }();
+  return speed;
+}
+inline bool simulatedTime() {
+  return missionSpeed() != 1.0;
+}
+
+// ns since the mission epoch, now, on the mission clock.
 inline int64_t missionNowNs() {
-  return realtimeNs() - missionEpochNs();
+  const int64_t real = realtimeNs() - missionEpochNs();
+  const double s = missionSpeed();
+  return s == 1.0 ? real : static_cast<int64_t>(std::llround(static_cast<double>(real) * s));
+}
+
+// A monotonic clock that runs at mission speed (for intervals and timeouts in
+// mission time on this host: lease clocks, throttles); its zero is arbitrary.
+inline int64_t missionSteadyNs() {
+  const int64_t ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  const double s = missionSpeed();
+  return s == 1.0 ? ns : static_cast<int64_t>(static_cast<double>(ns) * s);
+}
+
+// The real time that a mission-time duration takes (at least 1 us).
+inline std::chrono::nanoseconds toReal(std::chrono::nanoseconds mission) {
+  const double s = missionSpeed();
+  const auto ns = s == 1.0 ? mission.count() : static_cast<int64_t>(static_cast<double>(mission.count()) / s);
+  return std::chrono::nanoseconds(ns < 1000 ? 1000 : ns);
+}
+inline std::chrono::nanoseconds toRealSeconds(double mission_s) {
+  return toReal(std::chrono::nanoseconds(static_cast<int64_t>(std::llround(mission_s * 1e9))));
 }
 
 }  // namespace helimap::runtime
