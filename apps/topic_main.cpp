@@ -400,6 +400,10 @@ int cmdEcho(const Args& a) {
 int cmdHz(const Args& a) {
   const is::TopicEntry& t = topicArg(a);
   const auto vehicle = vehicleFilter(a, t);
+  // hz reads serialized samples and learns a sample's vehicle from its instance's key
+  if (vehicle && !t.type->find(t.vehicle_member)->key)
+    usageError(std::string("hz --vehicle needs a keyed vehicle member; ") + t.vehicle_member + " of " + t.name +
+               " is not a key (echo --vehicle reads whole samples)");
   const double duration = number(a, "--duration", 0.0, 0.0, 1e7);
   const auto window = static_cast<size_t>(integer(a, "--window", 1000, 2, 10000000));
   const auto p = readingParticipant(a);
@@ -407,7 +411,7 @@ int cmdHz(const Args& a) {
   std::fprintf(stderr, "helimap-topic: measuring %s\n", t.name.c_str());
   std::fflush(stderr);
   struct Arrival {
-    Clock::time_point at;
+    int64_t at;  // the writer's source timestamp (ns): one take brings several samples at once
     uint32_t bytes;
   };
   std::deque<Arrival> arr;
@@ -420,9 +424,11 @@ int cmdHz(const Args& a) {
     if (arr.size() < 2) {
       std::printf("%sno rate yet (%llu samples)\n", prefix, static_cast<unsigned long long>(total));
     } else {
+      std::vector<int64_t> at;
+      for (const auto& x : arr) at.push_back(x.at);
+      std::sort(at.begin(), at.end());  // several writers interleave
       std::vector<double> dt;
-      for (size_t i = 1; i < arr.size(); ++i)
-        dt.push_back(std::chrono::duration<double>(arr[i].at - arr[i - 1].at).count());
+      for (size_t i = 1; i < at.size(); ++i) dt.push_back(static_cast<double>(at[i] - at[i - 1]) * 1e-9);
       double sum = 0, sq = 0;
       for (double d : dt) sum += d;
       const double mean = sum / static_cast<double>(dt.size());
@@ -443,7 +449,6 @@ int cmdHz(const Args& a) {
     ddsi_serdata* sd[kMax] = {};
     dds_sample_info_t info[kMax];
     const dds_return_t n = dds::check(dds_takecdr(r.reader.handle(), sd, kMax, info, DDS_ANY_STATE), "dds_takecdr");
-    const auto now = Clock::now();
     for (int i = 0; i < n; ++i) {
       const bool valid = info[i].valid_data;
       const uint32_t bytes = ddsi_serdata_size(sd[i]);
@@ -460,7 +465,7 @@ int cmdHz(const Args& a) {
         if (it->second != *vehicle) continue;
       }
       ++total;
-      arr.push_back({now, bytes});
+      arr.push_back({info[i].source_timestamp, bytes});
       while (arr.size() > window + 1) arr.pop_front();
     }
     if (Clock::now() >= next_report) {
@@ -499,6 +504,7 @@ int cmdPub(const Args& a) {
   }
   const double rate = number(a, "--rate", 0.0, 0.0, 1e6);
   const int64_t count = integer(a, "--count", rate > 0 ? 0 : 1, 0, INT64_MAX / 2);
+  if (count == 0 && rate <= 0) usageError("pub --count 0 (until Ctrl-C) needs a --rate");
   const double wait_s = number(a, "--wait", 3.0, 0.0, 3600.0);
   int rc = 0;
   try {

@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
                    "  --out DIR           output directory (default: the mission's out_dir)\n"
                    "  --max-duration S    stop after S seconds (exit 4)\n"
                    "  --speed X           simulated time: the mission clock runs X times as fast as\n"
-                   "                      real time (0.01..100; default: the mission's speed, or 1).\n"
+                   "                      real time (1..100; default: the mission's speed, or 1).\n"
                    "                      Every process follows it; real sensors refuse it.\n"
 
                    "Exit: 0 done, 2 a process cannot start / bad mission file, 3 a process keeps\n"
@@ -38,8 +38,8 @@ int main(int argc, char** argv) {
       char* end = nullptr;
       const std::string v = argv[++i];
       speed = std::strtod(v.c_str(), &end);
-      if (v.empty() || *end != '\0' || !(speed >= 0.01 && speed <= 100)) {
-        std::cerr << "helimap-launch: --speed expects a number in [0.01, 100], got '" << v << "'\n";
+      if (v.empty() || *end != '\0' || !(speed >= 1 && speed <= 100)) {
+        std::cerr << "helimap-launch: --speed expects a number in [1, 100], got '" << v << "'\n";
         return 2;
       }
     } else if (!a.empty() && a[0] != '-' && mission_file.empty()) {

@@ -174,8 +174,8 @@ void validate(const Mission& m) {
   if (!(m.stop_timeout_s > 0) || m.stop_timeout_s > 3600) bad(f, "stop_timeout_s", "expected a number in (0, 3600]");
   if (!(m.drain_s >= 0) || m.drain_s > 3600) bad(f, "drain_s", "expected a number in [0, 3600]");
   if (!(m.max_duration_s >= 0)) bad(f, "max_duration_s", "expected a number >= 0");
-  if (!(m.speed >= 0.01 && m.speed <= 100))
-    bad(f, "speed", "expected a number in [0.01, 100] (mission seconds per real second)");
+  if (!(m.speed >= 1 && m.speed <= 100))
+    bad(f, "speed", "expected a number in [1, 100] (mission seconds per real second)");
 }
 
 std::string substitute(std::string s, int vehicle, const std::string& out) {

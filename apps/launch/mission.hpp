@@ -40,7 +40,7 @@ struct Mission {
   double drain_s = 3.0;       // after the ending processes exit, before stopping the rest
   double max_duration_s = 0;  // 0: no limit (real seconds, as drain_s and stop_timeout_s)
   // simulated time (runtime/mission_clock.hpp): mission seconds per real second, handed to every
-  // process as HELIMAP_MISSION_SPEED; 1: real time. Bounded [0.01, 100].
+  // process as HELIMAP_MISSION_SPEED; 1: real time. Bounded [1, 100].
   double speed = 1.0;
   std::string out_dir = "out";
   // DDS Security (docs/security.md): on unless the mission says `security:

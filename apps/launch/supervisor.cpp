@@ -90,13 +90,6 @@ int run(const Mission& m, const std::string& bin_dir) {
   sigaction(SIGTERM, &sa, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  // mission time 0 is 0.5 s from now; under simulated time 3 s (real): the processes start and
-  // match in real time, and a start delay of 1.5 mission seconds is only 0.15 s at --speed 10
-  const long long head_start = m.speed == 1.0 ? 500'000'000LL : 3'000'000'000LL;
-  const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + head_start;
-  const std::string epoch_s = std::to_string(epoch);
   char speed_buf[32];
   std::snprintf(speed_buf, sizeof speed_buf, "%.17g", m.speed);
   const std::string speed_s = speed_buf;
@@ -111,8 +104,8 @@ int run(const Mission& m, const std::string& bin_dir) {
   std::map<std::string, std::string> identity_of;
   if (m.security) {
     const std::string pki = fs::absolute(m.pki_dir.empty() ? out_abs + "/pki" : m.pki_dir).string();
-    std::vector<std::string> args{bin_dir + "/helimap-pki",   "mission",        pki, "--days",
-                                  std::to_string(m.pki_days), "launcher=reader"};
+    std::vector<std::string> args{bin_dir + "/helimap-pki",   "mission",          pki, "--days",
+                                  std::to_string(m.pki_days), "launcher=launcher"};
     for (const auto& pp : planned) args.push_back(pp.label + "=" + identityRole(m, pp));
     const int st = runTool(args);
     if (st != 0)
@@ -126,6 +119,14 @@ int run(const Mission& m, const std::string& bin_dir) {
     std::cout << "[launch] WARNING: DDS Security is OFF (mission security.enabled: false): any peer on the domain "
                  "can read every map and write deltas, grants and scans. Use it only on an isolated network.\n";
   }
+  // the epoch once the identities exist (helimap-pki may take seconds): mission time 0 is 0.5 s from
+  // now; under simulated time 3 s (real): the processes start and match in real time, and a start
+  // delay of 1.5 mission seconds is only 0.15 s at --speed 10
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  const long long head_start = m.speed == 1.0 ? 500'000'000LL : 3'000'000'000LL;
+  const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + head_start;
+  const std::string epoch_s = std::to_string(epoch);
   std::vector<Proc> procs;
   for (const auto& pp : planned) {
     Proc p;
@@ -328,6 +329,34 @@ int run(const Mission& m, const std::string& bin_dir) {
       say(std::string("no status line: ") + e.what());
     }
   }
+  // the mission clock for tools, tests and users' processes (helimap/clock), on the readers' participant
+  std::unique_ptr<dds::Publication<helimap_msg_MissionClock>> clock_pub;
+  if (readers) {
+    try {
+      clock_pub = std::make_unique<dds::Publication<helimap_msg_MissionClock>>(readers->p, dds::topics::kClock,
+                                                                               dds::profiles::clock());
+    } catch (const std::exception& e) {
+      say(std::string("no mission clock topic: ") + e.what());
+    }
+  }
+  double clock_at = 0;
+  auto publishClock = [&] {
+    if (!clock_pub || nowS() - clock_at < 0.1) return;
+    clock_at = nowS();
+    timespec now{};
+    clock_gettime(CLOCK_REALTIME, &now);
+    const long long real = static_cast<long long>(now.tv_sec) * 1000000000LL + now.tv_nsec;
+    helimap_msg_MissionClock c{};
+    c.epoch_realtime_ns = epoch;
+    c.speed = m.speed;
+    c.mission_ns = static_cast<int64_t>(std::llround(static_cast<double>(real - epoch) * m.speed));
+    try {
+      clock_pub->write(c);
+    } catch (const std::exception& e) {
+      say(std::string("mission clock: ") + e.what());
+      clock_pub.reset();
+    }
+  };
   Glance glance;
   LatencyTable latency;
   double status_at = 0;
@@ -367,6 +396,7 @@ int run(const Mission& m, const std::string& bin_dir) {
   while (exit_code == 0 && !g_signal) {
     pump(0.1);
     refreshStatus();
+    publishClock();
     for (auto& p : procs)
       if (p.state == Proc::State::kPending && p.restart_at >= 0 && nowS() >= p.restart_at) {
         p.restart_at = -1;

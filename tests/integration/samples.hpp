@@ -274,6 +274,13 @@ inline void fill(SampleStore&, helimap_msg_MapChangeEvent& m, uint32_t vid) {
   m.prior_value = 900;
 }
 
+inline void fill(SampleStore&, helimap_msg_MissionClock& m, uint32_t vid) {
+  m = {};
+  m.mission_ns = 12345678901LL + vid;
+  m.epoch_realtime_ns = 1766250000000000000LL;
+  m.speed = 10.0;
+}
+
 // Field-by-field equality (no memcmp: loaned samples carry padding bytes).
 #define EQ(f) (a.f == b.f)
 #define EQ3(f) (a.f[0] == b.f[0] && a.f[1] == b.f[1] && a.f[2] == b.f[2])
@@ -373,6 +380,9 @@ inline bool equal(const helimap_msg_Route& a, const helimap_msg_Route& b, const 
 }
 inline bool equal(const helimap_msg_MapChangeEvent& a, const helimap_msg_MapChangeEvent& b, const SampleStore&) {
   return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(kind) && equal(a.cell, b.cell) && EQ(prior_value);
+}
+inline bool equal(const helimap_msg_MissionClock& a, const helimap_msg_MissionClock& b, const SampleStore&) {
+  return EQ(mission_ns) && EQ(epoch_realtime_ns) && EQ(speed);
 }
 #undef EQ
 #undef EQ3

@@ -972,6 +972,22 @@ TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a 
     fs::remove_all(out);
     const auto t0 = std::chrono::steady_clock::now();
     testing::Mission m(testing::writeFile("ms" + tag + ".yaml", missionText("[1, 2]")), {"--speed", speed}, out);
+    // the launcher publishes the clock it hands every process: speed, epoch, and mission time by the formula
+    helimap_msg_MissionClock clock{};
+    int64_t got_at_real = 0;
+    REQUIRE(testing::waitForSample<helimap_msg_MissionClock>(
+        m.participant(), dds::topics::kClock,
+        [&](const helimap_msg_MissionClock& c) {
+          clock = c;
+          got_at_real =
+              std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+                  .count();
+          return c.mission_ns > 0;
+        },
+        30s));
+    CHECK(clock.speed == std::stod(speed));
+    const double expected_ns = static_cast<double>(got_at_real - clock.epoch_realtime_ns) * clock.speed;
+    CHECK(std::abs(expected_ns - static_cast<double>(clock.mission_ns)) < 0.5e9 * clock.speed);  // written <= 0.5 s ago
     const int st = m.wait(240s);
     INFO(m.log().substr(m.log().size() > 6000 ? m.log().size() - 6000 : 0));
     REQUIRE(st != -1);
@@ -993,9 +1009,8 @@ TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a 
     const Likeness base = likeness(a, b), sim = likeness(a, c);
     std::cout << "simulated time: " << map << ": 1x vs 1x: classes " << base.classes << ", occupied " << base.occupied
               << "; 1x vs 10x: classes " << sim.classes << ", occupied " << sim.occupied << std::endl;
-    // Thread timing alone makes two runs at 1x differ (measured: occupied 0.62-0.69, classes 0.77-0.96);
-    // 10x adds little on the occupied cells (0.62-0.63) and some on free space (classes 0.70-0.89:
-    // up to 5 % more free volume; docs/conventions.md, "Simulated time")
+    // Thread timing alone makes two runs at 1x differ (measured: occupied 0.65-0.70, classes 0.94-0.96);
+    // 1x vs 10x: occupied 0.81, classes 0.95 (docs/conventions.md, "Simulated time")
     CHECK(sim.occupied >= base.occupied - 0.15);
     CHECK(sim.occupied >= 0.5);
     CHECK(sim.classes >= 0.6);

@@ -47,6 +47,7 @@ void forEachTopic(F&& f) {
   f.template operator()<helimap_msg_MapQueryReply>(t::kQueryReply);
   f.template operator()<helimap_msg_Route>(t::kRoute);
   f.template operator()<helimap_msg_MapChangeEvent>(t::kMapChanges);
+  f.template operator()<helimap_msg_MissionClock>(t::kClock);
 }
 
 std::vector<std::string> jsonLines(const std::string& out) {

@@ -156,7 +156,7 @@ struct Sample {
 TEST_CASE("introspect: every IDL struct is described, laid out as the compiler laid out the generated C",
           "[unit][introspect]") {
   const auto& all = is::allTypes();
-  CHECK(all.size() == 23);
+  CHECK(all.size() == 24);
   std::set<std::string> names;
   for (const auto* t : all) {
     names.insert(t->name);
@@ -203,7 +203,7 @@ TEST_CASE("introspect: every helimap topic has its type, descriptor and vehicle 
       CHECK(f->elem.kind == is::Kind::kU32);
     }
   }
-  CHECK(names.size() == 17);
+  CHECK(names.size() == 18);
   CHECK(is::findTopic("nav") == is::findTopic("helimap/nav"));
   CHECK(is::findTopic("helimap/nav")->type == &is::typeOf<helimap_msg_NavState>());
   CHECK(is::findTopic("nope") == nullptr);
@@ -274,6 +274,9 @@ TEST_CASE("introspect: bad data is refused naming the member and why", "[unit][i
       {"{vehicle_id: -1}", "vehicle_id: expected uint32, got '-1'"},
       {"{vehicle_id: 1.0}", "vehicle_id: expected uint32, got '1.0'"},
       {"{vehicle_id: nan}", "vehicle_id: expected uint32, got 'nan'"},
+      {"{vehicle_id: +-5}", "vehicle_id: expected uint32, got '+-5'"},
+      {"{first_stamp_ns: +-5}", "first_stamp_ns: expected int64, got '+-5'"},
+      {"{min_range_m: ' 1.5'}", "min_range_m: expected float, got ' 1.5'"},
       {"{vehicle_id: [1]}", "vehicle_id: expected uint32, got a list"},
       {"{seq: 18446744073709551616}", "seq: '18446744073709551616' is out of range for uint64"},
       {"{min_range_m: 1e39}", "min_range_m: '1e39' is out of range for float"},

@@ -63,7 +63,8 @@ TEST_CASE("mission plan: bad files name the file and the key", "[unit][launch]")
   fails("? [a, b]\n: 1\nsite: [{name: a, exe: x}]\n", "plain word");
   fails("name: [\n", "not valid YAML");
   fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 0\n", "speed");
-  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 1000\n", "[0.01, 100]");
+  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 1000\n", "[1, 100]");
+  fails("name: t\nsite: [{name: a, exe: x}]\nspeed: 0.5\n", "[1, 100]");
   fails("name: t\nsite: [{name: a, exe: x}]\nspeed: fast\n", "speed");
   CHECK(loadMission(write("fast.yaml", "name: t\nsite: [{name: a, exe: x}]\nspeed: 10\n")).speed == 10.0);
   CHECK(loadMission(write("real.yaml", "name: t\nsite: [{name: a, exe: x}]\n")).speed == 1.0);

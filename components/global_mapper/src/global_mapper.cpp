@@ -132,6 +132,11 @@ struct GlobalMapper::Impl {
   // the client's timeouts run on this host's monotonic clock (never a remote one), at mission
   // speed: a lease's lease_ns is mission time, as the merger's arbiter counts it
   static int64_t now() { return runtime::missionSteadyNs(); }
+  // the link budget is bytes per real second of the radio, at any mission speed
+  static int64_t realNow() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  }
 
   bool journal_unreadable = false;
   void save() {
@@ -460,7 +465,7 @@ struct GlobalMapper::Impl {
     if (!opt.send_deltas) return;
     last_offer_ns = now();
     if (budgeted()) {
-      bucket->refill(now());
+      bucket->refill(realNow());
       markChanges();
     }
     carryOut(client->tick(now(), version()));
@@ -477,7 +482,7 @@ struct GlobalMapper::Impl {
     std::vector<core::DeltaLeaf> changed;
     if (budgeted()) {
       // the most urgent regions that fit what the bucket holds
-      bucket->refill(now());
+      bucket->refill(realNow());
       const double room = std::max(0.0, bucket->tokens() - static_cast<double>(opt.link.overhead_bytes));
       const double per_leaf = link::kRecordBytes * (opt.compress ? pack_ratio : 1.0);
       const size_t max_leaves = std::max<size_t>(16, static_cast<size_t>(room / std::max(1.0, per_leaf)));

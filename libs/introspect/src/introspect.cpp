@@ -2,6 +2,7 @@
 
 #include "helimap/config/yaml_checked.hpp"
 
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -311,7 +312,7 @@ I parseInt(const YAML::Node& n, const std::string& path, const Element& e) {
   I v{};
   const char* b = s.data();
   const char* end = s.data() + s.size();
-  if (b != end && *b == '+') ++b;
+  if (b != end && *b == '+' && b + 1 != end && b[1] != '-') ++b;
   const auto r = std::from_chars(b, end, v);
   if (r.ec == std::errc::result_out_of_range)
     fail(path, "'" + s + "' is out of range for " + kindName(e) + " [" + std::to_string(std::numeric_limits<I>::min()) +
@@ -328,9 +329,10 @@ F parseFloat(const YAML::Node& n, const std::string& path, const Element& e) {
   std::string s = n.Scalar();
   // YAML's own spellings of the special values, and JSON's strings for them
   if (s == ".nan" || s == ".NaN" || s == ".NAN") s = "nan";
-  if (s == ".inf" || s == ".Inf" || s == ".INF" || s == "+.inf") s = "inf";
+  if (s == ".inf" || s == ".Inf" || s == ".INF" || s == "+.inf" || s == "+.Inf" || s == "+.INF") s = "inf";
   if (s == "-.inf" || s == "-.Inf" || s == "-.INF") s = "-inf";
-  if (s.empty()) fail(path, "expected " + kindName(e) + ", got ''");
+  if (s.empty() || std::isspace(static_cast<unsigned char>(s.front())))
+    fail(path, "expected " + kindName(e) + ", got '" + n.Scalar() + "'");
   char* end = nullptr;
   F v;
   if constexpr (std::is_same_v<F, float>)
@@ -369,7 +371,6 @@ void parseStruct(const YAML::Node& n, char* sample, const TypeDesc& t, const std
       if (f->sequence) {
         if (n_el > std::numeric_limits<uint32_t>::max()) fail(fp, "too many elements");
         auto* s = reinterpret_cast<dds_sequence_t*>(p);
-        if (s->_buffer && s->_release) dds_free(s->_buffer);  // given twice through YAML merge keys
         s->_buffer = n_el ? static_cast<uint8_t*>(dds_alloc(n_el * f->elem.size)) : nullptr;
         s->_length = s->_maximum = static_cast<uint32_t>(n_el);
         s->_release = true;

@@ -32,6 +32,7 @@ const std::vector<TopicEntry>& helimapTopics() {
       entry<helimap_msg_MapQueryReply>(t::kQueryReply, p::service(), "map_id"),
       entry<helimap_msg_Route>(t::kRoute, p::route(), "vehicle_id"),
       entry<helimap_msg_MapChangeEvent>(t::kMapChanges, p::delta(), "vehicle_id"),
+      entry<helimap_msg_MissionClock>(t::kClock, p::clock(), nullptr),
   };
   return all;
 }

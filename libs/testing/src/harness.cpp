@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -58,6 +59,12 @@ Process::Process(std::vector<std::string> argv, Options o)
   const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   pid_ = ::fork();
   if (pid_ == 0) {
+    // the child starts with no signal blocked and default dispositions, whatever this process set
+    // (a test that hosts a component has SIGINT/SIGTERM blocked for its signal thread)
+    sigset_t none;
+    sigemptyset(&none);
+    ::sigprocmask(SIG_SETMASK, &none, nullptr);
+    for (int sig : {SIGINT, SIGTERM, SIGPIPE, SIGCHLD, SIGHUP}) ::signal(sig, SIG_DFL);
     if (fd >= 0) {
       ::dup2(fd, 1);
       ::dup2(fd, 2);
@@ -68,6 +75,15 @@ Process::Process(std::vector<std::string> argv, Options o)
     ::_exit(127);
   }
   if (fd >= 0) ::close(fd);
+  if (pid_ < 0) {  // fork failed: it never ran (waitpid(-1) must never be called for it)
+    exited_ = true;
+    status_ = 127 << 8;
+    const std::string msg = "helimap::testing::Process: fork failed for " + argv.at(0) + "\n";
+    if (FILE* f = std::fopen(log_.c_str(), "a")) {
+      std::fputs(msg.c_str(), f);
+      std::fclose(f);
+    }
+  }
 }
 
 Process::~Process() {
@@ -95,10 +111,16 @@ int Process::wait(milliseconds timeout) {
   const auto end = std::chrono::steady_clock::now() + timeout;
   do {
     int st = 0;
-    if (::waitpid(pid_, &st, WNOHANG) == pid_) {
+    const pid_t r = ::waitpid(pid_, &st, WNOHANG);
+    if (r == pid_) {
       exited_ = true;
       status_ = st;
       return st;
+    }
+    if (r < 0 && errno != EINTR) {  // not our child any more (reaped elsewhere): gone, status unknown
+      exited_ = true;
+      status_ = 127 << 8;
+      return status_;
     }
     std::this_thread::sleep_for(milliseconds(10));
   } while (std::chrono::steady_clock::now() < end);
@@ -150,7 +172,8 @@ bool inPrivateNetwork() {
 
 bool enterPrivateNetwork(int argc, char** argv) {
   if (inPrivateNetwork() || std::getenv("HELIMAP_NO_NETNS") || ::geteuid() != 0) return false;
-  if (shell("unshare --net true >/dev/null 2>&1") != 0) return false;
+  // the whole recipe, once: unshare and iproute2's ip (a missing `ip` would end the test with 127)
+  if (shell("unshare --net sh -c 'ip link set lo up' >/dev/null 2>&1") != 0) return false;
   ::setenv("HELIMAP_IN_NETNS", "1", 1);
   std::vector<std::string> args{"unshare", "--net", "--", "sh", "-c", "ip link set lo up && exec \"$0\" \"$@\"",
                                 argv[0]};
@@ -229,8 +252,11 @@ const dds::Participant& Mission::participant() {
   if (!participant_) {
     std::optional<dds::Identity> id;
     if (!identity_.empty()) id = dds::Identity::fromDirectory(identity_);
-    const char* d = std::getenv("HELIMAP_DOMAIN");
-    const auto domain = static_cast<dds_domainid_t>(d && *d ? std::atoi(d) : 0);
+    // the launcher's domain: the mission's env, else this process' (a mission file's own `domain:` is not read)
+    std::string d = std::getenv("HELIMAP_DOMAIN") ? std::getenv("HELIMAP_DOMAIN") : "";
+    for (const auto& [k, v] : opt_.env)
+      if (k == "HELIMAP_DOMAIN") d = v;
+    const auto domain = static_cast<dds_domainid_t>(d.empty() ? 0 : std::atoi(d.c_str()));
     participant_ = std::make_unique<dds::Participant>(domain, id, dds::Partitions::site());
   }
   return *participant_;

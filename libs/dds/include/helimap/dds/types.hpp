@@ -33,6 +33,7 @@ HELIMAP_DDS_TOPIC(MapQueryRequest)
 HELIMAP_DDS_TOPIC(MapQueryReply)
 HELIMAP_DDS_TOPIC(Route)
 HELIMAP_DDS_TOPIC(MapChangeEvent)
+HELIMAP_DDS_TOPIC(MissionClock)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -67,6 +68,7 @@ inline constexpr const char* kQueryRequest = "helimap/map/query/request";
 inline constexpr const char* kQueryReply = "helimap/map/query/reply";
 inline constexpr const char* kRoute = "helimap/route";
 inline constexpr const char* kMapChanges = "helimap/map/changes";
+inline constexpr const char* kClock = "helimap/clock";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree
@@ -108,6 +110,10 @@ inline Qos service() {
 // Route: transient-local depth 1 (the latest route is state: a late or
 // restarted nav source gets it at once).
 inline Qos route() {
+  return Qos::state(1, std::chrono::milliseconds(5000));
+}
+// MissionClock: transient-local depth 1 (a late reader gets the clock at once).
+inline Qos clock() {
   return Qos::state(1, std::chrono::milliseconds(5000));
 }
 }  // namespace profiles

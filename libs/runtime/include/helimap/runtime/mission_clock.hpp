@@ -4,7 +4,7 @@
 // its own start time.
 //
 // Simulated time (docs/conventions.md, "Mission time"): the launcher's
-// --speed S sets HELIMAP_MISSION_SPEED = S for every process, and mission time
+// --speed S (1 to 100) sets HELIMAP_MISSION_SPEED = S for every process, and mission time
 // runs S times as fast as real time from the epoch on:
 //   mission_ns = (CLOCK_REALTIME - epoch) * S.
 // Every process computes the same mission time from the same two numbers, so
@@ -15,6 +15,7 @@
 // diagnostics, DDS QoS, socket and device timeouts) stays in real time.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -42,7 +43,9 @@ inline int64_t missionEpochNs() {
 }
 
 // Bounds of the speed of mission time (a value outside them, or one that does not parse: 1).
-inline constexpr double kMinSpeed = 0.01;
+// Not slower than real time: what is about the machine (the nav deadline, DDS deadlines) is in
+// real time and would be missed by a slowed-down mission.
+inline constexpr double kMinSpeed = 1.0;
 inline constexpr double kMaxSpeed = 100.0;
 
 // $HELIMAP_MISSION_SPEED: mission seconds per real second (1: real time).
@@ -65,7 +68,9 @@ inline bool simulatedTime() {
 inline int64_t missionNowNs() {
   const int64_t real = realtimeNs() - missionEpochNs();
   const double s = missionSpeed();
-  return s == 1.0 ? real : static_cast<int64_t>(std::llround(static_cast<double>(real) * s));
+  if (s == 1.0) return real;
+  // bounded: an epoch decades away (a bad HELIMAP_MISSION_EPOCH_NS) must not overflow
+  return static_cast<int64_t>(std::llround(std::clamp(static_cast<double>(real) * s, -9.0e18, 9.0e18)));
 }
 
 // A monotonic clock that runs at mission speed (for intervals and timeouts in
@@ -74,7 +79,7 @@ inline int64_t missionSteadyNs() {
   const int64_t ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
   const double s = missionSpeed();
-  return s == 1.0 ? ns : static_cast<int64_t>(static_cast<double>(ns) * s);
+  return s == 1.0 ? ns : static_cast<int64_t>(std::clamp(static_cast<double>(ns) * s, -9.0e18, 9.0e18));
 }
 
 // The real time that a mission-time duration takes (at least 1 us).
