@@ -385,6 +385,20 @@ struct GlobalMapper::Impl {
   }
   bool idle() const { return client->state() == core::DeltaClient::State::kIdle; }
 
+  // A write that DDS flow control blocked past max_blocking (a merger busy or gone) is not fatal:
+  // counted and dropped; the delta client asks again on its own time-outs (lock request, ack).
+  template <class W, class T>
+  void writeOrDrop(W& w, const T& sample, const char* what) {
+    try {
+      w.write(sample);
+    } catch (const dds::DdsError& e) {
+      if (e.code() != DDS_RETCODE_TIMEOUT) throw;
+      health.count("write_timeouts");
+      ctx.log.throttled(runtime::LogLevel::kWarn, "write_timeout",
+                        std::string("a ") + what + " write timed out (the merger does not take it); retried later");
+    }
+  }
+
   void carryOut(const core::ClientActions& a) {
     using E = core::ClientActions::Event;
     for (auto e : a.events) {
@@ -444,14 +458,14 @@ struct GlobalMapper::Impl {
       r.requester_id = ctx.vehicle_id;
       r.request_id = a.request->request_id;
       r.lease_ns = a.request->lease_ns;
-      req_writer->write(r);
+      writeOrDrop(*req_writer, r, "lock request");
     }
     if (a.delta) sendDelta(*a.delta);
     if (a.release) {
       helimap_msg_LockRelease r{};
       r.requester_id = ctx.vehicle_id;
       r.token = a.release->token;
-      rel_writer->write(r);
+      writeOrDrop(*rel_writer, r, "lock release");
     }
   }
 
@@ -524,7 +538,7 @@ struct GlobalMapper::Impl {
       d.packed_leaf_count = static_cast<uint32_t>(changed.size());
       dds::borrow(d.packed_leaves, packed);
     }
-    delta_writer->write(d);
+    writeOrDrop(*delta_writer, d, "delta");
     health.count("deltas_sent");
     health.count("leaves_sent", changed.size());
   }
