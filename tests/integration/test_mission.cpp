@@ -75,7 +75,14 @@ void checkLockLog(const std::vector<LockLogRow>& rows, size_t expect_vehicles) {
   };
   std::map<uint64_t, Lease> leases;
   for (const auto& r : rows) {
-    if (r.event == "grant") leases[r.token] = {r.vehicle, r.token, r.t, r.expiry};
+    if (r.event == "grant") {
+      // a renewal is logged as a grant of the same token: the lease goes on (its start stays)
+      auto it = leases.find(r.token);
+      if (it != leases.end() && it->second.vehicle == r.vehicle)
+        it->second.end = r.expiry;
+      else
+        leases[r.token] = {r.vehicle, r.token, r.t, r.expiry};
+    }
     if ((r.event == "release" || r.event == "expire") && leases.count(r.token))
       leases[r.token].end = std::min(leases[r.token].end, r.event == "release" ? r.t : r.expiry);
   }
@@ -266,12 +273,15 @@ TEST_CASE("kill -9 of a global mapper and of the merger mid-mission: restarted, 
       CHECK(applied.insert(key).second);
     }
   CHECK(n > 4);
-  // tokens keep increasing across the merger's restart
+  // tokens keep increasing across the merger's restart (equal: a renewal of the same vehicle's lease)
   uint64_t last = 0;
+  uint32_t last_vehicle = 0;
   for (const auto& r : rows)
     if (r.event == "grant") {
-      CHECK(r.token > last);
+      CHECK(r.token >= last);
+      if (r.token == last) CHECK(r.vehicle == last_vehicle);
       last = r.token;
+      last_vehicle = r.vehicle;
     }
   checkSharedEqualsMerge(out, {1, 2});
 }
