@@ -179,15 +179,6 @@ std::string qosText(const dds_qos_t* q) {
   return s;
 }
 
-std::string jsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
-}
-
 // ---- discovery: the endpoints of other participants, from the built-in topics
 
 struct Endpoint {
@@ -254,12 +245,12 @@ int cmdList(const Args& a) {
     std::string out = "[";
     bool first = true;
     for (const auto& [name, r] : rows) {
-      out += std::string(first ? "" : ",") + "{\"topic\":" + jsonString(name) + ",\"type\":" + jsonString(r.type) +
-             ",\"writers\":" + std::to_string(r.writers) + ",\"readers\":" + std::to_string(r.readers) +
-             ",\"writer_qos\":[";
+      out += std::string(first ? "" : ",") + "{\"topic\":" + is::jsonQuote(name) +
+             ",\"type\":" + is::jsonQuote(r.type) + ",\"writers\":" + std::to_string(r.writers) +
+             ",\"readers\":" + std::to_string(r.readers) + ",\"writer_qos\":[";
       bool fq = true;
       for (const auto& q : r.writer_qos) {
-        out += std::string(fq ? "" : ",") + jsonString(q);
+        out += std::string(fq ? "" : ",") + is::jsonQuote(q);
         fq = false;
       }
       out += "]}";
@@ -292,14 +283,15 @@ int cmdInfo(const Args& a) {
     return std::count_if(mine.begin(), mine.end(), [&](auto* e) { return e->writer == w; });
   };
   if (a.json) {
-    std::string out = "{\"topic\":" + jsonString(t.name) + ",\"type\":" + jsonString(t.type->name) +
-                      ",\"qos\":" + jsonString(qosText(t.qos.get())) +
-                      ",\"vehicle_member\":" + (t.vehicle_member ? jsonString(t.vehicle_member) : "null") +
+    std::string out = "{\"topic\":" + is::jsonQuote(t.name) + ",\"type\":" + is::jsonQuote(t.type->name) +
+                      ",\"qos\":" + is::jsonQuote(qosText(t.qos.get())) +
+                      ",\"vehicle_member\":" + (t.vehicle_member ? is::jsonQuote(t.vehicle_member) : "null") +
                       ",\"writers\":" + std::to_string(count(true)) + ",\"readers\":" + std::to_string(count(false)) +
                       ",\"endpoints\":[";
     for (size_t i = 0; i < mine.size(); ++i)
       out += std::string(i ? "," : "") + "{\"kind\":\"" + (mine[i]->writer ? "writer" : "reader") +
-             "\",\"participant\":" + jsonString(mine[i]->participant) + ",\"qos\":" + jsonString(mine[i]->qos) + "}";
+             "\",\"participant\":" + is::jsonQuote(mine[i]->participant) + ",\"qos\":" + is::jsonQuote(mine[i]->qos) +
+             "}";
     std::cout << out << "]}\n";
     return 0;
   }
@@ -332,11 +324,9 @@ struct AnyReader {
   AnyReader(const dds::Participant& p, const is::TopicEntry& t) {
     topic = dds::Entity(dds::check(dds_create_topic(p.handle(), t.descriptor, t.name.c_str(), t.qos.get(), nullptr),
                                    "dds_create_topic"));
-    dds::Qos q = t.qos;
-    q.deadline(std::chrono::nanoseconds(DDS_INFINITY));
-    q.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
     reader = dds::Entity(
-        dds::check(dds_create_reader(p.handle(), topic.handle(), p.readerQos(q).get(), nullptr), "dds_create_reader"));
+        dds::check(dds_create_reader(p.handle(), topic.handle(), p.readerQos(t.anyWriterReaderQos()).get(), nullptr),
+                   "dds_create_reader"));
   }
 };
 

@@ -505,6 +505,12 @@ void fromText(const std::string& text, void* sample, const TypeDesc& t) {
   fromYaml(n, sample, t);
 }
 
+std::string jsonQuote(const std::string& s) {
+  std::string out;
+  appendJsonString(out, s.c_str());
+  return out;
+}
+
 std::string outline(const TypeDesc& t) {
   std::string out;
   outlineOf(out, t, 2);

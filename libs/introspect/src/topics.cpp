@@ -37,6 +37,13 @@ const std::vector<TopicEntry>& helimapTopics() {
   return all;
 }
 
+dds::Qos TopicEntry::anyWriterReaderQos() const {
+  dds::Qos q = qos;
+  q.deadline(std::chrono::nanoseconds(DDS_INFINITY));
+  q.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
+  return q;
+}
+
 const TopicEntry* findTopic(const std::string& name) {
   for (const TopicEntry& e : helimapTopics())
     if (name == e.name || "helimap/" + name == e.name) return &e;

@@ -91,6 +91,9 @@ void fromYaml(const YAML::Node& node, void* sample, const TypeDesc& t);
 // parseYaml of the text (JSON is read as YAML's flow style), then fromYaml.
 void fromText(const std::string& text, void* sample, const TypeDesc& t);
 
+// `s` as a JSON string (quotes, backslashes and control characters escaped).
+std::string jsonQuote(const std::string& s);
+
 // A short outline of the type, one member per line ("  uint64 seq", "  MapBox[] leaves"),
 // as `ros2 interface show` prints a message.
 std::string outline(const TypeDesc& t);

@@ -17,6 +17,9 @@ struct TopicEntry {
   const dds_topic_descriptor_t* descriptor = nullptr;
   dds::Qos qos;                          // the profile helimap's own writers and readers use
   const char* vehicle_member = nullptr;  // the member naming the vehicle, or nullptr (site topics)
+  // The profile relaxed for a reader that must match every helimap writer of
+  // the topic: no deadline, no liveliness requirement (helimap-topic, the harness).
+  [[nodiscard]] dds::Qos anyWriterReaderQos() const;
 };
 
 // Every topic helimap's components write or read, in the order of

@@ -113,9 +113,7 @@ template <class T>
 bool waitForSample(const dds::Participant& p, const std::string& topic, const std::function<bool(const T&)>& pred,
                    milliseconds timeout) {
   const introspect::TopicEntry* e = introspect::findTopic(topic);
-  dds::Qos q = e ? e->qos : dds::Qos::reliableAll(milliseconds(1000));
-  q.deadline(std::chrono::nanoseconds(DDS_INFINITY));
-  q.livelinessAutomatic(std::chrono::nanoseconds(DDS_INFINITY));
+  const dds::Qos q = e ? e->anyWriterReaderQos() : dds::Qos::reliableAll(milliseconds(1000));
   dds::Subscription<T> sub(p, e ? e->name : topic, e ? e->qos : q, q);
   bool hit = false;
   dds::waitFor(
