@@ -18,8 +18,10 @@ local_mapper:
     miss_points: -1
     lattice_aligned: false                     # map->x = heli_x - x_offset (appendix C.3)
     thesis_compat: true                        # ROUND((offset - 0.5)/cell) before the move; C.6 clipping
+  beam_rotation: thesis                        # Rz(angle) R_sensor R_heli e_x (appendix C.9)
+  window_cells: every_cell                     # each cell as its own box, unknown ones too (C.16)
   update_rate: 4                               # global update every 4 local updates
-  conglomerate_tolerance: 0                    # the thesis sent every cell (no local conglomeration)
+  conglomerate_tolerance: 0                    # (unused with every_cell: the thesis sent every cell)
   publish_evicted: false                       # the thesis did not hand over leaving cells
   snapshot_changed_only: false                 # the whole window every update (§7.2.1)
 global_mapper:
@@ -32,6 +34,9 @@ global_mapper:
     parent_value: mean
     split_policy: longest_axis
     grow: false                                  # the thesis' box is fixed
+    cover_test: thesis_x1                        # C.14 as printed: x1 tested three times
+    split_children: init_value                   # C.13: a split leaf's children start at init_occupied
+    outside: mark_border                         # C.14 case 1: cells outside the box mark its border
   conglomerate_every: 1                          # after every update (§7.3)
   apply_evicted: false
   delta_period_s: 1.0                          # the shared map once per second (§9.1.3)

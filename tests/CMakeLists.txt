@@ -2,6 +2,7 @@
 add_executable(helimap_unit_tests
   unit/test_local_map.cpp
   unit/test_thesis_reproduction.cpp
+  unit/test_thesis_global_map.cpp
   unit/test_kd_tree.cpp
   unit/test_map_codec.cpp
   unit/test_protocol.cpp

@@ -84,6 +84,8 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   core::LocalMapOptions lm;
   int update_rate = 0, tol = -1;
   bool evicted = true;
+  core::BeamRotation rotation = core::BeamRotation::kBody;
+  core::WindowCells cells = core::WindowCells::kBoxes;
   config::loadFileWithOverrides(
       root + "/config/thesis.yaml", {},
       [&](config::Schema& s) {
@@ -92,8 +94,14 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
         s.field("conglomerate_tolerance", tol, "");
         s.field("publish_evicted", evicted, "");
         s.ignore("snapshot_changed_only");
+        s.choice("beam_rotation", rotation, "",
+                 {{"body", core::BeamRotation::kBody}, {"thesis", core::BeamRotation::kThesis}});
+        s.choice("window_cells", cells, "",
+                 {{"boxes", core::WindowCells::kBoxes}, {"every_cell", core::WindowCells::kEveryCell}});
       },
       nullptr, "local_mapper");
+  CHECK(rotation == core::BeamRotation::kThesis);  // appendix C.9's order
+  CHECK(cells == core::WindowCells::kEveryCell);   // C.16: every cell on its own
   const double ft = 0.3048;
   CHECK(lm.dims == core::Idx3{30, 30, 3});
   CHECK(lm.cell_size_m == Approx(4 * ft));
@@ -132,6 +140,10 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   CHECK(kt.min_cell_size_m == Approx(5 * ft));
   CHECK(kt.merge_tolerance == 3);
   CHECK(kt.add_mode == core::AddMode::kAdd);
+  CHECK(kt.cover_test == core::CoverTest::kThesisX1);
+  CHECK(kt.split_children == core::SplitChildren::kInitValue);
+  CHECK(kt.outside == core::OutsideBoxes::kMarkBorder);
+  CHECK_FALSE(kt.grow);
 }
 
 // Regression cases of the parser fuzzing (docs/reliability.md): each aborted a process or was

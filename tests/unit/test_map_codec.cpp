@@ -80,3 +80,34 @@ TEST_CASE("a map whose header is impossible (root +-1e308, minimum cell 1e-300) 
   const auto bytes = encodeMap(KdTree::fromSnapshot(good));
   CHECK_NOTHROW(decodeMap(bytes));
 }
+
+TEST_CASE("a map saved in the thesis' tree modes loads back with them, and an unknown option flag is refused",
+          "[unit][codec]") {
+  KdTreeOptions o;
+  o.initial_box = {Vec3(-8, -8, -4), Vec3(8, 8, 4)};
+  o.grow = false;
+  o.cover_test = CoverTest::kThesisX1;
+  o.split_children = SplitChildren::kInitValue;
+  o.outside = OutsideBoxes::kMarkBorder;
+  KdTree t(o);
+  t.addBox({Vec3(0, 0, 0), Vec3(1, 1, 1)}, 9);
+  const auto bytes = encodeMap(t);
+  const DecodedMap d = decodeMap(bytes);
+  CHECK(d.tree.options().cover_test == CoverTest::kThesisX1);
+  CHECK(d.tree.options().split_children == SplitChildren::kInitValue);
+  CHECK(d.tree.options().outside == OutsideBoxes::kMarkBorder);
+  CHECK_FALSE(d.tree.options().grow);
+  CHECK(d.tree.sameFunction(t));
+  // the flags byte sits right before grow steps, version and the metadata length (u32 each, 0-length
+  // metadata): 13 bytes before the node count; set a bit no build knows and fix the CRC
+  auto bad = bytes;
+  const size_t header_end = 8 + 4 + 4 + [&] {
+    uint32_t h;
+    std::memcpy(&h, bytes.data() + 12, 4);
+    return size_t(h);
+  }();
+  bad[header_end - 13] |= 0x80;
+  const uint32_t crc = crc32(std::span<const uint8_t>(bad.data(), bad.size() - 4));
+  std::memcpy(bad.data() + bad.size() - 4, &crc, 4);
+  CHECK_THROWS_WITH(decodeMap(bad), Catch::Contains("unknown option flags"));
+}

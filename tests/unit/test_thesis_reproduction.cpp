@@ -1,7 +1,9 @@
 // Reproductions of the thesis' results (chapter 8) and an oracle: a direct
 // transcription of appendix C.5-C.9 (local map shift, clip, Bresenham, update)
-// against which the thesis mode of LocalMap must agree cell for cell.
+// against which the thesis mode of LocalMap must agree cell for cell, and the
+// C.9 rotation against which the LocalPipeline in thesis mode must.
 #include "helimap/core/local_map.hpp"
+#include "helimap/core/pipeline.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -237,6 +239,59 @@ void update_local_map(double hx, double hy, double hz, const std::vector<Ray>& r
       mark_open_cell(map, x_int, y_int, z_int);
   }
 }
+// C.9's orientation: the helicopter's x axis turned by the sensor's angles,
+// then by each sample's angle about the world z; the sensor placed at the
+// helicopter plus its offset turned by the helicopter (C.5).
+// set_rotation_matrix is not printed in appendix C; the oracle takes the
+// aerospace 3-2-1 convention of the navigation system (yaw psi about z, then
+// pitch theta about y, then roll phi about x; body -> NED), which is also what
+// helimap's rotationFromRpy is.
+void set_rotation_matrix(double m[3][3], double phi, double theta, double psi) {
+  const double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta), cp = cos(psi), sp = sin(psi);
+  m[0][0] = ct * cp;
+  m[0][1] = sf * st * cp - cf * sp;
+  m[0][2] = cf * st * cp + sf * sp;
+  m[1][0] = ct * sp;
+  m[1][1] = sf * st * sp + cf * cp;
+  m[1][2] = cf * st * sp - sf * cp;
+  m[2][0] = -st;
+  m[2][1] = sf * ct;
+  m[2][2] = cf * ct;
+}
+void matrix_times_vector(double m[3][3], const double v[3], double out[3]) {
+  for (int r = 0; r < 3; ++r) out[r] = m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2];
+}
+
+struct mapperIn_ref {
+  double heli_x, heli_y, heli_z;
+  double heli_phi, heli_theta, heli_psi;
+  double sensor_x, sensor_y, sensor_z;
+  double sensor_phi, sensor_theta, sensor_psi;
+  std::vector<double> angles;
+  std::vector<float> ranges;
+  float maxRange;
+};
+
+void update_local_map_c9(const mapperIn_ref* in, local_map_ref* map) {
+  double heli_orient[3][3], sensor_orient[3][3], beam_orient[3][3];
+  double orig_vector[3] = {1.0, 0.0, 0.0};
+  double heli_vector[3], sensor_vector[3], beam_vector[3];
+  set_rotation_matrix(heli_orient, in->heli_phi, in->heli_theta, in->heli_psi);
+  matrix_times_vector(heli_orient, orig_vector, heli_vector);
+  set_rotation_matrix(sensor_orient, in->sensor_phi, in->sensor_theta, in->sensor_psi);
+  matrix_times_vector(sensor_orient, heli_vector, sensor_vector);
+  // C.5: the sensor's offset in the helicopter frame, turned into the global frame
+  double sensor_heli_offset[3] = {in->sensor_x, in->sensor_y, in->sensor_z}, sensor_global_offset[3];
+  matrix_times_vector(heli_orient, sensor_heli_offset, sensor_global_offset);
+  std::vector<Ray> rays;
+  for (size_t i = 0; i < in->angles.size(); i++) {
+    set_rotation_matrix(beam_orient, 0.0f, 0.0f, in->angles[i]);
+    matrix_times_vector(beam_orient, sensor_vector, beam_vector);
+    rays.push_back({{beam_vector[0], beam_vector[1], beam_vector[2]}, in->ranges[i]});
+  }
+  update_local_map(in->heli_x + sensor_global_offset[0], in->heli_y + sensor_global_offset[1],
+                   in->heli_z + sensor_global_offset[2], rays, in->maxRange, map);
+}
 #undef SQUARE
 #undef ROUND
 #undef MAX
@@ -395,4 +450,128 @@ TEST_CASE("Figure 8-3: with sigma 10 ft the wall is still marked", "[unit][thesi
   double occupied_mass = 0;
   for (int k = 25; k < 50; ++k) occupied_mass += std::max(0.0, v[k]);
   CHECK(occupied_mass > 0.5);
+}
+
+namespace {
+oracle::local_map_ref thesisOracleFeet() {
+  oracle::local_map_ref ref{};
+  ref.x_cells = 30;
+  ref.y_cells = 30;
+  ref.z_cells = 3;
+  ref.cell_size = 4;
+  ref.x_desired_offset = 58;
+  ref.y_desired_offset = 58;
+  ref.z_desired_offset = 6;
+  ref.max_deviation = 6;
+  ref.hit_points = 3;
+  ref.miss_points = -1;
+  return ref;
+}
+
+// The C.9 oracle and the LocalPipeline (the code the local mapper runs) on the same
+// flight: attitude, mount and angles as a nav state and a laser would give them.
+struct RotationRun {
+  int differ = 0, nonzero = 0, moves = 0;
+};
+
+RotationRun runRotation(BeamRotation rotation, double roll_pitch_scale, double mount_scale) {
+  LocalStageOptions so;
+  so.local_map = thesisOptionsFeet();
+  so.beam_rotation = rotation;
+  so.pose_uncertainty = PoseUncertainty::kIgnore;
+  so.update_rate = 1000000;
+  LocalPipeline pipe(so);
+  oracle::local_map_ref ref = thesisOracleFeet();
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> u(-1, 1);
+  oracle::mapperIn_ref in{};
+  in.heli_x = 1000;
+  in.heli_y = -400;
+  in.heli_z = -30;
+  in.sensor_x = 1.5 * mount_scale;  // ft, body frame
+  in.sensor_y = 0.3 * mount_scale;
+  in.sensor_z = 2.0 * mount_scale;
+  in.sensor_phi = 0.05 * mount_scale;
+  in.sensor_theta = -0.08 * mount_scale;  // tilted down a little
+  in.sensor_psi = 0.03 * mount_scale;
+  in.maxRange = 65;
+  Pose mount;
+  mount.position = Vec3(in.sensor_x, in.sensor_y, in.sensor_z);
+  mount.orientation = Quat(rotationFromRpy(in.sensor_phi, in.sensor_theta, in.sensor_psi));
+  SensorLimits lim;
+  lim.min_range_m = 0;
+  lim.max_range_m = in.maxRange;
+  lim.min_azimuth_rad = -10;
+  lim.max_azimuth_rad = 10;
+  RotationRun r;
+  bool first = true;
+  for (int update = 0; update < 200; ++update) {
+    in.heli_x += 1.25;
+    in.heli_y += 0.75;
+    in.heli_z += 0.25 * std::round(2 * u(rng));
+    in.heli_phi = 0.15 * roll_pitch_scale * u(rng);
+    in.heli_theta = 0.12 * roll_pitch_scale * u(rng);
+    in.heli_psi = 0.4 + 0.3 * u(rng);
+    in.angles.clear();
+    in.ranges.clear();
+    const int64_t t = int64_t(update + 1) * 50'000'000;
+    StampedPose p;
+    p.stamp_ns = t;
+    p.pose.position = Vec3(in.heli_x, in.heli_y, in.heli_z);
+    p.pose.orientation = Quat(rotationFromRpy(in.heli_phi, in.heli_theta, in.heli_psi));
+    REQUIRE(pipe.pushPose(p));
+    std::vector<TimedSample> samples;
+    for (int i = 0; i < 25; ++i) {  // one update's 25 samples across the sweep
+      const double a = 1.4 * u(rng);
+      const float range = static_cast<float>(0.25 * std::round(4 * (40 + 36 * u(rng))));
+      in.angles.push_back(a);
+      in.ranges.push_back(range);
+      TimedSample s;
+      s.stamp_ns = t;
+      s.azimuth_rad = a;
+      s.range_m = range;
+      samples.push_back(s);
+    }
+    if (first) {
+      // C.3: the map is first placed at the sensor
+      double h[3][3], off[3] = {in.sensor_x, in.sensor_y, in.sensor_z}, g[3];
+      oracle::set_rotation_matrix(h, in.heli_phi, in.heli_theta, in.heli_psi);
+      oracle::matrix_times_vector(h, off, g);
+      oracle::init_local_map(in.heli_x + g[0], in.heli_y + g[1], in.heli_z + g[2], &ref);
+      first = false;
+    }
+    oracle::update_local_map_c9(&in, &ref);
+    const uint64_t moves0 = pipe.map().stats().moves;
+    pipe.integrate(samples, mount, lim, {}, {});
+    r.moves += pipe.map().stats().moves > moves0 ? 1 : 0;
+    REQUIRE(pipe.map().origin().x() == Approx(ref.x));
+    REQUIRE(pipe.map().origin().y() == Approx(ref.y));
+    REQUIRE(pipe.map().origin().z() == Approx(ref.z));
+  }
+  for (int x = 0; x < 30; ++x)
+    for (int y = 0; y < 30; ++y)
+      for (int z = 0; z < 3; ++z) {
+        const int v = ref.cells[x * 90 + y * 3 + z];
+        r.nonzero += v != 0;
+        if (pipe.map().at({x, y, z}) != v) ++r.differ;
+      }
+  return r;
+}
+}  // namespace
+
+TEST_CASE("C.9 rotation: the pipeline in thesis mode equals the oracle with roll, pitch and a tilted offset mount",
+          "[unit][thesis]") {
+  const RotationRun thesis = runRotation(BeamRotation::kThesis, 1, 1);
+  INFO("thesis: " << thesis.nonzero << " known cells, " << thesis.differ << " differ, " << thesis.moves << " moves");
+  CHECK(thesis.moves > 20);
+  CHECK(thesis.nonzero > 300);
+  CHECK(thesis.differ == 0);
+  // helimap's order (beam in the sensor frame, then mount, then body) differs where roll and pitch are not zero...
+  const RotationRun body = runRotation(BeamRotation::kBody, 1, 1);
+  INFO("body: " << body.differ << " differ");
+  CHECK(body.differ > 30);
+  // ... and agrees with the thesis' where the only rotations are yaws (they commute)
+  const RotationRun level = runRotation(BeamRotation::kBody, 0, 0);
+  CHECK(level.nonzero > 300);
+  CHECK(level.differ == 0);
 }

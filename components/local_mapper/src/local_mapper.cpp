@@ -17,6 +17,10 @@ namespace helimap::local_mapper {
 
 void describe(config::Schema& s, Options& o) {
   s.section("local_map", [&](config::Schema& l) { config::describe(l, o.local_map); });
+  s.choice("beam_rotation", o.beam_rotation, "how a beam reaches the world (thesis: appendix C.9's order)",
+           {{"body", core::BeamRotation::kBody}, {"thesis", core::BeamRotation::kThesis}});
+  s.choice("window_cells", o.window_cells, "what a snapshot carries (every_cell: each cell, unknown too, C.16)",
+           {{"boxes", core::WindowCells::kBoxes}, {"every_cell", core::WindowCells::kEveryCell}});
   s.field("update_rate", o.update_rate, "publish a snapshot every N integrated batches", {1, 100000});
   s.field("conglomerate_tolerance", o.conglomerate_tolerance, "local conglomeration tolerance", {0, 1e9});
   s.field("publish_evicted", o.publish_evicted, "publish the cells leaving the grid");
@@ -83,6 +87,8 @@ namespace {
 core::LocalStageOptions stage(const Options& o) {
   core::LocalStageOptions l;
   l.local_map = o.local_map;
+  l.beam_rotation = o.beam_rotation;
+  l.window_cells = o.window_cells;
   l.update_rate = o.update_rate;
   l.conglomerate_tolerance = o.conglomerate_tolerance;
   l.snapshot_changed_only = o.snapshot_changed_only;

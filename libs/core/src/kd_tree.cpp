@@ -13,6 +13,14 @@ constexpr uint32_t kMaxGrowSteps = 160;
 // Fixed growth cycle (axis, +1 / -1): see the header.
 constexpr int kGrowAxis[6] = {0, 1, 0, 1, 2, 2};
 constexpr int kGrowDir[6] = {-1, -1, +1, +1, -1, +1};
+
+// Appendix C.14 case 3: the incoming box [lo, hi) covers node box nb to within
+// rounddown on every side (kThesisX1: the thesis' test, x1 three times).
+bool covers(const Vec3& lo, const Vec3& hi, const Box& nb, double rounddown, CoverTest test) {
+  if (!(lo.array() < nb.lo.array() + rounddown).all()) return false;
+  if (test == CoverTest::kThesisX1) return hi.x() >= nb.hi.x() - rounddown;
+  return (hi.array() >= nb.hi.array() - rounddown).all();
+}
 }  // namespace
 
 void KdTreeOptions::validate() const {
@@ -101,9 +109,10 @@ bool KdTree::split(uint32_t n, const Box& b) {
   // Departure: children inherit the parent's value (thesis: init_occupied),
   // and its version: a split alone changes no value, so a consumer applying
   // changed leaves (which splits its own tree the same way) needs only the
-  // children that really change.
-  const int32_t v = pool_[n].value;
-  const uint32_t old = pool_[n].version;
+  // children that really change. kInitValue (the thesis): children that do
+  // not hold the leaf's value carry the new version.
+  const int32_t v = opt_.split_children == SplitChildren::kInherit ? pool_[n].value : opt_.init_value;
+  const uint32_t old = v == pool_[n].value ? pool_[n].version : version_;
   pool_[c] = Node{v, 0, old, kLeaf, {0, 0, 0}};
   pool_[c + 1] = Node{v, 0, old, kLeaf, {0, 0, 0}};
   pool_[n].child = c;
@@ -152,7 +161,7 @@ void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int3
   const double roundup = kCubeRootOneHalf * minc;
   const double rounddown = minc - roundup;
   // 3) the incoming box covers the node to within rounddown on every side.
-  if ((lo.array() < nb.lo.array() + rounddown).all() && (hi.array() >= nb.hi.array() - rounddown).all()) {
+  if (covers(lo, hi, nb, rounddown, opt_.cover_test)) {
     markAll(n, value, mode);
     return;
   }
@@ -186,7 +195,10 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
   std::vector<Box> roots{o.initial_box};
   while (!((box.lo.array() >= roots.back().lo.array()).all() && (box.hi.array() <= roots.back().hi.array()).all())) {
     const auto g = static_cast<uint32_t>(roots.size() - 1);
-    if (!o.grow || g >= kMaxGrowSteps) return 0;  // addBox refuses it: no cost
+    if (!o.grow || g >= kMaxGrowSteps) {
+      if (o.outside == OutsideBoxes::kMarkBorder) break;  // applied to the root as it is
+      return 0;                                           // addBox refuses it: no cost
+    }
     Box r = roots.back();
     const int k = static_cast<int>(g % 6);
     const double len = r.hi[kGrowAxis[k]] - r.lo[kGrowAxis[k]];
@@ -194,7 +206,10 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
       r.hi[kGrowAxis[k]] += len;
     else
       r.lo[kGrowAxis[k]] -= len;
-    if ((r.lo.array().abs() > 2 * kWorldLimit).any() || (r.hi.array().abs() > 2 * kWorldLimit).any()) return 0;
+    if ((r.lo.array().abs() > 2 * kWorldLimit).any() || (r.hi.array().abs() > 2 * kWorldLimit).any()) {
+      if (o.outside == OutsideBoxes::kMarkBorder) break;
+      return 0;
+    }
     roots.push_back(r);
   }
   const double minc = o.min_cell_size_m;
@@ -212,8 +227,7 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
   while (!stack.empty() && nodes <= limit) {
     const Item it = stack.back();
     stack.pop_back();
-    if ((it.lo.array() < it.nb.lo.array() + rounddown).all() && (it.hi.array() >= it.nb.hi.array() - rounddown).all())
-      continue;
+    if (covers(it.lo, it.hi, it.nb, rounddown, o.cover_test)) continue;
     uint8_t a = it.level > 0 ? static_cast<uint8_t>(kGrowAxis[(it.level - 1) % 6]) : chooseSplit(it.nb, o);
     size_t level = it.level;
     if (level > 0) {
@@ -294,8 +308,11 @@ bool KdTree::addBox(const Box& box, int32_t value, AddMode mode) {
   }
   ++version_;
   if (!growToContain(box)) {
-    ++rejected_;
-    return false;
+    if (opt_.outside != OutsideBoxes::kMarkBorder) {
+      ++rejected_;
+      return false;
+    }
+    ++outside_;  // the thesis' recursion marks the border cells nearest to its outside parts
   }
   add(root_, root_box_, box.lo, box.hi, value, mode);
   return true;

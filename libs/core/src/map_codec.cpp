@@ -70,7 +70,10 @@ std::vector<uint8_t> encodeMap(const KdTree& tree, const std::string& metadata) 
   h.put<uint8_t>(static_cast<uint8_t>(s.options.parent_value));
   h.put<uint8_t>(static_cast<uint8_t>(s.options.split_policy));
   h.put<double>(s.options.flat_z_weight);
-  h.put<uint8_t>(static_cast<uint8_t>((s.options.grow ? 1 : 0) | (s.options.merge_across_sign ? 2 : 0)));
+  h.put<uint8_t>(static_cast<uint8_t>((s.options.grow ? 1 : 0) | (s.options.merge_across_sign ? 2 : 0) |
+                                      (s.options.cover_test == CoverTest::kThesisX1 ? 4 : 0) |
+                                      (s.options.split_children == SplitChildren::kInitValue ? 8 : 0) |
+                                      (s.options.outside == OutsideBoxes::kMarkBorder ? 16 : 0)));
   h.put<uint32_t>(s.grow_steps);
   h.put<uint32_t>(s.version);
   h.put<uint32_t>(static_cast<uint32_t>(metadata.size()));
@@ -126,7 +129,11 @@ DecodedMap decodeMap(std::span<const uint8_t> bytes) {
   s.options.flat_z_weight = r.get<double>("header");
   const auto flags = r.get<uint8_t>("header");
   s.options.grow = (flags & 1) != 0;
+  if (flags & ~0x1f) throw MapFormatError("map file header holds unknown option flags");
   s.options.merge_across_sign = (flags & 2) != 0;
+  s.options.cover_test = (flags & 4) != 0 ? CoverTest::kThesisX1 : CoverTest::kAllAxes;
+  s.options.split_children = (flags & 8) != 0 ? SplitChildren::kInitValue : SplitChildren::kInherit;
+  s.options.outside = (flags & 16) != 0 ? OutsideBoxes::kMarkBorder : OutsideBoxes::kReject;
   s.grow_steps = r.get<uint32_t>("header");
   s.version = r.get<uint32_t>("header");
   const auto mlen = r.get<uint32_t>("metadata length");

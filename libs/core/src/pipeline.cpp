@@ -93,8 +93,16 @@ void LocalPipeline::follow(const Vec3& p, const BoxSink& evicted) {
 void LocalPipeline::handOnWindow(const BoxSink& window, bool changed_only) {
   if (opt_.verify_prior) verifier_.check(map_, events_);  // before the changed marks are cleared
   boxes_.clear();
-  for (const auto& b : map_.conglomerate(opt_.conglomerate_tolerance, true, changed_only))
-    boxes_.push_back({map_.toWorld(b), b.value});
+  if (opt_.window_cells == WindowCells::kEveryCell) {
+    // appendix C.16: every cell, in the thesis' loop order, its corner the window's corner plus whole cells
+    const Idx3 d = map_.options().dims;
+    for (int i = 0; i < d[0]; ++i)
+      for (int j = 0; j < d[1]; ++j)
+        for (int k = 0; k < d[2]; ++k) boxes_.push_back({map_.cellBox({i, j, k}), map_.at({i, j, k})});
+  } else {
+    for (const auto& b : map_.conglomerate(opt_.conglomerate_tolerance, true, changed_only))
+      boxes_.push_back({map_.toWorld(b), b.value});
+  }
   map_.clearChanged();
   if (window) window(boxes_);
 }
@@ -120,6 +128,17 @@ BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const
     weight = std::min(weight, w);
     SensorSample x;
     x.sensor_pose = body->compose(mount);
+    if (opt_.beam_rotation == BeamRotation::kThesis) {
+      // C.9: beam = Rz(azimuth) R_mount R_body e_x (an elevation, which the thesis' scanner has not, as a
+      // pitch in the same world-axis rotation); the sensor at body + R_body offset, as C.5 has it. The
+      // orientation is any one that turns the sensor-frame beam (az, el) into that beam, so the field-of-view
+      // checks still see the sample's own angles.
+      const Vec3 thesis_beam = rotationFromRpy(0, -s.elevation_rad, s.azimuth_rad) *
+                               (mount.orientation.toRotationMatrix() * (body->orientation * Vec3::UnitX()));
+      const double ce = std::cos(s.elevation_rad);
+      const Vec3 beam_sensor(ce * std::cos(s.azimuth_rad), ce * std::sin(s.azimuth_rad), std::sin(s.elevation_rad));
+      x.sensor_pose.orientation = Quat::FromTwoVectors(beam_sensor, thesis_beam);
+    }
     x.azimuth_rad = s.azimuth_rad;
     x.elevation_rad = s.elevation_rad;
     x.range_m = s.range_m;

@@ -102,6 +102,12 @@ void describe(Schema& s, core::KdTreeOptions& o) {
   s.field("flat_z_weight", o.flat_z_weight, "flat_z: z competes as if this many times longer", {1, 1000});
   s.field("grow", o.grow, "grow the root for data outside it");
   s.field("merge_across_sign", o.merge_across_sign, "conglomerate occupied with free siblings (the thesis' rule)");
+  s.choice("cover_test", o.cover_test, "same-size test of a box against a cell (thesis_x1: C.14 as printed)",
+           {{"all_axes", core::CoverTest::kAllAxes}, {"thesis_x1", core::CoverTest::kThesisX1}});
+  s.choice("split_children", o.split_children, "what a split leaf's children start with (init_value: C.13)",
+           {{"inherit", core::SplitChildren::kInherit}, {"init_value", core::SplitChildren::kInitValue}});
+  s.choice("outside", o.outside, "a box the root cannot hold (mark_border: the thesis' recursion)",
+           {{"reject", core::OutsideBoxes::kReject}, {"mark_border", core::OutsideBoxes::kMarkBorder}});
 }
 
 void describe(Schema& s, core::ScanFilterOptions& o) {

@@ -18,6 +18,8 @@ namespace helimap::local_mapper {
 
 struct Options {
   core::LocalMapOptions local_map;
+  core::BeamRotation beam_rotation = core::BeamRotation::kBody;  // kThesis: appendix C.9's order
+  core::WindowCells window_cells = core::WindowCells::kBoxes;    // kEveryCell: appendix C.16's update
   int update_rate = 12;  // publish a snapshot every N integrated batches (~21 Hz at 250 Hz batches; the thesis: 4)
   int32_t conglomerate_tolerance = 0;  // local conglomeration before sending (§9.1.2)
   bool publish_evicted = true;         // hand cells leaving the grid to the global map

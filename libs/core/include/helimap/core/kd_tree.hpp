@@ -6,7 +6,8 @@
 //  * addBox follows global_map_add_cell (C.14): the same-size rule with the
 //    cube-root-of-one-half tolerance, marking every descendant leaf, cutting the
 //    incoming box at the split plane. Departure: the thesis tests x1 three times
-//    where it means x1, y1, z1; we test all three axes (docs/thesis-departures.md).
+//    where it means x1, y1, z1; we test all three axes (docs/thesis-departures.md;
+//    CoverTest::kThesisX1 is the thesis' test).
 //  * Values: AddMode::kAdd adds (the thesis: occupancy sums), kSet replaces
 //    (the local map is authoritative where it looks; no double counting).
 //  * Parents keep the mean (or max) of their children, so a coarse view can be
@@ -39,6 +40,18 @@ namespace helimap::core {
 enum class SplitPolicy { kLongestAxis, kFlatZ };
 enum class ParentValue { kMean, kMax };
 enum class AddMode { kAdd, kSet };
+// The same-size test of appendix C.14: all six faces (default), or the
+// thesis' code as printed, which tests x1 three times (y1 and z1 never).
+enum class CoverTest { kAllAxes, kThesisX1 };
+// What the two children of a split leaf start with: the leaf's value
+// (default: a split changes no value), or init_value (appendix C.13: what a
+// conglomerated leaf held is lost when it is split again).
+enum class SplitChildren { kInherit, kInitValue };
+// A box the root cannot hold (grow off, or past the world limit): rejected
+// and counted (default), or the thesis' recursion run on it anyway, which
+// marks the root's border cells nearest to its parts outside (C.14 case 1,
+// "assumed away").
+enum class OutsideBoxes { kReject, kMarkBorder };
 
 struct KdTreeOptions {
   // Thesis appendix D.4: ±300 ft x ±300 ft x (-60 ft .. 5 ft), in metres.
@@ -55,6 +68,11 @@ struct KdTreeOptions {
   SplitPolicy split_policy = SplitPolicy::kLongestAxis;
   double flat_z_weight = 4.0;  // FlatZ: z competes as if it were this many times longer
   bool grow = true;            // grow the root for boxes outside it
+  // The thesis' behaviour where helimap departs from it (config/thesis.yaml
+  // selects all three; docs/thesis-departures.md).
+  CoverTest cover_test = CoverTest::kAllAxes;
+  SplitChildren split_children = SplitChildren::kInherit;
+  OutsideBoxes outside = OutsideBoxes::kReject;
 
   void validate() const;
 };
@@ -143,6 +161,9 @@ class KdTree {
   // Adds (kAdd) or sets (kSet) `value` over `box` (appendix C.14). Returns false
   // when the box is invalid (non-finite, empty) or outside the representable
   // world; such boxes are counted in rejectedBoxes(), never clipped silently.
+  // A box partly outside a root that cannot grow is rejected too, unless
+  // `outside` is kMarkBorder (then applied as the thesis does; counted in
+  // outsideBoxes()).
   bool addBox(const Box& box, int32_t value);
   bool addBox(const Box& box, int32_t value, AddMode mode);
   // Conglomeration pass (C.15) over the subtrees changed since the last pass.
@@ -198,6 +219,7 @@ class KdTree {
   [[nodiscard]] size_t leafCount() const { return (nodeCount() + 1) / 2; }
   [[nodiscard]] size_t memoryBytes() const;
   [[nodiscard]] uint64_t rejectedBoxes() const { return rejected_; }
+  [[nodiscard]] uint64_t outsideBoxes() const { return outside_; }
   [[nodiscard]] uint32_t growSteps() const { return grow_steps_; }
   [[nodiscard]] int depth() const;
 
@@ -239,6 +261,7 @@ class KdTree {
   uint32_t congl_version_ = 0;
   uint32_t grow_steps_ = 0;
   uint64_t rejected_ = 0;
+  uint64_t outside_ = 0;
 };
 
 }  // namespace helimap::core

@@ -87,8 +87,23 @@ enum class PoseUncertainty {
   kWeight,        // updates scaled by min(1, (cell / (2 sigma))^2); none beyond max_position_sigma_m
 };
 
+// How a sample's beam is turned into the world (docs/thesis-departures.md).
+enum class BeamRotation {
+  kBody,    // beam in the sensor frame (azimuth, elevation), then the mount, then the body: R_body R_mount d
+  kThesis,  // appendix C.9 as printed: the body's x axis turned by the mount, then by the azimuth about the
+            // world's z: Rz(az) R_mount R_body e_x (right only without roll and pitch)
+};
+
+// What a window update hands the global map.
+enum class WindowCells {
+  kBoxes,      // the known cells conglomerated into boxes (§9.1.2)
+  kEveryCell,  // every cell of the window as its own box, unknown ones too, x then y then z (C.16)
+};
+
 struct LocalStageOptions {
   LocalMapOptions local_map;
+  BeamRotation beam_rotation = BeamRotation::kBody;
+  WindowCells window_cells = WindowCells::kBoxes;
   int update_rate = 4;                 // hand the window on every N integrated batches
   int32_t conglomerate_tolerance = 0;  // local conglomeration before handing on (§9.1.2)
   bool snapshot_changed_only = true;   // only cells changed since the last update (false: the whole window)
