@@ -16,6 +16,14 @@
 
 namespace helimap::global_mapper {
 
+core::GlobalStageOptions stageOptions(const Options& o) {
+  core::GlobalStageOptions g;
+  g.tree = o.tree;
+  g.conglomerate_every = o.conglomerate_every;
+  g.apply_evicted = o.apply_evicted;
+  return g;
+}
+
 void describe(config::Schema& s, Options& o) {
   s.section("tree", [&](config::Schema& t) { config::describe(t, o.tree); });
   s.field("conglomerate_every", o.conglomerate_every, "conglomerate every N snapshots", {1, 1e6});
@@ -99,15 +107,8 @@ struct GlobalMapper::Impl {
   uint64_t wire_bytes = 0;  // payload bytes handed to DDS (raw or packed)
   bool budgeted() const { return opt.link.budget_bytes_per_s > 0; }
 
-  static core::GlobalStageOptions stage(const Options& o) {
-    core::GlobalStageOptions g;
-    g.tree = o.tree;
-    g.conglomerate_every = o.conglomerate_every;
-    g.apply_evicted = o.apply_evicted;
-    return g;
-  }
   Impl(runtime::Context& c, runtime::Health& h, Options o)
-      : ctx(c), health(h), opt(std::move(o)), pipeline(stage(opt)) {}
+      : ctx(c), health(h), opt(std::move(o)), pipeline(stageOptions(opt)) {}
 
   core::KdTree& tree() { return pipeline.tree(); }
   core::MapVersion version() {

@@ -83,8 +83,7 @@ void LocalMapper::writeFrame() {
   }
 }
 
-namespace {
-core::LocalStageOptions stage(const Options& o) {
+core::LocalStageOptions stageOptions(const Options& o) {
   core::LocalStageOptions l;
   l.local_map = o.local_map;
   l.beam_rotation = o.beam_rotation;
@@ -102,10 +101,9 @@ core::LocalStageOptions stage(const Options& o) {
   l.verify.vanished_threshold = o.verify_vanished_threshold;
   return l;
 }
-}  // namespace
 
 LocalMapper::LocalMapper(runtime::Context ctx, Options o)
-    : Component(std::move(ctx)), opt_(std::move(o)), pipeline_(stage(opt_)) {
+    : Component(std::move(ctx)), opt_(std::move(o)), pipeline_(stageOptions(opt_)) {
   evicted_sink_ = [this](std::span<const core::ValuedBox> b) { publishSnapshot(helimap_msg_SNAPSHOT_EVICTED, b); };
   window_sink_ = [this](std::span<const core::ValuedBox> b) { publishSnapshot(helimap_msg_SNAPSHOT_WINDOW, b); };
 }

@@ -39,6 +39,8 @@ struct Options {
 };
 
 void describe(config::Schema& s, Options& o);
+// The mapping stage these options configure (what helimap-thesis runs offline).
+core::GlobalStageOptions stageOptions(const Options& o);
 
 class GlobalMapper : public runtime::Component {
  public:

@@ -47,6 +47,8 @@ struct Options {
 };
 
 void describe(config::Schema& s, Options& o);
+// The mapping stage these options configure (what helimap-thesis runs offline).
+core::LocalStageOptions stageOptions(const Options& o);
 
 class LocalMapper : public runtime::Component {
  public:

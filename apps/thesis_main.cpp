@@ -1,0 +1,223 @@
+// helimap-thesis: the thesis' §8.2 experiments and Figures 8-3, 8-5 to 8-11,
+// run offline on the code the mappers fly (replay::simulateMission), with the
+// components' own config files, and printed next to the thesis' figures.
+// See docs/thesis-reproduction.md.
+#include "helimap/config/core_options.hpp"
+#include "helimap/global_mapper/global_mapper.hpp"
+#include "helimap/local_mapper/local_mapper.hpp"
+#include "helimap/render/image.hpp"
+#include "helimap/replay/simulate.hpp"
+#include "helimap/replay/thesis.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace helimap;
+
+namespace {
+
+constexpr double kFt = 0.3048;
+
+struct Run {
+  std::string name;
+  local_mapper::Options local;
+  global_mapper::Options global;
+  size_t batch = 25;
+};
+
+template <class O>
+O loadSection(const std::string& path, const std::string& section, const std::vector<std::string>& overrides,
+              void (*describe)(config::Schema&, O&)) {
+  O o;
+  config::loadFileWithOverrides(
+      path, overrides, [&](config::Schema& s) { describe(s, o); }, nullptr, section);
+  return o;
+}
+
+std::string usage() {
+  return "usage: helimap-thesis [--source DIR] [--figures DIR] [--runs table|figures|all]\n"
+         "\n"
+         "Flies the thesis' example flight (config/flights/thesis-example.yaml) over the urban block\n"
+         "(config/worlds/urban.yaml) with the thesis' scanner (config/laser_calib.yaml: 500 Hz, 25\n"
+         "samples per update) through helimap's local and global mapping stages, offline and in\n"
+         "mission time (the code the mappers run, no DDS), and prints:\n"
+         "  table    the §8.2.2 table: global-map cells, memory and update cost for config/thesis.yaml\n"
+         "           (appendix D's parameters), for §8.2.2's (300 x 300 x 100 ft, 10 ft cells, conglomeration\n"
+         "           factor 10) with the global map updated at 5 Hz and at 1 Hz, and for helimap's defaults\n"
+         "           (config/local_mapper.yaml, config/global_mapper.yaml);\n"
+         "  figures  Figures 8-5 to 8-11 (the local and global maps at the moments §8.2.3 describes) and\n"
+         "           Figure 8-3 (range errors of sigma 10 ft), in numbers, and as PNG files in --figures DIR.\n"
+         "--source DIR  the helimap source tree (for config/); default: the one this was built from.\n"
+         "Exit status: 0 done, 1 a file or run failed (the message names it), 2 bad arguments.\n";
+}
+
+replay::ThesisScene loadScene(const std::string& src) {
+  replay::ThesisScene s;
+  s.world = config::loadWorld(src + "/config/worlds/urban.yaml");
+  s.flight = config::loadFlightPlan(src + "/config/flights/thesis-example.yaml").plan;
+  s.laser.cal = config::loadCalibration(src + "/config/laser_calib.yaml");
+  s.laser.max_range_m = s.laser.cal.max_range_m;
+  return s;
+}
+
+// Two pictures side by side (local window left, global map right).
+render::Image beside(const render::Image& a, const render::Image& b) {
+  render::Image out(a.width() + b.width(), std::max(a.height(), b.height()));
+  auto copy = [&](const render::Image& im, int x0) {
+    const auto& px = im.pixels();
+    for (int y = 0; y < im.height(); ++y)
+      for (int x = 0; x < im.width(); ++x) {
+        const size_t i = (static_cast<size_t>(y) * im.width() + x) * 3;
+        out.set(x0 + x, y, {px[i], px[i + 1], px[i + 2]});
+      }
+  };
+  copy(a, 0);
+  copy(b, a.width());
+  return out;
+}
+
+void drawFigure(const std::string& path, const std::string& title, const core::WindowFrame& local,
+                const core::KdTree& global, const replay::ThesisScene& scene) {
+  render::RenderOptions ro;
+  ro.region = core::Box{core::Vec3(-25, -70, -40), core::Vec3(80, 45, 1)};
+  ro.px_per_m = 5;
+  ro.world = &scene.world;
+  ro.title = "global map (kd-tree), " + title;
+  const render::Image g = render::renderTopDown(global, ro);
+  const render::Image l = render::renderLocalWindow(local, "local map, " + title, 10);
+  beside(l, g).writePng(path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string source = HELIMAP_SOURCE_DIR, figures, runs = "all";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::cout << usage();
+      return 0;
+    }
+    if (a == "--source" && i + 1 < argc) {
+      source = argv[++i];
+    } else if (a == "--figures" && i + 1 < argc) {
+      figures = argv[++i];
+    } else if (a == "--runs" && i + 1 < argc) {
+      runs = argv[++i];
+      if (runs != "table" && runs != "figures" && runs != "all") {
+        std::cerr << "helimap-thesis: --runs takes table, figures or all, got '" << runs << "'\n";
+        return 2;
+      }
+    } else {
+      std::cerr << "helimap-thesis: unknown argument '" << a << "' (see --help)\n";
+      return 2;
+    }
+  }
+  try {
+    const replay::ThesisScene scene = loadScene(source);
+    std::printf("# helimap-thesis --source %s%s%s --runs %s\n", source.c_str(), figures.empty() ? "" : " --figures ",
+                figures.c_str(), runs.c_str());
+    std::printf(
+        "# config/flights/thesis-example.yaml over config/worlds/urban.yaml; laser %.0f Hz, %d samples a "
+        "sweep, range sigma %.3f m\n",
+        scene.laser.cal.sample_rate_hz, scene.laser.cal.samples_per_sweep, scene.laser.range_sigma_m);
+
+    if (runs == "table" || runs == "all") {
+      const std::string thesis = source + "/config/thesis.yaml";
+      // §8.2.2: a 300 ft x 300 ft x 100 ft map, 10 ft minimum cells, conglomeration factor 10, placed
+      // over the flight (its middle at the flight's), 5 ft below the ground as appendix D's box
+      const core::Vec3 mid = scene.flightCentre();
+      char lo[160], hi[160];
+      std::snprintf(lo, sizeof lo, "tree.initial_box_lo_m=[%.4f, %.4f, %.4f]", mid.x() - 150 * kFt, mid.y() - 150 * kFt,
+                    5 * kFt - 100 * kFt);
+      std::snprintf(hi, sizeof hi, "tree.initial_box_hi_m=[%.4f, %.4f, %.4f]", mid.x() + 150 * kFt, mid.y() + 150 * kFt,
+                    5 * kFt);
+      const std::vector<std::string> s822{lo, hi, "tree.min_cell_size_m=3.048", "tree.merge_tolerance=10"};
+      std::vector<Run> table;
+      {
+        Run r;
+        r.name = "thesis mode, appendix D (config/thesis.yaml): 600x600x65 ft, 5 ft, tol 3, global 5 Hz";
+        r.local = loadSection<local_mapper::Options>(thesis, "local_mapper", {}, local_mapper::describe);
+        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", {}, global_mapper::describe);
+        table.push_back(std::move(r));
+      }
+      {
+        Run r;
+        r.name = "thesis mode, §8.2.2: 300x300x100 ft, 10 ft, tol 10, global 5 Hz";
+        r.local = loadSection<local_mapper::Options>(thesis, "local_mapper", {}, local_mapper::describe);
+        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", s822, global_mapper::describe);
+        table.push_back(std::move(r));
+      }
+      {
+        Run r;
+        r.name = "thesis mode, §8.2.2, global 1 Hz (update_rate 20)";
+        r.local =
+            loadSection<local_mapper::Options>(thesis, "local_mapper", {"update_rate=20"}, local_mapper::describe);
+        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", s822, global_mapper::describe);
+        table.push_back(std::move(r));
+      }
+      {
+        Run r;
+        r.name = "helimap defaults (config/local_mapper.yaml, config/global_mapper.yaml), batches of 2";
+        r.local =
+            loadSection<local_mapper::Options>(source + "/config/local_mapper.yaml", "", {}, local_mapper::describe);
+        r.global =
+            loadSection<global_mapper::Options>(source + "/config/global_mapper.yaml", "", {}, global_mapper::describe);
+        r.batch = 2;
+        table.push_back(std::move(r));
+      }
+      std::vector<replay::ThesisTableRow> rows;
+      for (const auto& r : table) {
+        replay::SimulatedMission m;
+        m.local = local_mapper::stageOptions(r.local);
+        m.global = global_mapper::stageOptions(r.global);
+        m.laser = scene.laser;
+        m.batch = r.batch;
+        rows.push_back(replay::runThesisTableRow(r.name, m, scene));
+      }
+      std::printf("\n%s", replay::formatThesisTable(rows).c_str());
+      const auto g = replay::compareClasses(*rows[1].tree, *rows[2].tree, rows[1].tree->options().initial_box, 1.0);
+      std::printf(
+          "\nglobal update at 1 Hz against 5 Hz (§8.2.2: \"little or no effect\"): the two final maps give the "
+          "same class (occupied / free / unknown) to %.1f %% of the %zu known 1 m lattice points; %.1f %% of the "
+          "points occupied at 5 Hz are occupied at 1 Hz\n",
+          100.0 * g.same / std::max<size_t>(1, g.cells), g.cells,
+          100.0 * g.occupied_both / std::max<size_t>(1, g.occupied_a));
+    }
+
+    if (runs == "figures" || runs == "all") {
+      if (!figures.empty()) std::filesystem::create_directories(figures);
+      const auto lo = loadSection<local_mapper::Options>(source + "/config/thesis.yaml", "local_mapper", {},
+                                                         local_mapper::describe);
+      const auto go = loadSection<global_mapper::Options>(source + "/config/thesis.yaml", "global_mapper", {},
+                                                          global_mapper::describe);
+      replay::SimulatedMission m;
+      m.local = local_mapper::stageOptions(lo);
+      m.global = global_mapper::stageOptions(go);
+      m.laser = scene.laser;
+      const auto figs = replay::runThesisFigures(m, scene);
+      std::printf("\n%s", replay::formatThesisFigures(figs).c_str());
+      const auto wall = replay::runFigure83(m, scene, 10 * kFt);
+      std::printf("\n%s", replay::formatFigure83(wall).c_str());
+      if (!figures.empty()) {
+        for (const auto& f : figs) {
+          char t[64];
+          std::snprintf(t, sizeof t, "Figure %s, t = %.1f s", f.id.c_str(), f.t_s);
+          drawFigure(figures + "/figure-" + f.id + ".png", t, f.local, *f.global, scene);
+        }
+        drawFigure(figures + "/figure-8-3.png", "Figure 8-3, range sigma 10 ft", wall.local, *wall.global, scene);
+        std::printf("\npictures: %s/figure-8-*.png (local window left, global map from above right)\n",
+                    figures.c_str());
+      }
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "helimap-thesis: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
