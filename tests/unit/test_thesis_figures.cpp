@@ -2,10 +2,7 @@
 // in thesis mode (config/thesis.yaml, read through the components' own option
 // descriptions), each checked for what the thesis says it shows.
 // helimap-thesis prints the same runs (docs/thesis-reproduction.md).
-#include "helimap/config/core_options.hpp"
-#include "helimap/global_mapper/global_mapper.hpp"
-#include "helimap/local_mapper/local_mapper.hpp"
-#include "helimap/replay/thesis.hpp"
+#include "../common/thesis_setup.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -18,30 +15,12 @@ namespace {
 const std::string kSrc = HELIMAP_SOURCE_DIR;
 
 replay::ThesisScene scene() {
-  replay::ThesisScene s;
-  s.world = config::loadWorld(kSrc + "/config/worlds/urban.yaml");
-  s.flight = config::loadFlightPlan(kSrc + "/config/flights/thesis-example.yaml").plan;
-  s.laser.cal = config::loadCalibration(kSrc + "/config/laser_calib.yaml");
-  s.laser.max_range_m = s.laser.cal.max_range_m;
-  return s;
+  return test::thesisScene(kSrc);
 }
 
 replay::SimulatedMission thesisMission(const replay::ThesisScene& sc, const std::vector<std::string>& local_over = {},
                                        const std::vector<std::string>& global_over = {}) {
-  local_mapper::Options lo;
-  config::loadFileWithOverrides(
-      kSrc + "/config/thesis.yaml", local_over, [&](config::Schema& s) { local_mapper::describe(s, lo); }, nullptr,
-      "local_mapper");
-  global_mapper::Options go;
-  config::loadFileWithOverrides(
-      kSrc + "/config/thesis.yaml", global_over, [&](config::Schema& s) { global_mapper::describe(s, go); }, nullptr,
-      "global_mapper");
-  replay::SimulatedMission m;
-  m.local = local_mapper::stageOptions(lo);
-  m.global = global_mapper::stageOptions(go);
-  m.laser = sc.laser;
-  m.batch = 25;  // 500 Hz in updates of 25 samples (appendix D.3)
-  return m;
+  return test::thesisMission(kSrc, sc, local_over, global_over);
 }
 
 bool has(const std::vector<std::string>& v, const std::string& x) {
