@@ -181,6 +181,21 @@ int main(int argc, char** argv) {
         rows.push_back(replay::runThesisTableRow(r.name, m, scene));
       }
       std::printf("\n%s", replay::formatThesisTable(rows).c_str());
+      if (!figures.empty()) {
+        std::filesystem::create_directories(figures);
+        // the three thesis-mode runs over the mission (the default run's tree is 80 times larger: its own panel
+        // would flatten theirs)
+        std::vector<render::ChartSeries> series;
+        const render::Rgb colours[3] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}};
+        const char* labels[3] = {"appendix D, 5 Hz", "8.2.2, 5 Hz", "8.2.2, 1 Hz"};
+        for (int k = 0; k < 3; ++k)
+          series.push_back({std::string("nodes: ") + labels[k], rows[k].nodes_over_time, colours[k]});
+        for (int k = 0; k < 3; ++k)
+          series.push_back({std::string("global-map CPU (s): ") + labels[k], rows[k].global_cpu_over_time, colours[k]});
+        render::renderChart("the thesis-mode global map over the example flight", "mission time (s)", rows[0].t_s,
+                            series)
+            .writePng(figures + "/s822-over-mission.png");
+      }
       const auto g = replay::compareClasses(*rows[1].tree, *rows[2].tree, rows[1].tree->options().initial_box, 1.0);
       std::printf(
           "\nglobal update at 1 Hz against 5 Hz (§8.2.2: \"little or no effect\"): the two final maps give the "
@@ -204,6 +219,8 @@ int main(int argc, char** argv) {
       std::printf("\n%s", replay::formatThesisFigures(figs).c_str());
       const auto wall = replay::runFigure83(m, scene, 10 * kFt);
       std::printf("\n%s", replay::formatFigure83(wall).c_str());
+      const auto wall_nav = replay::runFigure83(m, scene, 10 * kFt, replay::Figure83Errors::kNavigation);
+      std::printf("%s", replay::formatFigure83(wall_nav).c_str());
       if (!figures.empty()) {
         for (const auto& f : figs) {
           char t[64];
@@ -211,6 +228,8 @@ int main(int argc, char** argv) {
           drawFigure(figures + "/figure-" + f.id + ".png", t, f.local, *f.global, scene);
         }
         drawFigure(figures + "/figure-8-3.png", "Figure 8-3, range sigma 10 ft", wall.local, *wall.global, scene);
+        drawFigure(figures + "/figure-8-3-nav.png", "Figure 8-3, nav sigma 10 ft", wall_nav.local, *wall_nav.global,
+                   scene);
         std::printf("\npictures: %s/figure-8-*.png (local window left, global map from above right)\n",
                     figures.c_str());
       }

@@ -20,6 +20,7 @@ local_mapper:
     thesis_compat: true                        # ROUND((offset - 0.5)/cell) before the move; C.6 clipping
   beam_rotation: thesis                        # Rz(angle) R_sensor R_heli e_x (appendix C.9)
   window_cells: every_cell                     # each cell as its own box, unknown ones too (C.16)
+  pose_uncertainty: ignore                     # the nav estimate taken as exact (§3.4)
   update_rate: 4                               # global update every 4 local updates
   conglomerate_tolerance: 0                    # (unused with every_cell: the thesis sent every cell)
   publish_evicted: false                       # the thesis did not hand over leaving cells

@@ -130,4 +130,10 @@ TEST_CASE("Figure 8-3: with range errors of sigma 10 ft the maps still hold the 
   CHECK(f.local_cells > f.local_cells_exact);
   CHECK(f.local_smear_m > f.local_smear_exact_m + 2 * 0.3048 * 4);  // at least two local cells wider
   CHECK(f.local_smear_m < 4 * 10 * 0.3048);                         // but not the whole +-2 sigma band and more
+  // the same errors in the nav estimate's position instead: the 3-cell local map jumps with every pose and
+  // keeps little, but the global map, which accumulates, still holds the wall along most of its width
+  const auto nav = replay::runFigure83(thesisMission(sc), sc, 10 * 0.3048, replay::Figure83Errors::kNavigation);
+  INFO(replay::formatFigure83(nav));
+  CHECK(nav.wall_coverage > 0.7);
+  CHECK(nav.local_cells < f.local_cells_exact);
 }

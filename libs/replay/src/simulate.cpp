@@ -12,6 +12,7 @@ SimulatedSummary simulateMission(const SimulatedMission& m, const core::World& w
   if (m.batch == 0) throw std::invalid_argument("simulateMission: batch must be at least 1");
   const auto truth = core::simulateFlight(plan, m.nav_rate_hz);
   if (truth.size() < 2) throw std::invalid_argument("simulateMission: the flight plan gives no trajectory");
+  const auto estimate = m.nav_noise ? core::addNavError(truth, *m.nav_noise) : truth;
   core::VehicleMapper mapper(m.local, m.global);
   core::RangefinderSim sim(m.laser, world);
   const core::Pose mount = sim.mountPose();
@@ -31,8 +32,8 @@ SimulatedSummary simulateMission(const SimulatedMission& m, const core::World& w
     if (t_ns > t_end) break;
     // the nav state up to (and one past) the sample's stamp, so it is interpolated, never extrapolated
     while (next_pose < truth.size() && (next_pose == 0 || truth[next_pose - 1].stamp_ns <= t_ns)) {
-      core::StampedPose p{truth[next_pose].stamp_ns, truth[next_pose].pose};
-      mapper.pushPose(p);
+      const core::NavSample& e = estimate[next_pose];
+      mapper.pushPose(core::StampedPose{e.stamp_ns, e.pose}, e.position_sigma_m, e.degraded);
       ++next_pose;
     }
     // the true body pose at t (linear between the 100 Hz truth samples)

@@ -132,7 +132,14 @@ ThesisTableRow runThesisTableRow(const std::string& name, const SimulatedMission
   r.name = name;
   r.sum = simulateMission(
       m, scene.world, scene.flight,
-      [&](const SimulatedStep& s) { r.max_nodes = std::max(r.max_nodes, s.mapper.tree().nodeCount()); },
+      [&](const SimulatedStep& s) {
+        r.max_nodes = std::max(r.max_nodes, s.mapper.tree().nodeCount());
+        if (r.t_s.empty() || s.t_s >= r.t_s.back() + 1.0) {
+          r.t_s.push_back(s.t_s);
+          r.nodes_over_time.push_back(static_cast<double>(s.mapper.tree().nodeCount()));
+          r.global_cpu_over_time.push_back(s.mapper.global().stats().cpu_s);
+        }
+      },
       [&](const SimulatedStep& s) { r.tree = std::make_shared<core::KdTree>(s.mapper.tree()); });
   r.leaves = r.tree->leafCount();
   r.nodes = r.tree->nodeCount();
@@ -282,14 +289,23 @@ std::string formatThesisFigures(const std::vector<ThesisFigure>& figs) {
   return s;
 }
 
-Figure83 runFigure83(const SimulatedMission& m_in, const ThesisScene& scene, double sigma_m) {
+Figure83 runFigure83(const SimulatedMission& m_in, const ThesisScene& scene, double sigma_m, Figure83Errors errors) {
   // the moment of Figure 8-6 (hovering in front of the first building), with range errors of sigma_m
   const auto ends = stepEnds(scene.flight);
   if (scene.flight.steps.size() < 2 || scene.flight.steps[0].kind != FlightStep::Kind::kTakeoff)
     throw std::invalid_argument("Figure 8-3 needs a flight that takes off first");
   auto at = [&](double sigma, Figure83& f) {
     SimulatedMission m = m_in;
-    m.laser.range_sigma_m = sigma;
+    if (errors == Figure83Errors::kRange) {
+      m.laser.range_sigma_m = sigma;
+    } else if (sigma > 0) {
+      core::NavNoise n;
+      n.position_sigma_m = sigma;
+      n.attitude_sigma_rad = 0;
+      n.drift_rate_mps = 0;
+      n.seed = 83;
+      m.nav_noise = n;
+    }
     double arrived = -1;
     bool done = false;
     simulateMission(m, scene.world, scene.flight, [&](const SimulatedStep& s) {
@@ -304,6 +320,7 @@ Figure83 runFigure83(const SimulatedMission& m_in, const ThesisScene& scene, dou
     if (!done) throw std::runtime_error("the flight never hovered after take-off");
   };
   Figure83 f;
+  f.errors = errors;
   f.sigma_m = sigma_m;
   at(sigma_m, f);
   Figure83 exact;
@@ -394,14 +411,15 @@ Figure83 runFigure83(const SimulatedMission& m_in, const ThesisScene& scene, dou
 std::string formatFigure83(const Figure83& f) {
   char b[1024];
   std::snprintf(b, sizeof b,
-                "Figure 8-3 (range errors sigma %.2f m = %.0f ft, hovering in front of %s at t = %.1f s): %zu occupied "
+                "Figure 8-3 (%s errors sigma %.2f m = %.0f ft, hovering in front of %s at t = %.1f s): %zu occupied "
                 "global-map cells at the helicopter's height in front of the wall, spread over %.1f m (5th-95th "
-                "percentile of their distance from the wall's face; without range errors: %zu cells over %.1f m); "
-                "%.0f %% of the wall's width has an occupied cell within 1.5 m (%.0f %% without range errors); in the "
-                "local map: %zu occupied cells over %.1f m (without range errors: %zu over %.1f m)\n",
-                f.sigma_m, f.sigma_m / 0.3048, f.building.c_str(), f.t_s, f.occupied_offsets_m.size(), f.smear_m,
-                f.occupied_exact, f.smear_exact_m, 100 * f.wall_coverage, 100 * f.wall_coverage_exact, f.local_cells,
-                f.local_smear_m, f.local_cells_exact, f.local_smear_exact_m);
+                "percentile of their distance from the wall's face; without errors: %zu cells over %.1f m); "
+                "%.0f %% of the wall's width has an occupied cell within 1.5 m (%.0f %% without errors); in the "
+                "local map: %zu occupied cells over %.1f m (without errors: %zu over %.1f m)\n",
+                f.errors == Figure83Errors::kRange ? "range" : "nav position", f.sigma_m, f.sigma_m / 0.3048,
+                f.building.c_str(), f.t_s, f.occupied_offsets_m.size(), f.smear_m, f.occupied_exact, f.smear_exact_m,
+                100 * f.wall_coverage, 100 * f.wall_coverage_exact, f.local_cells, f.local_smear_m, f.local_cells_exact,
+                f.local_smear_exact_m);
   return b;
 }
 

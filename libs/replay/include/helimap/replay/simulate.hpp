@@ -17,6 +17,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
 
 namespace helimap::replay {
 
@@ -26,6 +27,9 @@ struct SimulatedMission {
   core::RangefinderModel laser;  // its calibration gives the rate, the angles and the range counts
   size_t batch = 25;             // samples per local update (the thesis: 25, 20 Hz at 500 Hz)
   double nav_rate_hz = 100;
+  // When set, the mapper gets the nav estimate (core::addNavError of the true flight, with its
+  // position sigma); the laser always samples the world from the true pose.
+  std::optional<core::NavNoise> nav_noise;
 };
 
 // After each batch: the mission time, the true body pose and the mapper.

@@ -29,6 +29,8 @@ struct ThesisTableRow {
   size_t leaves = 0, nodes = 0, max_nodes = 0, occupied_leaves = 0;
   size_t bytes = 0;  // the kd-tree's memory (KdTree::memoryBytes)
   std::shared_ptr<core::KdTree> tree;
+  // over the mission, once a second: mission time, nodes, global-map CPU so far (s)
+  std::vector<double> t_s, nodes_over_time, global_cpu_over_time;
 };
 ThesisTableRow runThesisTableRow(const std::string& name, const SimulatedMission& m, const ThesisScene& scene);
 // Markdown: the rows next to the thesis' figures.
@@ -61,8 +63,12 @@ struct ThesisFigure {
 std::vector<ThesisFigure> runThesisFigures(const SimulatedMission& m, const ThesisScene& scene);
 std::string formatThesisFigures(const std::vector<ThesisFigure>& figs);
 
-// ---- §8.2.1, Figure 8-3: range errors of sigma 10 ft against a wall ----
+// ---- §8.2.1, Figure 8-3: errors of sigma 10 ft against a wall ----
+// The thesis' Figure 8-3 puts the errors in the laser's ranges; kNavigation puts
+// them in the nav estimate's position instead (white, on every pose).
+enum class Figure83Errors { kRange, kNavigation };
 struct Figure83 {
+  Figure83Errors errors = Figure83Errors::kRange;
   double sigma_m = 0;
   std::string building;  // the wall's building (office_a)
   double t_s = 0;        // the moment (hovering in front of it)
@@ -80,7 +86,8 @@ struct Figure83 {
   double wall_coverage = 0;        // of the wall's length in view, the part with an occupied cell within 1.5 m
   double wall_coverage_exact = 0;  // the same without range errors
 };
-Figure83 runFigure83(const SimulatedMission& m, const ThesisScene& scene, double sigma_m);
+Figure83 runFigure83(const SimulatedMission& m, const ThesisScene& scene, double sigma_m,
+                     Figure83Errors errors = Figure83Errors::kRange);
 std::string formatFigure83(const Figure83& f);
 
 }  // namespace helimap::replay
