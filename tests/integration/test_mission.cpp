@@ -6,6 +6,7 @@
 #include "helimap/dds/types.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
+#include "helimap/runtime/mission_clock.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -1026,4 +1027,57 @@ TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a 
     CHECK(sim.classes >= 0.6);
   }
   checkSharedEqualsMerge(fast.out, {1, 2});
+}
+
+TEST_CASE("a process started by hand with --clock topic follows a 10x mission's clock; without it, its own",
+          "[integration][mission][simtime]") {
+  const std::string out = "/tmp/helimap_it_handclock_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  testing::Mission m(testing::writeFile("mhand.yaml", missionText("[1]")), {"--speed", "10"}, out);
+  helimap_msg_MissionClock clock{};
+  REQUIRE(testing::waitForSample<helimap_msg_MissionClock>(
+      m.participant(), dds::topics::kClock,
+      [&](const helimap_msg_MissionClock& c) {
+        clock = c;
+        return c.mission_ns > 0;
+      },
+      30s));
+  REQUIRE(clock.speed == 10.0);
+  // vehicle 2's nav source, which the mission does not run, started by hand with an identity of the mission's PKI
+  const std::string id = testing::missionIdentity(testing::defaultPaths(), out, "hand-nav2", "vehicle:2");
+  REQUIRE_FALSE(id.empty());
+  // how far its stamps are from the mission's clock when a sample of it arrives
+  const auto offset_s = [&](bool follow) {
+    std::vector<std::string> argv{
+        testing::binDir() + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "2", "--set",
+        "flight_plan=tests/data/flight2.yaml"};
+    if (follow) argv.insert(argv.end(), {"--clock", "topic"});
+    testing::Process::Options po;
+    po.env = {{"HELIMAP_IDENTITY", id}};
+    po.cwd = testing::srcDir();
+    testing::Process nav(argv, po);
+    double off = 1e9;
+    const bool got = testing::waitForSample<helimap_msg_NavState>(
+        m.participant(), dds::topics::kNavState,
+        [&](const helimap_msg_NavState& s) {
+          if (s.vehicle_id != 2) return false;
+          const double real = static_cast<double>(runtime::realtimeNs() - clock.epoch_realtime_ns);
+          off = (static_cast<double>(s.stamp_ns) - real * clock.speed) * 1e-9;
+          return true;
+        },
+        20s);
+    INFO(nav.output());
+    CHECK(got);
+    if (follow) CHECK(nav.output().find("mission clock from helimap/clock") != std::string::npos);
+    nav.stop();
+    return off;
+  };
+  const double followed = offset_s(true), own = offset_s(false);
+  std::cout << "hand-started nav source: stamps " << followed << " s from the mission clock with --clock topic, " << own
+            << " s without" << std::endl;
+  // a sample is at most ~0.1 s old when read (1 s of mission time at 10x); its own clock starts at 0
+  // when it starts, while the mission is seconds (tens of mission seconds) in
+  CHECK(std::abs(followed) < 1.5);
+  CHECK(std::abs(own) > 5.0);
+  m.stop();
 }

@@ -1,6 +1,7 @@
 #include "helimap/runtime/component.hpp"
 
 #include "helimap/config/schema.hpp"
+#include "helimap/runtime/mission_clock.hpp"
 
 #include <cstdio>
 #include <cstdlib>
@@ -66,7 +67,7 @@ namespace {
 void usage(const ComponentSpec& s) {
   std::cout << "usage: " << s.executable << " [--config FILE] [--set KEY=VALUE]..."
             << (s.needs_vehicle_id ? " --vehicle-id N" : " [--vehicle-id N]")
-            << " [--domain N] [--log-level debug|info|warn|error]\n"
+            << " [--domain N] [--log-level debug|info|warn|error] [--clock own|topic [--clock-wait S]]\n"
             << "       " << s.executable << " --print-config | --help\n\n"
             << s.summary << "\n\n"
             << "  --config FILE     options (YAML); unknown keys and bad values stop startup\n"
@@ -74,9 +75,48 @@ void usage(const ComponentSpec& s) {
             << "  --set KEY=VALUE   override one option, e.g. --set local_map.cell_size_m=0.25\n"
             << "  --vehicle-id N    the vehicle this instance serves (1..)\n"
             << "  --domain N        DDS domain id (default: $HELIMAP_DOMAIN or 0)\n"
+            << "  --clock topic     take the mission clock (epoch, speed) from helimap-launch's helimap/clock:\n"
+            << "                    for a process started by hand into a running mission (default: own, from\n"
+            << "                    $HELIMAP_MISSION_EPOCH_NS and $HELIMAP_MISSION_SPEED, or this process' start)\n"
+            << "  --clock-wait S    with --clock topic: give up (exit 1) when no clock came in S seconds (10)\n"
             << "  --print-config    print every option with its default and exit\n"
             << "DDS: set CYCLONEDDS_URI (e.g. file://config/dds/loopback.xml).\n"
             << "Exit status: 0 clean, 1 runtime failure, 2 bad command line or config.\n";
+}
+
+// --clock topic: the launcher's clock, set in this process' environment before any component
+// is made, so every later missionEpochNs() / missionSpeed() reads it (they read the environment once).
+bool adoptMissionClock(const dds::Participant& participant, double wait_s, Logger& log) {
+  helimap_msg_MissionClock got{};
+  bool have = false;
+  {
+    const dds::Qos q = dds::profiles::clock();
+    dds::Subscription<helimap_msg_MissionClock> sub(participant, dds::topics::kClock, q, q);
+    dds::waitFor(
+        [&] {
+          sub.take([&](const helimap_msg_MissionClock& c, const dds_sample_info_t&) {
+            if (c.epoch_realtime_ns > 0 && c.speed >= kMinSpeed && c.speed <= kMaxSpeed) {
+              got = c;
+              have = true;
+            }
+          });
+          return have;
+        },
+        std::chrono::milliseconds(static_cast<int64_t>(wait_s * 1000)));
+  }
+  if (!have) {
+    log.error("--clock topic: no mission clock on " + std::string(dds::topics::kClock) + " in " +
+              std::to_string(static_cast<int>(wait_s)) + " s (is helimap-launch running a mission on domain " +
+              std::to_string(participant.domain()) + "?)");
+    return false;
+  }
+  setenv("HELIMAP_MISSION_EPOCH_NS", std::to_string(got.epoch_realtime_ns).c_str(), 1);
+  char speed[32];
+  std::snprintf(speed, sizeof speed, "%.17g", got.speed);
+  setenv("HELIMAP_MISSION_SPEED", speed, 1);
+  log.info("mission clock from " + std::string(dds::topics::kClock) + ": epoch " +
+           std::to_string(got.epoch_realtime_ns) + " ns, speed " + speed + "x");
+  return true;
 }
 
 }  // namespace
@@ -124,6 +164,8 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
     return n;
   };
   bool print_config = false;
+  HostOptions ho;
+  if (const char* c = std::getenv("HELIMAP_MISSION_CLOCK")) ho.clock_from_topic = std::string(c) == "topic";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
@@ -145,6 +187,15 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
         std::cerr << spec.executable << ": --log-level expects debug|info|warn|error, got '" << l << "'\n";
         return 2;
       }
+    } else if (a == "--clock") {
+      const std::string c = need(i, "--clock");
+      if (c != "own" && c != "topic") {
+        std::cerr << spec.executable << ": --clock expects own or topic, got '" << c << "'\n";
+        return 2;
+      }
+      ho.clock_from_topic = c == "topic";
+    } else if (a == "--clock-wait") {
+      ho.clock_wait_s = static_cast<double>(number(need(i, "--clock-wait"), "--clock-wait", 1, 3600));
     } else if (a == "--print-config") {
       print_config = true;
     } else {
@@ -168,7 +219,6 @@ int runMain(int argc, char** argv, const ComponentSpec& spec) {
     std::cerr << "error " << spec.name << ": bad configuration: " << e.what() << "\n";
     return 2;
   }
-  HostOptions ho;
   ho.vehicle_id = static_cast<uint32_t>(vehicle < 0 ? 0 : vehicle);
   ho.domain = domain;
   ho.level = level;
@@ -206,6 +256,7 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
       host_log.warn(
           "DDS Security off: HELIMAP_IDENTITY is not set, so any peer on the domain can read and write "
           "this process's topics (docs/security.md)");
+    if (ho.clock_from_topic && !adoptMissionClock(participant, ho.clock_wait_s, host_log)) return 1;
     dds::Executor exec(participant);
     exec_ptr = &exec;
     // declared after the executor: on any exit, also a throw, the components (and threads of

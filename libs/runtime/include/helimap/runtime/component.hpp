@@ -207,6 +207,11 @@ struct HostOptions {
   uint32_t vehicle_id = 0;
   long domain = -1;  // -1: domain 0
   LogLevel level = LogLevel::kInfo;
+  // --clock topic: take the mission clock (epoch and speed) from the launcher's helimap/clock
+  // before any component is made, waiting at most clock_wait_s for it (a process started by
+  // hand into a running mission, also one at --speed S); else from the environment.
+  bool clock_from_topic = false;
+  double clock_wait_s = 10;
 };
 // Runs components (their options already loaded through spec.describe) on one
 // participant and one executor, in the call order above, until SIGINT/SIGTERM
