@@ -27,7 +27,7 @@ std::vector<runtime::ComponentSpec> registry() {
 void usage(std::ostream& o) {
   o << "usage: helimap-container --components NAME[,NAME...] [--vehicle-id N] [--domain N]\n"
        "                         [--config NAME=FILE]... [--config-section NAME=KEY]... [--set NAME.KEY=VALUE]...\n"
-       "                         [--log-level debug|info|warn|error] [--list]\n\n"
+       "                         [--log-level debug|info|warn|error] [--clock own|topic] [--list]\n\n"
        "Runs the named components in this one process, on one DDS participant and one\n"
        "executor: constructed and configured in the order given, activated, and at SIGINT/\n"
        "SIGTERM deactivated and shut down in reverse order (so a producer flushes into its\n"
@@ -38,6 +38,8 @@ void usage(std::ostream& o) {
        "  --config-section A=K   use the map under top-level key K of A's file\n"
        "  --set A.KEY=VALUE   override one option of A, e.g. --set local_mapper.update_rate=2\n"
        "  --vehicle-id N      the vehicle every per-vehicle component serves\n"
+       "  --clock topic       take the mission clock from helimap-launch's helimap/clock (started by hand into a\n"
+       "                      running mission; see docs/conventions.md)\n"
        "  --list              the components this container can host\n"
        "DDS: set CYCLONEDDS_URI. Exit: 0 clean, 1 runtime failure, 2 bad command line or config.\n";
 }
@@ -63,6 +65,7 @@ int main(int argc, char** argv) {
   long vehicle = -1;
   runtime::HostOptions ho;
   ho.domain = runtime::envDomain();
+  if (const char* c = std::getenv("HELIMAP_MISSION_CLOCK")) ho.clock_from_topic = std::string(c) == "topic";
   auto need = [&](int& i, const char* flag) -> std::string {
     if (i + 1 >= argc) fail(std::string(flag) + " needs a value");
     return argv[++i];
@@ -101,6 +104,10 @@ int main(int argc, char** argv) {
     } else if (a == "--log-level") {
       const std::string l = need(i, "--log-level");
       if (!runtime::parseLogLevel(l, ho.level)) fail("--log-level expects debug|info|warn|error, got '" + l + "'");
+    } else if (a == "--clock") {
+      const std::string c = need(i, "--clock");
+      if (c != "own" && c != "topic") fail("--clock expects own or topic, got '" + c + "'");
+      ho.clock_from_topic = c == "topic";
     } else {
       fail("unknown argument '" + a + "'");
     }
