@@ -45,7 +45,7 @@ scanner_driver:
   source: sim
   protocol: ascii                              # the PIC's ASCII lines (§2.5.4)
   calibration: config/laser_calib.yaml
-  batch_rate_hz: 20                            # 25 samples per update (appendix D.3)
+  batch_rate_hz: 20                            # 25 samples per update at 500 Hz (§6.2.1: 20 Hz updates)
   filter:
     max_pending: 25                            # '!' waits for its right neighbour up to one update
 map_merger:

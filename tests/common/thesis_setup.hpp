@@ -38,7 +38,7 @@ inline replay::SimulatedMission thesisMission(const std::string& src, const repl
   m.local = local_mapper::stageOptions(lo);
   m.global = global_mapper::stageOptions(go);
   m.laser = sc.laser;
-  m.batch = 25;  // 500 Hz in updates of 25 samples (appendix D.3)
+  m.batch = 25;  // 500 Hz in updates of 25 samples (§6.2.1: the local map updated at 20 Hz)
   return m;
 }
 

@@ -32,6 +32,7 @@ TEST_CASE(
   CHECK(live.options().cover_test == core::CoverTest::kThesisX1);
   CHECK(live.options().split_children == core::SplitChildren::kInitValue);
   CHECK(live.options().add_mode == core::AddMode::kAdd);
+  CHECK(live.options().outside == core::OutsideBoxes::kMarkBorder);
   CHECK_FALSE(live.options().grow);
 
   const std::string src = testing::srcDir();

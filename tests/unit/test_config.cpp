@@ -86,6 +86,8 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
   bool evicted = true;
   core::BeamRotation rotation = core::BeamRotation::kBody;
   core::WindowCells cells = core::WindowCells::kBoxes;
+  core::PoseUncertainty pose_rule = core::PoseUncertainty::kWeight;
+  double max_sigma = 0;
   config::loadFileWithOverrides(
       root + "/config/thesis.yaml", {},
       [&](config::Schema& s) {
@@ -98,10 +100,12 @@ TEST_CASE("config/thesis.yaml holds the thesis parameters in metres", "[unit][co
                  {{"body", core::BeamRotation::kBody}, {"thesis", core::BeamRotation::kThesis}});
         s.choice("window_cells", cells, "",
                  {{"boxes", core::WindowCells::kBoxes}, {"every_cell", core::WindowCells::kEveryCell}});
+        config::describePoseUncertainty(s, pose_rule, max_sigma);
       },
       nullptr, "local_mapper");
-  CHECK(rotation == core::BeamRotation::kThesis);  // appendix C.9's order
-  CHECK(cells == core::WindowCells::kEveryCell);   // C.16: every cell on its own
+  CHECK(rotation == core::BeamRotation::kThesis);      // appendix C.9's order
+  CHECK(cells == core::WindowCells::kEveryCell);       // C.16: every cell on its own
+  CHECK(pose_rule == core::PoseUncertainty::kIgnore);  // the nav estimate taken as exact
   const double ft = 0.3048;
   CHECK(lm.dims == core::Idx3{30, 30, 3});
   CHECK(lm.cell_size_m == Approx(4 * ft));

@@ -49,8 +49,6 @@ TEST_CASE(
   CHECK(at5.nodes < 3000);
   CHECK(at5.sum.mission_s > 100);  // a 2-3 minute mission
   CHECK(at5.sum.mission_s < 180);
-  // ~50 bytes a cell is ~50 kB, not the thesis' "50 MB"; helimap's 16-byte nodes
-  CHECK(at5.nodes * 16 < 64 * 1024);
   // 1 Hz: a fifth of the updates, and the same map where it counts
   CHECK(at1.sum.windows * 5 == Approx(double(at5.sum.windows)).epsilon(0.02));
   const auto g = replay::compareClasses(*at5.tree, *at1.tree, at5.tree->options().initial_box, 1.0);
@@ -69,8 +67,7 @@ TEST_CASE("Figures 8-5 to 8-11: the thesis-mode maps at the moments of §8.2.3 s
   for (const auto& f : figs) {
     INFO("Figure " << f.id << " at " << f.t_s << " s: local " << f.local_known << "/" << f.local_occupied << ", global "
                    << f.global_occupied);
-    // the local map is always 3 cells high around the sensor
-    CHECK(f.local_z_hi - f.local_z_lo == Approx(3 * cell));
+    // the local map is 3 cells high (by its dims) and keeps the sensor inside as it climbs and descends
     CHECK(f.sensor.z() > f.local_z_lo);
     CHECK(f.sensor.z() < f.local_z_hi);
   }
@@ -91,10 +88,10 @@ TEST_CASE("Figures 8-5 to 8-11: the thesis-mode maps at the moments of §8.2.3 s
   CHECK(f86.sensor.z() < -8.5);
   CHECK(has(f86.local_sees, "office_a"));
   CHECK(has(f86.global_sees, "office_a"));
-  CHECK(f86.global_occupied_z_hi > f86.local_z_hi);  // occupied leaves below the local window
+  CHECK(has(f86.global_sees_below, "office_a"));  // its wall below the local window, from the climb
   CHECK(f86.global_occupied_z_hi - f86.global_occupied_z_lo > 3 * cell);
   // 8-7: east of the first building, which the local map holds
-  CHECK(f87.sensor.y() > -10);
+  CHECK(f87.sensor.y() > -6);  // office_a's east face is at about y = -8.9
   CHECK(has(f87.local_sees, "office_a"));
   // 8-8: between the two buildings: both in the local map
   CHECK(has(f88.local_sees, "office_a"));

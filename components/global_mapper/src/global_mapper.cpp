@@ -390,14 +390,7 @@ struct GlobalMapper::Impl {
   // counted and dropped; the delta client asks again on its own time-outs (lock request, ack).
   template <class W, class T>
   void writeOrDrop(W& w, const T& sample, const char* what) {
-    try {
-      w.write(sample);
-    } catch (const dds::DdsError& e) {
-      if (e.code() != DDS_RETCODE_TIMEOUT) throw;
-      health.count("write_timeouts");
-      ctx.log.throttled(runtime::LogLevel::kWarn, "write_timeout",
-                        std::string("a ") + what + " write timed out (the merger does not take it); retried later");
-    }
+    runtime::writeOrDrop(ctx, health, w, sample, what);
   }
 
   void carryOut(const core::ClientActions& a) {
@@ -663,7 +656,7 @@ void GlobalMapper::configure(dds::Executor& exec) {
     s.leaves = i.tree().leafCount();
     s.nodes = i.tree().nodeCount();
     s.memory_bytes = i.tree().memoryBytes();
-    i.stats_writer->write(s);
+    runtime::writeOrDrop(i.ctx, i.health, *i.stats_writer, s, "map stats");
   });
 }
 

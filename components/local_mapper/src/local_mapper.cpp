@@ -404,7 +404,7 @@ bool LocalMapper::integrate(const Pending& p) {
           e.kind == core::ChangeKind::kNew ? helimap_msg_CHANGE_NEW_OBSTACLE : helimap_msg_CHANGE_VANISHED_OBSTACLE;
       m.cell = live::wireBox(e.cell, e.own);
       m.prior_value = e.prior;
-      changes_writer_->write(m);
+      runtime::writeOrDrop(ctx_, health_, *changes_writer_, m, "map change event");
       health_.count(e.kind == core::ChangeKind::kNew ? "changes_new" : "changes_vanished");
     }
     health_.set("changes_confirmed_cells", pipeline_.confirmedCells());
@@ -429,7 +429,16 @@ bool LocalMapper::integrate(const Pending& p) {
   return true;
 }
 
-void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes) {
+void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> fresh) {
+  // what a timed-out write of this kind could not send goes first
+  auto& carry = kind == helimap_msg_SNAPSHOT_WINDOW ? carry_window_ : carry_evicted_;
+  std::vector<core::ValuedBox> joined;
+  std::span<const core::ValuedBox> boxes = fresh;
+  if (!carry.empty()) {
+    joined.swap(carry);
+    joined.insert(joined.end(), fresh.begin(), fresh.end());
+    boxes = joined;
+  }
   wire_.clear();
   wire_.reserve(boxes.size());
   for (const auto& b : boxes) wire_.push_back(live::wireBox(b.box, b.value));
@@ -448,7 +457,17 @@ void LocalMapper::publishSnapshot(uint8_t kind, std::span<const core::ValuedBox>
   s.oldest_sample_stamp_ns = oldest_unsnapped_ns_ > 0 ? oldest_unsnapped_ns_ : 0;
   if (kind == helimap_msg_SNAPSHOT_WINDOW) oldest_unsnapped_ns_ = -1;
   dds::borrow(s.boxes, wire_);
-  snap_writer_->write(s);
+  if (!runtime::writeOrDrop(ctx_, health_, *snap_writer_, s, "local map snapshot")) {
+    // the cells it carried are no longer marked changed: they go out again, first, with the next one
+    // of the same kind (the global mapper applies a snapshot's boxes in order: newer values win)
+    auto& carry = kind == helimap_msg_SNAPSHOT_WINDOW ? carry_window_ : carry_evicted_;
+    carry.insert(carry.end(), boxes.begin(), boxes.end());
+    if (carry.size() > kMaxCarry) {
+      health_.count("snapshot_cells_lost", carry.size() - kMaxCarry);
+      carry.erase(carry.begin(), carry.end() - static_cast<std::ptrdiff_t>(kMaxCarry));
+    }
+    return;
+  }
   health_.count(kind == helimap_msg_SNAPSHOT_WINDOW ? "snapshots" : "eviction_snapshots");
 }
 

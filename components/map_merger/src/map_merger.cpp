@@ -188,7 +188,7 @@ struct MapMerger::Impl {
           logLine("deny", e.requester, e.token, 0);
           break;
       }
-      grant_writer->write(g);
+      runtime::writeOrDrop(ctx, health, *grant_writer, g, "lock grant");  // lost: the requester asks again
     }
   }
 
@@ -249,7 +249,9 @@ struct MapMerger::Impl {
     }
     a.applied_version = r.applied_version;
     a.shared_version = r.shared_version;
-    after_durable.push_back([this, a] { ack_writer->write(a); });
+    after_durable.push_back([this, a] {
+      runtime::writeOrDrop(ctx, health, *ack_writer, a, "delta ack");  // lost: the client resends, answered DUPLICATE
+    });
   }
 
   // Group commit: the deltas of one take are journaled, synced once, then acknowledged.
@@ -603,7 +605,8 @@ struct MapMerger::Impl {
       d.source_stamp_ns = oldest_source_ns > 0 ? oldest_source_ns : 0;
       oldest_source_ns = -1;
       dds::borrow(d.leaves, leaves);
-      sd_writer->write(d);
+      // lost: a subscriber sees the next delta's version gap and asks for a snapshot
+      runtime::writeOrDrop(ctx, health, *sd_writer, d, "shared map delta");
       published_version = t.version();
       health.count("shared_deltas");
     }
@@ -625,7 +628,7 @@ struct MapMerger::Impl {
     s.lock_waits = lock_waits;
     s.deltas_rejected = rejected;
     dds::borrow(s.contributions, vc);
-    stats_writer->write(s);
+    runtime::writeOrDrop(ctx, health, *stats_writer, s, "map stats");
     health.set("shared_leaves", t.leafCount());
     health.set("snapshot_requests", snapshots->counters().requests);
     health.set("snapshot_requests_rate_limited", snapshots->counters().rate_limited);

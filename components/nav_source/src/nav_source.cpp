@@ -148,7 +148,7 @@ void NavSource::tick() {
     for (int i = 0; i < 3; ++i) m.rpy_rad[i] = rpy[i];
     m.position_sigma_m = static_cast<float>(s.position_sigma_m > 0 ? s.position_sigma_m : (s.degraded ? 5.0 : 0.05));
     m.quality = s.degraded ? helimap_msg_NAV_QUALITY_DEGRADED : helimap_msg_NAV_QUALITY_GOOD;
-    writer_->write(m);
+    runtime::writeOrDrop(ctx_, health_, *writer_, m, "nav state");  // lost: the next pose follows at the nav rate
     health_.out();
     last_ = s;
     have_last_ = true;

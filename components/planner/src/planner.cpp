@@ -88,7 +88,7 @@ void Planner::publish(const std::vector<core::Vec3>& route, uint8_t reason) {
   std::vector<helimap_msg_PathPoint> wp;
   for (size_t i = 1; i < route.size(); ++i) wp.push_back({{route[i].x(), route[i].y(), route[i].z()}});
   dds::borrow(r.waypoints, wp);
-  route_writer_->write(r);
+  runtime::writeOrDrop(ctx_, health_, *route_writer_, r, "route");  // lost: the next replan sends one
   route_ = route;
   health_.count(reason == helimap_msg_ROUTE_DIRECT ? "routes_direct" : "routes_replanned");
   std::ostringstream msg;

@@ -196,9 +196,12 @@ struct ScannerDriver::Impl {
     b.min_range_m = static_cast<float>(cal.min_range_m);
     b.max_range_m = static_cast<float>(cal.max_range_m);
     dds::borrow(b.samples, batch);
-    writer->write(b);
-    health.out(batch.size());
-    health.count("batches");
+    if (runtime::writeOrDrop(ctx, health, *writer, b, "scan batch")) {  // lost: its samples are not mapped
+      health.out(batch.size());
+      health.count("batches");
+    } else {
+      health.count("samples_dropped", batch.size());
+    }
     batch.clear();
     batch_rejected = 0;
   }

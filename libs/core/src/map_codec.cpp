@@ -81,7 +81,10 @@ std::vector<uint8_t> encodeMap(const KdTree& tree, const std::string& metadata) 
 
   Writer w;
   w.b.insert(w.b.end(), kMagic, kMagic + 8);
-  w.put<uint32_t>(kMapFormatVersion);
+  const bool thesis_modes = s.options.cover_test != CoverTest::kAllAxes ||
+                            s.options.split_children != SplitChildren::kInherit ||
+                            s.options.outside != OutsideBoxes::kReject;
+  w.put<uint32_t>(thesis_modes ? 2 : 1);
   w.put<uint32_t>(static_cast<uint32_t>(h.b.size()));
   w.b.insert(w.b.end(), h.b.begin(), h.b.end());
   w.put<uint64_t>(s.preorder.size());
@@ -129,7 +132,8 @@ DecodedMap decodeMap(std::span<const uint8_t> bytes) {
   s.options.flat_z_weight = r.get<double>("header");
   const auto flags = r.get<uint8_t>("header");
   s.options.grow = (flags & 1) != 0;
-  if (flags & ~0x1f) throw MapFormatError("map file header holds unknown option flags");
+  if ((flags & ~(version >= 2 ? 0x1f : 0x03)) != 0)
+    throw MapFormatError("map file header holds unknown option flags (format version " + std::to_string(version) + ")");
   s.options.merge_across_sign = (flags & 2) != 0;
   s.options.cover_test = (flags & 4) != 0 ? CoverTest::kThesisX1 : CoverTest::kAllAxes;
   s.options.split_children = (flags & 8) != 0 ? SplitChildren::kInitValue : SplitChildren::kInherit;

@@ -1,5 +1,7 @@
 #include "helimap/core/pipeline.hpp"
 
+#include <stdexcept>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -21,6 +23,9 @@ Pose sensorMount(const LaserCalibration& cal) {
 LocalPipeline::LocalPipeline(const LocalStageOptions& o)
     : opt_(o), map_(o.local_map), poses_(o.pose_capacity), verifier_(o.verify) {
   if (opt_.update_rate < 1) opt_.update_rate = 1;
+  if (opt_.window_cells == WindowCells::kEveryCell && opt_.snapshot_changed_only)
+    throw std::invalid_argument(
+        "window_cells every_cell hands on the whole window (the thesis' C.16): it needs snapshot_changed_only false");
 }
 
 bool LocalPipeline::pushPose(const StampedPose& p, double sigma_m, bool degraded) {

@@ -54,7 +54,8 @@ SimulatedSummary simulateMission(const SimulatedMission& m, const core::World& w
     ts.range_m = s.no_return ? cal.max_range_m : cal.range(s.range_count);
     batch.push_back(ts);
     ++out.samples;
-    if (batch.size() < m.batch) continue;
+    const bool last = static_cast<int64_t>(static_cast<double>(i + 1) / rate * 1e9) > t_end;
+    if (batch.size() < m.batch && !last) continue;
     const double g0 = mapper.global().stats().cpu_s;
     const uint64_t w0 = mapper.global().stats().windows;
     const auto c0 = Clock::now();
@@ -69,6 +70,8 @@ SimulatedSummary simulateMission(const SimulatedMission& m, const core::World& w
     last_body = body.pose;
     if (after_batch) after_batch(SimulatedStep{out.mission_s, body.pose, mapper});
   }
+  // as the mappers do when they stop: the window's outstanding cells into the global map, a conglomeration
+  mapper.finish();
   if (at_end) at_end(SimulatedStep{out.mission_s, last_body, mapper});
   out.windows = mapper.global().stats().windows;
   out.global_cpu_s = mapper.global().stats().cpu_s;

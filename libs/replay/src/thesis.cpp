@@ -103,6 +103,10 @@ void describeMoment(ThesisFigure& f, const core::VehicleMapper& mapper, const co
   if (gocc.empty()) f.global_occupied_z_lo = f.global_occupied_z_hi = 0;
   f.local_sees = seen(world, occupiedLocal(f.local), 1.5);
   f.global_sees = seen(world, gocc, 1.5);
+  std::vector<Box> below;  // NED: below is the larger z, and not the ground's own cells (within 1 m of it)
+  for (const auto& b : gocc)
+    if (b.lo.z() >= f.local_z_hi && b.hi.z() <= world.ground_down - 1.0 + 1e-9) below.push_back(b);
+  f.global_sees_below = seen(world, below, 1.5);
 }
 
 std::string join(const std::vector<std::string>& v) {
@@ -276,14 +280,16 @@ std::vector<ThesisFigure> runThesisFigures(const SimulatedMission& m, const Thes
 std::string formatThesisFigures(const std::vector<ThesisFigure>& figs) {
   std::string s =
       "| figure | the thesis | t (s) | sensor (NED m) | local map: known / occupied cells, z extent | occupied near | "
-      "global map: occupied leaves, their heights | occupied near |\n|---|---|---|---|---|---|---|---|\n";
+      "global map: occupied leaves, their heights | occupied near | of them below the local window |\n"
+      "|---|---|---|---|---|---|---|---|---|\n";
   char b[2048];
   for (const auto& f : figs) {
-    std::snprintf(b, sizeof b,
-                  "| %s | %s | %.1f | (%.1f, %.1f, %.1f) | %zu / %zu, %.1f..%.1f m | %s | %zu, %.1f..%.1f m | %s |\n",
-                  f.id.c_str(), f.caption.c_str(), f.t_s, f.sensor.x(), f.sensor.y(), f.sensor.z(), f.local_known,
-                  f.local_occupied, f.local_z_lo, f.local_z_hi, join(f.local_sees).c_str(), f.global_occupied,
-                  f.global_occupied_z_lo, f.global_occupied_z_hi, join(f.global_sees).c_str());
+    std::snprintf(
+        b, sizeof b,
+        "| %s | %s | %.1f | (%.1f, %.1f, %.1f) | %zu / %zu, %.1f..%.1f m | %s | %zu, %.1f..%.1f m | %s | %s |\n",
+        f.id.c_str(), f.caption.c_str(), f.t_s, f.sensor.x(), f.sensor.y(), f.sensor.z(), f.local_known,
+        f.local_occupied, f.local_z_lo, f.local_z_hi, join(f.local_sees).c_str(), f.global_occupied,
+        f.global_occupied_z_lo, f.global_occupied_z_hi, join(f.global_sees).c_str(), join(f.global_sees_below).c_str());
     s += b;
   }
   return s;

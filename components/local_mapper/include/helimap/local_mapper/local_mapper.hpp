@@ -69,6 +69,9 @@ class LocalMapper : public runtime::Component {
   void processPending();
   bool integrate(const Pending& p);
   void publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes);
+  // boxes of snapshots whose write timed out, sent first with the next one of their kind (bounded)
+  std::vector<core::ValuedBox> carry_window_, carry_evicted_;
+  static constexpr size_t kMaxCarry = size_t(1) << 20;
   void setNavLost(bool lost, const std::string& why);
 
   Options opt_;

@@ -29,7 +29,10 @@ class MapFormatError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr uint32_t kMapFormatVersion = 1;
+// 2: the header's option flags may hold the thesis' tree modes (4, 8, 16); written only for
+// such a tree, so that a build that knows only version 1 refuses it instead of reading it as a
+// default-mode tree. Other maps are still written as version 1.
+inline constexpr uint32_t kMapFormatVersion = 2;
 
 uint32_t crc32(std::span<const uint8_t> data, uint32_t crc = 0);
 

@@ -97,7 +97,10 @@ enum class BeamRotation {
 // What a window update hands the global map.
 enum class WindowCells {
   kBoxes,      // the known cells conglomerated into boxes (§9.1.2)
-  kEveryCell,  // every cell of the window as its own box, unknown ones too, x then y then z (C.16)
+  kEveryCell,  // every cell of the window as its own box, unknown ones too, x then y then z (C.16); only
+               // with snapshot_changed_only false (the constructor refuses it otherwise) and for a global
+               // map in add mode (in set mode the window's unknown cells would overwrite what it knew).
+               // Corners are the window's corner + i cells in double; C.16 accumulates them in float.
 };
 
 struct LocalStageOptions {

@@ -57,6 +57,7 @@ struct ThesisFigure {
   size_t global_occupied = 0;
   double global_occupied_z_lo = 0, global_occupied_z_hi = 0;  // of the occupied leaves' centres
   std::vector<std::string> local_sees, global_sees;           // buildings with occupied cells within 1.5 m
+  std::vector<std::string> global_sees_below;  // the same, of occupied leaves wholly below the local window
 };
 // Throws std::invalid_argument when the flight is not thesis-example.yaml's shape
 // (take-off, hover, 3 waypoints, waypoint + hover, 2 waypoints, orbit, waypoint, land).

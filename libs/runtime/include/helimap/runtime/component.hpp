@@ -149,6 +149,27 @@ struct Context {
   std::function<void(int)> request_exit;
 };
 
+// Writes `sample` on the publication `w`. A write that DDS flow control held
+// past the writer's max_blocking (a reliable reader that does not take its
+// samples: a peer stalled, stopped or overloaded, or a mission at --speed) is
+// not fatal: it is counted in `h` (write_timeouts), logged (throttled, naming
+// `what`), and false is returned, so the caller decides what the lost sample
+// means (the protocols recover from a lost one: docs/reliability.md). Other
+// errors throw.
+template <class W, class T>
+bool writeOrDrop(Context& ctx, Health& h, W& w, const T& sample, const char* what) {
+  try {
+    w.write(sample);
+    return true;
+  } catch (const dds::DdsError& e) {
+    if (e.code() != DDS_RETCODE_TIMEOUT) throw;
+    h.count("write_timeouts");
+    ctx.log.throttled(LogLevel::kWarn, "write_timeout",
+                      std::string("a ") + what + " write timed out (a reader does not take its samples): dropped");
+    return false;
+  }
+}
+
 class Component {
  public:
   explicit Component(Context ctx) : ctx_(std::move(ctx)) {}
