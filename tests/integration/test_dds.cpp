@@ -3,6 +3,8 @@
 #include "helpers.hpp"
 #include "samples.hpp"
 
+#include "helimap/runtime/component.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <iostream>
@@ -161,4 +163,37 @@ TEST_CASE("every topic's QoS profile (dds::profiles) reads back from a real writ
 
 TEST_CASE("a failing DDS call becomes an exception naming the call", "[integration][dds]") {
   CHECK_THROWS_WITH(dds::Participant(99999), Catch::Contains("dds_create_participant"));
+}
+
+TEST_CASE("a write that flow control holds past max_blocking is counted and dropped, not fatal (runtime::writeOrDrop)",
+          "[integration][dds]") {
+  dds::Participant p(testing::testDomain());
+  dds::Participant other(testing::testDomain());
+  const auto wq = dds::Qos::reliableAll(50ms);
+  // a reliable keep-all reader that holds at most 2 samples and never takes them: the writer's
+  // samples stay unacknowledged, its history fills, and a write blocks
+  auto rq = dds::Qos::reliableAll(50ms);
+  dds_qset_resource_limits(rq.get(), 2, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+  dds::Topic<helimap_msg_LocalMapSnapshot> rt(other, dds::topics::kLocalMap, wq);
+  dds::Reader<helimap_msg_LocalMapSnapshot> stalled(other, rt, rq);
+  dds::Publication<helimap_msg_LocalMapSnapshot> pub(p, dds::topics::kLocalMap, wq);
+  REQUIRE(pub.waitForReaders(1, 10s));
+  runtime::Logger log("test");
+  runtime::Health health;
+  runtime::Context ctx{p, "test", 1, log, {}};
+  std::vector<helimap_msg_MapBox> boxes(20000);
+  helimap_msg_LocalMapSnapshot s{};
+  s.vehicle_id = 1;
+  dds::borrow(s.boxes, boxes);
+  int sent = 0, dropped = 0;
+  for (int i = 0; i < 200 && dropped < 3; ++i) {
+    s.seq = static_cast<uint64_t>(i);
+    if (runtime::writeOrDrop(ctx, health, pub, s, "test snapshot"))
+      ++sent;
+    else
+      ++dropped;
+  }
+  std::cout << "writeOrDrop against a stalled reader: " << sent << " written, " << dropped << " timed out" << std::endl;
+  CHECK(dropped == 3);
+  CHECK(health.counter("write_timeouts") == 3);
 }
