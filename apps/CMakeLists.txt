@@ -48,7 +48,12 @@ helimap_app(helimap-container SOURCES container_main.cpp
 helimap_app(helimap-example-live-query SOURCES ${PROJECT_SOURCE_DIR}/examples/live_query.cpp LINKS helimap_live)
 # ros2 topic in spirit, for every helimap topic (docs/topic-tool.md)
 helimap_app(helimap-topic SOURCES topic_main.cpp LINKS helimap_introspect helimap_io)
-# The thesis' results on helimap's pipeline (docs/thesis-reproduction.md)
-helimap_app(helimap-thesis SOURCES thesis_main.cpp
-            LINKS helimap_replay helimap_local_mapper helimap_global_mapper helimap_options helimap_render)
+# The thesis' results on helimap's pipeline (docs/thesis-reproduction.md): the scene and the
+# missions (header only) shared by helimap-thesis and the thesis tests
+add_library(helimap_thesis_setup INTERFACE)
+target_include_directories(helimap_thesis_setup INTERFACE thesis)
+helimap_layer(helimap_thesis_setup applib)
+target_link_libraries(helimap_thesis_setup INTERFACE helimap_replay helimap_local_mapper helimap_global_mapper
+                                                     helimap_options)
+helimap_app(helimap-thesis SOURCES thesis_main.cpp LINKS helimap_thesis_setup helimap_render)
 target_compile_definitions(helimap-thesis PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -2,12 +2,8 @@
 // run offline on the code the mappers fly (replay::simulateMission), with the
 // components' own config files, and printed next to the thesis' figures.
 // See docs/thesis-reproduction.md.
-#include "helimap/config/core_options.hpp"
-#include "helimap/global_mapper/global_mapper.hpp"
-#include "helimap/local_mapper/local_mapper.hpp"
 #include "helimap/render/image.hpp"
-#include "helimap/replay/simulate.hpp"
-#include "helimap/replay/thesis.hpp"
+#include "thesis_setup.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -22,22 +18,6 @@ using namespace helimap;
 namespace {
 
 constexpr double kFt = 0.3048;
-
-struct Run {
-  std::string name;
-  local_mapper::Options local;
-  global_mapper::Options global;
-  size_t batch = 25;
-};
-
-template <class O>
-O loadSection(const std::string& path, const std::string& section, const std::vector<std::string>& overrides,
-              void (*describe)(config::Schema&, O&)) {
-  O o;
-  config::loadFileWithOverrides(
-      path, overrides, [&](config::Schema& s) { describe(s, o); }, nullptr, section);
-  return o;
-}
 
 std::string usage() {
   return "usage: helimap-thesis [--source DIR] [--figures DIR] [--runs table|figures|all]\n"
@@ -54,15 +34,6 @@ std::string usage() {
          "           Figure 8-3 (range errors of sigma 10 ft), in numbers, and as PNG files in --figures DIR.\n"
          "--source DIR  the helimap source tree (for config/); default: the one this was built from.\n"
          "Exit status: 0 done, 1 a file or run failed (the message names it), 2 bad arguments.\n";
-}
-
-replay::ThesisScene loadScene(const std::string& src) {
-  replay::ThesisScene s;
-  s.world = config::loadWorld(src + "/config/worlds/urban.yaml");
-  s.flight = config::loadFlightPlan(src + "/config/flights/thesis-example.yaml").plan;
-  s.laser.cal = config::loadCalibration(src + "/config/laser_calib.yaml");
-  s.laser.max_range_m = s.laser.cal.max_range_m;
-  return s;
 }
 
 // Two pictures side by side (local window left, global map right).
@@ -119,7 +90,7 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    const replay::ThesisScene scene = loadScene(source);
+    const replay::ThesisScene scene = thesis::thesisScene(source);
     std::printf("# helimap-thesis --source %s%s%s --runs %s\n", source.c_str(), figures.empty() ? "" : " --figures ",
                 figures.c_str(), runs.c_str());
     std::printf(
@@ -128,7 +99,6 @@ int main(int argc, char** argv) {
         scene.laser.cal.sample_rate_hz, scene.laser.cal.samples_per_sweep, scene.laser.range_sigma_m);
 
     if (runs == "table" || runs == "all") {
-      const std::string thesis = source + "/config/thesis.yaml";
       // §8.2.2: a 300 ft x 300 ft x 100 ft map, 10 ft minimum cells, conglomeration factor 10, placed
       // over the flight (its middle at the flight's), 5 ft below the ground as appendix D's box
       const core::Vec3 mid = scene.flightCentre();
@@ -138,48 +108,19 @@ int main(int argc, char** argv) {
       std::snprintf(hi, sizeof hi, "tree.initial_box_hi_m=[%.4f, %.4f, %.4f]", mid.x() + 150 * kFt, mid.y() + 150 * kFt,
                     5 * kFt);
       const std::vector<std::string> s822{lo, hi, "tree.min_cell_size_m=3.048", "tree.merge_tolerance=10"};
-      std::vector<Run> table;
-      {
-        Run r;
-        r.name = "thesis mode, appendix D (config/thesis.yaml): 600x600x65 ft, 5 ft, tol 3, global 5 Hz";
-        r.local = loadSection<local_mapper::Options>(thesis, "local_mapper", {}, local_mapper::describe);
-        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", {}, global_mapper::describe);
-        table.push_back(std::move(r));
-      }
-      {
-        Run r;
-        r.name = "thesis mode, §8.2.2: 300x300x100 ft, 10 ft, tol 10, global 5 Hz";
-        r.local = loadSection<local_mapper::Options>(thesis, "local_mapper", {}, local_mapper::describe);
-        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", s822, global_mapper::describe);
-        table.push_back(std::move(r));
-      }
-      {
-        Run r;
-        r.name = "thesis mode, §8.2.2, global 1 Hz (update_rate 20)";
-        r.local =
-            loadSection<local_mapper::Options>(thesis, "local_mapper", {"update_rate=20"}, local_mapper::describe);
-        r.global = loadSection<global_mapper::Options>(thesis, "global_mapper", s822, global_mapper::describe);
-        table.push_back(std::move(r));
-      }
-      {
-        Run r;
-        r.name = "helimap defaults (config/local_mapper.yaml, config/global_mapper.yaml), batches of 2";
-        r.local =
-            loadSection<local_mapper::Options>(source + "/config/local_mapper.yaml", "", {}, local_mapper::describe);
-        r.global =
-            loadSection<global_mapper::Options>(source + "/config/global_mapper.yaml", "", {}, global_mapper::describe);
-        r.batch = 2;
-        table.push_back(std::move(r));
-      }
       std::vector<replay::ThesisTableRow> rows;
-      for (const auto& r : table) {
-        replay::SimulatedMission m;
-        m.local = local_mapper::stageOptions(r.local);
-        m.global = global_mapper::stageOptions(r.global);
-        m.laser = scene.laser;
-        m.batch = r.batch;
-        rows.push_back(replay::runThesisTableRow(r.name, m, scene));
-      }
+      rows.push_back(replay::runThesisTableRow(
+          "thesis mode, appendix D (config/thesis.yaml): 600x600x65 ft, 5 ft, tol 3, global 5 Hz",
+          thesis::thesisMission(source, scene), scene));
+      rows.push_back(replay::runThesisTableRow("thesis mode, §8.2.2: 300x300x100 ft, 10 ft, tol 10, global 5 Hz",
+                                               thesis::thesisMission(source, scene, {}, s822), scene));
+      rows.push_back(replay::runThesisTableRow("thesis mode, §8.2.2, global 1 Hz (update_rate 20)",
+                                               thesis::thesisMission(source, scene, {"update_rate=20"}, s822), scene));
+      rows.push_back(replay::runThesisTableRow(
+          "helimap defaults (config/local_mapper.yaml, config/global_mapper.yaml), batches of 2",
+          thesis::missionFrom(source + "/config/local_mapper.yaml", source + "/config/global_mapper.yaml", false, scene,
+                              {}, {}, 2),
+          scene));
       std::printf("\n%s", replay::formatThesisTable(rows).c_str());
       if (!figures.empty()) {
         std::filesystem::create_directories(figures);
@@ -207,14 +148,7 @@ int main(int argc, char** argv) {
 
     if (runs == "figures" || runs == "all") {
       if (!figures.empty()) std::filesystem::create_directories(figures);
-      const auto lo = loadSection<local_mapper::Options>(source + "/config/thesis.yaml", "local_mapper", {},
-                                                         local_mapper::describe);
-      const auto go = loadSection<global_mapper::Options>(source + "/config/thesis.yaml", "global_mapper", {},
-                                                          global_mapper::describe);
-      replay::SimulatedMission m;
-      m.local = local_mapper::stageOptions(lo);
-      m.global = global_mapper::stageOptions(go);
-      m.laser = scene.laser;
+      const replay::SimulatedMission m = thesis::thesisMission(source, scene);
       const auto figs = replay::runThesisFigures(m, scene);
       std::printf("\n%s", replay::formatThesisFigures(figs).c_str());
       const auto wall = replay::runFigure83(m, scene, 10 * kFt);

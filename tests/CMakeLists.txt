@@ -139,8 +139,7 @@ endif()
 # The thesis' §8.2 results and figures on helimap's pipeline, configured by the components' own
 # option descriptions from config/thesis.yaml (docs/thesis-reproduction.md).
 add_executable(helimap_thesis_tests unit/test_thesis_figures.cpp)
-target_link_libraries(helimap_thesis_tests PRIVATE helimap_replay helimap_options helimap_local_mapper
-                                                   helimap_global_mapper Catch2::Catch2WithMain)
+target_link_libraries(helimap_thesis_tests PRIVATE helimap_thesis_setup Catch2::Catch2WithMain)
 helimap_layer(helimap_thesis_tests test)
 target_compile_definitions(helimap_thesis_tests PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(helimap_thesis_tests PRIVATE ${HELIMAP_WARNINGS})

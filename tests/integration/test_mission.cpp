@@ -1029,7 +1029,7 @@ TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a 
   checkSharedEqualsMerge(fast.out, {1, 2});
 }
 
-TEST_CASE("a process started by hand with --clock topic follows a 10x mission's clock; without it, its own",
+TEST_CASE("a process started by hand with --clock topic follows a 10x mission's clock, without it its own",
           "[integration][mission][simtime]") {
   const std::string out = "/tmp/helimap_it_handclock_" + std::to_string(::getpid());
   fs::remove_all(out);

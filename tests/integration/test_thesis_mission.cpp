@@ -2,8 +2,8 @@
 // (config/missions/thesis-1.yaml) at 10x, every component on its section of
 // the thesis' parameters, against the same flight run offline through the same
 // stages (replay::simulateMission; docs/thesis-reproduction.md).
-#include "../common/thesis_setup.hpp"
 #include "helpers.hpp"
+#include "thesis_setup.hpp"
 
 #include "helimap/io/map_files.hpp"
 
@@ -36,9 +36,9 @@ TEST_CASE(
   CHECK_FALSE(live.options().grow);
 
   const std::string src = testing::srcDir();
-  const auto sc = test::thesisScene(src);
+  const auto sc = thesis::thesisScene(src);
   std::shared_ptr<core::KdTree> offline;
-  replay::simulateMission(test::thesisMission(src, sc), sc.world, sc.flight, {}, [&](const replay::SimulatedStep& s) {
+  replay::simulateMission(thesis::thesisMission(src, sc), sc.world, sc.flight, {}, [&](const replay::SimulatedStep& s) {
     offline = std::make_shared<core::KdTree>(s.mapper.tree());
   });
   REQUIRE(offline);

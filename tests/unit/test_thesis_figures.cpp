@@ -2,7 +2,7 @@
 // in thesis mode (config/thesis.yaml, read through the components' own option
 // descriptions), each checked for what the thesis says it shows.
 // helimap-thesis prints the same runs (docs/thesis-reproduction.md).
-#include "../common/thesis_setup.hpp"
+#include "thesis_setup.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -15,12 +15,12 @@ namespace {
 const std::string kSrc = HELIMAP_SOURCE_DIR;
 
 replay::ThesisScene scene() {
-  return test::thesisScene(kSrc);
+  return thesis::thesisScene(kSrc);
 }
 
 replay::SimulatedMission thesisMission(const replay::ThesisScene& sc, const std::vector<std::string>& local_over = {},
                                        const std::vector<std::string>& global_over = {}) {
-  return test::thesisMission(kSrc, sc, local_over, global_over);
+  return thesis::thesisMission(kSrc, sc, local_over, global_over);
 }
 
 bool has(const std::vector<std::string>& v, const std::string& x) {

@@ -316,11 +316,8 @@ LocalMapOptions thesisOptionsFeet() {
   o.thesis_compat = true;
   return o;
 }
-}  // namespace
 
-TEST_CASE("thesis mode equals a direct transcription of appendix C on a fixed ray set", "[unit][thesis]") {
-  const LocalMapOptions o = thesisOptionsFeet();
-  LocalMap mine(o);
+oracle::local_map_ref thesisOracleFeet() {
   oracle::local_map_ref ref{};
   ref.x_cells = 30;
   ref.y_cells = 30;
@@ -332,6 +329,14 @@ TEST_CASE("thesis mode equals a direct transcription of appendix C on a fixed ra
   ref.max_deviation = 6;
   ref.hit_points = 3;
   ref.miss_points = -1;
+  return ref;
+}
+}  // namespace
+
+TEST_CASE("thesis mode equals a direct transcription of appendix C on a fixed ray set", "[unit][thesis]") {
+  const LocalMapOptions o = thesisOptionsFeet();
+  LocalMap mine(o);
+  oracle::local_map_ref ref = thesisOracleFeet();
 
   std::mt19937_64 rng(2024);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -453,20 +458,6 @@ TEST_CASE("Figure 8-3: with sigma 10 ft the wall is still marked", "[unit][thesi
 }
 
 namespace {
-oracle::local_map_ref thesisOracleFeet() {
-  oracle::local_map_ref ref{};
-  ref.x_cells = 30;
-  ref.y_cells = 30;
-  ref.z_cells = 3;
-  ref.cell_size = 4;
-  ref.x_desired_offset = 58;
-  ref.y_desired_offset = 58;
-  ref.z_desired_offset = 6;
-  ref.max_deviation = 6;
-  ref.hit_points = 3;
-  ref.miss_points = -1;
-  return ref;
-}
 
 // The C.9 oracle and the LocalPipeline (the code the local mapper runs) on the same
 // flight: attitude, mount and angles as a nav state and a laser would give them.

@@ -38,7 +38,8 @@ struct Leg {
   bool stop;      // come to rest at the target
 };
 
-std::vector<Leg> legs(const FlightPlan& p) {
+// ends (may be null): where each step ends, one per step
+std::vector<Leg> legs(const FlightPlan& p, std::vector<Vec3>* ends = nullptr) {
   std::vector<Leg> out;
   Vec3 cur = p.start;
   for (const auto& s : p.steps) {
@@ -72,10 +73,20 @@ std::vector<Leg> legs(const FlightPlan& p) {
         out.push_back({cur, s.speed_mps, 0, true});
         break;
     }
+    if (ends) ends->push_back(cur);
   }
   if (!out.empty()) out.back().stop = true;
   return out;
 }
+}  // namespace
+
+std::vector<Vec3> stepEnds(const FlightPlan& plan) {
+  std::vector<Vec3> ends;
+  legs(plan, &ends);
+  return ends;
+}
+
+namespace {
 
 double wrapAngle(double a) {
   while (a > M_PI) a -= 2 * M_PI;

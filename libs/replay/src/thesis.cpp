@@ -13,34 +13,7 @@ using core::Box;
 using core::FlightStep;
 using core::Vec3;
 
-// Where each step of the plan ends (as the flight simulation lays its legs).
-std::vector<Vec3> stepEnds(const core::FlightPlan& p) {
-  std::vector<Vec3> out;
-  Vec3 cur = p.start;
-  for (const auto& s : p.steps) {
-    switch (s.kind) {
-      case FlightStep::Kind::kTakeoff:
-        cur = Vec3(cur.x(), cur.y(), s.target.z());
-        break;
-      case FlightStep::Kind::kWaypoint:
-        cur = s.target;
-        break;
-      case FlightStep::Kind::kHover:
-        break;
-      case FlightStep::Kind::kOrbit: {
-        const double a0 = std::atan2(cur.y() - s.center.y(), cur.x() - s.center.x());
-        const double a = a0 + (s.clockwise ? 1 : -1) * 2 * M_PI * s.turns;
-        cur = Vec3(s.center.x() + s.radius_m * std::cos(a), s.center.y() + s.radius_m * std::sin(a), cur.z());
-        break;
-      }
-      case FlightStep::Kind::kLand:
-        cur = Vec3(cur.x(), cur.y(), p.start.z());
-        break;
-    }
-    out.push_back(cur);
-  }
-  return out;
-}
+using core::stepEnds;
 
 int cls(int32_t v) {
   return (v > 0) - (v < 0);

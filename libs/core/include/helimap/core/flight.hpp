@@ -62,6 +62,10 @@ struct NavSample {
 // to landing (or max_duration_s).
 std::vector<NavSample> simulateFlight(const FlightPlan& plan, double rate_hz, double max_duration_s = 3600);
 
+// Where each step of the plan ends (one point per step, in order: a take-off at its altitude, a
+// waypoint at its target, a hover where it hovers, an orbit at the end of its arc, a landing on the ground).
+std::vector<Vec3> stepEnds(const FlightPlan& plan);
+
 // A trajectory that follows `traj` until t_ns (relative to its first sample),
 // then flies `waypoints` from wherever it is at t_ns (at speed_mps, with the
 // base plan's acceleration and yaw-rate limits) and hovers at the last one for
