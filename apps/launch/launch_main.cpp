@@ -1,4 +1,4 @@
-// helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X]
+// helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X] [--step S]
 #include <unistd.h>
 
 #include <cstdlib>
@@ -9,11 +9,11 @@
 
 int main(int argc, char** argv) {
   std::string mission_file, out;
-  double max_duration = -1, speed = -1;
+  double max_duration = -1, speed = -1, step = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::cout << "usage: helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X]\n\n"
+      std::cout << "usage: helimap-launch MISSION.yaml [--out DIR] [--max-duration S] [--speed X] [--step S]\n\n"
                    "Starts every process of a mission (site components, then N vehicles x the\n"
                    "per-vehicle components) with their configs and vehicle ids, prefixes their\n"
                    "logs with [name.vehicle], forwards SIGINT/SIGTERM, restarts a crashed process\n"
@@ -26,6 +26,10 @@ int main(int argc, char** argv) {
                    "  --speed X           simulated time: the mission clock runs X times as fast as\n"
                    "                      real time (1..100; default: the mission's speed, or 1).\n"
                    "                      Every process follows it; real sensors refuse it.\n"
+                   "  --step S            a stepped mission: the clock stands at 0 until the launcher gets\n"
+                   "                      SIGUSR1, then runs S mission seconds (at --speed) and stands\n"
+                   "                      again; each SIGUSR1 one more step, SIGUSR2 runs it free to the end.\n"
+                   "                      Every process stops at the same mission time (docs/conventions.md).\n"
 
                    "Exit: 0 done, 2 a process cannot start / bad mission file, 3 a process keeps\n"
                    "crashing, 4 max duration reached, 130 interrupted.\n";
@@ -40,6 +44,14 @@ int main(int argc, char** argv) {
       speed = std::strtod(v.c_str(), &end);
       if (v.empty() || *end != '\0' || !(speed >= 1 && speed <= 100)) {
         std::cerr << "helimap-launch: --speed expects a number in [1, 100], got '" << v << "'\n";
+        return 2;
+      }
+    } else if (a == "--step" && i + 1 < argc) {
+      char* end = nullptr;
+      const std::string v = argv[++i];
+      step = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(step >= 0.001 && step <= 86400)) {
+        std::cerr << "helimap-launch: --step expects mission seconds in [0.001, 86400], got '" << v << "'\n";
         return 2;
       }
     } else if (!a.empty() && a[0] != '-' && mission_file.empty()) {
@@ -58,6 +70,7 @@ int main(int argc, char** argv) {
     if (!out.empty()) m.out_dir = out;
     if (max_duration >= 0) m.max_duration_s = max_duration;
     if (speed > 0) m.speed = speed;
+    if (step > 0) m.step_s = step;
     const std::string bin = std::filesystem::canonical("/proc/self/exe").parent_path().string();
     return helimap::launch::run(m, bin);
   } catch (const std::exception& e) {

@@ -42,6 +42,9 @@ struct Mission {
   // simulated time (runtime/mission_clock.hpp): mission seconds per real second, handed to every
   // process as HELIMAP_MISSION_SPEED; 1: real time. Bounded [1, 100].
   double speed = 1.0;
+  // --step S: a stepped mission: the clock stands at 0 and advances S mission seconds per SIGUSR1
+  // to the launcher; SIGUSR2 lets it run free (0: not stepped)
+  double step_s = 0;
   std::string out_dir = "out";
   // DDS Security (docs/security.md): on unless the mission says `security:
   // {enabled: false}` (the launcher then warns). The PKI is made in pki_dir

@@ -25,6 +25,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -36,6 +37,14 @@ namespace {
 volatile sig_atomic_t g_signal = 0;
 void onSignal(int s) {
   g_signal = s;
+}
+// a stepped mission: SIGUSR1 one more step, SIGUSR2 free run
+volatile sig_atomic_t g_steps = 0, g_free = 0;
+void onStep(int) {
+  g_steps = g_steps + 1;
+}
+void onFree(int) {
+  g_free = 1;
 }
 
 double nowS() {
@@ -89,6 +98,14 @@ int run(const Mission& m, const std::string& bin_dir) {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
   signal(SIGPIPE, SIG_IGN);
+  if (m.step_s > 0) {
+    struct sigaction st {};
+    st.sa_handler = onStep;
+    sigaction(SIGUSR1, &st, nullptr);
+    struct sigaction fr {};
+    fr.sa_handler = onFree;
+    sigaction(SIGUSR2, &fr, nullptr);
+  }
 
   char speed_buf[32];
   std::snprintf(speed_buf, sizeof speed_buf, "%.17g", m.speed);
@@ -127,6 +144,9 @@ int run(const Mission& m, const std::string& bin_dir) {
   const long long head_start = m.speed == 1.0 ? 500'000'000LL : 3'000'000'000LL;
   const long long epoch = static_cast<long long>(ts.tv_sec) * 1000000000LL + ts.tv_nsec + head_start;
   const std::string epoch_s = std::to_string(epoch);
+  // a stepped mission's clock: mission = min((real - run_epoch) * speed, until_ns); a step moves both
+  long long run_epoch = epoch;
+  long long until_ns = m.step_s > 0 ? 0 : std::numeric_limits<long long>::max();
   std::vector<Proc> procs;
   for (const auto& pp : planned) {
     Proc p;
@@ -172,6 +192,12 @@ int run(const Mission& m, const std::string& bin_dir) {
       dup2(fds[1], 2);
       setenv("HELIMAP_MISSION_EPOCH_NS", epoch_s.c_str(), 1);
       setenv("HELIMAP_MISSION_SPEED", speed_s.c_str(), 1);
+      if (m.step_s > 0) {
+        // the run of the clock the child starts into (it follows the later steps on helimap/clock)
+        setenv("HELIMAP_MISSION_CLOCK", "follow", 1);
+        setenv("HELIMAP_MISSION_EPOCH_NS", std::to_string(run_epoch).c_str(), 1);
+        setenv("HELIMAP_MISSION_UNTIL_NS", std::to_string(until_ns).c_str(), 1);
+      }
       setenv("HELIMAP_DOMAIN", domain.c_str(), 1);
       if (!uri.empty()) setenv("CYCLONEDDS_URI", uri.c_str(), 1);
       if (auto it = identity_of.find(p.label); it != identity_of.end())
@@ -340,16 +366,25 @@ int run(const Mission& m, const std::string& bin_dir) {
     }
   }
   double clock_at = 0;
-  auto publishClock = [&] {
-    if (!clock_pub || nowS() - clock_at < 0.1) return;
-    clock_at = nowS();
+  auto realNs = [] {
     timespec now{};
     clock_gettime(CLOCK_REALTIME, &now);
-    const long long real = static_cast<long long>(now.tv_sec) * 1000000000LL + now.tv_nsec;
+    return static_cast<long long>(now.tv_sec) * 1000000000LL + now.tv_nsec;
+  };
+  auto missionAt = [&](long long real) {
+    const double v = static_cast<double>(real - run_epoch) * m.speed;
+    return std::min(static_cast<long long>(std::llround(std::clamp(v, -9.0e18, 9.0e18))), until_ns);
+  };
+  auto publishClock = [&](bool now_please = false) {
+    if (!clock_pub || (!now_please && nowS() - clock_at < 0.1)) return;
+    clock_at = nowS();
+    const long long real = realNs();
     helimap_msg_MissionClock c{};
-    c.epoch_realtime_ns = epoch;
+    c.epoch_realtime_ns = run_epoch;
     c.speed = m.speed;
-    c.mission_ns = static_cast<int64_t>(std::llround(static_cast<double>(real - epoch) * m.speed));
+    c.mission_ns = missionAt(real);
+    c.stepped = m.step_s > 0 ? 1 : 0;
+    c.until_mission_ns = m.step_s > 0 ? until_ns : 0;
     try {
       clock_pub->write(c);
     } catch (const std::exception& e) {
@@ -393,9 +428,39 @@ int run(const Mission& m, const std::string& bin_dir) {
     shown_status = glance.line(now - t0, now);
     std::cout << "\r\033[K" << shown_status << std::flush;
   };
+  if (m.step_s > 0)
+    say("stepped mission: the clock stands at 0; each SIGUSR1 to pid " + std::to_string(getpid()) + " runs it " +
+        std::to_string(m.step_s) + " mission seconds, SIGUSR2 lets it run free");
+  // a step: the clock resumes from where it stands (until_ns) now, to until_ns + step
+  auto stepClock = [&](bool free_run) {
+    const long long real = realNs();
+    if (!free_run && missionAt(real) < until_ns) {  // still running: the step is added to this run
+      until_ns += static_cast<long long>(std::llround(m.step_s * 1e9));
+      say("step: the clock runs on to " + std::to_string(until_ns / 1e9) + " s");
+      publishClock(true);
+      return;
+    }
+    const long long from = free_run ? missionAt(real) : until_ns;
+    run_epoch = real - static_cast<long long>(std::llround(static_cast<double>(from) / m.speed));
+    until_ns =
+        free_run ? std::numeric_limits<long long>::max() : from + static_cast<long long>(std::llround(m.step_s * 1e9));
+    say(free_run ? "the clock runs free from mission time " + std::to_string(from / 1e9) + " s"
+                 : "step: the clock runs from " + std::to_string(from / 1e9) + " s to " +
+                       std::to_string(until_ns / 1e9) + " s");
+    publishClock(true);
+  };
+  int steps_done = 0;
   while (exit_code == 0 && !g_signal) {
     pump(0.1);
     refreshStatus();
+    if (m.step_s > 0 && until_ns != std::numeric_limits<long long>::max()) {
+      if (g_free) {
+        stepClock(true);
+      } else if (g_steps > steps_done) {
+        ++steps_done;
+        stepClock(false);
+      }
+    }
     publishClock();
     for (auto& p : procs)
       if (p.state == Proc::State::kPending && p.restart_at >= 0 && nowS() >= p.restart_at) {

@@ -279,6 +279,8 @@ inline void fill(SampleStore&, helimap_msg_MissionClock& m, uint32_t vid) {
   m.mission_ns = 12345678901LL + vid;
   m.epoch_realtime_ns = 1766250000000000000LL;
   m.speed = 10.0;
+  m.stepped = 1;
+  m.until_mission_ns = 30000000000LL + vid;
 }
 
 // Field-by-field equality (no memcmp: loaned samples carry padding bytes).
@@ -382,7 +384,7 @@ inline bool equal(const helimap_msg_MapChangeEvent& a, const helimap_msg_MapChan
   return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(kind) && equal(a.cell, b.cell) && EQ(prior_value);
 }
 inline bool equal(const helimap_msg_MissionClock& a, const helimap_msg_MissionClock& b, const SampleStore&) {
-  return EQ(mission_ns) && EQ(epoch_realtime_ns) && EQ(speed);
+  return EQ(mission_ns) && EQ(epoch_realtime_ns) && EQ(speed) && EQ(stepped) && EQ(until_mission_ns);
 }
 #undef EQ
 #undef EQ3

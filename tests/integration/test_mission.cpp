@@ -1081,3 +1081,58 @@ TEST_CASE("a process started by hand with --clock topic follows a 10x mission's 
   CHECK(std::abs(own) > 5.0);
   m.stop();
 }
+
+TEST_CASE("a stepped mission: the clock stands between steps, every process stops at the step's end, then runs free",
+          "[integration][mission][simtime]") {
+  const std::string out = "/tmp/helimap_it_step_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  testing::Mission m(testing::writeFile("mstep.yaml", missionText("[1]")), {"--speed", "10", "--step", "2.5"}, out);
+  REQUIRE(m.waitForLog("stepped mission: the clock stands at 0", 30s));
+  // the newest nav stamp seen, and the launcher's clock
+  int64_t newest = -1;
+  helimap_msg_MissionClock clock{};
+  const auto watch = [&](std::chrono::milliseconds d) {
+    testing::waitForSample<helimap_msg_NavState>(
+        m.participant(), dds::topics::kNavState,
+        [&](const helimap_msg_NavState& s) {
+          newest = std::max<int64_t>(newest, s.stamp_ns);
+          return false;
+        },
+        d);
+    testing::waitForSample<helimap_msg_MissionClock>(
+        m.participant(), dds::topics::kClock,
+        [&](const helimap_msg_MissionClock& c) {
+          clock = c;
+          return true;
+        },
+        5s);
+  };
+  // standing at 0 (the flight starts at 1.5 s): no pose, the clock at most 0
+  watch(2s);
+  CHECK(newest < 0);
+  CHECK(clock.stepped == 1);
+  CHECK(clock.mission_ns <= 0);  // before the epoch (the processes start in real time) it is negative
+  // one step: 2.5 mission seconds (0.25 s real at 10x), then it stands again at 2.5 s
+  m.step();
+  watch(2s);
+  INFO(m.log().substr(m.log().size() > 4000 ? m.log().size() - 4000 : 0));
+  CHECK(clock.until_mission_ns == 2'500'000'000LL);
+  CHECK(clock.mission_ns == 2'500'000'000LL);
+  CHECK(newest > 2'000'000'000LL);   // poses came up to the step's end...
+  CHECK(newest <= 2'500'000'000LL);  // ... and none beyond it
+  const int64_t after_one = newest;
+  watch(1500ms);  // standing: nothing new
+  CHECK(newest == after_one);
+  // a second step: to 5 s
+  m.step();
+  watch(2s);
+  CHECK(newest > 4'500'000'000LL);
+  CHECK(newest <= 5'000'000'000LL);
+  // free: the mission runs to its end and the launcher exits 0
+  m.runFree();
+  const int st = m.wait(180s);
+  REQUIRE(st != -1);
+  CHECK(WEXITSTATUS(st) == 0);
+  CHECK(m.log().find("the clock runs free from mission time 5") != std::string::npos);
+  checkSharedEqualsMerge(out, {1});
+}

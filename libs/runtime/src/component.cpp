@@ -9,6 +9,7 @@
 #include <iostream>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 namespace helimap::runtime {
 
@@ -111,6 +112,10 @@ bool adoptMissionClock(const dds::Participant& participant, double wait_s, Logge
     return false;
   }
   setenv("HELIMAP_MISSION_EPOCH_NS", std::to_string(got.epoch_realtime_ns).c_str(), 1);
+  if (got.stepped) {  // a stepped mission: follow its steps too
+    setenv("HELIMAP_MISSION_CLOCK", "follow", 1);
+    setenv("HELIMAP_MISSION_UNTIL_NS", std::to_string(got.until_mission_ns).c_str(), 1);
+  }
   char speed[32];
   std::snprintf(speed, sizeof speed, "%.17g", got.speed);
   setenv("HELIMAP_MISSION_SPEED", speed, 1);
@@ -118,6 +123,35 @@ bool adoptMissionClock(const dds::Participant& participant, double wait_s, Logge
            std::to_string(got.epoch_realtime_ns) + " ns, speed " + speed + "x");
   return true;
 }
+
+// A stepped mission's clock: every step of the launcher (helimap/clock) moves this process'
+// mission clock (runtime::setSteppedClock), from a thread of its own so that a busy executor
+// does not hold the clock back.
+class ClockFollower {
+ public:
+  explicit ClockFollower(const dds::Participant& p) : sub_(p, dds::topics::kClock, qos(), qos()) {
+    thread_ = std::thread([this] {
+      while (!stop_) {
+        sub_.take([](const helimap_msg_MissionClock& c, const dds_sample_info_t&) {
+          if (c.stepped && c.epoch_realtime_ns > 0) setSteppedClock(c.epoch_realtime_ns, c.until_mission_ns);
+        });
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    });
+  }
+  ~ClockFollower() {
+    stop_ = true;
+    thread_.join();
+  }
+  ClockFollower(const ClockFollower&) = delete;
+  ClockFollower& operator=(const ClockFollower&) = delete;
+
+ private:
+  static dds::Qos qos() { return dds::profiles::clock(); }
+  dds::Subscription<helimap_msg_MissionClock> sub_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
 
 }  // namespace
 
@@ -257,6 +291,11 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
           "DDS Security off: HELIMAP_IDENTITY is not set, so any peer on the domain can read and write "
           "this process's topics (docs/security.md)");
     if (ho.clock_from_topic && !adoptMissionClock(participant, ho.clock_wait_s, host_log)) return 1;
+    std::unique_ptr<ClockFollower> follower;
+    if (steppedTime()) {
+      follower = std::make_unique<ClockFollower>(participant);
+      host_log.info("stepped mission: the clock follows helimap-launch's steps");
+    }
     dds::Executor exec(participant);
     exec_ptr = &exec;
     // declared after the executor: on any exit, also a throw, the components (and threads of

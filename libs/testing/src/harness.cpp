@@ -243,6 +243,13 @@ Mission::Mission(Options o) : opt_(std::move(o)) {
   launcher_ = std::make_unique<Process>(argv, po);
 }
 
+void Mission::step() const {
+  launcher_->signal(SIGUSR1);
+}
+void Mission::runFree() const {
+  launcher_->signal(SIGUSR2);
+}
+
 Mission::~Mission() {
   participant_.reset();
   if (launcher_) launcher_->stop(milliseconds(30000));

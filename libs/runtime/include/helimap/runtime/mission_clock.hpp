@@ -16,11 +16,15 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <ctime>
+#include <limits>
+#include <mutex>
+#include <string_view>
 
 namespace helimap::runtime {
 
@@ -28,6 +32,49 @@ inline int64_t realtimeNs() {
   timespec ts{};
   clock_gettime(CLOCK_REALTIME, &ts);
   return int64_t(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// A stepped mission (helimap-launch --step; docs/conventions.md): the launcher sets
+// HELIMAP_MISSION_CLOCK=follow and HELIMAP_MISSION_UNTIL_NS for its processes, which then follow
+// its clock topic (runtime::runHosted): mission time = min((real - epoch) * speed, until), and each
+// step sets a new epoch and a new until together. Off (the default): the epoch never changes and
+// nothing here is read.
+struct SteppedClock {
+  std::atomic<bool> on{false};
+  std::mutex m;
+  int64_t epoch = 0, until = 0;
+  int64_t last = std::numeric_limits<int64_t>::min();  // mission time never goes back
+};
+inline int64_t envInt(const char* name, int64_t fallback) {
+  if (const char* e = std::getenv(name)) {
+    char* end = nullptr;
+    const long long v = std::strtoll(e, &end, 10);
+    if (end && end != e && *end == '\0') return static_cast<int64_t>(v);
+  }
+  return fallback;
+}
+inline SteppedClock& steppedClock() {
+  static SteppedClock c;
+  static std::once_flag once;
+  std::call_once(once, [] {
+    const char* f = std::getenv("HELIMAP_MISSION_CLOCK");
+    if (!f || std::string_view(f) != "follow") return;
+    c.epoch = envInt("HELIMAP_MISSION_EPOCH_NS", 0);
+    c.until = envInt("HELIMAP_MISSION_UNTIL_NS", 0);
+    c.on = c.epoch > 0;
+  });
+  return c;
+}
+// A new run of a stepped mission (the launcher's clock topic); a no-op unless following.
+inline void setSteppedClock(int64_t epoch_realtime_ns, int64_t until_mission_ns) {
+  SteppedClock& c = steppedClock();
+  if (!c.on) return;
+  std::lock_guard<std::mutex> g(c.m);
+  c.epoch = epoch_realtime_ns;
+  c.until = until_mission_ns;
+}
+inline bool steppedTime() {
+  return steppedClock().on;
 }
 
 inline int64_t missionEpochNs() {
@@ -66,6 +113,13 @@ inline bool simulatedTime() {
 
 // ns since the mission epoch, now, on the mission clock.
 inline int64_t missionNowNs() {
+  if (SteppedClock& c = steppedClock(); c.on) {
+    std::lock_guard<std::mutex> g(c.m);
+    const double v = static_cast<double>(realtimeNs() - c.epoch) * missionSpeed();
+    const int64_t t = std::min(static_cast<int64_t>(std::llround(std::clamp(v, -9.0e18, 9.0e18))), c.until);
+    c.last = std::max(c.last, t);
+    return c.last;
+  }
   const int64_t real = realtimeNs() - missionEpochNs();
   const double s = missionSpeed();
   if (s == 1.0) return real;
@@ -76,6 +130,7 @@ inline int64_t missionNowNs() {
 // A monotonic clock that runs at mission speed (for intervals and timeouts in
 // mission time on this host: lease clocks, throttles); its zero is arbitrary.
 inline int64_t missionSteadyNs() {
+  if (steppedTime()) return missionNowNs();  // stands still with the mission between steps
   const int64_t ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
   const double s = missionSpeed();

@@ -172,6 +172,11 @@ class Mission {
   // Waits until the launcher started `label` again after `old_pid` (a restart).
   bool waitForRestart(const std::string& label, pid_t old_pid, milliseconds timeout) const;
 
+  // A stepped mission (args {"--step", "S"}): the clock stands until step() (one more step of S
+  // mission seconds, SIGUSR1 to the launcher); runFree() lets it run to the end (SIGUSR2).
+  void step() const;
+  void runFree() const;
+
   // Waits for the mission's end: helimap-launch's wait status, -1 on timeout.
   int wait(milliseconds timeout);
   // Ends it now (SIGINT to the launcher: every process stops and saves); the wait status.
