@@ -10,7 +10,10 @@
 #include <regex>
 #include <set>
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <termios.h>
 
 using namespace helimap;
@@ -381,4 +384,46 @@ TEST_CASE("scanner_driver reads a serial device (a pty) and reopens it after it 
   CHECK(bad == 1);  // exactly the one garbage line
   d.stop();
   ::unlink(link.c_str());
+}
+
+TEST_CASE("the harness' netem drops packets on a link, and an empty spec restores it", "[integration][harness]") {
+  // this test case's own network namespace (test_main): only lo, nothing else uses it now
+  const auto deliver = [](int n) {
+    const int rx = ::socket(AF_INET, SOCK_DGRAM, 0), tx = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = 0;
+    REQUIRE(::bind(rx, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    socklen_t len = sizeof a;
+    REQUIRE(::getsockname(rx, reinterpret_cast<sockaddr*>(&a), &len) == 0);
+    int got = 0;
+    char buf[64] = "helimap netem probe";
+    const auto drain = [&] {
+      while (::recv(rx, buf, sizeof buf, MSG_DONTWAIT) > 0) ++got;
+    };
+    for (int i = 0; i < n; ++i) {
+      ::sendto(tx, buf, sizeof buf, 0, reinterpret_cast<sockaddr*>(&a), sizeof a);
+      if (i % 20 == 19) drain();  // the receive buffer never overflows
+    }
+    std::this_thread::sleep_for(50ms);
+    drain();
+    ::close(rx);
+    ::close(tx);
+    return got;
+  };
+  REQUIRE(deliver(2000) == 2000);
+  REQUIRE(testing::netem("", "lo", "loss 30%") == 0);
+  const int lossy = deliver(2000);
+  REQUIRE(testing::netem("", "lo", "") == 0);
+  const int after = deliver(2000);
+  std::cout << "netem loss 30% on lo: " << lossy << " of 2000 datagrams arrived; " << after << " after it was removed"
+            << std::endl;
+  CHECK(lossy > 2000 * 0.6);  // 70 % expected, 1400 +- 20 (binomial)
+  CHECK(lossy < 2000 * 0.8);
+  CHECK(after == 2000);
+  // what cannot be had without sch_netem changes nothing and says so
+  const int delay = testing::netem("", "lo", "delay 50ms");
+  if (delay != 0) CHECK(deliver(200) == 200);
+  testing::netem("", "lo", "");
 }

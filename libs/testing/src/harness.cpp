@@ -10,6 +10,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -199,8 +200,29 @@ void useLoopback(const Paths& paths) {
 
 int netem(const std::string& netns, const std::string& dev, const std::string& spec) {
   const std::string in = netns.empty() ? "" : "ip netns exec " + netns + " ";
-  if (spec.empty()) return shell(in + "tc qdisc del dev " + dev + " root >/dev/null 2>&1");
-  return shell(in + "tc qdisc replace dev " + dev + " root netem " + spec);
+  const std::string table = "helimap_netem_" + dev;  // the nftables fallback's own table
+  if (spec.empty()) {
+    shell(in + "nft delete table inet " + table + " >/dev/null 2>&1");
+    shell(in + "tc qdisc del dev " + dev + " root >/dev/null 2>&1");
+    return 0;
+  }
+  const int tc = shell(in + "tc qdisc replace dev " + dev + " root netem " + spec + " 2>/dev/null");
+  if (tc == 0) return 0;
+  // no sch_netem: "loss P%" alone can be had from nftables
+  std::istringstream words(spec);
+  std::string kind, pct, extra;
+  words >> kind >> pct >> extra;
+  if (kind != "loss" || pct.empty() || pct.back() != '%' || !extra.empty()) return tc;
+  char* end = nullptr;
+  const double p = std::strtod(pct.c_str(), &end);
+  if (end != pct.c_str() + pct.size() - 1 || !(p >= 0 && p <= 100)) return tc;
+  const long per_10k = std::lround(p * 100);
+  shell(in + "nft delete table inet " + table + " >/dev/null 2>&1");
+  const int nft = shell(in + "nft add table inet " + table + " && " + in + "nft add chain inet " + table +
+                        " out '{ type filter hook output priority 0; }' && " + in + "nft add rule inet " + table +
+                        " out oifname " + dev + " numgen random mod 10000 '<' " + std::to_string(per_10k) + " drop");
+  if (nft != 0) shell(in + "nft delete table inet " + table + " >/dev/null 2>&1");
+  return nft;
 }
 
 // ---- maps

@@ -101,7 +101,10 @@ int freshDomain();
 void useLoopback(const Paths& paths = defaultPaths());
 // Faults on a link: `tc qdisc replace dev DEV root netem SPEC` inside network
 // namespace `netns` ("" : this one), e.g. spec "delay 50ms 10ms loss 5%";
-// an empty spec removes it. Returns tc's exit status (0: done).
+// an empty spec removes it. Where the kernel has no sch_netem, a spec of loss
+// only ("loss 5%") is carried out with nftables instead (packets leaving DEV
+// dropped at random); delay, jitter and reordering need sch_netem. Returns 0
+// when done, else tc's (or nft's) exit status, and then changes nothing.
 int netem(const std::string& netns, const std::string& dev, const std::string& spec);
 
 // ---- topics --------------------------------------------------------------------------
