@@ -1020,9 +1020,10 @@ TEST_CASE("simulated time: the test mission at --speed 10 runs its flights in a 
     const Likeness base = likeness(a, b), sim = likeness(a, c);
     std::cout << "simulated time: " << map << ": 1x vs 1x: classes " << base.classes << ", occupied " << base.occupied
               << "; 1x vs 10x: classes " << sim.classes << ", occupied " << sim.occupied << std::endl;
-    // Thread timing alone makes two runs at 1x differ (measured: occupied 0.65-0.70, classes 0.94-0.96);
-    // 1x vs 10x: occupied 0.81, classes 0.95 (docs/conventions.md, "Simulated time")
-    CHECK(sim.occupied >= base.occupied - 0.15);
+    // Thread timing alone makes two runs at 1x differ (measured: occupied 0.65-0.90, classes 0.94-0.98);
+    // 1x vs 10x: occupied 0.60-0.82, classes 0.92-0.95, by 0.06-0.24 below the 1x pair on a loaded CI run
+    // (docs/conventions.md, "Simulated time")
+    CHECK(sim.occupied >= base.occupied - 0.25);
     CHECK(sim.occupied >= 0.5);
     CHECK(sim.classes >= 0.6);
   }
