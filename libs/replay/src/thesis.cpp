@@ -19,21 +19,21 @@ int cls(int32_t v) {
   return (v > 0) - (v < 0);
 }
 
+// Horizontal distance from p to the building's footprint (0 inside it).
+double footprintDistance(const core::Building& b, const Vec3& p) {
+  const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
+  const double dx = p.x() - b.center_n, dy = p.y() - b.center_e;
+  const double u = std::max(0.0, std::abs(c * dx + s * dy) - b.length / 2);
+  const double v = std::max(0.0, std::abs(-s * dx + c * dy) - b.width / 2);
+  return std::hypot(u, v);
+}
+
 // Buildings with an occupied box within `near` m of their footprint (at any height).
 std::vector<std::string> seen(const core::World& w, const std::vector<Box>& occupied, double near) {
   std::vector<std::string> out;
   for (const auto& b : w.buildings) {
-    const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
-    bool any = false;
-    for (const auto& o : occupied) {
-      const Vec3 m = o.center();
-      const double dx = m.x() - b.center_n, dy = m.y() - b.center_e;
-      const double u = std::abs(c * dx + s * dy) - b.length / 2, v = std::abs(-s * dx + c * dy) - b.width / 2;
-      if (std::max(u, 0.0) * std::max(u, 0.0) + std::max(v, 0.0) * std::max(v, 0.0) <= near * near) {
-        any = true;
-        break;
-      }
-    }
+    const bool any = std::any_of(occupied.begin(), occupied.end(),
+                                 [&](const Box& o) { return footprintDistance(b, o.center()) <= near; });
     if (any) out.push_back(b.name);
   }
   return out;
@@ -309,12 +309,7 @@ Figure83 runFigure83(const SimulatedMission& m_in, const ThesisScene& scene, dou
   double best = std::numeric_limits<double>::infinity();
   const core::Building* wall = nullptr;
   for (const auto& b : scene.world.buildings) {
-    // distance from the hover point to the building's footprint
-    const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
-    const double dx = hover.x() - b.center_n, dy = hover.y() - b.center_e;
-    const double u = std::max(0.0, std::abs(c * dx + s * dy) - b.length / 2);
-    const double v = std::max(0.0, std::abs(-s * dx + c * dy) - b.width / 2);
-    const double d = std::hypot(u, v);
+    const double d = footprintDistance(b, hover);
     if (d < best) {
       best = d;
       wall = &b;
