@@ -120,10 +120,12 @@ void waitMissionOk(Child& l) {
   REQUIRE(WEXITSTATUS(st) == 0);
 }
 
-void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehicles) {
+// shared_dir: the merger's state folder ("": out/state, where the vehicles' maps are too)
+void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehicles, std::string shared_dir = {}) {
+  if (shared_dir.empty()) shared_dir = out + "/state";
   std::vector<core::KdTree> maps;
   for (int v : vehicles) maps.push_back(io::loadAnyMap(out + "/state/vehicle" + std::to_string(v) + ".hmap"));
-  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
+  const core::KdTree shared = io::loadAnyMap(shared_dir + "/shared.hmap");
   std::vector<const core::KdTree*> ptrs;
   size_t occupied_total = 0;
   for (auto& m : maps) {
@@ -135,7 +137,7 @@ void checkSharedEqualsMerge(const std::string& out, const std::vector<int>& vehi
   }
   // the merger's state: each mirror is its vehicle's map exactly, and the shared tree is the sum of
   // (mirror - baseline); with no evidence forgotten that is the plain merge of the vehicle maps
-  const auto bytes = io::readFile(out + "/state/shared.hmap");
+  const auto bytes = io::readFile(shared_dir + "/shared.hmap");
   REQUIRE(bytes);
   const auto state = core::decodeShared(*bytes, shared.options());
   REQUIRE(state.map.mirrors().size() == vehicles.size());
@@ -852,6 +854,144 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
   CHECK(starts == static_cast<size_t>(killed["map_merger"]) + 1);
   CHECK(applies > static_cast<size_t>(kills));
   checkSharedEqualsMerge(out, {1, 2});
+}
+
+// A standby merger (docs/reliability.md, "No single point of failure"): two mergers with their own
+// state folders elect a primary; kill -9 of the primary -> the standby grants within lease + 1 s
+// and holds every delta the primary acknowledged; the killed one comes back as standby; SIGSTOP of
+// the new primary past its lease -> the other takes over, and the stopped one, resumed, grants and
+// applies nothing after that takeover and rejoins as standby; at the end both mergers hold the merge
+// of the vehicles' maps, cell for cell.
+TEST_CASE("standby merger: kill -9 and SIGSTOP of the primary, the standby takes over, no acknowledged delta lost",
+          "[integration][mission][slow][ha]") {
+  const std::string out = "/tmp/helimap_it_ha_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  constexpr double kLease = 2.0;
+  std::string text = longMission(1.6);
+  const std::string ha = "\"ha.enabled=true\", \"ha.lease_s=" + std::to_string(kLease) + "\"";
+  text = std::regex_replace(text, std::regex("set: \\[\"state_dir=\\{out\\}/state\", \"save_interval_s=1.0\"\\]\\n"),
+                            "set: [\"state_dir={out}/state\", \"save_interval_s=1.0\", " + ha +
+                                ", \"ha.merger_id=1\"]\n"
+                                "  - name: map_merger_b\n"
+                                "    exe: helimap-map-merger\n"
+                                "    config: config/map_merger.yaml\n"
+                                "    set: [\"state_dir={out}/state_b\", \"save_interval_s=1.0\", " +
+                                ha + ", \"ha.merger_id=2\", \"ha.role=standby\"]\n",
+                            std::regex_constants::format_first_only);
+  REQUIRE(text.find("map_merger_b") != std::string::npos);
+  testing::Mission mission(testing::writeFile("ha.yaml", text), {}, out);
+  const std::string log_a = out + "/state/lock_log.csv", log_b = out + "/state_b/lock_log.csv";
+  auto rowsOf = [](const std::string& path) {
+    return fs::exists(path) ? readLockLog(path) : std::vector<LockLogRow>{};
+  };
+  auto count = [&](const std::string& path, const std::string& event, int64_t after = INT64_MIN) {
+    size_t n = 0;
+    for (const auto& r : rowsOf(path)) n += r.event == event && r.t > after;
+    return n;
+  };
+  auto waitUntil = [](const std::function<bool()>& f, std::chrono::milliseconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (!f()) {
+      if (std::chrono::steady_clock::now() > until) return false;
+      std::this_thread::sleep_for(20ms);
+    }
+    return true;
+  };
+  auto versionsOf = [](const std::string& detail) {
+    std::map<uint32_t, uint64_t> held;
+    std::stringstream vs(detail.substr(detail.find('=') + 1));
+    for (std::string kv; vs >> kv;)
+      held[static_cast<uint32_t>(std::stoul(kv.substr(0, kv.find(':'))))] = std::stoull(kv.substr(kv.find(':') + 1));
+    return held;
+  };
+  // every delta `log` shows applied is held in `held` (a takeover's versions)
+  auto holdsAllApplied = [&](const std::string& log, const std::map<uint32_t, uint64_t>& held) {
+    size_t n = 0;
+    for (const auto& r : rowsOf(log)) {
+      if (r.event != "apply") continue;
+      const auto p = r.detail.find("version=");
+      const uint64_t ver = std::stoull(r.detail.substr(p + 8));
+      INFO("vehicle " << r.vehicle << " version " << ver << " applied at " << r.t);
+      CHECK(held.count(r.vehicle));
+      if (held.count(r.vehicle)) CHECK(held.at(r.vehicle) >= ver);
+      ++n;
+    }
+    return n;
+  };
+  REQUIRE(mission.waitForLog("started scanner_driver.2", 30s));
+  // merger 1 (preferred) takes over, merger 2 follows it with its state, deltas flow
+  REQUIRE(waitUntil([&] { return count(log_a, "takeover") == 1 && count(log_b, "state") >= 1; }, 30s));
+  REQUIRE(waitUntil([&] { return count(log_a, "apply") >= 8; }, 60s));
+  CHECK(count(log_b, "takeover") == 0);
+
+  // 1. kill -9 of the primary
+  const pid_t a_pid = mission.pidOf("map_merger");
+  const size_t b_grants = count(log_b, "grant");
+  REQUIRE(mission.kill("map_merger"));
+  const auto t_kill = std::chrono::steady_clock::now();
+  REQUIRE(waitUntil([&] { return count(log_b, "grant") > b_grants; }, 20s));
+  const double grant_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
+  std::cout << "standby merger: kill -9 of the primary -> the standby's first grant " << grant_s << " s (lease "
+            << kLease << " s)" << std::endl;
+  CHECK(grant_s <= kLease + 1.0);
+  std::vector<LockLogRow> takeovers_b;
+  for (const auto& r : rowsOf(log_b))
+    if (r.event == "takeover") takeovers_b.push_back(r);
+  REQUIRE(takeovers_b.size() == 1);
+  const size_t applied_a = holdsAllApplied(log_a, versionsOf(takeovers_b[0].detail));
+  std::cout << "standby merger: the standby held all " << applied_a << " deltas merger 1 had applied" << std::endl;
+  CHECK(applied_a >= 8);
+  // the killed one is restarted and follows the new primary
+  REQUIRE(mission.waitForRestart("map_merger", a_pid, 10s));
+  REQUIRE(waitUntil([&] { return count(log_a, "state", takeovers_b[0].t) >= 1; }, 30s));
+  REQUIRE(waitUntil([&] { return count(log_b, "apply", takeovers_b[0].t) >= 4; }, 30s));
+
+  // 2. SIGSTOP of the new primary past its lease, then SIGCONT
+  REQUIRE(mission.pause("map_merger_b"));
+  const size_t a_takeovers = count(log_a, "takeover");
+  REQUIRE(waitUntil([&] { return count(log_a, "takeover") > a_takeovers; }, 20s));
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(kLease * 1000)));
+  REQUIRE(mission.resume("map_merger_b"));
+  std::vector<LockLogRow> takeovers_a;
+  for (const auto& r : rowsOf(log_a))
+    if (r.event == "takeover") takeovers_a.push_back(r);
+  const LockLogRow t2 = takeovers_a.back();
+  CHECK(holdsAllApplied(log_b, versionsOf(t2.detail)) >= 4);
+  // the resumed one rejoins as standby, with the state of merger 1
+  REQUIRE(waitUntil([&] { return count(log_b, "state", t2.t) >= 1; }, 30s));
+  const int st = mission.wait(300s);
+  INFO(mission.log().substr(mission.log().size() > 6000 ? mission.log().size() - 6000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  // no split brain: after merger 1 took over, merger 2 granted nothing and applied nothing
+  size_t late = 0;
+  for (const auto& r : rowsOf(log_b))
+    if ((r.event == "grant" || r.event == "apply") && r.t >= t2.t) {
+      ++late;
+      INFO(r.event << " at " << r.t << " after the takeover at " << t2.t);
+      CHECK(false);
+    }
+  CHECK(late == 0);
+  // it stepped down: its authority found lapsed (candidate), or the new primary's heartbeat read first (yield)
+  CHECK(count(log_b, "candidate", t2.t) + count(log_b, "yield", t2.t) >= 1);
+  // tokens increase across both takeovers (the term is in their high bits)
+  uint64_t a1 = 0, b1 = 0, a2 = UINT64_MAX;
+  for (const auto& r : rowsOf(log_a)) {
+    if (r.event != "grant") continue;
+    if (r.t < takeovers_b[0].t)
+      a1 = std::max(a1, r.token);  // merger 1's first term
+    else
+      a2 = std::min(a2, r.token);  // its second
+  }
+  for (const auto& r : rowsOf(log_b))
+    if (r.event == "grant") b1 = std::max(b1, r.token);
+  CHECK(a1 > 0);
+  CHECK(b1 > a1);
+  CHECK(a2 > b1);
+  CHECK(a2 != UINT64_MAX);
+  // both mergers hold the merge of the vehicles' maps
+  checkSharedEqualsMerge(out, {1, 2});
+  checkSharedEqualsMerge(out, {1, 2}, out + "/state_b");
 }
 
 // Disk faults (docs/reliability.md): the state directory is a small tmpfs the test mounts, filled

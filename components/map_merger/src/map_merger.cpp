@@ -5,6 +5,7 @@
 #include "helimap/core/delta_client.hpp"
 #include "helimap/core/journal.hpp"
 #include "helimap/core/map_codec.hpp"
+#include "helimap/core/merger_ha.hpp"
 #include "helimap/core/shared_map_codec.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/journal_file.hpp"
@@ -14,6 +15,7 @@
 
 #include <cstring>
 #include <ctime>
+#include <deque>
 #include <filesystem>
 #include <map>
 
@@ -72,6 +74,24 @@ void describe(config::Schema& s, Options& o) {
   s.field("journal", o.journal,
           "journal every applied delta (fsynced) before acknowledging it; replayed at start (false: a crash loses "
           "what was acknowledged since the last save)");
+  s.section("ha", [&](config::Schema& h) {
+    h.field("enabled", o.ha.enabled,
+            "several mergers for the site: one primary, the others standbys that mirror it and take over when "
+            "it is gone (each with its own merger_id and state_dir)");
+    h.field("merger_id", o.ha.merger_id, "this merger's id, unique among the site's mergers", {1, 4294967295.0});
+    h.choice("role", o.ha.prefer_primary,
+             "the role it prefers at start: primary takes over after one lease without a primary, standby after "
+             "two",
+             {{"primary", true}, {"standby", false}});
+    h.field("lease_s", o.ha.lease_s,
+            "a standby takes over this long after the primary's last heartbeat; the primary stops acting half "
+            "of it after its last heartbeat",
+            {0.2, 3600});
+    h.field("standby_ack_timeout_s", o.ha.standby_ack_timeout_s,
+            "the primary acknowledges a delta once a standby has it too; a standby silent this long is left "
+            "behind (acknowledged without it, counted) until it has caught up",
+            {0.01, 3600});
+  });
 }
 
 struct MapMerger::Impl {
@@ -115,6 +135,62 @@ struct MapMerger::Impl {
   std::unique_ptr<dds::Publication<helimap_msg_SharedMapDelta>> sd_writer;
   std::unique_ptr<dds::Publication<helimap_msg_MapStats>> stats_writer;
 
+  // ---- several mergers (opt.ha): primary and standbys (docs/reliability.md) ----
+  std::unique_ptr<core::MergerHa> ha;  // null: one merger per site (ha off)
+  std::string term_path;
+  uint64_t log_index = 0;   // primary: the last entry replicated in its term; standby: the last applied
+  bool need_state = false;  // standby: the primary's whole state first
+  struct LogEntry {
+    uint64_t index;
+    std::vector<uint8_t> entry;
+  };
+  std::vector<LogEntry> take_entries;  // primary: this take's applied deltas, replicated at commit
+  std::deque<LogEntry> buffered;       // standby: entries that came while the state was awaited
+  struct Standby {
+    uint32_t term = 0;
+    uint64_t acked = 0;
+    bool need_state = true;
+    bool behind = false;  // its ack timed out: not waited for until it has caught up
+    int64_t last_seen_ns = 0, state_sent_ns = INT64_MIN / 2;
+  };
+  std::map<uint32_t, Standby> standbys;  // primary: the standbys it has heard
+  struct Waiting {
+    uint64_t index;
+    int64_t deadline_ns;
+    std::vector<std::function<void()>> acks;
+  };
+  std::deque<Waiting> waiting;  // primary: acks held until a standby has the entries
+  // standby: what the vehicles asked the primary, so that a takeover answers at once
+  struct ShadowRequest {
+    uint64_t request_id;
+    int64_t lease_ns;
+    uint64_t order;
+  };
+  std::map<uint32_t, ShadowRequest> shadow_requests;
+  std::map<uint32_t, uint64_t> shadow_granted;  // the last request the primary granted, per requester
+  uint64_t shadow_order = 0;
+  struct ShadowDelta {
+    uint64_t seq, token, version;
+  };
+  std::map<uint32_t, ShadowDelta> shadow_deltas;
+  std::unique_ptr<dds::Publication<helimap_msg_MergerHeartbeat>> hb_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_MergerHeartbeat>> hb_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_MergerLog>> log_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_MergerLog>> log_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_MergerLogAck>> logack_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_MergerLogAck>> logack_reader;
+  std::unique_ptr<dds::Publication<helimap_msg_MergerState>> state_writer;
+  std::unique_ptr<dds::Subscription<helimap_msg_MergerState>> state_reader;
+  std::unique_ptr<dds::Subscription<helimap_msg_DeltaAck>> ack_shadow;
+  std::unique_ptr<dds::Subscription<helimap_msg_LockGrant>> grant_shadow;
+  // the roles run on the host's steady clock (not mission time): a lease between processes
+  static int64_t steadyNs() {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  }
+  // May this merger grant, acknowledge and publish now? (always, with one merger per site)
+  bool acting() const { return !ha || ha->authoritative(steadyNs()); }
+
   Impl(runtime::Context& c, runtime::Health& h, Options o)
       : ctx(c),
         health(h),
@@ -142,6 +218,11 @@ struct MapMerger::Impl {
   void persistToken(uint64_t token) { io::atomicWriteFile(token_path, std::to_string(token) + "\n"); }
 
   void emit(const std::vector<core::LockEvent>& events) {
+    if (!acting()) {
+      // a primary whose authority lapsed mid-take: nothing leaves it (a later primary answers)
+      if (!events.empty()) health.count("lock_events_not_primary", events.size());
+      return;
+    }
     for (const auto& e : events) {
       if (e.kind == core::LockEvent::Kind::kGranted) {
         // the token is durable before anyone can use it: a grant whose token cannot be saved is
@@ -212,6 +293,13 @@ struct MapMerger::Impl {
     req_reader->take([&](const helimap_msg_LockRequest& r, const dds_sample_info_t& info) {
       health.count("lock_requests");
       if (!writerMayClaim(*req_reader, info, r.requester_id, "lock_request")) return;
+      if (!acting()) {
+        // (the grant may have come before its request: one already granted is not kept; a smaller
+        // id than the last granted is a restarted vehicle's)
+        if (!r.renew && r.request_id != shadow_granted[r.requester_id])
+          shadow_requests[r.requester_id] = {r.request_id, r.lease_ns, ++shadow_order};
+        return;
+      }
       auto ev = arbiter.request(r.requester_id, r.request_id, r.lease_ns, r.renew, r.token, now());
       if (!r.renew && !ev.empty() && ev.back().kind == core::LockEvent::Kind::kDenied) health.reject("lock_queue_full");
       emit(ev);
@@ -221,6 +309,7 @@ struct MapMerger::Impl {
   void onRelease() {
     rel_reader->take([&](const helimap_msg_LockRelease& r, const dds_sample_info_t& info) {
       if (!writerMayClaim(*rel_reader, info, r.requester_id, "lock_release")) return;
+      if (!acting()) return;
       emit(arbiter.release(r.requester_id, r.token, now()));
     });
   }
@@ -285,10 +374,94 @@ struct MapMerger::Impl {
         return;
       }
     }
-    for (auto& f : after_durable) f();
-    after_durable.clear();
+    replicate();
+    if (after_durable.empty()) return;
+    if (ha && waitForStandby()) {
+      waiting.push_back(
+          {log_index, steadyNs() + static_cast<int64_t>(opt.ha.standby_ack_timeout_s * 1e9), std::move(after_durable)});
+      after_durable.clear();
+      return;
+    }
+    if (ha) health.count("acks_without_standby", after_durable.size());
+    release(after_durable);
   }
-  runtime::Percentiles sync_us{1000};  // one journal fsync (a take's deltas)
+  void release(std::vector<std::function<void()>>& acks) {
+    if (!acting()) {
+      // the authority lapsed while they waited: not sent (the vehicles ask the next primary)
+      health.count("acks_dropped_not_primary", acks.size());
+    } else {
+      for (auto& f : acks) f();
+    }
+    acks.clear();
+  }
+  runtime::Percentiles sync_us{1000};
+
+  // ---- primary: replication to the standbys ----
+  // the entries of this take, in the order they were applied, after they are durable here
+  void replicate() {
+    if (!ha || take_entries.empty()) return;
+    for (auto& e : take_entries) {
+      helimap_msg_MergerLog m{};
+      m.merger_id = opt.ha.merger_id;
+      m.term = ha->term();
+      m.index = e.index;
+      dds::borrow(m.entry, e.entry);
+      runtime::writeOrDrop(ctx, health, *log_writer, m, "merger log");  // lost: the standby sees the gap
+    }
+    health.count("log_entries_sent", take_entries.size());
+    take_entries.clear();
+  }
+  // whether a standby is in step with this primary (then acks wait for it)
+  bool waitForStandby() {
+    const int64_t t = steadyNs(), lease = static_cast<int64_t>(opt.ha.lease_s * 1e9);
+    for (const auto& [id, sb] : standbys)
+      if (sb.term == ha->term() && !sb.need_state && !sb.behind && t - sb.last_seen_ns < lease) return true;
+    return false;
+  }
+  void onLogAck() {
+    logack_reader->take([&](const helimap_msg_MergerLogAck& a, const dds_sample_info_t& info) {
+      if (!siteWriter(*logack_reader, info, "merger_log_ack")) return;
+      if (!ha || ha->role() != core::HaRole::kPrimary || a.term != ha->term()) return;
+      auto& sb = standbys[a.merger_id];
+      sb.acked = std::max(sb.acked, a.index);
+      sb.last_seen_ns = steadyNs();
+      if (sb.behind && sb.acked >= log_index) {
+        sb.behind = false;
+        ctx.log.info("standby merger " + std::to_string(a.merger_id) + " has caught up (entry " +
+                     std::to_string(a.index) + ")");
+      }
+      while (!waiting.empty() && waiting.front().index <= sb.acked) {
+        release(waiting.front().acks);
+        waiting.pop_front();
+      }
+    });
+  }
+  // acks whose standby did not answer in time: sent without it, and that standby is left behind
+  void expireWaiting() {
+    const int64_t t = steadyNs();
+    while (!waiting.empty() && waiting.front().deadline_ns < t) {
+      for (auto& [id, sb] : standbys)
+        if (!sb.behind && sb.acked < waiting.front().index) {
+          sb.behind = true;
+          health.count("standby_left_behind");
+          ctx.log.warn("standby merger " + std::to_string(id) + " did not confirm entry " +
+                       std::to_string(waiting.front().index) + " in " + std::to_string(opt.ha.standby_ack_timeout_s) +
+                       " s: acknowledging without it until it catches up");
+        }
+      health.count("acks_without_standby", waiting.front().acks.size());
+      release(waiting.front().acks);
+      waiting.pop_front();
+    }
+  }
+
+  // A writer of the site's own topics: a site participant (partition "site"), or any while unsecured.
+  template <class R>
+  bool siteWriter(const R& reader, const dds_sample_info_t& info, const char* what) {
+    const auto part = reader.writerPartition(info);
+    const bool ok = part && (*part == "site" || (part->empty() && !ctx.participant.secure()));
+    if (!ok) health.reject(std::string(what) + "_not_site");
+    return ok;
+  }  // one journal fsync (a take's deltas)
 
   void onDelta() {
     delta_reader->take([&](const helimap_msg_MapDelta& d, const dds_sample_info_t& info) {
@@ -296,6 +469,11 @@ struct MapMerger::Impl {
       const auto t0 = std::chrono::steady_clock::now();
       // a forged vehicle id gets no ack: the real vehicle would read it as its own
       if (!writerMayClaim(*delta_reader, info, d.vehicle_id, "delta")) return;
+      if (!acting()) {
+        // the primary answers it; kept so that a takeover can answer it at once
+        shadow_deltas[d.vehicle_id] = {d.seq, d.fencing_token, d.version};
+        return;
+      }
       const uint64_t known =
           shared.contributions().count(d.vehicle_id) ? shared.contributions().at(d.vehicle_id).version : 0;
       auto refuse = [&](const std::string& why) {
@@ -428,11 +606,17 @@ struct MapMerger::Impl {
                       std::string("delta applied in memory only, NOT durable until the next save: ") + e.what());
   }
   void journalDelta(const core::DeltaIn& in) {
+    if (!opt.journal && !ha) return;
+    auto bytes = core::encodeJournalEntry(core::JournalEntry::Kind::kDelta, in.vehicle, in.seq, in.token,
+                                          in.base_version, in.version, in.leaves);
+    if (ha) take_entries.push_back({++log_index, bytes});
+    journalBytes(bytes);
+  }
+  void journalBytes(std::span<const uint8_t> bytes) {
     if (!opt.journal) return;
     try {
       if (!journal || !journal->open()) throw std::runtime_error("the journal is closed after an earlier failure");
-      journal->append(core::encodeJournalEntry(core::JournalEntry::Kind::kDelta, in.vehicle, in.seq, in.token,
-                                               in.base_version, in.version, in.leaves));
+      journal->append(bytes);
       health.count("journal_records");
     } catch (const std::exception& e) {
       journalFailed(e);
@@ -560,9 +744,309 @@ struct MapMerger::Impl {
         health.count("save_failures");
       }
     }
+    if (!opt.ha.enabled) bumpEpoch();  // with several mergers: at each takeover
+    if (opt.ha.enabled) {
+      uint32_t term = 0;
+      try {
+        if (auto t = io::readFile(term_path, 64))
+          term = static_cast<uint32_t>(std::strtoul(std::string(t->begin(), t->end()).c_str(), nullptr, 10));
+      } catch (const std::exception& e) {
+        ctx.log.error(std::string("cannot read the term file: ") + e.what());
+      }
+      core::HaOptions h;
+      h.merger_id = opt.ha.merger_id;
+      h.prefer_primary = opt.ha.prefer_primary;
+      h.lease_ns = static_cast<int64_t>(opt.ha.lease_s * 1e9);
+      ha = std::make_unique<core::MergerHa>(h, term, steadyNs());
+    }
+  }
+
+  // ---- roles ----
+  std::string versionsText() const {
+    std::string versions = "versions=";
+    for (const auto& [v, c] : shared.contributions())
+      versions += std::to_string(v) + ":" + std::to_string(c.version) + " ";
+    return versions;
+  }
+  void heartbeat() {
+    helimap_msg_MergerHeartbeat b{};
+    b.merger_id = opt.ha.merger_id;
+    b.term = ha->term();
+    b.role = static_cast<uint8_t>(ha->role());
+    b.log_index = log_index;
+    b.need_state = ha->role() == core::HaRole::kStandby && need_state;
+    b.stamp_ns = now();
+    b.starting = ha->starting();
+    if (ha->role() == core::HaRole::kPrimary) ha->sent(steadyNs());
+    runtime::writeOrDrop(ctx, health, *hb_writer, b, "merger heartbeat");
+    health.set("ha_role", static_cast<int64_t>(ha->role()));
+    health.set("ha_term", ha->term());
+  }
+  uint64_t ha_ticks = 0;
+  void haTick() {
+    const auto c = ha->tick(steadyNs());
+    handle(c);  // a change writes its heartbeat at once
+    if (!c && ++ha_ticks % 4 == 0) heartbeat();
+    if (ha->role() == core::HaRole::kPrimary && ha_ticks % 4 == 0) sendStates();
+  }
+  void onHeartbeat() {
+    hb_reader->take([&](const helimap_msg_MergerHeartbeat& b, const dds_sample_info_t& info) {
+      if (b.merger_id == opt.ha.merger_id) return;  // our own
+      if (!siteWriter(*hb_reader, info, "merger_heartbeat")) return;
+      if (b.role > 2) {
+        health.reject("merger_heartbeat_bad_role");
+        return;
+      }
+      const auto role = static_cast<core::HaRole>(b.role);
+      handle(ha->onBeat({b.merger_id, b.term, role, b.starting}, steadyNs()));
+      if (role == core::HaRole::kStandby && ha->role() == core::HaRole::kPrimary) {
+        auto& sb = standbys[b.merger_id];
+        sb.term = b.term;
+        sb.need_state = b.need_state;
+        sb.last_seen_ns = steadyNs();
+      }
+    });
+  }
+  // primary: the whole state to a standby that asks for it (at most once a second each)
+  void sendStates() {
+    const int64_t t = steadyNs();
+    for (auto& [id, sb] : standbys) {
+      if (!sb.need_state || sb.term != ha->term() || t - sb.state_sent_ns < 1'000'000'000) continue;
+      sb.state_sent_ns = t;
+      auto bytes = core::encodeShared(shared, arbiter.nextToken());
+      helimap_msg_MergerState m{};
+      m.for_merger = id;
+      m.merger_id = opt.ha.merger_id;
+      m.term = ha->term();
+      m.index = log_index;
+      dds::borrow(m.state, bytes);
+      runtime::writeOrDrop(ctx, health, *state_writer, m, "merger state");
+      health.count("states_sent");
+      ctx.log.info("sent the whole state to standby merger " + std::to_string(id) + " (" +
+                   std::to_string(bytes.size()) + " bytes, entry " + std::to_string(log_index) + ")");
+    }
+  }
+  void handle(const core::HaChange& c) {
+    using K = core::HaChange::Kind;
+    if (!c) return;
+    switch (c.kind) {
+      case K::kPromoted:
+        promote();
+        ctx.log.info("primary in term " + std::to_string(c.term) + ": " + c.why);
+        break;
+      case K::kStandby:
+        // a new primary (or the first): its whole state first, then its entries
+        need_state = true;
+        buffered.clear();
+        log_index = 0;
+        saveTerm();
+        stepDown("standby", c.why);
+        break;
+      case K::kCandidate:
+      case K::kYielded:
+        need_state = true;
+        stepDown(c.kind == K::kYielded ? "yield" : "candidate", c.why);
+        break;
+      case K::kNone:
+        break;
+    }
+    health.count(std::string("ha_") + (c.kind == K::kPromoted ? "takeovers" : "changes"));
+  }
+  void stepDown(const char* event, const std::string& why) {
+    size_t dropped = after_durable.size();
+    after_durable.clear();
+    for (auto& w : waiting) dropped += w.acks.size();
+    waiting.clear();
+    take_entries.clear();
+    standbys.clear();
+    if (dropped) health.count("acks_dropped_not_primary", dropped);
+    logLine(event, ha->primaryId(), ha->term(), 0, why.substr(0, why.find(',')));
+    ctx.log.warn(std::string(event) + " (term " + std::to_string(ha->term()) + "): " + why);
+    heartbeat();
+  }
+  // The standby takes over: a term past every term seen, saved before it acts; tokens of the
+  // term (its high bits); a new epoch (replicas resynchronise); what the vehicles asked the old
+  // primary and it did not answer is answered now.
+  // the latest term known, so that a restart never takes over with an earlier one
+  void saveTerm() {
+    try {
+      io::atomicWriteFile(term_path, std::to_string(ha->highestTerm()) + "\n");
+    } catch (const std::exception& e) {
+      ctx.log.error(std::string("cannot save the term (going on in memory): ") + e.what());
+      health.count("save_failures");
+    }
+  }
+  void promote() {
+    saveTerm();
+    arbiter = core::LockArbiter(std::max(arbiter.nextToken(), core::MergerHa::tokenBase(ha->term())),
+                                static_cast<int64_t>(opt.max_lease_s * 1e9), opt.max_lock_queue);
+    bumpEpoch();
+    published_version = 0;
+    publish_pending = true;
+    log_index = 0;
+    need_state = false;
+    buffered.clear();
+    standbys.clear();
+    logLine("takeover", opt.ha.merger_id, arbiter.nextToken(), 0, versionsText());
+    heartbeat();
+    // vehicles waiting for a grant, in the order they asked
+    std::vector<std::pair<uint64_t, uint32_t>> order;
+    for (const auto& [v, r] : shadow_requests) order.push_back({r.order, v});
+    std::sort(order.begin(), order.end());
+    for (const auto& [o, v] : order) {
+      const auto& r = shadow_requests[v];
+      emit(arbiter.request(v, r.request_id, r.lease_ns, false, 0, now()));
+    }
+    shadow_requests.clear();
+    // deltas the old primary did not acknowledge: held here (replicated) -> duplicate; else the
+    // lease they were sent under is gone -> stale token (the vehicle asks again at once)
+    for (const auto& [v, d] : shadow_deltas) {
+      helimap_msg_DeltaAck a{};
+      a.vehicle_id = v;
+      a.seq = d.seq;
+      a.fencing_token = d.token;
+      a.applied_version = shared.vehicleVersion(v);
+      a.result = a.applied_version >= d.version && a.applied_version > 0 ? helimap_msg_DELTA_DUPLICATE
+                                                                         : helimap_msg_DELTA_STALE_TOKEN;
+      a.shared_version = shared.shared().version();
+      runtime::writeOrDrop(ctx, health, *ack_writer, a, "delta ack");
+      health.count("takeover_answers");
+    }
+    shadow_deltas.clear();
+  }
+  void onAckShadow() {
+    ack_shadow->take([&](const helimap_msg_DeltaAck& a, const dds_sample_info_t&) {
+      if (ha->role() == core::HaRole::kPrimary) return;
+      auto it = shadow_deltas.find(a.vehicle_id);
+      if (it != shadow_deltas.end() && it->second.seq == a.seq) shadow_deltas.erase(it);
+    });
+  }
+  void onGrantShadow() {
+    grant_shadow->take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+      if (ha->role() == core::HaRole::kPrimary) return;
+      if (g.status != helimap_msg_LOCK_GRANTED && g.status != helimap_msg_LOCK_DENIED) return;
+      shadow_granted[g.requester_id] = g.request_id;
+      auto it = shadow_requests.find(g.requester_id);
+      if (it != shadow_requests.end() && it->second.request_id == g.request_id) shadow_requests.erase(it);
+    });
+  }
+
+  // ---- standby: the primary's entries and state ----
+  bool applyEntry(std::span<const uint8_t> bytes) {
+    try {
+      const auto e = core::decodeJournalEntry(bytes);
+      if (e.kind != core::JournalEntry::Kind::kDelta) throw core::MapFormatError("not a delta entry");
+      const auto r = shared.apply(e.vehicle, e.base_version, e.version, e.leaves);
+      if (r != core::DeltaResult::kApplied && r != core::DeltaResult::kDuplicate) return false;
+      if (r == core::DeltaResult::kApplied) {
+        dirty = true;
+        journalBytes(bytes);
+      }
+      return true;
+    } catch (const core::MapFormatError& e) {
+      ctx.log.throttled(runtime::LogLevel::kError, "log_entry", std::string("merger log entry refused: ") + e.what());
+      health.reject("merger_log_bad_entry");
+      return false;
+    }
+  }
+  void onLog() {
+    const uint64_t before = log_index;
+    log_reader->take([&](const helimap_msg_MergerLog& m, const dds_sample_info_t& info) {
+      if (!siteWriter(*log_reader, info, "merger_log")) return;
+      if (ha->role() != core::HaRole::kStandby || m.term != ha->term() || m.merger_id != ha->primaryId()) return;
+      const auto bytes = dds::view<uint8_t>(m.entry);
+      if (need_state) {
+        if (buffered.size() < 65536) buffered.push_back({m.index, {bytes.begin(), bytes.end()}});
+        return;
+      }
+      if (m.index <= log_index) return;  // had it
+      if (m.index != log_index + 1 || !applyEntry(bytes)) {
+        // a lost entry, or one this map cannot take: the whole state again
+        ctx.log.warn("merger log: entry " + std::to_string(m.index) + " after " + std::to_string(log_index) +
+                     " cannot be applied: asking the primary for its whole state");
+        health.count("log_gaps");
+        need_state = true;
+        buffered.clear();
+        buffered.push_back({m.index, {bytes.begin(), bytes.end()}});
+        return;
+      }
+      log_index = m.index;
+      health.count("log_entries_applied");
+    });
+    if (log_index != before) ackLog();
+  }
+  // durable first (one sync per take), then confirmed
+  void ackLog() {
+    if (opt.journal && journal && journal->pending()) {
+      try {
+        journal->sync();
+        health.count("journal_syncs");
+      } catch (const std::exception& e) {
+        journalFailed(e);
+        try {
+          save();
+        } catch (const std::exception& x) {
+          health.count("save_failures");
+          return;  // not durable: not confirmed (the primary leaves this standby behind)
+        }
+      }
+    }
+    helimap_msg_MergerLogAck a{};
+    a.merger_id = opt.ha.merger_id;
+    a.term = ha->term();
+    a.index = log_index;
+    runtime::writeOrDrop(ctx, health, *logack_writer, a, "merger log ack");
+  }
+  void onState() {
+    state_reader->take([&](const helimap_msg_MergerState& m, const dds_sample_info_t& info) {
+      if (!siteWriter(*state_reader, info, "merger_state")) return;
+      if (m.for_merger != opt.ha.merger_id || ha->role() != core::HaRole::kStandby || !need_state ||
+          m.term != ha->term() || m.merger_id != ha->primaryId())
+        return;
+      try {
+        auto d = core::decodeShared(dds::view<uint8_t>(m.state), opt.tree);
+        shared = std::move(d.map);
+        shared.setRule(opt.merge_rule, opt.forget_threshold);
+      } catch (const core::MapFormatError& e) {
+        ctx.log.error(std::string("the primary's state refused: ") + e.what());
+        health.reject("merger_state_bad");
+        return;
+      }
+      log_index = m.index;
+      need_state = false;
+      dirty = true;
+      size_t replayed = 0;
+      for (const auto& e : buffered) {
+        if (e.index <= log_index) continue;
+        if (e.index != log_index + 1 || !applyEntry(e.entry)) {
+          need_state = true;
+          break;
+        }
+        log_index = e.index;
+        ++replayed;
+      }
+      buffered.clear();
+      try {
+        save();
+      } catch (const std::exception& e) {
+        health.count("save_failures");
+        ctx.log.error(std::string("cannot save the state taken from the primary: ") + e.what());
+      }
+      health.count("states_installed");
+      ctx.log.info("standby: took the primary's state (" + std::to_string(shared.shared().leafCount()) +
+                   " leaves, entry " + std::to_string(m.index) + ", " + std::to_string(replayed) +
+                   " entries after it)");
+      logLine("state", ha->primaryId(), ha->term(), 0, versionsText());
+      ackLog();
+      heartbeat();
+    });
+  }
+
+  void bumpEpoch() {
     try {
       if (auto e = io::readFile(epoch_path, 64))
-        epoch = static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10));
+        epoch = std::max(epoch,
+                         static_cast<uint32_t>(std::strtoul(std::string(e->begin(), e->end()).c_str(), nullptr, 10)));
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the epoch file: ") + e.what());
     }
@@ -581,7 +1065,7 @@ struct MapMerger::Impl {
 
   // A SharedMapDelta right after an applied delta, rate-limited.
   void publishSoon() {
-    if (!publish_pending) return;
+    if (!publish_pending || !acting()) return;
     if (runtime::missionSteadyNs() - last_publish_ns < static_cast<int64_t>(opt.publish_min_interval_s * 1e9)) return;
     publishDelta();
   }
@@ -613,6 +1097,7 @@ struct MapMerger::Impl {
   }
 
   void publish() {
+    if (!acting()) return;
     publishDelta();
     reportAges();
     const core::KdTree& t = shared.shared();
@@ -650,6 +1135,7 @@ void MapMerger::configure(dds::Executor& exec) {
   im.token_path = im.opt.state_dir + "/lock_token";
   im.log_path = im.opt.state_dir + "/lock_log.csv";
   im.epoch_path = im.opt.state_dir + "/epoch";
+  im.term_path = im.opt.state_dir + "/term";
   im.load();
   if (im.opt.lock_log) {
     const bool fresh = !std::filesystem::exists(im.log_path);
@@ -657,10 +1143,7 @@ void MapMerger::configure(dds::Executor& exec) {
     if (im.log && fresh) std::fprintf(im.log, "t_ns,event,vehicle,token,expiry_ns,detail\n");
     // what the map holds of each vehicle after the reload and the journal (the crash test compares
     // it with the versions applied before)
-    std::string versions = "versions=";
-    for (const auto& [v, c] : im.shared.contributions())
-      versions += std::to_string(v) + ":" + std::to_string(c.version) + " ";
-    im.logLine("start", 0, im.arbiter.nextToken(), 0, versions);
+    im.logLine("start", 0, im.arbiter.nextToken(), 0, im.versionsText());
   }
   const auto all = dds::profiles::delta();
   im.delta_reader = std::make_unique<dds::Subscription<helimap_msg_MapDelta>>(p, dds::topics::kMapDelta, all);
@@ -682,6 +1165,39 @@ void MapMerger::configure(dds::Executor& exec) {
   im.queries = std::make_unique<live::QueryServer>(
       p, exec, 0, [this](const core::QueryRequest& r) { return core::answer(impl_->shared.shared(), r); },
       [this] { return impl_->packedVersion(); });
+  if (im.ha) {
+    // only the primary answers (two answers to one request would confuse a client)
+    im.snapshots->setServing([this] { return impl_->acting(); });
+    im.queries->setServing([this] { return impl_->acting(); });
+    const auto hbq = dds::profiles::mergerHeartbeat();
+    const auto lq = dds::profiles::mergerLog();
+    im.hb_writer =
+        std::make_unique<dds::Publication<helimap_msg_MergerHeartbeat>>(p, dds::topics::kMergerHeartbeat, hbq);
+    im.hb_reader =
+        std::make_unique<dds::Subscription<helimap_msg_MergerHeartbeat>>(p, dds::topics::kMergerHeartbeat, hbq);
+    im.log_writer = std::make_unique<dds::Publication<helimap_msg_MergerLog>>(p, dds::topics::kMergerLog, lq);
+    im.log_reader = std::make_unique<dds::Subscription<helimap_msg_MergerLog>>(p, dds::topics::kMergerLog, lq);
+    const auto one = dds::profiles::mergerLog(1);
+    im.logack_writer = std::make_unique<dds::Publication<helimap_msg_MergerLogAck>>(p, dds::topics::kMergerLogAck, one);
+    im.logack_reader =
+        std::make_unique<dds::Subscription<helimap_msg_MergerLogAck>>(p, dds::topics::kMergerLogAck, one);
+    im.state_writer = std::make_unique<dds::Publication<helimap_msg_MergerState>>(p, dds::topics::kMergerState, one);
+    im.state_reader = std::make_unique<dds::Subscription<helimap_msg_MergerState>>(p, dds::topics::kMergerState, one);
+    im.ack_shadow = std::make_unique<dds::Subscription<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
+    im.grant_shadow = std::make_unique<dds::Subscription<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
+    exec.add(*im.hb_reader, {[this] { impl_->onHeartbeat(); }, nullptr, nullptr});
+    exec.add(*im.log_reader, {[this] { impl_->onLog(); }, nullptr, nullptr});
+    exec.add(*im.logack_reader, {[this] { impl_->onLogAck(); }, nullptr, nullptr});
+    exec.add(*im.state_reader, {[this] { impl_->onState(); }, nullptr, nullptr});
+    exec.add(*im.ack_shadow, {[this] { impl_->onAckShadow(); }, nullptr, nullptr});
+    exec.add(*im.grant_shadow, {[this] { impl_->onGrantShadow(); }, nullptr, nullptr});
+    exec.every(std::chrono::nanoseconds(im.ha->tickPeriodNs()), [this] { impl_->haTick(); });
+    im.heartbeat();
+    ctx_.log.info("merger " + std::to_string(im.opt.ha.merger_id) + " of several (lease " +
+                  std::to_string(im.opt.ha.lease_s) + " s, prefers " +
+                  (im.opt.ha.prefer_primary ? "primary" : "standby") +
+                  "): a candidate until it hears a primary or the lease passes");
+  }
   exec.add(*im.req_reader, {[this] { impl_->onRequest(); }, nullptr, nullptr});
   exec.add(*im.rel_reader, {[this] { impl_->onRelease(); }, nullptr, nullptr});
   exec.add(*im.delta_reader, {[this] {
@@ -692,7 +1208,8 @@ void MapMerger::configure(dds::Executor& exec) {
                               nullptr, nullptr});
   // lease expiry and the publish throttle are in mission time (runtime/mission_clock.hpp)
   exec.every(runtime::toReal(std::chrono::milliseconds(20)), [this] {
-    impl_->emit(impl_->arbiter.tick(Impl::now()));
+    if (impl_->ha) impl_->expireWaiting();
+    if (impl_->acting()) impl_->emit(impl_->arbiter.tick(Impl::now()));
     impl_->publishSoon();
   });
   exec.every(runtime::toRealSeconds(im.opt.conglomerate_period_s),

@@ -15,6 +15,8 @@ void FlightPlan::validate() const {
     throw std::invalid_argument("flight plan: max_accel_mps2 must be in (0, 100]");
   if (!(max_yaw_rate_rps > 0 && max_yaw_rate_rps <= 100))
     throw std::invalid_argument("flight plan: max_yaw_rate must be in (0, 100] rad/s");
+  if (!(std::abs(start_yaw_rad) <= 20 * M_PI))
+    throw std::invalid_argument("flight plan: start_yaw must be finite and within +-3600 degrees");
   for (size_t i = 0; i < steps.size(); ++i) {
     const auto& s = steps[i];
     const std::string at = "flight plan: step " + std::to_string(i) + ": ";
@@ -88,10 +90,10 @@ std::vector<Vec3> stepEnds(const FlightPlan& plan) {
 
 namespace {
 
+// into [-pi, pi] in constant time (a loop of 2 pi steps spun for ever on a start yaw of 5e80
+// degrees: found by fuzzing, docs/reliability.md)
 double wrapAngle(double a) {
-  while (a > M_PI) a -= 2 * M_PI;
-  while (a < -M_PI) a += 2 * M_PI;
-  return a;
+  return std::remainder(a, 2 * M_PI);
 }
 }  // namespace
 

@@ -99,6 +99,11 @@ Qos& Qos::livelinessAutomatic(std::chrono::nanoseconds lease) {
   return *this;
 }
 
+Qos& Qos::keepLast(int depth) {
+  dds_qset_history(q_, DDS_HISTORY_KEEP_LAST, depth);
+  return *this;
+}
+
 namespace {
 std::string readable(const std::string& dir, const char* name, bool required) {
   const std::string path = dir + "/" + name;

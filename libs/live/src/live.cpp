@@ -176,6 +176,7 @@ QueryServer::~QueryServer() = default;
 void QueryServer::onRequest() {
   impl_->req.take([&](const helimap_msg_MapQueryRequest& m, const dds_sample_info_t&) {
     if (m.map_id != map_id_) return;  // another server's
+    if (serving_ && !serving_()) return;
     ++counters_.requests;
     const core::QueryAnswer a = answer_(fromWire(m));
     if (a.error != core::QueryError::kOk) ++counters_.errors;
@@ -225,6 +226,7 @@ SnapshotServer::~SnapshotServer() = default;
 void SnapshotServer::onRequest() {
   impl_->req.take([&](const helimap_msg_MapSnapshotRequest& m, const dds_sample_info_t& info) {
     if (m.map_id != map_id_) return;
+    if (serving_ && !serving_()) return;
     ++counters_.requests;
     // at most one snapshot per writer every kMinSnapshotInterval: more are dropped (the client asks again)
     const auto now = std::chrono::steady_clock::now();

@@ -46,6 +46,18 @@ struct Options {
   // replayed on top of the shared map at start, emptied at each save (false: acknowledged deltas since
   // the last save are lost by a crash)
   bool journal = true;
+  // A standby merger (docs/reliability.md, "No single point of failure"): off, one merger per site
+  // as before; on, every merger of the site with its own merger_id and state_dir elects a primary,
+  // the others mirror it and take over when it is gone
+  struct Ha {
+    bool enabled = false;
+    uint32_t merger_id = 1;      // unique among the site's mergers
+    bool prefer_primary = true;  // at start: primary takes over after one lease of silence, standby after two
+    double lease_s = 2.0;        // a standby takes over this long after the primary's last heartbeat
+    // the primary acknowledges a delta once its standby has it too; a standby that has not answered in
+    // this long is left behind (acknowledged alone, counted) until it catches up
+    double standby_ack_timeout_s = 0.5;
+  } ha;
 };
 
 void describe(config::Schema& s, Options& o);

@@ -79,6 +79,7 @@ class Qos {
 
   Qos& deadline(std::chrono::nanoseconds d);
   Qos& livelinessAutomatic(std::chrono::nanoseconds lease);
+  Qos& keepLast(int depth);  // history keep-last(depth) instead
 
  private:
   dds_qos_t* q_;

@@ -34,6 +34,10 @@ HELIMAP_DDS_TOPIC(MapQueryReply)
 HELIMAP_DDS_TOPIC(Route)
 HELIMAP_DDS_TOPIC(MapChangeEvent)
 HELIMAP_DDS_TOPIC(MissionClock)
+HELIMAP_DDS_TOPIC(MergerHeartbeat)
+HELIMAP_DDS_TOPIC(MergerLog)
+HELIMAP_DDS_TOPIC(MergerLogAck)
+HELIMAP_DDS_TOPIC(MergerState)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -69,6 +73,10 @@ inline constexpr const char* kQueryReply = "helimap/map/query/reply";
 inline constexpr const char* kRoute = "helimap/route";
 inline constexpr const char* kMapChanges = "helimap/map/changes";
 inline constexpr const char* kClock = "helimap/clock";
+inline constexpr const char* kMergerHeartbeat = "helimap/merger/heartbeat";
+inline constexpr const char* kMergerLog = "helimap/merger/log";
+inline constexpr const char* kMergerLogAck = "helimap/merger/log_ack";
+inline constexpr const char* kMergerState = "helimap/merger/state";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree
@@ -115,6 +123,18 @@ inline Qos route() {
 // MissionClock: transient-local depth 1 (a late reader gets the clock at once).
 inline Qos clock() {
   return Qos::state(1, std::chrono::milliseconds(5000));
+}
+// MergerHeartbeat: reliable keep-last 1 per merger, volatile (a heartbeat is news only when fresh).
+inline Qos mergerHeartbeat() {
+  return Qos::reliableAll(std::chrono::milliseconds(100)).keepLast(1);
+}
+// MergerLog: reliable keep-last 1024, max_blocking 10 ms; MergerLogAck and MergerState
+// (keyed by merger): keep-last 1. Never keep-all: a killed merger's reader stays matched
+// until its participant lease ends (10 s), and a keep-all writer of entries and whole states
+// fills its history for it and blocks the primary's executor (seen: 2 s, its authority
+// lapsed). A standby that misses an entry sees the gap in the indices and asks for the state.
+inline Qos mergerLog(int depth = 1024) {
+  return Qos::reliableAll(std::chrono::milliseconds(10)).keepLast(depth);
 }
 }  // namespace profiles
 

@@ -70,6 +70,8 @@ class QueryServer {
   QueryServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, AnswerFn answer, VersionFn version);
   ~QueryServer();
   [[nodiscard]] const ServerCounters& counters() const { return counters_; }
+  // Requests are answered only while serving() holds (a standby merger's are dropped).
+  void setServing(std::function<bool()> serving) { serving_ = std::move(serving); }
 
  private:
   void onRequest();
@@ -79,6 +81,7 @@ class QueryServer {
   AnswerFn answer_;
   VersionFn version_;
   ServerCounters counters_;
+  std::function<bool()> serving_;
 };
 
 // A peer (one DDS writer) is served at most one snapshot this often; requests
@@ -93,6 +96,8 @@ class SnapshotServer {
                  size_t chunk_bytes = 256 * 1024);
   ~SnapshotServer();
   [[nodiscard]] const ServerCounters& counters() const { return counters_; }
+  // Requests are answered only while serving() holds (a standby merger's are dropped).
+  void setServing(std::function<bool()> serving) { serving_ = std::move(serving); }
 
  private:
   void onRequest();
@@ -102,6 +107,7 @@ class SnapshotServer {
   EncodeFn encode_;
   size_t chunk_bytes_;
   ServerCounters counters_;
+  std::function<bool()> serving_;
 };
 
 struct ReplicaOptions {
