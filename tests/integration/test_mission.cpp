@@ -994,6 +994,67 @@ TEST_CASE("standby merger: kill -9 and SIGSTOP of the primary, the standby takes
   checkSharedEqualsMerge(out, {1, 2}, out + "/state_b");
 }
 
+// Clock faults (docs/reliability.md): vehicle 2's host runs 2 s ahead of the site's from the start;
+// vehicle 1's scanner driver steps its clock back 2 s at mission time 12 s (its samples then claim
+// to be 2 s old), its nav source drifts 100 ppm. The leases are decided on the merger's clock and
+// durations only, so every vehicle's deltas are applied; vehicle 1's local mapper refuses every
+// sample stamped 2 s off its own clock rather than pair it with a pose of another moment. Vehicle
+// 3's driver steps forward 2 s at 12 s: for 0.5 s it stamps on its model of the old clock, then it
+// follows the new one, 2 s ahead of its local mapper's, which refuses those samples too.
+TEST_CASE("clock faults: a vehicle 2 s ahead of the site, drivers stepped 2 s back and forward, a nav drifting",
+          "[integration][mission][clock]") {
+  const std::string out = "/tmp/helimap_it_clock_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  testing::Mission::Options o{
+      testing::writeFile("clock.yaml", missionText("[1, 2, 3]")),
+      out,
+      {},
+      testing::defaultPaths(),
+      {{"HELIMAP_CLOCK_FAULT",
+        "2:step:2@0,1/scanner_driver:step:-2@12,1/nav_source:drift:100,3/scanner_driver:step:2@12"}}};
+  testing::Mission mission(o);
+  const int st = mission.wait(240s);
+  INFO(mission.log().substr(mission.log().size() > 6000 ? mission.log().size() - 6000 : 0));
+  REQUIRE(st != -1);
+  REQUIRE(WEXITSTATUS(st) == 0);
+  const std::string log = mission.log();
+  CHECK_THAT(mission.logOf("scanner_driver.1"), Catch::Contains("clock stepped by -2.0"));
+  CHECK_THAT(mission.logOf("global_mapper.2"), Catch::Contains("clock stepped by 2.0"));
+  CHECK_THAT(mission.logOf("nav_source.1"), Catch::Contains("clock drifting 100.0"));
+  CHECK_THAT(mission.logOf("map_merger"), !Catch::Contains("HELIMAP_CLOCK_FAULT"));
+  // vehicle 1: the samples after the step are refused, none integrated with a pose 2 s away
+  const std::string lm1 = mission.logOf("local_mapper.1"), lm2 = mission.logOf("local_mapper.2");
+  CHECK_THAT(lm1,
+             Catch::Contains("a ScanBatch stamped 2.0") && Catch::Contains("s behind this process's clock refused"));
+  auto integrated = [](const std::string& l) {
+    const std::regex re("from each sample's stamp to the local map: .* \\(([0-9]+) samples\\)");
+    std::smatch m;
+    return std::regex_search(l, m, re) ? std::stoull(m[1]) : 0ull;
+  };
+  const unsigned long long n1 = integrated(lm1), n2 = integrated(lm2);
+  std::cout << "clock faults: local map 1 integrated " << n1 << " samples (driver stepped back at 12 s), 2 " << n2
+            << " (its whole host 2 s ahead of the site)" << std::endl;
+  CHECK(n1 > 500 * 5);   // before the step (the flights start at 1.5 s)
+  CHECK(n1 < 500 * 12);  // and nothing after it: at most the 12 s before it at 500 Hz
+  CHECK(n2 > 500 * 18);  // vehicle 2 mapped its whole flight (about 24 s)
+  const unsigned long long n3 = integrated(mission.logOf("local_mapper.3"));
+  std::cout << "clock faults: local map 3 integrated " << n3 << " samples (driver stepped forward at 12 s)"
+            << std::endl;
+  {
+    const std::string d3 = mission.logOf("scanner_driver.3");
+    std::smatch m;
+    REQUIRE(std::regex_search(d3, m, std::regex("the clock was stepped forward by ([0-9]+) ms")));
+    CHECK(std::abs(std::stoi(m[1]) - 2000) <= 20);
+  }
+  CHECK(n3 > 500 * 5);
+  CHECK(n3 < 500 * 12);
+  CHECK_THAT(lm2, !Catch::Contains("stamp_skew") && !Catch::Contains("refused (max_stamp_skew_ms"));
+  // the leases: both vehicles' deltas applied under tokens of the merger's own clock
+  const auto rows = readLockLog(out + "/state/lock_log.csv");
+  checkLockLog(rows, 3);
+  checkSharedEqualsMerge(out, {1, 2, 3});
+}
+
 // Disk faults (docs/reliability.md): the state directory is a small tmpfs the test mounts, filled
 // up, made read-only and a saved map replaced by a directory, each mid-mission and then cleared.
 // Each fault: a clear error in the log, the last good map intact on disk, mapping goes on in

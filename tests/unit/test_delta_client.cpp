@@ -415,3 +415,36 @@ TEST_CASE("delta cost: the leaves of trees that grew and conglomerated their gro
     CHECK(off == 0);
   }
 }
+
+TEST_CASE("delta client: a grant of an earlier merger term than one seen is ignored (a replaced primary's)",
+          "[unit][delta]") {
+  DeltaClient c({}, 1);
+  const MapVersion v{1, 5};
+  auto r = c.tick(0, v);
+  REQUIRE(r.request);
+  // term 3's grant: used
+  const uint64_t t3 = (uint64_t(3) << 32) | 1;
+  auto g = c.onGrant({GrantStatus::kGranted, r.request->request_id, t3}, kMs, v);
+  REQUIRE(g.delta);
+  CHECK(g.delta->token == t3);
+  c.onAck({g.delta->seq, AckResult::kApplied, v.packed()}, 2 * kMs);
+  // the next request: a late grant of term 2 (a primary stopped while it granted) is not used
+  const MapVersion v2{1, 6};
+  r = c.tick(3 * kMs, v2);
+  REQUIRE(r.request);
+  const uint64_t t2 = (uint64_t(2) << 32) | 9;
+  g = c.onGrant({GrantStatus::kGranted, r.request->request_id, t2}, 4 * kMs, v2);
+  CHECK_FALSE(g.delta);
+  REQUIRE(g.events.size() == 1);
+  CHECK(g.events[0] == ClientActions::Event::kStaleGrant);
+  CHECK(c.state() == DeltaClient::State::kRequested);
+  // the same request granted by term 4: used
+  const uint64_t t4 = (uint64_t(4) << 32) | 1;
+  g = c.onGrant({GrantStatus::kGranted, r.request->request_id, t4}, 5 * kMs, v2);
+  REQUIRE(g.delta);
+  CHECK(g.delta->token == t4);
+  // one merger per site (term 0) is not affected: tokens 1, 2, 3 ...
+  DeltaClient single({}, 1);
+  r = single.tick(0, v);
+  CHECK(single.onGrant({GrantStatus::kGranted, r.request->request_id, 7}, kMs, v).delta);
+}

@@ -445,6 +445,10 @@ struct GlobalMapper::Impl {
           health.count("lock_timeouts");
           if (planner) planner->restore();
           break;
+        case E::kStaleGrant:
+          ctx.log.warn("a grant of an earlier merger term ignored (a replaced primary's)");
+          health.count("stale_grants");
+          break;
       }
     }
     if (a.request) {

@@ -31,6 +31,10 @@ void describe(config::Schema& s, Options& o) {
   config::describePoseUncertainty(s, o.pose_uncertainty, o.max_position_sigma_m);
   s.field("nav_deadline_ms", o.nav_deadline_ms, "nav silence that stops integration", {10, 60000});
   s.field("pending_limit_s", o.pending_limit_s, "drop a batch that waited this long for poses", {0.01, 600});
+  s.field("max_stamp_skew_ms", o.max_stamp_skew_ms,
+          "refuse a NavState or ScanBatch stamped further than this from this process's clock on arrival (real "
+          "ms; a clock stepped between processes); 0: off (unpaced replays)",
+          {0, 3.6e6});
   s.field("use_batch_range_limits", o.use_batch_range_limits, "take min/max range from each ScanBatch");
   s.section("limits", [&](config::Schema& l) { config::describe(l, o.limits); });
   s.field("frames_dir", o.frames_dir, "write a frame of the local window here every frame_period_s (empty: none)");
@@ -248,6 +252,7 @@ void LocalMapper::onNav() {
       ctx_.log.throttled(runtime::LogLevel::kWarn, "nav_check", "a NavState refused: " + why);
       return;
     }
+    if (!stampNear(m.stamp_ns, m.stamp_ns, "nav_stamp_skew", "NavState")) return;
     nav_writer_ = info.publication_handle;
     last_nav_ = std::chrono::steady_clock::now();
     core::StampedPose sp;
@@ -278,6 +283,24 @@ void LocalMapper::onNav() {
   if (!pending_.empty()) processPending();
 }
 
+bool LocalMapper::stampNear(int64_t first_ns, int64_t last_ns, const char* counter, const char* what, uint64_t n) {
+  if (opt_.max_stamp_skew_ms <= 0) return true;
+  const int64_t now = runtime::missionNowNs();
+  const double tol = opt_.max_stamp_skew_ms * 1e6 * runtime::missionSpeed();
+  const double ahead = static_cast<double>(last_ns) - static_cast<double>(now);
+  const double behind = static_cast<double>(now) - static_cast<double>(first_ns);
+  if (ahead <= tol && behind <= tol) return true;
+  health_.reject(counter, std::max<uint64_t>(1, n));
+  char b[256];
+  std::snprintf(b, sizeof b,
+                "a %s stamped %.3f s %s this process's clock refused (max_stamp_skew_ms %.0f: a clock stepped between "
+                "processes would pair samples with the poses of another moment)",
+                what, (ahead > tol ? ahead : behind) * 1e-9, ahead > tol ? "ahead of" : "behind",
+                opt_.max_stamp_skew_ms);
+  ctx_.log.throttled(runtime::LogLevel::kWarn, counter, b);
+  return false;
+}
+
 void LocalMapper::onScan() {
   scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
     if (b.vehicle_id != ctx_.vehicle_id) return;
@@ -292,6 +315,11 @@ void LocalMapper::onScan() {
       ctx_.log.throttled(runtime::LogLevel::kWarn, "scan_check", "a ScanBatch refused: " + why);
       return;
     }
+    if (b.samples._length > 0 &&
+        !stampNear(b.first_stamp_ns,
+                   b.first_stamp_ns + static_cast<int64_t>(max_slot_seen) * static_cast<int64_t>(b.sample_period_ns),
+                   "scan_stamp_skew", "ScanBatch", b.samples._length))
+      return;
     Pending p;
     p.first_stamp_ns = b.first_stamp_ns;
     p.period_ns = b.sample_period_ns;

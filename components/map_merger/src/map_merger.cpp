@@ -237,6 +237,12 @@ struct MapMerger::Impl {
           emit(arbiter.release(e.requester, e.token, now()));
           continue;
         }
+        // the save takes milliseconds: a primary stopped during it has no authority when it resumes
+        // (and a vehicle ignores a grant of an earlier term than one it has seen: DeltaClient)
+        if (!acting()) {
+          health.count("lock_events_not_primary");
+          return;
+        }
       }
       helimap_msg_LockGrant g{};
       g.requester_id = e.requester;
@@ -390,7 +396,13 @@ struct MapMerger::Impl {
       // the authority lapsed while they waited: not sent (the vehicles ask the next primary)
       health.count("acks_dropped_not_primary", acks.size());
     } else {
-      for (auto& f : acks) f();
+      for (auto& f : acks) {
+        if (!acting()) {
+          health.count("acks_dropped_not_primary");
+          continue;
+        }
+        f();
+      }
     }
     acks.clear();
   }

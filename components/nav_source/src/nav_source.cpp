@@ -111,13 +111,15 @@ void NavSource::onRoute() {
 void NavSource::activate() {
   if (opt_.paced) {
     // skip what lies in the past (a late start) so we never burst stale poses
-    const int64_t now = runtime::missionNowNs();
+    const int64_t now = runtime::missionNowTrueNs();
     while (next_ + 1 < samples_.size() && samples_[next_ + 1].stamp_ns < now - 100'000'000) ++next_;
   }
 }
 
 void NavSource::tick() {
-  const int64_t now = runtime::missionNowNs();
+  // paced on the true mission clock and stamped on this process's: a clock fault a test injects
+  // (runtime::ClockFault) moves the stamps of a flight that happens on time, as a nav computer's would
+  const int64_t now = runtime::missionNowTrueNs();
   size_t published = 0;
   while (next_ < samples_.size() && (!opt_.paced || samples_[next_].stamp_ns <= now)) {
     const core::NavSample& s = samples_[next_++];
@@ -139,7 +141,7 @@ void NavSource::tick() {
     }
     helimap_msg_NavState m{};
     m.vehicle_id = ctx_.vehicle_id;
-    m.stamp_ns = s.stamp_ns;
+    m.stamp_ns = runtime::withClockFault(s.stamp_ns);
     for (int i = 0; i < 3; ++i) {
       m.position_ned_m[i] = s.pose.position[i];
       m.velocity_ned_mps[i] = static_cast<float>(s.velocity[i]);

@@ -173,11 +173,32 @@ struct ScannerDriver::Impl {
     if (!have_offset || o < offset_ns) {
       offset_ns = o;
       have_offset = true;
+      late_since_ns = INT64_MIN;
     } else {
       offset_ns += 1000;  // let the model follow a slow clock drift (1 us per read)
       if (offset_ns > o) offset_ns = o;
+      // every read over 100 ms later than the model for 0.5 s: not a stall (after a stall the queued
+      // bytes come at once and the reads catch up), the clock was stepped forward: follow it (a step
+      // back needs nothing: the earliest read wins at once)
+      if (o - offset_ns > 100'000'000) {
+        if (late_since_ns == INT64_MIN) {
+          late_since_ns = recv_ns;
+          late_min_ns = o;
+        }
+        late_min_ns = std::min(late_min_ns, o);
+        if (recv_ns - late_since_ns > runtime::missionSpeed() * 500'000'000.0) {
+          ctx.log.warn("the clock was stepped forward by " + std::to_string((late_min_ns - offset_ns) / 1000000) +
+                       " ms (every read that late for 0.5 s): sample stamps follow it");
+          health.count("clock_steps");
+          offset_ns = late_min_ns;
+          late_since_ns = INT64_MIN;
+        }
+      } else {
+        late_since_ns = INT64_MIN;
+      }
     }
   }
+  int64_t late_since_ns = INT64_MIN, late_min_ns = 0;
 
   void flushBatch() {
     if (batch.empty() && batch_rejected == 0) return;
@@ -474,10 +495,12 @@ struct ScannerDriver::Impl {
     m.spurious_prob = opt.sim_spurious_prob;
     m.dropout_prob = opt.sim_dropout_prob;
     m.seed = opt.sim_seed + ctx.vehicle_id * 1000;
+    // the simulated laser is the hardware: it runs on the true mission clock, so that a clock fault
+    // a test injects into this process (runtime::ClockFault) moves the driver's stamps, not the laser
     sim_thread = std::thread([this, m] {
       core::RangefinderSim sim(m, world);
       const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
-      uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowNs()) / period_ns);
+      uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowTrueNs()) / period_ns);
       std::string out;
       core::BlockWriter block;  // protocol block: the PIC sends eight samples per frame
       int64_t t_end = 0;
@@ -485,7 +508,7 @@ struct ScannerDriver::Impl {
         const auto tp = currentTruth();  // a route may have replaced it
         const auto& truth = *tp;
         t_end = t_start + truth.back().stamp_ns;
-        const int64_t now = runtime::missionNowNs();
+        const int64_t now = runtime::missionNowTrueNs();
         out.clear();
         while (static_cast<int64_t>(i) * period_ns <= now) {
           const int64_t t = static_cast<int64_t>(i) * period_ns - t_start;
@@ -531,9 +554,9 @@ struct ScannerDriver::Impl {
         }
         // the next write: at the next write period on the mission clock
         const int64_t wp = static_cast<int64_t>(opt.sim_write_period_ms * 1e6);
-        const int64_t next = (runtime::missionNowNs() / wp + 1) * wp;
+        const int64_t next = (runtime::missionNowTrueNs() / wp + 1) * wp;
         std::this_thread::sleep_for(
-            runtime::toReal(std::chrono::nanoseconds(std::max<int64_t>(100'000, next - runtime::missionNowNs()))));
+            runtime::toReal(std::chrono::nanoseconds(std::max<int64_t>(100'000, next - runtime::missionNowTrueNs()))));
       }
       // let the reader drain, then hang up: the driver sees EOF
       std::this_thread::sleep_for(std::chrono::milliseconds(100));

@@ -43,6 +43,8 @@ const char* toString(ClientActions::Event e) {
       return "request_timeout";
     case E::kAckTimeout:
       return "ack_timeout";
+    case E::kStaleGrant:
+      return "stale_grant";
   }
   return "?";
 }
@@ -80,6 +82,15 @@ ClientActions DeltaClient::tick(int64_t now, MapVersion current) {
 
 ClientActions DeltaClient::onGrant(const GrantIn& g, int64_t now, MapVersion current) {
   ClientActions out;
+  // a site of several mergers puts the primary's term in the tokens' high bits: a grant of an
+  // earlier term than one already seen comes from a primary that has been replaced (stopped while
+  // it granted, docs/reliability.md), and is not used
+  const uint32_t term = static_cast<uint32_t>(g.token >> 32);
+  if (g.status == GrantStatus::kGranted && term < max_term_) {
+    out.events.push_back(ClientActions::Event::kStaleGrant);
+    return out;
+  }
+  if (g.status == GrantStatus::kGranted) max_term_ = std::max(max_term_, term);
   if (g.status == GrantStatus::kGranted && state_ == State::kRequested && g.request_id == request_id_) {
     token_ = g.token;
     out.events.push_back(ClientActions::Event::kGranted);

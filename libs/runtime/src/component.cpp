@@ -3,6 +3,8 @@
 #include "helimap/config/schema.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -155,6 +157,64 @@ class ClockFollower {
 
 }  // namespace
 
+// $HELIMAP_CLOCK_FAULT (docs/reliability.md, "Clock faults"): a comma-separated list of
+// SELECTOR:step:SECONDS[@AT_S] or SELECTOR:drift:PPM; SELECTOR is a vehicle id (0: the site's
+// processes) or *, optionally /COMPONENT (e.g. 2/scanner_driver). The first entry that selects
+// this process applies; "" when none does, else what it set (for the log). Throws on a bad entry.
+std::string applyClockFault(const std::string& spec, uint32_t vehicle, const std::vector<std::string>& components) {
+  std::stringstream list(spec);
+  for (std::string entry; std::getline(list, entry, ',');) {
+    if (entry.empty()) continue;
+    const auto bad = [&](const std::string& why) {
+      return std::runtime_error("HELIMAP_CLOCK_FAULT: '" + entry + "': " + why +
+                                " (expected SELECTOR:step:SECONDS[@AT_S] or SELECTOR:drift:PPM)");
+    };
+    const auto c1 = entry.find(':'), c2 = entry.find(':', c1 == std::string::npos ? c1 : c1 + 1);
+    if (c1 == std::string::npos || c2 == std::string::npos) throw bad("three fields separated by ':'");
+    std::string sel = entry.substr(0, c1), comp;
+    const std::string kind = entry.substr(c1 + 1, c2 - c1 - 1), value = entry.substr(c2 + 1);
+    if (const auto sl = sel.find('/'); sl != std::string::npos) {
+      comp = sel.substr(sl + 1);
+      sel = sel.substr(0, sl);
+    }
+    bool selected = sel == "*";
+    if (!selected) {
+      char* end = nullptr;
+      const unsigned long v = std::strtoul(sel.c_str(), &end, 10);
+      if (sel.empty() || *end != '\0') throw bad("selector '" + sel + "' is not a vehicle id or *");
+      selected = v == vehicle;
+    }
+    if (selected && !comp.empty()) selected = std::find(components.begin(), components.end(), comp) != components.end();
+    auto number = [&](const std::string& t, double lim) {
+      char* end = nullptr;
+      const double v = std::strtod(t.c_str(), &end);
+      if (t.empty() || *end != '\0' || !std::isfinite(v) || std::abs(v) > lim)
+        throw bad("'" + t + "' is not a number within +-" + std::to_string(lim));
+      return v;
+    };
+    double step = 0, at = 0, ppm = 0;
+    if (kind == "step") {
+      const auto a = value.find('@');
+      step = number(value.substr(0, a), 86400);
+      if (a != std::string::npos) at = number(value.substr(a + 1), 1e7);
+    } else if (kind == "drift") {
+      ppm = number(value, 1e5);
+    } else {
+      throw bad("kind '" + kind + "' is not step or drift");
+    }
+    if (!selected) continue;
+    ClockFault& f = clockFault();
+    f.step_ns = static_cast<int64_t>(std::llround(step * 1e9));
+    f.at_ns = static_cast<int64_t>(std::llround(at * 1e9));
+    f.drift_ppm = ppm;
+    f.on.store(true, std::memory_order_release);
+    return kind == "step"
+               ? "clock stepped by " + std::to_string(step) + " s at mission time " + std::to_string(at) + " s"
+               : "clock drifting " + std::to_string(ppm) + " ppm";
+  }
+  return {};
+}
+
 bool parseLogLevel(const std::string& l, LogLevel& out) {
   if (l == "debug")
     out = LogLevel::kDebug;
@@ -291,6 +351,12 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
           "DDS Security off: HELIMAP_IDENTITY is not set, so any peer on the domain can read and write "
           "this process's topics (docs/security.md)");
     if (ho.clock_from_topic && !adoptMissionClock(participant, ho.clock_wait_s, host_log)) return 1;
+    if (const char* cf = std::getenv("HELIMAP_CLOCK_FAULT"); cf && *cf) {
+      std::vector<std::string> names;
+      for (const auto& sp : specs) names.push_back(sp.name);
+      if (const std::string what = applyClockFault(cf, ho.vehicle_id, names); !what.empty())
+        host_log.warn("HELIMAP_CLOCK_FAULT (a test's fault injection): this process's " + what);
+    }
     std::unique_ptr<ClockFollower> follower;
     if (steppedTime()) {
       follower = std::make_unique<ClockFollower>(participant);

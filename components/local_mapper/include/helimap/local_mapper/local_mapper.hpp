@@ -29,8 +29,13 @@ struct Options {
   double max_pose_gap_ms = 250;                                             // never interpolate across a larger nav gap
   core::PoseUncertainty pose_uncertainty = core::PoseUncertainty::kWeight;  // DEGRADED / uncertain poses
   double max_position_sigma_m = 2.0;
-  double nav_deadline_ms = 250;        // a missed deadline stops integration
-  double pending_limit_s = 2.0;        // a batch waiting longer for poses is dropped
+  double nav_deadline_ms = 250;  // a missed deadline stops integration
+  double pending_limit_s = 2.0;  // a batch waiting longer for poses is dropped
+  // a NavState or ScanBatch whose stamps are further than this from this process's clock when it
+  // arrives (real ms) is refused: a clock stepped between the nav source, the driver and here would
+  // pair samples with the poses of another moment (docs/reliability.md, "Clock faults"); 0: off
+  // (an unpaced replay, whose stamps run ahead of the clock)
+  double max_stamp_skew_ms = 1000;
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
   core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
   std::string frames_dir;  // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl
@@ -66,6 +71,8 @@ class LocalMapper : public runtime::Component {
   };
   void onScan();
   void onNav();
+  // whether stamps [first, last] are within max_stamp_skew_ms of this process's clock (else counted)
+  bool stampNear(int64_t first_ns, int64_t last_ns, const char* counter, const char* what, uint64_t n = 1);
   void processPending();
   bool integrate(const Pending& p);
   void publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes);

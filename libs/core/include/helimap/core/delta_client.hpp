@@ -74,7 +74,8 @@ struct ClientActions {
     kInvalid,
     kLeaseExpired,
     kRequestTimeout,
-    kAckTimeout
+    kAckTimeout,
+    kStaleGrant  // a grant of an earlier merger term than one seen: ignored
   };
   std::vector<Event> events;
   int64_t lock_wait_ns = 0;  // with kGranted: how long the request waited
@@ -117,6 +118,7 @@ class DeltaClient {
   State state_ = State::kIdle;
   uint64_t acked_ = 0;  // packed version the site holds; 0: unknown (send everything)
   uint64_t request_id_ = 0, token_ = 0, inflight_seq_ = 0, inflight_version_ = 0;
+  uint32_t max_term_ = 0;  // the latest merger term seen in a grant (token >> 32)
   int64_t since_ns_ = 0;
 };
 

@@ -111,8 +111,29 @@ inline bool simulatedTime() {
   return missionSpeed() != 1.0;
 }
 
-// ns since the mission epoch, now, on the mission clock.
-inline int64_t missionNowNs() {
+// A clock fault injected by a test (docs/reliability.md, "Clock faults"; set from
+// $HELIMAP_CLOCK_FAULT by runHosted): this process's mission clock reads `step_ns` more from
+// mission time `at_ns` on (a wall clock stepped, as by NTP), and runs `drift_ppm` fast from the
+// mission's start. Off unless set; nothing else reads it.
+struct ClockFault {
+  std::atomic<bool> on{false};
+  int64_t step_ns = 0, at_ns = 0;
+  double drift_ppm = 0;
+};
+inline ClockFault& clockFault() {
+  static ClockFault f;
+  return f;
+}
+inline int64_t withClockFault(int64_t t) {
+  const ClockFault& f = clockFault();
+  if (!f.on.load(std::memory_order_acquire)) return t;
+  double v = static_cast<double>(t) * (1.0 + f.drift_ppm * 1e-6);
+  if (t >= f.at_ns) v += static_cast<double>(f.step_ns);
+  return static_cast<int64_t>(std::llround(std::clamp(v, -9.0e18, 9.0e18)));
+}
+
+// ns since the mission epoch, now, on the mission clock, without an injected clock fault.
+inline int64_t missionNowTrueNs() {
   if (SteppedClock& c = steppedClock(); c.on) {
     std::lock_guard<std::mutex> g(c.m);
     const double v = static_cast<double>(realtimeNs() - c.epoch) * missionSpeed();
@@ -125,6 +146,12 @@ inline int64_t missionNowNs() {
   if (s == 1.0) return real;
   // bounded: an epoch decades away (a bad HELIMAP_MISSION_EPOCH_NS) must not overflow
   return static_cast<int64_t>(std::llround(std::clamp(static_cast<double>(real) * s, -9.0e18, 9.0e18)));
+}
+
+// ns since the mission epoch, now, on the mission clock (this process's: with a clock fault
+// a test injected, off by it).
+inline int64_t missionNowNs() {
+  return withClockFault(missionNowTrueNs());
 }
 
 // A monotonic clock that runs at mission speed (for intervals and timeouts in
