@@ -283,6 +283,41 @@ inline void fill(SampleStore&, helimap_msg_MissionClock& m, uint32_t vid) {
   m.until_mission_ns = 30000000000LL + vid;
 }
 
+inline void fill(SampleStore&, helimap_msg_MergerHeartbeat& m, uint32_t vid) {
+  m = {};
+  m.merger_id = vid;
+  m.term = 7;
+  m.role = helimap_msg_MERGER_STANDBY;
+  m.log_index = 123456789012ULL;
+  m.need_state = true;
+  m.stamp_ns = 5000000000LL + vid;
+  m.starting = true;
+  m.epoch = 3;
+}
+inline void fill(SampleStore& st, helimap_msg_MergerLog& m, uint32_t vid) {
+  st.bytes = {1, 2, 0, 255, 77, 9};
+  m = {};
+  m.merger_id = vid;
+  m.term = 4;
+  m.index = 99;
+  dds::borrow(m.entry, st.bytes);
+}
+inline void fill(SampleStore&, helimap_msg_MergerLogAck& m, uint32_t vid) {
+  m = {};
+  m.merger_id = vid;
+  m.term = 4;
+  m.index = 98;
+}
+inline void fill(SampleStore& st, helimap_msg_MergerState& m, uint32_t vid) {
+  st.bytes = {'H', 'M', 'S', 0, 1};
+  m = {};
+  m.for_merger = vid + 1;
+  m.merger_id = vid;
+  m.term = 4;
+  m.index = 97;
+  dds::borrow(m.state, st.bytes);
+}
+
 // Field-by-field equality (no memcmp: loaned samples carry padding bytes).
 #define EQ(f) (a.f == b.f)
 #define EQ3(f) (a.f[0] == b.f[0] && a.f[1] == b.f[1] && a.f[2] == b.f[2])
@@ -385,6 +420,19 @@ inline bool equal(const helimap_msg_MapChangeEvent& a, const helimap_msg_MapChan
 }
 inline bool equal(const helimap_msg_MissionClock& a, const helimap_msg_MissionClock& b, const SampleStore&) {
   return EQ(mission_ns) && EQ(epoch_realtime_ns) && EQ(speed) && EQ(stepped) && EQ(until_mission_ns);
+}
+inline bool equal(const helimap_msg_MergerHeartbeat& a, const helimap_msg_MergerHeartbeat& b, const SampleStore&) {
+  return EQ(merger_id) && EQ(term) && EQ(role) && EQ(log_index) && EQ(need_state) && EQ(stamp_ns) && EQ(starting) &&
+         EQ(epoch);
+}
+inline bool equal(const helimap_msg_MergerLog& a, const helimap_msg_MergerLog& b, const SampleStore& st) {
+  return EQ(merger_id) && EQ(term) && EQ(index) && sameSeq(a.entry, st.bytes);
+}
+inline bool equal(const helimap_msg_MergerLogAck& a, const helimap_msg_MergerLogAck& b, const SampleStore&) {
+  return EQ(merger_id) && EQ(term) && EQ(index);
+}
+inline bool equal(const helimap_msg_MergerState& a, const helimap_msg_MergerState& b, const SampleStore& st) {
+  return EQ(for_merger) && EQ(merger_id) && EQ(term) && EQ(index) && sameSeq(a.state, st.bytes);
 }
 #undef EQ
 #undef EQ3

@@ -48,6 +48,10 @@ void forEachTopic(F&& f) {
   f.template operator()<helimap_msg_Route>(t::kRoute);
   f.template operator()<helimap_msg_MapChangeEvent>(t::kMapChanges);
   f.template operator()<helimap_msg_MissionClock>(t::kClock);
+  f.template operator()<helimap_msg_MergerHeartbeat>(t::kMergerHeartbeat);
+  f.template operator()<helimap_msg_MergerLog>(t::kMergerLog);
+  f.template operator()<helimap_msg_MergerLogAck>(t::kMergerLogAck);
+  f.template operator()<helimap_msg_MergerState>(t::kMergerState);
 }
 
 std::vector<std::string> jsonLines(const std::string& out) {

@@ -156,7 +156,7 @@ struct Sample {
 TEST_CASE("introspect: every IDL struct is described, laid out as the compiler laid out the generated C",
           "[unit][introspect]") {
   const auto& all = is::allTypes();
-  CHECK(all.size() == 24);
+  CHECK(all.size() == 28);
   std::set<std::string> names;
   for (const auto* t : all) {
     names.insert(t->name);
@@ -203,7 +203,7 @@ TEST_CASE("introspect: every helimap topic has its type, descriptor and vehicle 
       CHECK(f->elem.kind == is::Kind::kU32);
     }
   }
-  CHECK(names.size() == 18);
+  CHECK(names.size() == 22);
   CHECK(is::findTopic("nav") == is::findTopic("helimap/nav"));
   CHECK(is::findTopic("helimap/nav")->type == &is::typeOf<helimap_msg_NavState>());
   CHECK(is::findTopic("nope") == nullptr);

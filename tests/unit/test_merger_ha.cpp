@@ -114,6 +114,23 @@ TEST_CASE("merger roles: a primary stopped past its authority does nothing when 
   CHECK(p.primaryId() == 2);
 }
 
+TEST_CASE("merger roles: a new primary whose first heartbeat comes late (stalled after deciding) gets no authority",
+          "[ha]") {
+  MergerHa p({1, true, kLease}, 0, 0);
+  int64_t t = 0;
+  for (; p.role() != HaRole::kPrimary; t += kLease / 64) p.tick(t);
+  const int64_t decided = t - kLease / 64;
+  // stalled for a lease in the term's fsync: its first heartbeat renews nothing
+  p.sent(decided + kLease);
+  CHECK_FALSE(p.authoritative(decided + kLease));
+  CHECK(p.tick(decided + kLease).kind == HaChange::Kind::kCandidate);
+  // in time it does
+  MergerHa q({1, true, kLease}, 0, 0);
+  for (t = 0; q.role() != HaRole::kPrimary; t += kLease / 64) q.tick(t);
+  q.sent(t - kLease / 64 + kLease / 16);
+  CHECK(q.authoritative(t));
+}
+
 TEST_CASE("merger roles: two primaries that meet, the later term wins, of equal terms the lower id", "[ha]") {
   MergerHa a({1, true, kLease}, 0, 0), b({2, true, kLease}, 0, 0);
   int64_t t = 0;
@@ -193,27 +210,34 @@ TEST_CASE("merger roles: random heartbeat delays and stalls never leave two merg
         // after a stall the timer may run before the heartbeats that arrived meanwhile are read
         const bool tick_first = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
         // a merger writes its heartbeat at once when it takes over (as the merger process does)
+        // (sometimes it stalls between the decision and that heartbeat: in the term's fsync, say)
         auto tickAndBeat = [&] {
           if (m[i].tick(t).kind != HaChange::Kind::kPromoted) return;
           ++takeovers;
-          saved[i] = m[i].highestTerm();  // the merger saves it when it takes over and when it follows
+          saved[i] = m[i].highestTerm();  // the merger saves the latest term it knows whenever it grows
           next_beat[i] = t;
+          if (std::uniform_int_distribution<int>(0, 3)(rng) == 0)
+            stalled_until[i] = t + 1 + std::uniform_int_distribution<int64_t>(0, 3 * kLease)(rng);
         };
         if (tick_first) tickAndBeat();
         for (auto it = link.begin(); it != link.end();)
           if (it->to == i && it->at <= t) {
-            if (m[i].onBeat(it->b, t).kind == HaChange::Kind::kStandby) saved[i] = m[i].highestTerm();
+            m[i].onBeat(it->b, t);
+            saved[i] = std::max(saved[i], m[i].highestTerm());
             it = link.erase(it);
           } else {
             ++it;
           }
         if (!tick_first) tickAndBeat();
+        if (t < stalled_until[i]) continue;  // stalled right after taking over
         if (t >= next_beat[i]) {
           m[i].sent(t);
+          next_beat[i] = t + m[i].heartbeatPeriodNs();
+          // a primary whose authority was not renewed does not announce itself (as the process)
+          if (m[i].role() == HaRole::kPrimary && !m[i].authoritative(t)) continue;
           link.push_back({1 - i,
                           t + std::uniform_int_distribution<int64_t>(0, 50 * kMs)(rng),
                           {m[i].options().merger_id, m[i].term(), m[i].role(), m[i].starting()}});
-          next_beat[i] = t + m[i].heartbeatPeriodNs();
         }
       }
       // what a stalled process would see on waking is its own clock: authoritative() at t

@@ -252,7 +252,7 @@ void LocalMapper::onNav() {
       ctx_.log.throttled(runtime::LogLevel::kWarn, "nav_check", "a NavState refused: " + why);
       return;
     }
-    if (!stampNear(m.stamp_ns, m.stamp_ns, "nav_stamp_skew", "NavState")) return;
+    if (!stampNear(m.stamp_ns, m.stamp_ns, info.source_timestamp, "nav_stamp_skew", "NavState")) return;
     nav_writer_ = info.publication_handle;
     last_nav_ = std::chrono::steady_clock::now();
     core::StampedPose sp;
@@ -283,12 +283,18 @@ void LocalMapper::onNav() {
   if (!pending_.empty()) processPending();
 }
 
-bool LocalMapper::stampNear(int64_t first_ns, int64_t last_ns, const char* counter, const char* what, uint64_t n) {
+bool LocalMapper::stampNear(int64_t first_ns, int64_t last_ns, int64_t written_realtime_ns, const char* counter,
+                            const char* what, uint64_t n) {
   if (opt_.max_stamp_skew_ms <= 0) return true;
-  const int64_t now = runtime::missionNowNs();
-  const double tol = opt_.max_stamp_skew_ms * 1e6 * runtime::missionSpeed();
-  const double ahead = static_cast<double>(last_ns) - static_cast<double>(now);
-  const double behind = static_cast<double>(now) - static_cast<double>(first_ns);
+  // this process's clock when the sample was written: now less the time it waited in the queue
+  // (DDS's source timestamp, CLOCK_REALTIME of the writer), so that a stall here is not skew
+  const double speed = runtime::missionSpeed();
+  const double queued =
+      written_realtime_ns > 0 ? std::max<double>(0, double(runtime::realtimeNs() - written_realtime_ns)) * speed : 0.0;
+  const double at_write = static_cast<double>(runtime::missionNowNs()) - queued;
+  const double tol = opt_.max_stamp_skew_ms * 1e6 * speed;
+  const double ahead = static_cast<double>(last_ns) - at_write;
+  const double behind = at_write - static_cast<double>(first_ns);
   if (ahead <= tol && behind <= tol) return true;
   health_.reject(counter, std::max<uint64_t>(1, n));
   char b[256];
@@ -302,7 +308,7 @@ bool LocalMapper::stampNear(int64_t first_ns, int64_t last_ns, const char* count
 }
 
 void LocalMapper::onScan() {
-  scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+  scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t& info) {
     if (b.vehicle_id != ctx_.vehicle_id) return;
     uint64_t max_slot_seen = 0;
     for (const auto& s : dds::view<helimap_msg_ScanSample>(b.samples))
@@ -318,7 +324,7 @@ void LocalMapper::onScan() {
     if (b.samples._length > 0 &&
         !stampNear(b.first_stamp_ns,
                    b.first_stamp_ns + static_cast<int64_t>(max_slot_seen) * static_cast<int64_t>(b.sample_period_ns),
-                   "scan_stamp_skew", "ScanBatch", b.samples._length))
+                   info.source_timestamp, "scan_stamp_skew", "ScanBatch", b.samples._length))
       return;
     Pending p;
     p.first_stamp_ns = b.first_stamp_ns;

@@ -151,6 +151,7 @@ struct MapMerger::Impl {
     uint64_t acked = 0;
     bool need_state = true;
     bool behind = false;  // its ack timed out: not waited for until it has caught up
+    uint64_t behind_until = 0;
     int64_t last_seen_ns = 0, state_sent_ns = INT64_MIN / 2;
   };
   std::map<uint32_t, Standby> standbys;  // primary: the standbys it has heard
@@ -382,7 +383,7 @@ struct MapMerger::Impl {
     }
     replicate();
     if (after_durable.empty()) return;
-    if (ha && waitForStandby()) {
+    if (ha && waitForStandby() && stepAcked() < log_index) {
       waiting.push_back(
           {log_index, steadyNs() + static_cast<int64_t>(opt.ha.standby_ack_timeout_s * 1e9), std::move(after_durable)});
       after_durable.clear();
@@ -423,12 +424,22 @@ struct MapMerger::Impl {
     health.count("log_entries_sent", take_entries.size());
     take_entries.clear();
   }
-  // whether a standby is in step with this primary (then acks wait for it)
-  bool waitForStandby() {
-    const int64_t t = steadyNs(), lease = static_cast<int64_t>(opt.ha.lease_s * 1e9);
+  // whether a standby is in step with this primary (then acks wait for every such standby)
+  bool inStep(const Standby& sb) const {
+    return sb.term == ha->term() && !sb.need_state && !sb.behind &&
+           steadyNs() - sb.last_seen_ns < static_cast<int64_t>(opt.ha.lease_s * 1e9);
+  }
+  bool waitForStandby() const {
     for (const auto& [id, sb] : standbys)
-      if (sb.term == ha->term() && !sb.need_state && !sb.behind && t - sb.last_seen_ns < lease) return true;
+      if (inStep(sb)) return true;
     return false;
+  }
+  // the last entry every standby in step has confirmed (none in step: every entry)
+  uint64_t stepAcked() const {
+    uint64_t m = UINT64_MAX;
+    for (const auto& [id, sb] : standbys)
+      if (inStep(sb)) m = std::min(m, sb.acked);
+    return m;
   }
   void onLogAck() {
     logack_reader->take([&](const helimap_msg_MergerLogAck& a, const dds_sample_info_t& info) {
@@ -437,12 +448,13 @@ struct MapMerger::Impl {
       auto& sb = standbys[a.merger_id];
       sb.acked = std::max(sb.acked, a.index);
       sb.last_seen_ns = steadyNs();
-      if (sb.behind && sb.acked >= log_index) {
+      if (sb.behind && sb.acked >= sb.behind_until) {
         sb.behind = false;
         ctx.log.info("standby merger " + std::to_string(a.merger_id) + " has caught up (entry " +
                      std::to_string(a.index) + ")");
       }
-      while (!waiting.empty() && waiting.front().index <= sb.acked) {
+      const uint64_t all = stepAcked();
+      while (!waiting.empty() && waiting.front().index <= all) {
         release(waiting.front().acks);
         waiting.pop_front();
       }
@@ -455,6 +467,7 @@ struct MapMerger::Impl {
       for (auto& [id, sb] : standbys)
         if (!sb.behind && sb.acked < waiting.front().index) {
           sb.behind = true;
+          sb.behind_until = log_index;  // in step again once it has confirmed what was sent by now
           health.count("standby_left_behind");
           ctx.log.warn("standby merger " + std::to_string(id) + " did not confirm entry " +
                        std::to_string(waiting.front().index) + " in " + std::to_string(opt.ha.standby_ack_timeout_s) +
@@ -765,6 +778,7 @@ struct MapMerger::Impl {
       } catch (const std::exception& e) {
         ctx.log.error(std::string("cannot read the term file: ") + e.what());
       }
+      saved_term = term;
       core::HaOptions h;
       h.merger_id = opt.ha.merger_id;
       h.prefer_primary = opt.ha.prefer_primary;
@@ -789,7 +803,14 @@ struct MapMerger::Impl {
     b.need_state = ha->role() == core::HaRole::kStandby && need_state;
     b.stamp_ns = now();
     b.starting = ha->starting();
-    if (ha->role() == core::HaRole::kPrimary) ha->sent(steadyNs());
+    b.epoch = std::max(epoch, seen_epoch);
+    if (ha->role() == core::HaRole::kPrimary) {
+      const int64_t t = steadyNs();
+      ha->sent(t);
+      // a primary whose authority was not renewed (it lapsed, or its first heartbeat came too late)
+      // does not announce itself: its next tick makes it a candidate
+      if (!ha->authoritative(t)) return;
+    }
     runtime::writeOrDrop(ctx, health, *hb_writer, b, "merger heartbeat");
     health.set("ha_role", static_cast<int64_t>(ha->role()));
     health.set("ha_term", ha->term());
@@ -810,7 +831,9 @@ struct MapMerger::Impl {
         return;
       }
       const auto role = static_cast<core::HaRole>(b.role);
+      seen_epoch = std::max(seen_epoch, b.epoch);
       handle(ha->onBeat({b.merger_id, b.term, role, b.starting}, steadyNs()));
+      if (ha->highestTerm() > saved_term) saveTerm();  // a restart never takes over with an older term
       if (role == core::HaRole::kStandby && ha->role() == core::HaRole::kPrimary) {
         auto& sb = standbys[b.merger_id];
         sb.term = b.term;
@@ -880,9 +903,12 @@ struct MapMerger::Impl {
   // term (its high bits); a new epoch (replicas resynchronise); what the vehicles asked the old
   // primary and it did not answer is answered now.
   // the latest term known, so that a restart never takes over with an earlier one
+  uint32_t saved_term = 0;
+  uint32_t seen_epoch = 0;  // the latest epoch another merger's heartbeat carried
   void saveTerm() {
     try {
       io::atomicWriteFile(term_path, std::to_string(ha->highestTerm()) + "\n");
+      saved_term = ha->highestTerm();
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot save the term (going on in memory): ") + e.what());
       health.count("save_failures");
@@ -988,19 +1014,24 @@ struct MapMerger::Impl {
     if (log_index != before) ackLog();
   }
   // durable first (one sync per take), then confirmed
-  void ackLog() {
+  bool ackLog() {
     if (opt.journal && journal && journal->pending()) {
       try {
         journal->sync();
         health.count("journal_syncs");
       } catch (const std::exception& e) {
         journalFailed(e);
-        try {
-          save();
-        } catch (const std::exception& x) {
-          health.count("save_failures");
-          return;  // not durable: not confirmed (the primary leaves this standby behind)
-        }
+      }
+    }
+    if (opt.journal && (!journal_ok || !journal || !journal->open())) {
+      // the journal failed (now or before): only a full save makes the entries durable
+      try {
+        save();
+      } catch (const std::exception& x) {
+        health.count("save_failures");
+        ctx.log.throttled(runtime::LogLevel::kError, "log_ack",
+                          std::string("merger log entries not confirmed, not durable here: ") + x.what());
+        return false;  // not confirmed: the primary leaves this standby behind
       }
     }
     helimap_msg_MergerLogAck a{};
@@ -1008,6 +1039,7 @@ struct MapMerger::Impl {
     a.term = ha->term();
     a.index = log_index;
     runtime::writeOrDrop(ctx, health, *logack_writer, a, "merger log ack");
+    return true;
   }
   void onState() {
     state_reader->take([&](const helimap_msg_MergerState& m, const dds_sample_info_t& info) {
@@ -1038,18 +1070,20 @@ struct MapMerger::Impl {
         ++replayed;
       }
       buffered.clear();
+      bool durable = true;
       try {
         save();
       } catch (const std::exception& e) {
+        durable = false;
         health.count("save_failures");
-        ctx.log.error(std::string("cannot save the state taken from the primary: ") + e.what());
+        ctx.log.error(std::string("cannot save the state taken from the primary (not confirmed): ") + e.what());
       }
       health.count("states_installed");
       ctx.log.info("standby: took the primary's state (" + std::to_string(shared.shared().leafCount()) +
                    " leaves, entry " + std::to_string(m.index) + ", " + std::to_string(replayed) +
                    " entries after it)");
       logLine("state", ha->primaryId(), ha->term(), 0, versionsText());
-      ackLog();
+      if (durable) ackLog();
       heartbeat();
     });
   }
@@ -1062,6 +1096,7 @@ struct MapMerger::Impl {
     } catch (const std::exception& e) {
       ctx.log.error(std::string("cannot read the epoch file: ") + e.what());
     }
+    epoch = std::max(epoch, seen_epoch);  // past every epoch of another merger (several per site)
     ++epoch;
     try {
       io::atomicWriteFile(epoch_path, std::to_string(epoch) + "\n");  // durable before any version of it is published
@@ -1195,8 +1230,15 @@ void MapMerger::configure(dds::Executor& exec) {
         std::make_unique<dds::Subscription<helimap_msg_MergerLogAck>>(p, dds::topics::kMergerLogAck, one);
     im.state_writer = std::make_unique<dds::Publication<helimap_msg_MergerState>>(p, dds::topics::kMergerState, one);
     im.state_reader = std::make_unique<dds::Subscription<helimap_msg_MergerState>>(p, dds::topics::kMergerState, one);
-    im.ack_shadow = std::make_unique<dds::Subscription<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all);
-    im.grant_shadow = std::make_unique<dds::Subscription<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq);
+    // best effort: a standby that is stopped must not hold the primary's acks and grants back (a
+    // lost one only makes a takeover answer a little less at once)
+    dds::Qos shadow_acks = all, shadow_grants = lockq;
+    shadow_acks.bestEffort().keepLast(256);
+    shadow_grants.bestEffort().keepLast(256);
+    im.ack_shadow =
+        std::make_unique<dds::Subscription<helimap_msg_DeltaAck>>(p, dds::topics::kDeltaAck, all, shadow_acks);
+    im.grant_shadow =
+        std::make_unique<dds::Subscription<helimap_msg_LockGrant>>(p, dds::topics::kLockGrant, lockq, shadow_grants);
     exec.add(*im.hb_reader, {[this] { impl_->onHeartbeat(); }, nullptr, nullptr});
     exec.add(*im.log_reader, {[this] { impl_->onLog(); }, nullptr, nullptr});
     exec.add(*im.logack_reader, {[this] { impl_->onLogAck(); }, nullptr, nullptr});

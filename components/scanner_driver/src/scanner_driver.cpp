@@ -177,16 +177,20 @@ struct ScannerDriver::Impl {
     } else {
       offset_ns += 1000;  // let the model follow a slow clock drift (1 us per read)
       if (offset_ns > o) offset_ns = o;
-      // every read over 100 ms later than the model for 0.5 s: not a stall (after a stall the queued
-      // bytes come at once and the reads catch up), the clock was stepped forward: follow it (a step
-      // back needs nothing: the earliest read wins at once)
-      if (o - offset_ns > 100'000'000) {
-        if (late_since_ns == INT64_MIN) {
-          late_since_ns = recv_ns;
-          late_min_ns = o;
+      // every read over 100 ms (real) later than the model for 0.5 s, by the same amount: the
+      // clock was stepped forward, follow it. Not a stall: after one the queued bytes come at once,
+      // or drain at the line's rate, and the lateness falls; not jitter: it stays within 50 ms. (A
+      // step back needs nothing: the earliest read wins at once.)
+      const double speed = runtime::missionSpeed();
+      if (static_cast<double>(o - offset_ns) > 100e6 * speed) {
+        if (late_since_ns == INT64_MIN ||
+            static_cast<double>(std::max(late_max_ns, o) - std::min(late_min_ns, o)) > 50e6 * speed) {
+          late_since_ns = recv_ns;  // (again) from here: the lateness must hold still
+          late_min_ns = late_max_ns = o;
         }
         late_min_ns = std::min(late_min_ns, o);
-        if (recv_ns - late_since_ns > runtime::missionSpeed() * 500'000'000.0) {
+        late_max_ns = std::max(late_max_ns, o);
+        if (static_cast<double>(recv_ns - late_since_ns) > speed * 500e6) {
           ctx.log.warn("the clock was stepped forward by " + std::to_string((late_min_ns - offset_ns) / 1000000) +
                        " ms (every read that late for 0.5 s): sample stamps follow it");
           health.count("clock_steps");
@@ -198,7 +202,7 @@ struct ScannerDriver::Impl {
       }
     }
   }
-  int64_t late_since_ns = INT64_MIN, late_min_ns = 0;
+  int64_t late_since_ns = INT64_MIN, late_min_ns = 0, late_max_ns = 0;
 
   void flushBatch() {
     if (batch.empty() && batch_rejected == 0) return;

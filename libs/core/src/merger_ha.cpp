@@ -27,6 +27,7 @@ HaChange MergerHa::promote(int64_t now, const char* why) {
   // has not heard it may still be a candidate
   authority_until_ = now;
   first_beat_ = true;
+  promoted_ns_ = now;
   started_ = false;
   return {HaChange::Kind::kPromoted, term_, why};
 }
@@ -127,7 +128,11 @@ HaChange MergerHa::tick(int64_t now) {
 }
 
 void MergerHa::sent(int64_t now) {
-  if (role_ == HaRole::kPrimary && (now <= authority_until_ || first_beat_))
+  // the first heartbeat of a new primary gives it authority only if it comes soon after the
+  // decision (a merger stalled in between, e.g. in the term's fsync, may have been overtaken by a
+  // peer that decided meanwhile: it goes back to candidate at the next tick instead)
+  const bool first_in_time = first_beat_ && now - promoted_ns_ <= opt_.lease_ns / 8;
+  if (role_ == HaRole::kPrimary && (now <= authority_until_ || first_in_time))
     authority_until_ = std::max(authority_until_, now + opt_.lease_ns / 2);
   first_beat_ = false;
 }

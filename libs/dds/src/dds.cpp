@@ -104,6 +104,11 @@ Qos& Qos::keepLast(int depth) {
   return *this;
 }
 
+Qos& Qos::bestEffort() {
+  dds_qset_reliability(q_, DDS_RELIABILITY_BEST_EFFORT, 0);
+  return *this;
+}
+
 namespace {
 std::string readable(const std::string& dir, const char* name, bool required) {
   const std::string path = dir + "/" + name;

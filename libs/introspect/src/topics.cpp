@@ -33,6 +33,10 @@ const std::vector<TopicEntry>& helimapTopics() {
       entry<helimap_msg_Route>(t::kRoute, p::route(), "vehicle_id"),
       entry<helimap_msg_MapChangeEvent>(t::kMapChanges, p::delta(), "vehicle_id"),
       entry<helimap_msg_MissionClock>(t::kClock, p::clock(), nullptr),
+      entry<helimap_msg_MergerHeartbeat>(t::kMergerHeartbeat, p::mergerHeartbeat(), nullptr),
+      entry<helimap_msg_MergerLog>(t::kMergerLog, p::mergerLog(), nullptr),
+      entry<helimap_msg_MergerLogAck>(t::kMergerLogAck, p::mergerLog(1), nullptr),
+      entry<helimap_msg_MergerState>(t::kMergerState, p::mergerLog(1), nullptr),
   };
   return all;
 }

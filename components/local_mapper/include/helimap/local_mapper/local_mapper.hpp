@@ -71,8 +71,10 @@ class LocalMapper : public runtime::Component {
   };
   void onScan();
   void onNav();
-  // whether stamps [first, last] are within max_stamp_skew_ms of this process's clock (else counted)
-  bool stampNear(int64_t first_ns, int64_t last_ns, const char* counter, const char* what, uint64_t n = 1);
+  // whether stamps [first, last] are within max_stamp_skew_ms of this process's clock at the moment
+  // the sample was written (its DDS source timestamp; else counted)
+  bool stampNear(int64_t first_ns, int64_t last_ns, int64_t written_realtime_ns, const char* counter, const char* what,
+                 uint64_t n = 1);
   void processPending();
   bool integrate(const Pending& p);
   void publishSnapshot(uint8_t kind, std::span<const core::ValuedBox> boxes);

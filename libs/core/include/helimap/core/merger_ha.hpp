@@ -71,8 +71,8 @@ class MergerHa {
   // A heartbeat of another merger (one's own is ignored), received at now.
   HaChange onBeat(const HaBeat& b, int64_t now_ns);
   // Periodically (every tickPeriodNs()): loses a lapsed authority, takes over.
-  // After kPromoted the caller writes its heartbeat at once (sent() at the same now): the
-  // authority of a new primary starts with its first heartbeat.
+  // After kPromoted the caller writes its heartbeat at once: the authority of a new primary
+  // starts with its first heartbeat, and only if that comes within lease/8 of the decision.
   HaChange tick(int64_t now_ns);
   // The primary wrote its heartbeat at now: its authority runs lease/2 from here.
   // Call tick() first: a lapsed authority is not renewed by a late heartbeat.
@@ -104,6 +104,7 @@ class MergerHa {
   bool heard_peer_ = false;   // a standby's heartbeat seen
   int64_t last_tick_ = 0;
   bool first_beat_ = false;  // promoted, its first heartbeat as primary not written yet
+  int64_t promoted_ns_ = 0;
 };
 
 }  // namespace helimap::core

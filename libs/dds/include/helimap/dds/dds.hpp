@@ -80,6 +80,7 @@ class Qos {
   Qos& deadline(std::chrono::nanoseconds d);
   Qos& livelinessAutomatic(std::chrono::nanoseconds lease);
   Qos& keepLast(int depth);  // history keep-last(depth) instead
+  Qos& bestEffort();         // reliability best-effort (a reader that must never hold a writer back)
 
  private:
   dds_qos_t* q_;
