@@ -167,9 +167,11 @@ TEST_CASE(
   for (auto* r : {before.get(), during.get(), paused.get(), after.get()}) r->signal(SIGTERM);
   for (auto* r : {before.get(), during.get(), paused.get(), after.get()}) REQUIRE(r->wait(20s) == 0);
   merger.signal(SIGTERM);
-  REQUIRE(merger.wait(20s) == 0);
-  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
+  const int merger_status = merger.wait(20s);
+  // (its log's tail before the status: a fresh-clone run once saw exit 1 here, not reproduced since)
   INFO(merger.output().substr(merger.output().size() > 3000 ? merger.output().size() - 3000 : 0));
+  REQUIRE(merger_status == 0);
+  const core::KdTree shared = io::loadAnyMap(out + "/state/shared.hmap");
   size_t occupied = 0;
   shared.forEachLeaf([&](const core::Leaf& l) { occupied += l.value > 0; });
   CHECK(occupied > 50);
