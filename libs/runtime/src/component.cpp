@@ -341,6 +341,13 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
   const std::string host_name = specs.size() == 1 ? specs[0].name : std::string("container");
   Logger host_log(host_name + (ho.vehicle_id > 0 ? "." + std::to_string(ho.vehicle_id) : std::string()), ho.level);
   try {
+    // before any DDS: a bad spec stops the process without touching the network
+    if (const char* cf = std::getenv("HELIMAP_CLOCK_FAULT"); cf && *cf) {
+      std::vector<std::string> names;
+      for (const auto& sp : specs) names.push_back(sp.name);
+      if (const std::string what = applyClockFault(cf, ho.vehicle_id, names); !what.empty())
+        host_log.warn("HELIMAP_CLOCK_FAULT (a test's fault injection): this process's " + what);
+    }
     dds::Participant participant =
         dds::processParticipant(ho.domain < 0 ? 0 : static_cast<dds_domainid_t>(ho.domain), ho.vehicle_id);
     if (participant.secure())
@@ -351,12 +358,6 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
           "DDS Security off: HELIMAP_IDENTITY is not set, so any peer on the domain can read and write "
           "this process's topics (docs/security.md)");
     if (ho.clock_from_topic && !adoptMissionClock(participant, ho.clock_wait_s, host_log)) return 1;
-    if (const char* cf = std::getenv("HELIMAP_CLOCK_FAULT"); cf && *cf) {
-      std::vector<std::string> names;
-      for (const auto& sp : specs) names.push_back(sp.name);
-      if (const std::string what = applyClockFault(cf, ho.vehicle_id, names); !what.empty())
-        host_log.warn("HELIMAP_CLOCK_FAULT (a test's fault injection): this process's " + what);
-    }
     std::unique_ptr<ClockFollower> follower;
     if (steppedTime()) {
       follower = std::make_unique<ClockFollower>(participant);
