@@ -352,7 +352,9 @@ struct MapMerger::Impl {
 
   // Group commit: the deltas of one take are journaled, synced once, then acknowledged.
   std::vector<std::function<void()>> after_durable;
-  void commit() {
+  // What was journaled since the last call made durable: one fsync; when the journal failed (now or
+  // before), a full save instead. false (with the reason) when neither worked.
+  bool makeDurable(std::string& why) {
     if (opt.journal && journal && journal->pending()) {
       const auto t0 = std::chrono::steady_clock::now();
       try {
@@ -367,19 +369,25 @@ struct MapMerger::Impl {
       sync_us.add(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
     }
     if (opt.journal && !journal_ok) {
-      // the journal failed: a save makes everything durable at once; if that fails too, nothing is
-      // acknowledged (the vehicles retry; their retries are answered once a save succeeds)
       try {
         save();
       } catch (const std::exception& e) {
         health.count("save_failures");
-        health.count("acks_withheld", after_durable.size());
-        ctx.log.throttled(
-            runtime::LogLevel::kError, "withheld",
-            std::string("deltas applied in memory, not acknowledged until they are durable: ") + e.what());
-        after_durable.clear();
-        return;
+        why = e.what();
+        return false;
       }
+    }
+    return true;
+  }
+  void commit() {
+    // if nothing could be made durable, nothing is acknowledged (the vehicles retry; their retries
+    // are answered once a save succeeds)
+    if (std::string why; !makeDurable(why)) {
+      health.count("acks_withheld", after_durable.size());
+      ctx.log.throttled(runtime::LogLevel::kError, "withheld",
+                        "deltas applied in memory, not acknowledged until they are durable: " + why);
+      after_durable.clear();
+      return;
     }
     replicate();
     if (after_durable.empty()) return;
@@ -1015,24 +1023,11 @@ struct MapMerger::Impl {
   }
   // durable first (one sync per take), then confirmed
   bool ackLog() {
-    if (opt.journal && journal && journal->pending()) {
-      try {
-        journal->sync();
-        health.count("journal_syncs");
-      } catch (const std::exception& e) {
-        journalFailed(e);
-      }
-    }
-    if (opt.journal && (!journal_ok || !journal || !journal->open())) {
-      // the journal failed (now or before): only a full save makes the entries durable
-      try {
-        save();
-      } catch (const std::exception& x) {
-        health.count("save_failures");
-        ctx.log.throttled(runtime::LogLevel::kError, "log_ack",
-                          std::string("merger log entries not confirmed, not durable here: ") + x.what());
-        return false;  // not confirmed: the primary leaves this standby behind
-      }
+    // (an append to a missing or closed journal has already marked it failed: makeDurable saves)
+    if (std::string why; !makeDurable(why)) {
+      ctx.log.throttled(runtime::LogLevel::kError, "log_ack",
+                        "merger log entries not confirmed, not durable here: " + why);
+      return false;  // not confirmed: the primary leaves this standby behind
     }
     helimap_msg_MergerLogAck a{};
     a.merger_id = opt.ha.merger_id;
