@@ -61,6 +61,8 @@ void printScore(const char* who, const replay::AccuracyScore& s, size_t leaves, 
       "  %-8s precision %.4f  recall %.4f  F1 %.4f  ghosts %6zu  misses %6zu  hit-cell recall %.4f  (%zu leaves, "
       "%.2f s)\n",
       who, s.precision, s.recall, s.f1, s.ghosts, s.misses, s.hit_recall, leaves, secs);
+  std::printf("  %-8s ghosts by the nearest surface: %zu within one cell, %zu within two, %zu farther\n", "",
+              s.ghosts_adjacent, s.ghosts_near, s.ghosts_far);
 }
 
 int scoreMode(replay::Options opt, const std::string& cfg, const std::string& world_file,

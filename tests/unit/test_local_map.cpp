@@ -207,9 +207,10 @@ TEST_CASE("sample integration rejects bad samples by reason and treats max range
   CHECK(m.valueAt(Vec3(5.5, 9.2, 1.5)) == 0);
 }
 
-TEST_CASE("clamped rule: one update per cell per batch, the end point wins, moved obstacles are forgotten",
+TEST_CASE("clamped batch mode: one update per cell per batch, the end point wins, moved obstacles are forgotten",
           "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kBatch;
   LocalMap m(o);
   m.follow(Vec3(5.5, 5.5, 1.5));
   SensorLimits lim;
@@ -235,9 +236,10 @@ TEST_CASE("clamped rule: one update per cell per batch, the end point wins, move
   // the thesis rule instead keeps the sum: 21 hits at +3 need 63 misses
 }
 
-TEST_CASE("clamped rule: a pass that goes on or ends just behind beats a lone end point, a near pass does not",
+TEST_CASE("clamped batch mode: a pass that goes on or ends just behind beats a lone end point, a near pass does not",
           "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kBatch;
   o.clamped.pass_through_m = 4.0;
   o.clamped.end_uncertainty_m = 0.07;
   SensorLimits lim;
@@ -276,6 +278,94 @@ TEST_CASE("clamped rule: a pass that goes on or ends just behind beats a lone en
   CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 8.0)}) == o.clamped.hit);
   CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 3.55)}) == o.clamped.hit);
   CHECK(run({lone, sampleAlong(s, Vec3::UnitX(), 0, true)}) == o.clamped.miss);
+}
+
+TEST_CASE("clamped visit mode: every pass counts by where its beam ended, an end point counts once confirmed",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kVisit;
+  o.clamped.pass_through_m = 4.0;
+  o.clamped.end_uncertainty_m = 0.1;
+  o.clamped.near_weight = 0.25;
+  o.clamped.behind_weight = 1.5;
+  o.clamped.confirm_s = 1.0;
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  const Vec3 s(5.5, 5.5, 1.5), cell8(8.4, 5.5, 1.5);  // cell x=8 spans 2.5..3.5 m along +x
+  const Vec3 x = Vec3::UnitX();
+  const auto miss = [&](double k) { return static_cast<int32_t>(std::lround(o.clamped.miss * k)); };
+  auto pass = [&](const SensorSample& ray) {
+    LocalMap m(o);
+    m.follow(s);
+    m.integrate(std::vector{ray}, lim);
+    return *m.valueAt(cell8);
+  };
+  CHECK(pass(sampleAlong(s, x, 0, true)) == o.clamped.miss);  // no return: a whole miss
+  CHECK(pass(sampleAlong(s, x, 8.0)) == o.clamped.miss);      // went on 4.5 m beyond the cell: a whole miss
+  CHECK(pass(sampleAlong(s, x, 3.55)) == miss(1.5));          // ended 0.05 m behind it: behind_weight
+  CHECK(pass(sampleAlong(s, x, 4.1)) == miss(0.25));          // ended 0.6 m beyond (grazing): near_weight
+  o.clamped.near_weight = 0;
+  CHECK(pass(sampleAlong(s, x, 4.1)) == 0);  // a near pass that counts nothing leaves the cell unknown
+  o.clamped.near_weight = 0.25;
+
+  LocalMap m(o);
+  m.follow(s);
+  m.setTime(10.0);
+  m.integrate(std::vector{sampleAlong(s, x, 2.9)}, lim);
+  CHECK(*m.valueAt(cell8) == 0);  // a lone end point waits for a second one
+  CHECK(m.pendingHits() == 1);
+  m.setTime(10.5);
+  // the next one ends in the neighbouring cell (y 6..7) without crossing cell 8: both count
+  const Vec3 side(8.4, 6.5, 1.5);
+  m.integrate(std::vector{sampleAlong(s, Vec3(1, 0.35, 0).normalized(), 3.0)}, lim);
+  CHECK(*m.valueAt(cell8) == o.clamped.hit);
+  CHECK(*m.valueAt(side) == o.clamped.hit);
+  CHECK(m.pendingHits() == 0);
+  CHECK(m.stats().hits_confirmed == 1);
+  // next to an obstacle an end point counts at once
+  m.integrate(std::vector{sampleAlong(s, x, 3.9)}, lim);
+  CHECK(*m.valueAt(Vec3(9.4, 5.5, 1.5)) == o.clamped.hit);
+  // a lone one in open space is dropped after confirm_s; one after that waits afresh
+  const Vec3 lone(2.6, 5.5, 1.5);
+  m.integrate(std::vector{sampleAlong(s, -x, 2.9)}, lim);
+  CHECK(m.pendingHits() == 1);
+  m.setTime(11.6);
+  CHECK(m.pendingHits() == 0);
+  CHECK(m.stats().hits_unconfirmed == 1);
+  m.integrate(std::vector{sampleAlong(s, -x, 2.8)}, lim);
+  CHECK(*m.valueAt(lone) == 0);
+  CHECK(m.pendingHits() == 1);
+  // an unconfirmed end point whose cell leaves the grid is dropped with it
+  m.follow(Vec3(8.5, 5.5, 1.5));  // three cells north: x 1..3 leave
+  CHECK(m.pendingHits() == 0);
+  CHECK(m.stats().hits_unconfirmed == 2);
+  // confirm_s 0: every end point at once
+  o.clamped.confirm_s = 0;
+  LocalMap now(o);
+  now.follow(s);
+  now.integrate(std::vector{sampleAlong(s, x, 2.9)}, lim);
+  CHECK(*now.valueAt(cell8) == o.clamped.hit);
+}
+
+TEST_CASE("clamped visit mode: a saturated obstacle that moves away is forgotten after a bounded number of misses",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kVisit;
+  LocalMap m(o);
+  const Vec3 s(5.5, 5.5, 1.5), cell8(8.4, 5.5, 1.5);
+  m.follow(s);
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  // two end points in the cell per batch (the second confirms the first), until the clamp
+  for (int i = 0; i < 5; ++i)
+    m.integrate(std::vector{sampleAlong(s, Vec3::UnitX(), 2.9), sampleAlong(s, Vec3::UnitX(), 2.7)}, lim);
+  CHECK(*m.valueAt(cell8) == o.clamped.max);
+  int rays = 0;
+  while (*m.valueAt(cell8) > 0 && rays < 100) {
+    m.integrate(std::vector{sampleAlong(s, Vec3::UnitX(), 8.0)}, lim);  // beams going on through it
+    ++rays;
+  }
+  CHECK(rays == 9);  // ceil(3476 / 405)
 }
 
 TEST_CASE("local conglomeration exports every known cell once, as boxes of equal value", "[unit][local_map]") {
@@ -465,9 +555,11 @@ TEST_CASE("a cell that leaves the window and changes again is listed once among 
   CHECK(reported == 10);  // the row of the last segment
 }
 
-TEST_CASE("a move inside a clamped batch applies the batch so far before cells leave", "[unit][local_map]") {
+TEST_CASE("a move inside a clamped batch (batch mode) applies the batch so far before cells leave",
+          "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   o.rule = UpdateRule::kClamped;
+  o.clamped.mode = ClampedMode::kBatch;
   LocalMap m(o);
   m.follow(Vec3(5.5, 5.5, 1.5));
   m.beginBatch();
@@ -487,11 +579,12 @@ TEST_CASE("a move inside a clamped batch applies the batch so far before cells l
   CHECK(m.at({3, 2, 0}) == o.clamped.miss);
 }
 
-TEST_CASE("clamped rule: a batch that touches every cell of a small grid, many times over", "[unit][local_map]") {
+TEST_CASE("clamped batch mode: a batch that touches every cell of a small grid, many times over", "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   o.dims = {4, 4, 1};
   o.desired_offset_m = Vec3(2, 2, 0.5);
   o.rule = UpdateRule::kClamped;
+  o.clamped.mode = ClampedMode::kBatch;
   LocalMap m(o);
   m.follow(Vec3(2, 2, 0.5));
   m.beginBatch();

@@ -127,6 +127,9 @@ TEST_CASE("pipeline: pose uncertainty, a DEGRADED or uncertain pose is weighted 
   ls.local_map.dims = {40, 40, 8};
   ls.local_map.cell_size_m = 0.5;
   ls.local_map.desired_offset_m = Vec3(10, 10, 2);
+  // one lone beam per case: its end point counts at once, and its passes as whole misses
+  ls.local_map.clamped.confirm_s = 0;
+  ls.local_map.clamped.near_weight = 1;
   const Pose mount{};
   SensorLimits lim;
   const Vec3 wall(5.25, 0.25, -2.75);  // the cell the beam ends in (5 m north of the sensor)

@@ -57,6 +57,11 @@ void LocalMapOptions::validate() const {
   if (!(max_deviation_m >= 0)) throw std::invalid_argument("local map: max_deviation_m must be >= 0");
   if (rule == UpdateRule::kClamped && !(clamped.min < 0 && clamped.max > 0 && clamped.hit > 0 && clamped.miss < 0))
     throw std::invalid_argument("local map: clamped needs min < 0 < max, hit > 0 > miss");
+  if (rule == UpdateRule::kClamped && clamped.mode == ClampedMode::kVisit &&
+      !(clamped.near_weight >= 0 && clamped.near_weight <= 1 && clamped.behind_weight >= 0 &&
+        clamped.behind_weight <= 4 && clamped.confirm_s >= 0 && std::isfinite(clamped.confirm_s)))
+    throw std::invalid_argument(
+        "local map: clamped.near_weight must be in [0, 1], behind_weight in [0, 4], confirm_s >= 0 and finite");
   if (thesis_compat && traversal != Traversal::kBresenham)
     throw std::invalid_argument("local map: thesis_compat needs traversal bresenham");
 }
@@ -73,11 +78,16 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   prior_.assign(n, 0);
   observed_.assign(n, 0);
   // one entry per cell at most, plus the slot the branch-free walk writes before it knows
-  touched_.assign(opt_.rule == UpdateRule::kClamped ? n + 1 : 0, 0);
+  const bool visit = opt_.rule == UpdateRule::kClamped && opt_.clamped.mode == ClampedMode::kVisit;
+  touched_.assign(opt_.rule == UpdateRule::kClamped && !visit ? n + 1 : 0, 0);
+  keep_ = visit ? kPending : 0;
   touched_n_ = 0;
   hit_ = opt_.clamped.hit;
   miss_ = opt_.clamped.miss;
   weighted_ = false;
+  setMissWeights();
+  pending_.clear();
+  now_s_ = 0;
   changed_list_.clear();
   changed_list_.reserve(n);
   prior_used_ = false;
@@ -198,6 +208,17 @@ bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
   if (split_batch) endBatch();
   for (int i = 0; i < 3; ++i) shiftAxis(i, cd[i], evict, seed);
   if (moved) rebuildOffsets();
+  if (moved && !pending_.empty()) {
+    // unconfirmed end points whose cell left the grid are dropped (its flags were cleared with it)
+    std::erase_if(pending_, [&](const Pending& p) {
+      for (int i = 0; i < 3; ++i)
+        if (unsigned(p.lattice[i] - origin_idx_[i]) >= unsigned(opt_.dims[i])) {
+          ++stats_.hits_unconfirmed;
+          return true;
+        }
+      return false;
+    });
+  }
   if (split_batch) beginBatch();
   offset_ = s - origin();
   if (moved) ++stats_.moves;
@@ -319,16 +340,18 @@ inline void LocalMap::markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, u
 
 inline void LocalMap::visitFree(size_t s) {
   ++stats_.cell_visits;
-  if (opt_.rule == UpdateRule::kThesis)
+  if (opt_.rule == UpdateRule::kThesis || opt_.clamped.mode == ClampedMode::kVisit)
     applyMiss(s);
   else
     markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchFree);
 }
 
-inline void LocalMap::visitHit(size_t s) {
+inline void LocalMap::visitHit(size_t s, int x, int y, int z) {
   ++stats_.cell_visits;
   if (opt_.rule == UpdateRule::kThesis)
     applyHit(s);
+  else if (opt_.clamped.mode == ClampedMode::kVisit)
+    confirmHit(static_cast<uint32_t>(s), x, y, z);
   else
     markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchHit);
 }
@@ -338,6 +361,88 @@ void LocalMap::setWeight(double w) {
   weighted_ = w < 1;
   hit_ = std::max<int32_t>(1, static_cast<int32_t>(std::lround(opt_.clamped.hit * w)));
   miss_ = std::min<int32_t>(-1, static_cast<int32_t>(std::lround(opt_.clamped.miss * w)));
+  setMissWeights();
+}
+
+void LocalMap::setMissWeights() {
+  const auto& c = opt_.clamped;
+  const auto scaled = [&](double k) { return static_cast<int32_t>(std::lround(miss_ * k)); };
+  visit_miss_[0] = scaled(c.near_weight);
+  visit_miss_[1] = visit_miss_[3] = miss_;
+  visit_miss_[2] = scaled(c.behind_weight);
+}
+
+size_t LocalMap::pendingHits() const {
+  return static_cast<size_t>(std::count_if(pending_.begin(), pending_.end(),
+                                           [&](const Pending& p) { return observed_[p.storage] & kPending; }));
+}
+
+void LocalMap::setTime(double t_s) {
+  if (!std::isfinite(t_s) || t_s < now_s_) return;
+  now_s_ = t_s;
+  const double w = opt_.clamped.confirm_s;
+  size_t k = 0;
+  while (k < pending_.size() && now_s_ - pending_[k].t_s > w) {
+    const uint32_t s = pending_[k].storage;
+    if (observed_[s] & kPending) {
+      observed_[s] &= static_cast<uint8_t>(~kPending);
+      ++stats_.hits_unconfirmed;
+    }
+    ++k;
+  }
+  pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(k));
+}
+
+// kVisit: an end point at grid cell (cx, cy, cz), storage s. Applied when its
+// cell or a neighbour holds an unconfirmed end point (both are applied: the
+// second confirms the first) or an obstacle already; else it waits.
+void LocalMap::confirmHit(uint32_t s, int cx, int cy, int cz) {
+  if (opt_.clamped.confirm_s <= 0) {
+    applyHit(s);
+    return;
+  }
+  const auto& n = opt_.dims;
+  bool supported = false;
+  uint32_t confirm[27];
+  int nc = 0;
+  for (int dx = -1; dx <= 1; ++dx) {
+    const int x = cx + dx;
+    if (unsigned(x) >= unsigned(n[0])) continue;
+    for (int dy = -1; dy <= 1; ++dy) {
+      const int y = cy + dy;
+      if (unsigned(y) >= unsigned(n[1])) continue;
+      for (int dz = -1; dz <= 1; ++dz) {
+        const int z = cz + dz;
+        if (unsigned(z) >= unsigned(n[2])) continue;
+        const uint32_t t = uint32_t(soff_[0][x] + soff_[1][y] + soff_[2][z]);
+        const uint8_t f = observed_[t];
+        if (f & kPending) {
+          supported = true;
+          confirm[nc++] = t;
+        } else if ((f & kObserved) && cells_[t] > 0) {
+          supported = true;
+        }
+      }
+    }
+  }
+  if (!supported) {
+    if (pending_.size() >= kMaxPending) {  // bounded: the oldest goes unconfirmed
+      if (observed_[pending_.front().storage] & kPending) {
+        observed_[pending_.front().storage] &= static_cast<uint8_t>(~kPending);
+        ++stats_.hits_unconfirmed;
+      }
+      pending_.erase(pending_.begin());
+    }
+    observed_[s] |= kPending;
+    pending_.push_back({s, {origin_idx_[0] + cx, origin_idx_[1] + cy, origin_idx_[2] + cz}, now_s_});
+    return;
+  }
+  for (int i = 0; i < nc; ++i) {
+    observed_[confirm[i]] &= static_cast<uint8_t>(~kPending);
+    applyHit(confirm[i]);
+    ++stats_.hits_confirmed;
+  }
+  applyHit(s);
 }
 
 void LocalMap::beginBatch() {
@@ -463,7 +568,7 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
     s = uint32_t(ox[cx] + oy[cy] + oz[cz]);
     ++visits;
   }
-  last_fn(s, end_inside);
+  last_fn(s, end_inside, cx, cy, cz);
   return visits;
 }
 }  // namespace
@@ -478,11 +583,33 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   if (opt_.rule == UpdateRule::kThesis) {
     visits = exactWalk(
         a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { applyMiss(s); },
-        [&](uint32_t s, bool inside) {
+        [&](uint32_t s, bool inside, int, int, int) {
           if (hit && inside)
             applyHit(s);
           else
             applyMiss(s);
+        });
+  } else if (opt_.clamped.mode == ClampedMode::kVisit) {
+    const double len_m = (wb - wa).norm();
+    const double guard = opt_.clamped.pass_through_m;
+    const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
+    const double u = opt_.clamped.end_uncertainty_m;
+    const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
+    const int32_t lo = opt_.clamped.min;
+    visits = exactWalk(
+        a, b, opt_.dims, off, near_t, behind_t,
+        [&](uint32_t s, int kind) {
+          // every pass counts, by how far beyond the cell its beam ended
+          const int32_t m = visit_miss_[kind];
+          if (m == 0) return;
+          cells_[s] = std::max(lo, cells_[s] + m);
+          markChanged(s);
+        },
+        [&](uint32_t s, bool inside, int cx, int cy, int cz) {
+          if (hit && inside)
+            confirmHit(s, cx, cy, cz);
+          else
+            applyMiss(s);  // a ray without a return, or one leaving the grid: it went on through the cell
         });
   } else {
     uint8_t* flags = observed_.data();
@@ -499,7 +626,7 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     visits = exactWalk(
         a, b, opt_.dims, off, near_t, behind_t,
         [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
-        [&](uint32_t s, bool inside) {
+        [&](uint32_t s, bool inside, int, int, int) {
           // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
           // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
           markBatch(flags, touched, tn, s,
@@ -594,7 +721,7 @@ void LocalMap::traceBresenham(const Vec3& wa, const Vec3& wb, bool hit) {
   bresenham3d(x1, y1, z1, x2, y2, z2, [&](int x, int y, int z) { visitFree(size_t(ox[x]) + oy[y] + oz[z]); });
   const size_t s = size_t(ox[x2]) + oy[y2] + oz[z2];
   if (hit && end_inside)
-    visitHit(s);
+    visitHit(s, x2, y2, z2);
   else
     visitFree(s);
 }
@@ -653,7 +780,7 @@ void LocalMap::traceThesis(const Vec3& before, const Vec3& dir, double range, bo
   });
   if (!inside(xi, yi, zi)) return;
   if (!clip)
-    visitHit(storageIndex({xi, yi, zi}));
+    visitHit(storageIndex({xi, yi, zi}), xi, yi, zi);
   else
     visitFree(storageIndex({xi, yi, zi}));
 }

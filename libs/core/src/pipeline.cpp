@@ -154,6 +154,7 @@ BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const
   follow(samples_.back().sensor_pose.position, evicted);
   results_.assign(samples_.size(), SampleResult::kHit);
   c.weight = weight;
+  map_.setTime(static_cast<double>(samples.back().stamp_ns) * 1e-9);  // the clock end points are confirmed on
   map_.setWeight(weight);
   map_.integrate(samples_, limits, results_);
   map_.setWeight(1);

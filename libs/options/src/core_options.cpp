@@ -56,7 +56,26 @@ void describe(Schema& s, core::LocalMapOptions& o) {
             "a pass leaving the cell less than this before its own end (the surface just behind) also beats a lone "
             "hit (0: never)",
             {0, 100});
-    o.clamped = {h, m, lo, hi, pt, eu};
+    c.choice("mode", o.clamped.mode,
+             "batch = one update per cell per batch, an end point beats passes ending near it; visit = every visit "
+             "counts, passes weighted by where their beam ended, end points confirmed (docs/accuracy.md)",
+             {{"batch", core::ClampedMode::kBatch}, {"visit", core::ClampedMode::kVisit}});
+    c.field("near_weight", o.clamped.near_weight,
+            "visit: share of a miss a pass ending near counts (between end_uncertainty_m and pass_through_m beyond "
+            "the cell)",
+            {0, 1});
+    c.field("behind_weight", o.clamped.behind_weight,
+            "visit: share of a miss a pass ending within end_uncertainty_m behind the cell counts", {0, 4});
+    c.field("confirm_s", o.clamped.confirm_s,
+            "visit: an end point counts once a second one lands in its cell or a neighbour within this time, or it "
+            "lands next to an obstacle (0: every end point at once)",
+            {0, 3600});
+    o.clamped.hit = h;
+    o.clamped.miss = m;
+    o.clamped.min = lo;
+    o.clamped.max = hi;
+    o.clamped.pass_through_m = pt;
+    o.clamped.end_uncertainty_m = eu;
   });
   s.field("lattice_aligned", o.lattice_aligned, "grid corners on multiples of cell_size_m (false: thesis origin)");
   s.field("thesis_compat", o.thesis_compat, "reproduce appendix C's start cell and clipping exactly (bresenham only)");

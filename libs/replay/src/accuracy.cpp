@@ -81,6 +81,15 @@ AccuracyScore GroundTruth::score(const OccupancyFn& occupied, std::vector<Marked
     s.tp += truth && pred;
     s.ghosts += !truth && pred;
     s.misses += truth && !pred;
+    if (!truth && pred) {
+      const core::Vec3 one = core::Vec3::Constant(res_), two = 2 * one;
+      if (world_.touches({b.lo - one, b.hi + one}))
+        ++s.ghosts_adjacent;
+      else if (world_.touches({b.lo - two, b.hi + two}))
+        ++s.ghosts_near;
+      else
+        ++s.ghosts_far;
+    }
     if (marks && (truth || pred))
       marks->push_back({b, truth && pred ? CellMark::kFound : (pred ? CellMark::kGhost : CellMark::kMissed)});
   }

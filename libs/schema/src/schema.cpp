@@ -6,6 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -47,7 +48,17 @@ template <class T>
 void scalar(Schema::Impl& im, const char* key, T& v, const char* doc, Range r, const char* type) {
   im.known.insert(key);
   if (im.mode == Schema::Impl::Mode::Dump) {
-    *im.out << im.pad() << key << ": " << YAML::Node(v) << "  # " << doc << rangeText(r) << "\n";
+    *im.out << im.pad() << key << ": ";
+    if constexpr (std::is_floating_point_v<T>) {
+      char buf[32];  // the shortest text that reads back as the same double (0.1, not 0.10000000000000001)
+      const bool whole = v == std::floor(v) && std::abs(v) < 1e15;  // 100000, not 1e+05
+      const auto res = whole ? std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed, 0)
+                             : std::to_chars(buf, buf + sizeof buf, v);
+      *im.out << std::string_view(buf, static_cast<size_t>(res.ptr - buf));
+    } else {
+      *im.out << YAML::Node(v);
+    }
+    *im.out << "  # " << doc << rangeText(r) << "\n";
     return;
   }
   const YAML::Node n = im.node[key];

@@ -37,6 +37,11 @@ enum class Traversal {
   kExact,      // Amanatides & Woo (1987): every cell the segment crosses
 };
 enum class UpdateRule { kThesis, kClamped };
+// How the clamped rule counts a batch's visits of a cell (docs/accuracy.md).
+enum class ClampedMode {
+  kBatch,  // one update per cell per batch: an end point wins over passes that end near it (insertPointCloud-like)
+  kVisit,  // every visit counts, a pass weighted by how far beyond the cell its own beam ended; hits confirmed
+};
 
 struct ClampedParams {
   // Defaults: OctoMap's prob_hit 0.7, prob_miss 0.4, clamping_thres_min 0.1192,
@@ -55,7 +60,20 @@ struct ClampedParams {
   // surface is just behind the cell, within the end point's uncertainty)
   // also beats a lone hit: the end points near a surface are split between
   // the cell holding it and the one in front of it, and the majority wins.
-  double end_uncertainty_m = 0.07;
+  double end_uncertainty_m = 0.1;
+  ClampedMode mode = ClampedMode::kVisit;
+  // kVisit: a pass ending near (between end_uncertainty_m and pass_through_m
+  // beyond the cell: a beam grazing the same surface, or the cell in front of
+  // it) counts this share of a miss; one ending just behind the cell, this
+  // share; one going on (and a ray without a return), a whole miss.
+  double near_weight = 0.1;
+  double behind_weight = 1.0;
+  // kVisit: an end point becomes evidence only once it is confirmed: by a
+  // second end point in its cell or a neighbouring one (26-neighbourhood)
+  // within confirm_s (seconds of the clock setTime() gives), or by landing
+  // next to a cell already occupied. A lone return (a spurious one in open
+  // space) is dropped. 0: every end point counts at once.
+  double confirm_s = 1.0;
 };
 
 struct LocalMapOptions {
@@ -112,6 +130,8 @@ const char* toString(SampleResult r);
 struct LocalMapStats {
   uint64_t hits = 0, misses = 0, rejected_non_finite = 0, rejected_range_low = 0, rejected_angle = 0, outside_grid = 0,
            cell_visits = 0, moves = 0, cells_evicted = 0;
+  uint64_t hits_confirmed = 0;    // kVisit with confirm_s: end points applied after a second one confirmed them
+  uint64_t hits_unconfirmed = 0;  // ... dropped: no second end point near them within confirm_s (or left the grid)
 };
 
 // A box of equal-valued cells in grid indices [lo, hi) with its value.
@@ -159,6 +179,11 @@ class LocalMap {
   // hits only strengthen cells already occupied (an uncertain pose never
   // places a new obstacle). The thesis rule ignores it.
   void setWeight(double w);
+  // The clock that confirm_s is measured on (seconds; any origin, not
+  // decreasing). Unconfirmed end points older than confirm_s are dropped here.
+  void setTime(double t_s);
+  // End points waiting for a second one (kVisit with confirm_s).
+  [[nodiscard]] size_t pendingHits() const;
 
   // Reinitializes with new dimensions / cell size / offsets (thesis
   // `reinitialize`); clears every cell and the placement.
@@ -222,10 +247,12 @@ class LocalMap {
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
   static void markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit);
   void visitFree(size_t s);
-  void visitHit(size_t s);
+  void visitHit(size_t s, int x, int y, int z);
+  void confirmHit(uint32_t s, int cx, int cy, int cz);
+  void setMissWeights();
   void markChanged(size_t s) {
     if (!(observed_[s] & kListed)) changed_list_.push_back(static_cast<uint32_t>(s));
-    observed_[s] = kObserved | kChanged | kListed;
+    observed_[s] = static_cast<uint8_t>((observed_[s] & keep_) | kObserved | kChanged | kListed);
   }
   void rebuildOffsets();
 
@@ -240,6 +267,7 @@ class LocalMap {
   static constexpr uint8_t kBatchThrough = 32;  // clamped rule: passed by a ray going on (beats a lone hit)
   static constexpr uint8_t kBatchHit2 = 64;     // clamped rule: a second end point in this batch
   static constexpr uint8_t kBatchBehind = 128;  // clamped rule: passed by a ray ending just behind the cell
+  static constexpr uint8_t kPending = 64;       // kVisit: an unconfirmed end point (the batch bits are unused there)
 
   LocalMapOptions opt_;
   std::vector<int32_t> cells_;
@@ -257,8 +285,18 @@ class LocalMap {
   Vec3 offset_ = Vec3::Zero();  // sensor offset in the grid (m)
   Vec3 offset_before_move_ = Vec3::Zero();
   LocalMapStats stats_;
-  int32_t hit_ = 0, miss_ = 0;  // the clamped updates at the current weight
-  bool weighted_ = false;       // weight < 1: hits only strengthen obstacles already there
+  int32_t hit_ = 0, miss_ = 0;            // the clamped updates at the current weight
+  bool weighted_ = false;                 // weight < 1: hits only strengthen obstacles already there
+  int32_t visit_miss_[4] = {0, 0, 0, 0};  // kVisit: the update of a pass by kind (near, through, behind, through)
+  struct Pending {
+    uint32_t storage;
+    Idx3 lattice;  // the cell's lattice index: entries of cells that left the grid are dropped at the move
+    double t_s;
+  };
+  std::vector<Pending> pending_;  // kVisit: unconfirmed end points, oldest first (a few hundred at most)
+  double now_s_ = 0;
+  uint8_t keep_ = 0;  // flag bits an update keeps (kVisit: kPending; kBatch: none, the update clears the batch marks)
+  static constexpr size_t kMaxPending = size_t(1) << 16;
 };
 
 }  // namespace helimap::core

@@ -28,6 +28,9 @@ namespace helimap::replay {
 struct AccuracyScore {
   size_t crossed = 0;  // cells scored
   size_t tp = 0, ghosts = 0, misses = 0;
+  // ghosts by how far the nearest surface is: within one cell (the cell in
+  // front of a wall, range noise), within two, farther (returns in open space)
+  size_t ghosts_adjacent = 0, ghosts_near = 0, ghosts_far = 0;
   double precision = 0, recall = 0, f1 = 0;
   size_t hit_cells = 0, hit_found = 0;  // cells holding a true end point; of them called occupied
   double hit_recall = 0;
