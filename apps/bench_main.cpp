@@ -110,8 +110,8 @@ struct LocalResult {
   size_t moves;
 };
 
-LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, UpdateRule r, const Idx3& dims,
-                     double zoff) {
+LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, UpdateRule r, const Idx3& dims, double zoff,
+                     ClampedMode mode = ClampedMode::kVisit) {
   LocalMapOptions o;
   o.dims = dims;
   o.cell_size_m = res;
@@ -119,6 +119,7 @@ LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, Upda
   o.max_deviation_m = 2 * res;
   o.traversal = t;
   o.rule = r;
+  o.clamped.mode = mode;
   LocalMap m(o);
   const auto t0 = Clock::now();
   for (const auto& b : bs) {
@@ -202,17 +203,23 @@ void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3
       line("{\"case\":\"" + name + "\",\"impl\":\"octomap.insertPointCloud\",\"res_m\":" + num(res) +
            ",\"rays\":" + std::to_string(n) + ",\"s\":" + num(oc) + ",\"rays_per_s\":" + num(n / oc) +
            ",\"note\":\"one origin per batch\"}");
+    struct Rule {
+      UpdateRule rule;
+      ClampedMode mode;
+      const char* name;  // clamped: the visit mode (the default); clamped_batch: one update per cell per batch
+    };
     for (Traversal t : {Traversal::kExact, Traversal::kBresenham})
-      for (UpdateRule r : {UpdateRule::kClamped, UpdateRule::kThesis}) {
+      for (const Rule& r : {Rule{UpdateRule::kClamped, ClampedMode::kVisit, "clamped"},
+                            Rule{UpdateRule::kClamped, ClampedMode::kBatch, "clamped_batch"},
+                            Rule{UpdateRule::kThesis, ClampedMode::kVisit, "thesis"}}) {
         LocalResult best{1e30, 0, 0};
         for (int k = 0; k < repeat; ++k) {
-          const auto x = runLocal(bs, res, t, r, dims, zoff);
+          const auto x = runLocal(bs, res, t, r.rule, dims, zoff, r.mode);
           if (x.s < best.s) best = x;
         }
         line("{\"case\":\"" + name + "\",\"impl\":\"helimap.local_map\",\"traversal\":\"" +
-             (t == Traversal::kExact ? "exact" : "bresenham") + "\",\"rule\":\"" +
-             (r == UpdateRule::kClamped ? "clamped" : "thesis") + "\",\"res_m\":" + num(res) + ",\"dims\":[" +
-             std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," + std::to_string(dims[2]) +
+             (t == Traversal::kExact ? "exact" : "bresenham") + "\",\"rule\":\"" + r.name + "\",\"res_m\":" + num(res) +
+             ",\"dims\":[" + std::to_string(dims[0]) + "," + std::to_string(dims[1]) + "," + std::to_string(dims[2]) +
              "],\"rays\":" + std::to_string(n) + ",\"s\":" + num(best.s) + ",\"rays_per_s\":" + num(n / best.s) +
              ",\"cell_visits_per_s\":" + num(best.visits / best.s) + ",\"moves\":" + std::to_string(best.moves) +
              (g_octomap ? ",\"vs_octomap_insertRay\":" + num(om / best.s) : std::string()) + "}");

@@ -58,6 +58,22 @@ TEST_CASE("accuracy: two worlds at 0.5 m, precision >= 0.98, ghosts <= OctoMap's
   CHECK(c.helimap.tp > 300);
 }
 
+// At 0.25 m the issue's targets (precision 0.98, recall OctoMap's + 0.05) are not reached
+// (docs/accuracy.md); what holds is asserted so that it keeps holding: fewer ghosts than
+// OctoMap, precision and recall above its, and no ghost far from a surface (the end-point
+// confirmation's doing).
+TEST_CASE("accuracy: two worlds at 0.25 m, ghosts below OctoMap's, precision and recall above its, no far ghost",
+          "[accuracy][slow]") {
+  const Mission m = GENERATE(Mission{"urban.yaml", "survey-150.yaml"}, Mission{"suburb.yaml", "suburb-tour.yaml"});
+  const auto c = scoreMission(m, 0.05, 0.25);
+  CHECK(c.helimap.ghosts < c.octomap.ghosts);
+  CHECK(c.helimap.precision > c.octomap.precision);
+  CHECK(c.helimap.recall > c.octomap.recall);
+  CHECK(c.helimap.ghosts_far == 0);
+  CHECK(c.octomap.ghosts_far > 10);  // the spurious returns are there to be confirmed away
+  CHECK(c.helimap.tp > 800);
+}
+
 TEST_CASE("accuracy: with 0.5 m range noise helimap's F1 is at least OctoMap's on both worlds", "[accuracy][slow]") {
   const Mission m = GENERATE(Mission{"urban.yaml", "survey-150.yaml"}, Mission{"suburb.yaml", "suburb-tour.yaml"});
   const auto c = scoreMission(m, 0.5, 0.5);

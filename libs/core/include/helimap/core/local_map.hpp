@@ -11,12 +11,14 @@
 //    overflowing).
 //  * UpdateRule::Clamped — milli-log-odds (1000 * ln(p/(1-p))) with OctoMap's
 //    defaults (prob_hit 0.7 -> +847, prob_miss 0.4 -> -405, clamping 0.12/0.97 ->
-//    -1992/+3476), one update per cell per batch, so an obstacle that moves
-//    away is forgotten after a bounded number of misses. In a batch an end
-//    point wins over passes that end near it (beams grazing the same
-//    surface), not over a ray without a return, a pass going on more than
-//    pass_through_m or one ending within end_uncertainty_m behind the cell;
-//    two end points win over every pass (docs/accuracy.md).
+//    -1992/+3476), so an obstacle that moves away is forgotten after a bounded
+//    number of misses. ClampedMode::kVisit (default): every visit counts; a
+//    pass by how far beyond the cell its beam ended (going on, or ending just
+//    behind: a whole miss; ending near, a beam grazing the same surface: a
+//    share of one); an end point counts once a second one lands in or next to
+//    its cell (or it lands next to an obstacle). ClampedMode::kBatch: one
+//    update per cell per batch, an end point winning over the batch's passes
+//    that end near it (docs/accuracy.md).
 //
 // Frames and units: world NED metres; grid coordinates are cell indices from
 // the grid's minimum corner. Thread safety: none (one writer).
@@ -25,6 +27,7 @@
 #include "helimap/core/geometry.hpp"
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <span>
 #include <stdexcept>
@@ -164,13 +167,14 @@ class LocalMap {
   // offset (appendix C.5). Returns true when it moved. Non-finite -> no-op, false.
   bool follow(const Vec3& sensor_position, const EvictFn& evict = {}, const SeedFn& seed = {});
 
-  // Integrates samples: each sample's own sensor pose. In the clamped rule the
-  // batch is one update (each cell changes at most once, the end point wins).
+  // Integrates samples: each sample's own sensor pose. In the clamped batch
+  // mode the batch is one update (each cell changes at most once).
   // Results are written to `results` when given (same size as samples).
   void integrate(std::span<const SensorSample> samples, const SensorLimits& limits,
                  std::span<SampleResult> results = {});
   // Low level: one segment from `origin` to `end` (world); hit marks the end
-  // cell occupied. Part of the current batch in the clamped rule.
+  // cell occupied (kVisit: once confirmed). Part of the current batch in the
+  // clamped batch mode.
   void insertSegment(const Vec3& origin, const Vec3& end, bool hit);
   void beginBatch();
   void endBatch();
@@ -293,7 +297,7 @@ class LocalMap {
     Idx3 lattice;  // the cell's lattice index: entries of cells that left the grid are dropped at the move
     double t_s;
   };
-  std::vector<Pending> pending_;  // kVisit: unconfirmed end points, oldest first (a few hundred at most)
+  std::deque<Pending> pending_;  // kVisit: unconfirmed end points, oldest first (a few hundred at most)
   double now_s_ = 0;
   uint8_t keep_ = 0;  // flag bits an update keeps (kVisit: kPending; kBatch: none, the update clears the batch marks)
   static constexpr size_t kMaxPending = size_t(1) << 16;
