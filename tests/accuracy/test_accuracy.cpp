@@ -58,10 +58,10 @@ TEST_CASE("accuracy: two worlds at 0.5 m, precision >= 0.98, ghosts <= OctoMap's
   CHECK(c.helimap.tp > 300);
 }
 
-// At 0.25 m the issue's targets (precision 0.98, recall OctoMap's + 0.05) are not reached
-// (docs/accuracy.md); what holds is asserted so that it keeps holding: fewer ghosts than
-// OctoMap, precision and recall above its, and no ghost far from a surface (the end-point
-// confirmation's doing).
+// At 0.25 m the issue's targets (precision 0.98, recall OctoMap's + 0.05) are reached on the
+// suburb and not on the urban block (docs/accuracy.md); what holds is asserted so that it keeps
+// holding: fewer ghosts than OctoMap, precision and recall above its, no ghost far from a
+// surface (the end-point confirmation's doing), and the targets on the suburb.
 TEST_CASE("accuracy: two worlds at 0.25 m, ghosts below OctoMap's, precision and recall above its, no far ghost",
           "[accuracy][slow]") {
   const Mission m = GENERATE(Mission{"urban.yaml", "survey-150.yaml"}, Mission{"suburb.yaml", "suburb-tour.yaml"});
@@ -72,6 +72,10 @@ TEST_CASE("accuracy: two worlds at 0.25 m, ghosts below OctoMap's, precision and
   CHECK(c.helimap.ghosts_far == 0);
   CHECK(c.octomap.ghosts_far > 10);  // the spurious returns are there to be confirmed away
   CHECK(c.helimap.tp > 800);
+  if (std::string(m.world) == "suburb.yaml") {  // met there; on the urban block precision and recall fall short
+    CHECK(c.helimap.precision >= 0.98);
+    CHECK(c.helimap.recall >= c.octomap.recall + 0.05);
+  }
 }
 
 TEST_CASE("accuracy: with 0.5 m range noise helimap's F1 is at least OctoMap's on both worlds", "[accuracy][slow]") {

@@ -368,6 +368,27 @@ TEST_CASE("clamped visit mode: a saturated obstacle that moves away is forgotten
   CHECK(rays == 9);  // ceil(3476 / 405)
 }
 
+TEST_CASE("clamped visit mode: a ray without a return clears up to the first obstacle it meets, not through it",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kVisit;
+  const Vec3 s(5.5, 5.5, 1.5), cell8(8.4, 5.5, 1.5), behind(9.5, 5.5, 1.5), before(7.5, 5.5, 1.5);
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  for (bool stops : {true, false}) {
+    o.clamped.miss_stops_at_obstacle = stops;
+    LocalMap m(o);
+    m.follow(s);
+    m.integrate(std::vector{sampleAlong(s, Vec3::UnitX(), 2.9), sampleAlong(s, Vec3::UnitX(), 2.7)}, lim);
+    REQUIRE(*m.valueAt(cell8) == 2 * o.clamped.hit);
+    const int32_t before_v = *m.valueAt(before);
+    m.integrate(std::vector{sampleAlong(s, Vec3::UnitX(), 0, true)}, lim);
+    CHECK(*m.valueAt(before) == before_v + o.clamped.miss);          // free space up to it is cleared
+    CHECK(*m.valueAt(cell8) == 2 * o.clamped.hit + o.clamped.miss);  // the obstacle counts the miss
+    CHECK(*m.valueAt(behind) == (stops ? 0 : o.clamped.miss));       // behind it: nothing (or cleared)
+  }
+}
+
 TEST_CASE("local conglomeration exports every known cell once, as boxes of equal value", "[unit][local_map]") {
   LocalMapOptions o = smallOptions();
   o.rule = UpdateRule::kThesis;

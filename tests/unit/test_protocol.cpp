@@ -401,6 +401,53 @@ TEST_CASE("filter: no-returns that carry their angle (binary) are not held behin
   CHECK(o2[2].reason == RawRecord::Reason::kRangeSpike);
 }
 
+TEST_CASE("plausibility: a short run of no-returns between two returns from one surface is a dropout, not open space",
+          "[unit][protocol]") {
+  LaserCalibration cal;
+  // ranges of the samples around the no-returns, the number of no-returns, the options
+  auto run = [&](uint16_t left, uint16_t right, int nr, ScanFilterOptions o = {}) {
+    ScanFilter f(cal, o);
+    std::vector<RawRecord> out;
+    uint64_t i = 0;
+    auto sample = [&](uint16_t range) {
+      RawRecord r;
+      r.index = i;
+      r.angle_count = static_cast<uint16_t>(100 + 2 * i);
+      r.range_count = range;
+      ++i;
+      f.push(r, out);
+    };
+    sample(left);
+    sample(left);
+    for (int k = 0; k < nr; ++k) {
+      RawRecord r;
+      r.index = i++;
+      r.kind = RawRecord::Kind::kNoReturn;
+      r.angle_known = false;
+      f.push(r, out);
+    }
+    sample(right);
+    sample(right);
+    f.finish(out);
+    REQUIRE(out.size() == size_t(4 + nr));
+    int dropouts = 0, misses = 0;
+    for (const auto& r : out) {
+      dropouts += r.reason == RawRecord::Reason::kDropout;
+      misses += r.kind == RawRecord::Kind::kNoReturn;
+    }
+    CHECK(dropouts + misses == nr);
+    return dropouts;
+  };
+  CHECK(run(200, 205, 1) == 1);  // between two returns 0.3 m apart: lost on that surface
+  CHECK(run(200, 210, 2) == 2);  // a run of two
+  CHECK(run(200, 205, 3) == 0);  // three: longer than max_dropout_run, kept as misses
+  CHECK(run(200, 260, 1) == 0);  // the neighbours 3.4 m apart: an edge, the beam may have gone through
+  ScanFilterOptions off;
+  off.reject_dropouts = false;
+  CHECK(run(200, 205, 1, off) == 0);
+  CHECK(std::string(toString(RawRecord::Reason::kDropout)) == "dropout_on_surface");
+}
+
 TEST_CASE("binary: at the end of a stream, bytes that waited for a block's rest are read as single frames",
           "[unit][protocol]") {
   std::vector<uint8_t> s;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 namespace helimap::core {
 namespace {
@@ -558,7 +559,11 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
     const bool selx = !selz & !sely;
     const int ncx = cx + (sx & -int(selx)), ncy = cy + (sy & -int(sely)), ncz = cz + (sz & -int(selz));
     if ((unsigned(ncx) >= nx) | (unsigned(ncy) >= ny) | (unsigned(ncz) >= nz)) break;  // numerical guard
-    free_fn(s, int(tmin < through_t) | (int(tmin >= behind_from) << 1));
+    if constexpr (std::is_same_v<decltype(free_fn(s, 0)), bool>) {
+      if (!free_fn(s, int(tmin < through_t) | (int(tmin >= behind_from) << 1))) return visits;  // stopped
+    } else {
+      free_fn(s, int(tmin < through_t) | (int(tmin >= behind_from) << 1));
+    }
     cx = ncx;
     cy = ncy;
     cz = ncz;
@@ -596,14 +601,19 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     const double u = opt_.clamped.end_uncertainty_m;
     const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
     const int32_t lo = opt_.clamped.min;
+    const bool stop = !hit && opt_.clamped.miss_stops_at_obstacle;
     visits = exactWalk(
         a, b, opt_.dims, off, near_t, behind_t,
         [&](uint32_t s, int kind) {
           // every pass counts, by how far beyond the cell its beam ended
           const int32_t m = visit_miss_[kind];
-          if (m == 0) return;
+          if (m == 0) return true;
+          // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
+          // behind it does not (the beam may have ended there on a surface that sent nothing back)
+          const bool go_on = !stop || cells_[s] <= 0;
           cells_[s] = std::max(lo, cells_[s] + m);
           markChanged(s);
+          return go_on;
         },
         [&](uint32_t s, bool inside, int cx, int cy, int cz) {
           if (hit && inside)

@@ -26,6 +26,8 @@ const char* toString(RawRecord::Reason r) {
       return "range_count";
     case RawRecord::Reason::kRangeSpike:
       return "range_spike";
+    case RawRecord::Reason::kDropout:
+      return "dropout_on_surface";
   }
   return "unknown";
 }
@@ -451,6 +453,7 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
   }
 
   // A valid sample: decide the held one (range spike), resolve '!' between.
+  bool left_ok = have_last_;  // the last valid sample stands (not a spike): a reference for a dropout
   if (held_) {
     // the held sample is the last element of q_ that is kSample
     for (auto it = q_.rbegin(); it != q_.rend(); ++it) {
@@ -462,6 +465,7 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
       if (spike) {
         it->kind = RawRecord::Kind::kRejected;
         it->reason = RawRecord::Reason::kRangeSpike;
+        left_ok = false;
       } else {
         prev_range_ = static_cast<uint16_t>(h);
         have_prev_ = true;
@@ -469,6 +473,15 @@ void ScanFilter::push(const RawRecord& in, std::vector<RawRecord>& out) {
       break;
     }
     held_ = false;
+  }
+  if (opt_.reject_dropouts && left_ok && r.index > last_valid_.index &&
+      r.index - last_valid_.index <= uint64_t(std::max(0, opt_.max_dropout_run)) + 1 &&
+      std::abs(int(r.range_count) - int(last_valid_.range_count)) <= opt_.dropout_range_counts) {
+    for (auto& x : q_)
+      if (x.kind == RawRecord::Kind::kNoReturn && x.index > last_valid_.index && x.index < r.index) {
+        x.kind = RawRecord::Kind::kRejected;
+        x.reason = RawRecord::Reason::kDropout;
+      }
   }
   resolvePending(&r);
   updatePhase(r);

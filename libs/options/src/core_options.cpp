@@ -70,6 +70,9 @@ void describe(Schema& s, core::LocalMapOptions& o) {
             "visit: an end point counts once a second one lands in its cell or a neighbour within this time, or it "
             "lands next to an obstacle (0: every end point at once)",
             {0, 3600});
+    c.field("miss_stops_at_obstacle", o.clamped.miss_stops_at_obstacle,
+            "visit: a ray without a return clears up to the first occupied cell it meets (which counts the miss), "
+            "not through it");
     o.clamped.hit = h;
     o.clamped.miss = m;
     o.clamped.min = lo;
@@ -134,6 +137,11 @@ void describe(Schema& s, core::ScanFilterOptions& o) {
   s.field("range_spike_counts", o.range_spike_counts, "isolated range jumps beyond this are spikes", {1, 65535});
   s.field("reject_spikes", o.reject_spikes, "reject isolated range spikes");
   s.field("max_pending", o.max_pending, "'!' records held back for their right neighbour (latency bound)", {1, 100000});
+  s.field("reject_dropouts", o.reject_dropouts,
+          "reject a short run of no-returns between two returns from one surface (a dropout on it, not open space)");
+  s.field("max_dropout_run", o.max_dropout_run, "reject_dropouts: the longest run of no-returns so taken", {0, 100});
+  s.field("dropout_range_counts", o.dropout_range_counts,
+          "reject_dropouts: the neighbours' ranges agree within this many counts", {0, 65535});
 }
 
 void describe(Schema& s, core::NavNoise& o) {

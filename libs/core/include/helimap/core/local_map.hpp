@@ -63,13 +63,13 @@ struct ClampedParams {
   // surface is just behind the cell, within the end point's uncertainty)
   // also beats a lone hit: the end points near a surface are split between
   // the cell holding it and the one in front of it, and the majority wins.
-  double end_uncertainty_m = 0.1;
+  double end_uncertainty_m = 0.15;
   ClampedMode mode = ClampedMode::kVisit;
   // kVisit: a pass ending near (between end_uncertainty_m and pass_through_m
   // beyond the cell: a beam grazing the same surface, or the cell in front of
   // it) counts this share of a miss; one ending just behind the cell, this
   // share; one going on (and a ray without a return), a whole miss.
-  double near_weight = 0.1;
+  double near_weight = 0.05;
   double behind_weight = 1.0;
   // kVisit: an end point becomes evidence only once it is confirmed: by a
   // second end point in its cell or a neighbouring one (26-neighbourhood)
@@ -77,6 +77,11 @@ struct ClampedParams {
   // next to a cell already occupied. A lone return (a spurious one in open
   // space) is dropped. 0: every end point counts at once.
   double confirm_s = 1.0;
+  // kVisit: a ray without a return clears up to the first cell it meets that
+  // is occupied, which counts the miss, and no further: a beam that sent
+  // nothing back may have ended on a dark or glancing surface, so it is no
+  // evidence behind one (false: it clears to the sensor's reach, as OctoMap).
+  bool miss_stops_at_obstacle = true;
 };
 
 struct LocalMapOptions {

@@ -30,6 +30,7 @@ struct RawRecord {
     kAngleJump,    // plausibility: angle inconsistent with the sweep
     kRangeCount,   // plausibility: range count above the calibrated maximum
     kRangeSpike,   // plausibility: isolated range far from both neighbours
+    kDropout,      // plausibility: a no-return between two returns from one surface (the beam was lost on it)
   };
   uint64_t index = 0;  // sample slot: ASCII line number / binary sequence (unwrapped)
   Kind kind = Kind::kSample;
@@ -171,6 +172,13 @@ struct ScanFilterOptions {
   bool reject_spikes = true;
   int max_pending = 25;  // '!' records held back for their right neighbour (25 = one batch, 50 ms);
                          // beyond, the sweep model and the left neighbour decide (bounded latency)
+  // A run of at most max_dropout_run no-returns between two returns whose
+  // ranges differ by at most dropout_range_counts is a dropout on the surface
+  // both neighbours hit, not open space: it is rejected rather than let carve
+  // free space to the sensor's reach through that surface.
+  bool reject_dropouts = true;
+  int max_dropout_run = 2;
+  int dropout_range_counts = 18;  // ~1 m
 };
 
 // Applies the plausibility checks and recovers the angle of '!' records from
