@@ -31,6 +31,7 @@ struct Ray {
 };
 struct Batch {
   std::vector<Ray> rays;
+  double t_s = 0;  // the batch's time (the local map's clock: end points are confirmed within confirm_s)
 };
 
 double seconds(Clock::time_point a) {
@@ -65,6 +66,7 @@ std::vector<Batch> scannerRays(const std::string& src, double max_seconds) {
       const bool hit = !s.no_return && r < cal.max_range_m;
       b.rays.push_back({sensor.position, sensor.position + std::min(r, cal.max_range_m) * dir, hit});
       if (b.rays.size() == 25) {
+        b.t_s = total + i / 500.0;
         out.push_back(std::move(b));
         b = Batch{};
       }
@@ -88,6 +90,7 @@ std::vector<Batch> lidarRays(const std::string& src, int scans) {
     p.position = Vec3(55 - 1.5 * k, -45 + 0.5 * k, -6);
     const auto pts = lidarScan(m, w, p, rng);
     Batch b;
+    b.t_s = 0.1 * k;  // 10 scans a second
     for (const auto& q : pts) {
       const Vec3 d(std::cos(q.elevation_rad) * std::cos(q.azimuth_rad),
                    std::cos(q.elevation_rad) * std::sin(q.azimuth_rad), std::sin(q.elevation_rad));
@@ -124,6 +127,7 @@ LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, Upda
   const auto t0 = Clock::now();
   for (const auto& b : bs) {
     m.follow(b.rays.back().origin);
+    m.setTime(b.t_s);
     m.beginBatch();
     for (const auto& ray : b.rays) m.insertSegment(ray.origin, ray.end, ray.hit);
     m.endBatch();
@@ -293,7 +297,7 @@ void caseGlobal(const std::vector<Batch>& bs, double res, int32_t set_tolerance)
     for (size_t i = 0; i < bs.size(); ++i) {
       rays.clear();
       for (const auto& r : bs[i].rays) rays.push_back({r.origin, r.end, r.hit});
-      vm.integrateRays(rays, bs[i].rays.back().origin);
+      vm.integrateRays(rays, bs[i].rays.back().origin, bs[i].t_s);
     }
     const KdTree& t = vm.tree();
     const double global_s = vm.global().stats().cpu_s;
@@ -349,7 +353,7 @@ void caseMerger(const std::vector<Batch>& bs, double res) {
   for (size_t i = 0; i < bs.size(); ++i) {
     rays.clear();
     for (const auto& r : bs[i].rays) rays.push_back({r.origin, r.end, r.hit});
-    vm.integrateRays(rays, bs[i].rays.back().origin);
+    vm.integrateRays(rays, bs[i].rays.back().origin, bs[i].t_s);
     now += 50'000'000;
     if (i % 20 != 19) continue;  // one delta per second, through the real protocol (no DDS)
     const MapVersion cur{1, vm.tree().version()};

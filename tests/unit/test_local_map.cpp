@@ -347,6 +347,58 @@ TEST_CASE("clamped visit mode: every pass counts by where its beam ended, an end
   CHECK(*now.valueAt(cell8) == o.clamped.hit);
 }
 
+TEST_CASE("clamped visit mode: waiting end points: uncertain poses, a cell that waits again, a move",
+          "[unit][local_map]") {
+  LocalMapOptions o = smallOptions();
+  o.clamped.mode = ClampedMode::kVisit;
+  o.clamped.confirm_s = 1.0;
+  SensorLimits lim;
+  lim.max_range_m = 20;
+  const Vec3 s(5.5, 5.5, 1.5), x = Vec3::UnitX(), cell8(8.4, 5.5, 1.5);
+  const auto side = sampleAlong(s, Vec3(1, 0.35, 0).normalized(), 3.0);  // ends in the cell beside cell 8
+  {
+    // an end point on an uncertain pose neither waits nor confirms: it never makes an obstacle
+    LocalMap m(o);
+    m.follow(s);
+    m.setWeight(0.5);
+    m.integrate(std::vector{sampleAlong(s, x, 2.9)}, lim);
+    CHECK(m.pendingHits() == 0);
+    CHECK(*m.valueAt(cell8) == 0);
+    m.setWeight(1);
+    m.integrate(std::vector{side}, lim);
+    CHECK(m.pendingHits() == 1);  // alone: the weighted one did not confirm it
+    CHECK(*m.valueAt(cell8) == 0);
+    // and a weighted end point beside a waiting one leaves it waiting
+    m.setWeight(0.5);
+    m.integrate(std::vector{sampleAlong(s, x, 2.9)}, lim);
+    CHECK(m.pendingHits() == 1);
+  }
+  {
+    // a confirmed cell that is cleared and waits again keeps its own time
+    LocalMap m(o);
+    m.follow(s);
+    m.setTime(0);
+    m.integrate(std::vector{sampleAlong(s, x, 2.9), sampleAlong(s, x, 2.7)}, lim);
+    REQUIRE(*m.valueAt(cell8) == 2 * o.clamped.hit);
+    for (int i = 0; i < 5; ++i) m.integrate(std::vector{sampleAlong(s, x, 8.0)}, lim);  // beams through it
+    REQUIRE(*m.valueAt(cell8) < 0);
+    m.setTime(0.6);
+    m.integrate(std::vector{sampleAlong(s, x, 2.9)}, lim);
+    CHECK(m.pendingHits() == 1);
+    m.setTime(1.01);  // the first end point's time is over, not this one's
+    CHECK(m.pendingHits() == 1);
+    CHECK(m.stats().hits_unconfirmed == 0);
+    m.setTime(1.2);
+    const int32_t before = *m.valueAt(cell8);
+    m.integrate(std::vector{side}, lim);
+    CHECK(*m.valueAt(cell8) == before + o.clamped.hit);
+    CHECK(m.pendingHits() == 0);
+    // a confirmed cell leaving the grid is not counted unconfirmed
+    m.follow(Vec3(0.5, 5.5, 1.5));  // five cells south: x 7..10 leave
+    CHECK(m.stats().hits_unconfirmed == 0);
+  }
+}
+
 TEST_CASE("clamped visit mode: a saturated obstacle that moves away is forgotten after a bounded number of misses",
           "[unit][local_map]") {
   LocalMapOptions o = smallOptions();

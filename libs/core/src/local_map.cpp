@@ -88,6 +88,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   weighted_ = false;
   setMissWeights();
   pending_.clear();
+  pending_seq_.clear();
+  next_seq_ = 0;
   now_s_ = 0;
   changed_list_.clear();
   changed_list_.reserve(n);
@@ -104,7 +106,9 @@ size_t LocalMap::memoryBytes() const {
   size_t offsets = 0;
   for (const auto& o : soff_) offsets += o.size() * sizeof(int32_t);
   return cells_.size() * sizeof(int32_t) + prior_.size() * sizeof(int32_t) + observed_.size() +
-         touched_.size() * sizeof(uint32_t) + changed_list_.capacity() * sizeof(uint32_t) + offsets + sizeof(*this);
+         touched_.size() * sizeof(uint32_t) + changed_list_.capacity() * sizeof(uint32_t) + offsets +
+         pending_.size() * sizeof(Pending) + pending_seq_.size() * (sizeof(uint32_t) + sizeof(uint64_t) + 16) +
+         sizeof(*this);
 }
 
 void LocalMap::rebuildOffsets() {
@@ -214,13 +218,15 @@ bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
     std::erase_if(pending_, [&](const Pending& p) {
       for (int i = 0; i < 3; ++i)
         if (unsigned(p.lattice[i] - origin_idx_[i]) >= unsigned(opt_.dims[i])) {
-          ++stats_.hits_unconfirmed;
+          if (livePending(p)) {
+            pending_seq_.erase(p.storage);
+            ++stats_.hits_unconfirmed;
+          }
           return true;
         }
       return false;
     });
   }
-  if (split_batch) beginBatch();
   offset_ = s - origin();
   if (moved) ++stats_.moves;
   return moved;
@@ -373,32 +379,36 @@ void LocalMap::setMissWeights() {
   visit_miss_[2] = scaled(c.behind_weight);
 }
 
-size_t LocalMap::pendingHits() const {
-  return static_cast<size_t>(std::count_if(pending_.begin(), pending_.end(),
-                                           [&](const Pending& p) { return observed_[p.storage] & kPending; }));
+void LocalMap::dropPending(uint32_t s) {
+  observed_[s] &= static_cast<uint8_t>(~kPending);
+  pending_seq_.erase(s);
 }
 
 void LocalMap::setTime(double t_s) {
-  if (!std::isfinite(t_s) || t_s < now_s_) return;
+  if (!std::isfinite(t_s)) return;
+  if (t_s < now_s_) {
+    // the clock stepped back: what waits is at most as old as now on the new clock
+    for (auto& p : pending_) p.t_s = std::min(p.t_s, t_s);
+  }
   now_s_ = t_s;
   const double w = opt_.clamped.confirm_s;
-  size_t k = 0;
-  while (k < pending_.size() && now_s_ - pending_[k].t_s > w) {
-    const uint32_t s = pending_[k].storage;
-    if (observed_[s] & kPending) {
-      observed_[s] &= static_cast<uint8_t>(~kPending);
+  while (!pending_.empty() && now_s_ - pending_.front().t_s > w) {
+    const Pending& p = pending_.front();
+    if (livePending(p)) {
+      dropPending(p.storage);
       ++stats_.hits_unconfirmed;
     }
-    ++k;
+    pending_.pop_front();
   }
-  pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(k));
 }
 
 // kVisit: an end point at grid cell (cx, cy, cz), storage s. Applied when its
 // cell or a neighbour holds an unconfirmed end point (both are applied: the
 // second confirms the first) or an obstacle already; else it waits.
 void LocalMap::confirmHit(uint32_t s, int cx, int cy, int cz) {
-  if (opt_.clamped.confirm_s <= 0) {
+  // an end point on an uncertain pose only strengthens an obstacle already there (applyHit): it neither
+  // waits nor confirms another, so it never makes one
+  if (opt_.clamped.confirm_s <= 0 || weighted_) {
     applyHit(s);
     return;
   }
@@ -427,19 +437,21 @@ void LocalMap::confirmHit(uint32_t s, int cx, int cy, int cz) {
     }
   }
   if (!supported) {
-    if (pending_.size() >= kMaxPending) {  // bounded: the oldest goes unconfirmed
-      if (observed_[pending_.front().storage] & kPending) {
-        observed_[pending_.front().storage] &= static_cast<uint8_t>(~kPending);
+    while (pending_.size() >= kMaxPending) {  // bounded: the oldest goes unconfirmed
+      if (livePending(pending_.front())) {
+        dropPending(pending_.front().storage);
         ++stats_.hits_unconfirmed;
       }
-      pending_.erase(pending_.begin());
+      pending_.pop_front();
     }
     observed_[s] |= kPending;
-    pending_.push_back({s, {origin_idx_[0] + cx, origin_idx_[1] + cy, origin_idx_[2] + cz}, now_s_});
+    const uint64_t seq = next_seq_++;
+    pending_seq_[s] = seq;
+    pending_.push_back({s, {origin_idx_[0] + cx, origin_idx_[1] + cy, origin_idx_[2] + cz}, now_s_, seq});
     return;
   }
   for (int i = 0; i < nc; ++i) {
-    observed_[confirm[i]] &= static_cast<uint8_t>(~kPending);
+    dropPending(confirm[i]);
     applyHit(confirm[i]);
     ++stats_.hits_confirmed;
   }
@@ -573,7 +585,8 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
     s = uint32_t(ox[cx] + oy[cy] + oz[cz]);
     ++visits;
   }
-  last_fn(s, end_inside, cx, cy, cz);
+  // the last cell's pass kind, for a segment that leaves the grid there (its exit is at end_t)
+  last_fn(s, end_inside, cx, cy, cz, int(end_t < through_t) | (int(end_t >= behind_from) << 1));
   return visits;
 }
 }  // namespace
@@ -588,7 +601,7 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   if (opt_.rule == UpdateRule::kThesis) {
     visits = exactWalk(
         a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { applyMiss(s); },
-        [&](uint32_t s, bool inside, int, int, int) {
+        [&](uint32_t s, bool inside, int, int, int, int) {
           if (hit && inside)
             applyHit(s);
           else
@@ -615,11 +628,16 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
           markChanged(s);
           return go_on;
         },
-        [&](uint32_t s, bool inside, int cx, int cy, int cz) {
-          if (hit && inside)
+        [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
+          if (hit && inside) {
             confirmHit(s, cx, cy, cz);
-          else
-            applyMiss(s);  // a ray without a return, or one leaving the grid: it went on through the cell
+          } else if (!hit) {
+            applyMiss(s);  // a ray without a return went on through the cell
+          } else if (const int32_t m = visit_miss_[kind]; m != 0) {
+            // a return beyond the grid: the last cell is a pass like any other, by where the beam ended
+            cells_[s] = std::max(lo, cells_[s] + m);
+            markChanged(s);
+          }
         });
   } else {
     uint8_t* flags = observed_.data();
@@ -636,7 +654,7 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     visits = exactWalk(
         a, b, opt_.dims, off, near_t, behind_t,
         [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
-        [&](uint32_t s, bool inside, int, int, int) {
+        [&](uint32_t s, bool inside, int, int, int, int) {
           // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
           // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
           markBatch(flags, touched, tn, s,

@@ -167,10 +167,11 @@ BatchCounts LocalPipeline::integrate(std::span<const TimedSample> samples, const
 }
 
 BatchCounts LocalPipeline::integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position,
-                                         const BoxSink& evicted, const BoxSink& window) {
+                                         const BoxSink& evicted, const BoxSink& window, double t_s) {
   BatchCounts c;
   if (rays.empty()) return c;
   follow(sensor_position, evicted);
+  map_.setTime(t_s);  // (NaN: ignored)
   map_.beginBatch();
   for (const auto& r : rays) map_.insertSegment(r.origin, r.end, r.hit);
   map_.endBatch();
@@ -251,8 +252,8 @@ BatchCounts VehicleMapper::integrate(std::span<const TimedSample> samples, const
   return local_.integrate(samples, mount, limits, evicted_, window_);
 }
 
-BatchCounts VehicleMapper::integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position) {
-  return local_.integrateRays(rays, sensor_position, evicted_, window_);
+BatchCounts VehicleMapper::integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position, double t_s) {
+  return local_.integrateRays(rays, sensor_position, evicted_, window_, t_s);
 }
 
 void VehicleMapper::finish() {

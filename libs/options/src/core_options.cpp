@@ -48,8 +48,8 @@ void describe(Schema& s, core::LocalMapOptions& o) {
     c.field("max", hi, "upper clamp (clamping_thres_max 0.97)", {1, 1e7});
     double pt = o.clamped.pass_through_m;
     c.field("pass_through_m", pt,
-            "a hit in a batch is cleared only by a pass leaving the cell more than this before its own end "
-            "(negative: the end point always wins)",
+            "a pass leaving the cell more than this before its own end goes on: it clears a batch's hit (batch), "
+            "counts a whole miss (visit); negative: no pass goes on",
             {-1, 1e3});
     double eu = o.clamped.end_uncertainty_m;
     c.field("end_uncertainty_m", eu,
@@ -71,8 +71,8 @@ void describe(Schema& s, core::LocalMapOptions& o) {
             "lands next to an obstacle (0: every end point at once)",
             {0, 3600});
     c.field("miss_stops_at_obstacle", o.clamped.miss_stops_at_obstacle,
-            "visit: a ray without a return clears up to the first occupied cell it meets (which counts the miss), "
-            "not through it");
+            "visit, exact traversal: a ray without a return clears up to the first occupied cell it meets (which "
+            "counts the miss), not through it");
     o.clamped.hit = h;
     o.clamped.miss = m;
     o.clamped.min = lo;

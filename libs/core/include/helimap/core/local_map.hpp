@@ -29,8 +29,10 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <span>
 #include <stdexcept>
+#include <unordered_map>
 #include <vector>
 
 namespace helimap::core {
@@ -192,7 +194,7 @@ class LocalMap {
   // decreasing). Unconfirmed end points older than confirm_s are dropped here.
   void setTime(double t_s);
   // End points waiting for a second one (kVisit with confirm_s).
-  [[nodiscard]] size_t pendingHits() const;
+  [[nodiscard]] size_t pendingHits() const { return pending_seq_.size(); }
 
   // Reinitializes with new dimensions / cell size / offsets (thesis
   // `reinitialize`); clears every cell and the placement.
@@ -301,8 +303,16 @@ class LocalMap {
     uint32_t storage;
     Idx3 lattice;  // the cell's lattice index: entries of cells that left the grid are dropped at the move
     double t_s;
+    uint64_t seq;  // the entry is live while pending_seq_[storage] is this (a later one of the cell replaces it)
   };
-  std::deque<Pending> pending_;  // kVisit: unconfirmed end points, oldest first (a few hundred at most)
+  std::deque<Pending> pending_;  // kVisit: unconfirmed end points, oldest first (stale entries skipped)
+  std::unordered_map<uint32_t, uint64_t> pending_seq_;  // storage -> seq of its live entry (one per cell)
+  uint64_t next_seq_ = 0;
+  void dropPending(uint32_t s);  // the live entry of cell s, if any, no longer waits (flag cleared)
+  [[nodiscard]] bool livePending(const Pending& p) const {
+    const auto it = pending_seq_.find(p.storage);
+    return it != pending_seq_.end() && it->second == p.seq;
+  }
   double now_s_ = 0;
   uint8_t keep_ = 0;  // flag bits an update keeps (kVisit: kPending; kBatch: none, the update clears the batch marks)
   static constexpr size_t kMaxPending = size_t(1) << 16;

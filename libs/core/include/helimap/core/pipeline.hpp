@@ -31,6 +31,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <limits>
 #include <span>
 #include <utility>
 #include <vector>
@@ -151,8 +152,10 @@ class LocalPipeline {
   BatchCounts integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits,
                         const BoxSink& evicted, const BoxSink& window);
   // The same for rays already in the world frame (sensor at `sensor_position`).
+  // t_s: the rays' time in seconds (the clock end points are confirmed on, LocalMap::setTime); NaN: the
+  // clock stays where it is, and an unconfirmed end point waits until its cell leaves or the list is full.
   BatchCounts integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position, const BoxSink& evicted,
-                            const BoxSink& window);
+                            const BoxSink& window, double t_s = std::numeric_limits<double>::quiet_NaN());
   // At the end: the window's cells not yet handed on (observed, changed since
   // the last update) go to `window`.
   void finish(const BoxSink& window);
@@ -242,7 +245,8 @@ class VehicleMapper {
     return local_.pushPose(p, position_sigma_m, degraded);
   }
   BatchCounts integrate(std::span<const TimedSample> samples, const Pose& mount, const SensorLimits& limits);
-  BatchCounts integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position);
+  BatchCounts integrateRays(std::span<const WorldRay> rays, const Vec3& sensor_position,
+                            double t_s = std::numeric_limits<double>::quiet_NaN());
   // The rest of the window into the global map, then a conglomeration.
   void finish();
 
