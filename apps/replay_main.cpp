@@ -100,6 +100,9 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
                   (unsigned long long)c.replay.recovered_angles, rej.empty() ? " none" : rej.c_str());
       printScore("helimap", c.helimap, c.helimap_leaves, c.helimap_s);
       printScore("octomap", c.octomap, c.octomap_leaves, c.octomap_s);
+      std::printf(
+          "  free space inside buildings (carved through walls; not scored): helimap %.1f m^3, octomap %.1f m^3\n",
+          c.helimap_free_inside_m3, c.octomap_free_inside_m3);
       if (picture.empty()) continue;
       const core::Box b = world.bounds();
       render::RenderOptions ro;

@@ -56,6 +56,11 @@ TEST_CASE("accuracy: two worlds at 0.5 m, precision >= 0.98, ghosts <= OctoMap's
   CHECK(c.helimap.ghosts <= c.octomap.ghosts);
   CHECK(c.helimap.recall >= c.octomap.recall + 0.05);
   CHECK(c.helimap.tp > 300);
+  // no more free space carved through walls into buildings than OctoMap (the batch rule had 5x its)
+  std::cout << "  free inside buildings: helimap " << c.helimap_free_inside_m3 << " m^3, octomap "
+            << c.octomap_free_inside_m3 << " m^3\n";
+  CHECK(c.helimap_free_inside_m3 <= c.octomap_free_inside_m3);
+  CHECK(c.octomap_free_inside_m3 > 0);
 }
 
 // At 0.25 m the issue's targets (precision 0.98, recall OctoMap's + 0.05) are reached on the

@@ -445,6 +445,10 @@ bool LocalMapper::integrate(const Pending& p) {
   }
   health_.set("local_map_moves", pipeline_.map().stats().moves);
   health_.set("cell_visits", pipeline_.map().stats().cell_visits);
+  // end points waiting for a second one, and those confirmed or dropped (clamped visit mode)
+  health_.set("hits_confirmed", pipeline_.map().stats().hits_confirmed);
+  health_.set("hits_unconfirmed", pipeline_.map().stats().hits_unconfirmed);
+  health_.set("hits_waiting", pipeline_.map().pendingHits());
   if (pipeline_.map().stats().moves != window_reported_moves_) {
     // the window's box for the ground view (it changes only when the window moves):
     // signed millimetres (two's complement)

@@ -106,8 +106,8 @@ AccuracyScore GroundTruth::score(const OccupancyFn& occupied, std::vector<Marked
   return s;
 }
 
-OccupancyFn octomapOccupancy(const Capture& cap, const core::LaserCalibration& cal, double resolution_m,
-                             size_t* leaves) {
+OccupancyFn octomapOccupancy(const Capture& cap, const core::LaserCalibration& cal, double resolution_m, size_t* leaves,
+                             const std::function<bool(const core::Vec3&)>& inside, double* free_inside_m3) {
   const auto log = core::parseNavLog(cap.nav_csv, "nav");
   core::PoseBuffer poses(log.rows.size() + 1);
   for (const auto& r : log.rows)
@@ -142,6 +142,15 @@ OccupancyFn octomapOccupancy(const Capture& cap, const core::LaserCalibration& c
     }
   }
   if (leaves) *leaves = tree->getNumLeafNodes();
+  if (free_inside_m3 && inside) {
+    *free_inside_m3 = 0;
+    for (auto it = tree->begin_leafs(); it != tree->end_leafs(); ++it) {
+      const auto p = it.getCoordinate();
+      if (tree->isNodeOccupied(*it) || !inside(core::Vec3(p.x(), p.y(), p.z()))) continue;
+      const double e = it.getSize();
+      *free_inside_m3 += e * e * e;
+    }
+  }
   return [tree](const core::Vec3& p) {
     const octomap::OcTreeNode* n = tree->search(p.x(), p.y(), p.z());
     return n && tree->isNodeOccupied(n);
@@ -172,8 +181,16 @@ Comparison compare(const Options& base, const Capture& cap, const core::World& w
         return l && l->value > 0;
       },
       want_marks ? &c.helimap_marks : nullptr);
+  // inside a building (the world as at the capture's end), above the ground's own cells
+  const core::World at_end =
+      world.timed() && !cap.samples.empty() ? world.at(cap.samples.back().index / cal.sample_rate_hz) : world;
+  const double ground = at_end.ground_down;
+  const auto inside = [&](const core::Vec3& p) { return p.z() < ground - res && at_end.solid(p); };
+  tree.forEachLeaf([&](const core::Leaf& l) {
+    if (l.value < 0 && inside(l.box.center())) c.helimap_free_inside_m3 += l.box.size().prod();
+  });
   t0 = clock::now();
-  const auto om = octomapOccupancy(cap, cal, res, &c.octomap_leaves);
+  const auto om = octomapOccupancy(cap, cal, res, &c.octomap_leaves, inside, &c.octomap_free_inside_m3);
   c.octomap_s = std::chrono::duration<double>(clock::now() - t0).count();
   c.octomap = truth.score(om, want_marks ? &c.octomap_marks : nullptr);
   return c;

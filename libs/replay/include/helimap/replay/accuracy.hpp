@@ -67,14 +67,19 @@ class GroundTruth {
 // without a hit) on the samples as helimap's driver reads them from the
 // capture: the same parser, plausibility filter and interpolated nav poses.
 // Returns the occupancy query; leaves (when given) gets the tree's leaf count.
+// free_inside_m3 (when given, with `inside`): the volume of free leaves whose centre `inside` holds.
 OccupancyFn octomapOccupancy(const Capture& cap, const core::LaserCalibration& cal, double resolution_m,
-                             size_t* leaves = nullptr);
+                             size_t* leaves = nullptr, const std::function<bool(const core::Vec3&)>& inside = {},
+                             double* free_inside_m3 = nullptr);
 
 // helimap's replay and OctoMap on one capture at one resolution, scored.
 struct Comparison {
   double resolution_m = 0;
   AccuracyScore helimap, octomap;
   size_t helimap_leaves = 0, octomap_leaves = 0;
+  // free space inside a building (above the ground): carved through walls, never scored (no true beam
+  // enters a building), but a planner would fly into it
+  double helimap_free_inside_m3 = 0, octomap_free_inside_m3 = 0;
   double helimap_s = 0, octomap_s = 0;  // wall time of each map's building
   Summary replay;
   std::vector<MarkedCell> helimap_marks, octomap_marks;  // with want_marks
