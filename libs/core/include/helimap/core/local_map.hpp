@@ -55,15 +55,17 @@ struct ClampedParams {
   int32_t miss = -405;
   int32_t min = -1992;
   int32_t max = 3476;
-  // Within a batch a cell holding an end point is cleared only by a ray that
-  // passes through it and goes on: one that leaves the cell more than
-  // pass_through_m before its own end (or a ray with no end, a miss). A pass
-  // that ends nearer (a beam grazing the same surface, range noise) leaves
-  // the hit standing. Negative: every pass near (the end point always wins).
+  // A pass "goes on" when it leaves the cell more than pass_through_m before
+  // its own end (a ray with no end, a miss, always does): kBatch, it clears a
+  // batch's end point in the cell; kVisit, it counts a whole miss. A pass that
+  // ends nearer (a beam grazing the same surface, range noise) leaves a
+  // batch's hit standing (kBatch) or counts near_weight of a miss (kVisit).
+  // Negative: no pass goes on (kBatch: the end point always wins).
   double pass_through_m = 4.0;
   // A pass that leaves the cell less than this before its own end (the
   // surface is just behind the cell, within the end point's uncertainty)
-  // also beats a lone hit: the end points near a surface are split between
+  // beats a lone hit (kBatch) or counts behind_weight of a miss (kVisit):
+  // the end points near a surface are split between
   // the cell holding it and the one in front of it, and the majority wins.
   double end_uncertainty_m = 0.15;
   ClampedMode mode = ClampedMode::kVisit;
