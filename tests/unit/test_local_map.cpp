@@ -646,6 +646,8 @@ TEST_CASE("a move inside a clamped batch (batch mode) applies the batch so far b
     }
   });
   m.insertSegment(m.origin() + Vec3(2.5, 2.5, 0.5), m.origin() + Vec3(6.5, 2.5, 0.5), true);
+  // after the move the batch goes on: a second pass through x = 3 is the same one update
+  m.insertSegment(m.origin() + Vec3(2.5, 2.5, 0.5), m.origin() + Vec3(4.5, 2.5, 0.5), false);
   m.endBatch();
   CHECK(evicted_hit == o.clamped.hit);
   CHECK(m.at({6, 2, 0}) == o.clamped.hit);

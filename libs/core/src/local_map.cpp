@@ -227,6 +227,7 @@ bool LocalMap::follow(const Vec3& s, const EvictFn& evict, const SeedFn& seed) {
       return false;
     });
   }
+  if (split_batch) beginBatch();
   offset_ = s - origin();
   if (moved) ++stats_.moves;
   return moved;
