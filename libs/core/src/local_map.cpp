@@ -608,63 +608,68 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
           else
             applyMiss(s);
         });
-  } else if (opt_.clamped.mode == ClampedMode::kVisit) {
-    const double len_m = (wb - wa).norm();
-    const double guard = opt_.clamped.pass_through_m;
-    const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
-    const double u = opt_.clamped.end_uncertainty_m;
-    const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
-    const int32_t lo = opt_.clamped.min;
-    const bool stop = !hit && opt_.clamped.miss_stops_at_obstacle;
-    visits = exactWalk(
-        a, b, opt_.dims, off, near_t, behind_t,
-        [&](uint32_t s, int kind) {
-          // every pass counts, by how far beyond the cell its beam ended
-          const int32_t m = visit_miss_[kind];
-          if (m == 0) return true;
-          // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
-          // behind it does not (the beam may have ended there on a surface that sent nothing back)
-          const bool go_on = !stop || cells_[s] <= 0;
-          cells_[s] = std::max(lo, cells_[s] + m);
-          markChanged(s);
-          return go_on;
-        },
-        [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
-          if (hit && inside) {
-            confirmHit(s, cx, cy, cz);
-          } else if (!hit) {
-            applyMiss(s);  // a ray without a return went on through the cell
-          } else if (const int32_t m = visit_miss_[kind]; m != 0) {
-            // a return beyond the grid: the last cell is a pass like any other, by where the beam ended
-            cells_[s] = std::max(lo, cells_[s] + m);
-            markChanged(s);
-          }
-        });
   } else {
-    uint8_t* flags = observed_.data();
-    uint32_t* touched = touched_.data();
-    size_t tn = touched_n_;
-    // a pass leaving its cell before near_t goes on (a miss goes on throughout)
+    // the clamped rule's pass kinds: a pass leaving its cell before near_t goes on (a miss goes on
+    // throughout), one leaving it after behind_t ends just behind it
     const double len_m = (wb - wa).norm();
     const double guard = opt_.clamped.pass_through_m;
     const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
     const double u = opt_.clamped.end_uncertainty_m;
     const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
-    // kind: 1 = goes on (through), 2 = ends just behind, 0 = near
-    static constexpr uint8_t kPass[4] = {kBatchFree, kBatchThrough, kBatchBehind, kBatchThrough};
-    visits = exactWalk(
-        a, b, opt_.dims, off, near_t, behind_t,
-        [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
-        [&](uint32_t s, bool inside, int, int, int, int) {
-          // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
-          // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
-          markBatch(flags, touched, tn, s,
-                    (hit && inside) ? kBatchHit : (!hit && !inside ? kBatchThrough : kBatchFree));
-        });
-    touched_n_ = tn;
+    visits = opt_.clamped.mode == ClampedMode::kVisit ? traceVisit(a, b, off, near_t, behind_t, hit)
+                                                      : traceBatch(a, b, off, near_t, behind_t, hit);
   }
   if (visits == 0) ++stats_.outside_grid;
   stats_.cell_visits += visits;
+}
+
+size_t LocalMap::traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
+                            bool hit) {
+  // a pass counts its kind's share of a miss (kind: 1 = goes on, 2 = ends just behind, 0 = near)
+  const int32_t lo = opt_.clamped.min;
+  const bool stop = !hit && opt_.clamped.miss_stops_at_obstacle;
+  return exactWalk(
+      a, b, opt_.dims, off, near_t, behind_t,
+      [&](uint32_t s, int kind) {
+        const int32_t m = visit_miss_[kind];
+        if (m == 0) return true;
+        // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
+        // behind it does not (the beam may have ended there on a surface that sent nothing back)
+        const bool go_on = !stop || cells_[s] <= 0;
+        cells_[s] = std::max(lo, cells_[s] + m);
+        markChanged(s);
+        return go_on;
+      },
+      [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
+        if (hit && inside)
+          confirmHit(s, cx, cy, cz);
+        else if (!hit)
+          applyMiss(s);  // a ray without a return went on through the cell
+        else if (const int32_t m = visit_miss_[kind]; m != 0) {
+          // a return beyond the grid: the last cell is a pass like any other
+          cells_[s] = std::max(lo, cells_[s] + m);
+          markChanged(s);
+        }
+      });
+}
+
+size_t LocalMap::traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
+                            bool hit) {
+  uint8_t* flags = observed_.data();
+  uint32_t* touched = touched_.data();
+  size_t tn = touched_n_;
+  // kind: 1 = goes on (through), 2 = ends just behind, 0 = near
+  static constexpr uint8_t kPass[4] = {kBatchFree, kBatchThrough, kBatchBehind, kBatchThrough};
+  const size_t visits = exactWalk(
+      a, b, opt_.dims, off, near_t, behind_t,
+      [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
+      [&](uint32_t s, bool inside, int, int, int, int) {
+        // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
+        // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
+        markBatch(flags, touched, tn, s, (hit && inside) ? kBatchHit : (!hit && !inside ? kBatchThrough : kBatchFree));
+      });
+  touched_n_ = tn;
+  return visits;
 }
 
 namespace {

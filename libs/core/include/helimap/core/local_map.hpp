@@ -256,6 +256,11 @@ class LocalMap {
   void applyMiss(size_t s);
   void applyHit(size_t s);
   void traceExact(const Vec3& a, const Vec3& b, bool hit);
+  // the clamped rule's exact walks (grid coordinates), by mode; they return the cells visited
+  size_t traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
+                    bool hit);
+  size_t traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
+                    bool hit);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
   static void markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit);
