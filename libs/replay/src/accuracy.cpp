@@ -181,11 +181,9 @@ Comparison compare(const Options& base, const Capture& cap, const core::World& w
         return l && l->value > 0;
       },
       want_marks ? &c.helimap_marks : nullptr);
-  // inside a building (the world as at the capture's end), above the ground's own cells
-  const core::World at_end =
-      world.timed() && !cap.samples.empty() ? world.at(cap.samples.back().index / cal.sample_rate_hz) : world;
-  const double ground = at_end.ground_down;
-  const auto inside = [&](const core::Vec3& p) { return p.z() < ground - res && at_end.solid(p); };
+  // inside a building (the world scored against), above the ground's own cells
+  const core::World& at_end = truth.world();
+  const auto inside = [&](const core::Vec3& p) { return p.z() < at_end.ground_down - res && at_end.solid(p); };
   tree.forEachLeaf([&](const core::Leaf& l) {
     if (l.value < 0 && inside(l.box.center())) c.helimap_free_inside_m3 += l.box.size().prod();
   });

@@ -54,6 +54,8 @@ class GroundTruth {
   // marks: the ghosts, the misses and the found cells, for a picture.
   [[nodiscard]] AccuracyScore score(const OccupancyFn& occupied, std::vector<MarkedCell>* marks = nullptr) const;
   [[nodiscard]] double resolution() const { return res_; }
+  // the world scored against: as it is at the capture's end
+  [[nodiscard]] const core::World& world() const { return world_; }
 
  private:
   [[nodiscard]] core::Box cell(uint64_t key) const;
