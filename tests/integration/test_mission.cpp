@@ -1235,7 +1235,13 @@ TEST_CASE("a process started by hand with --clock topic follows a 10x mission's 
           "[integration][mission][simtime]") {
   const std::string out = "/tmp/helimap_it_handclock_" + std::to_string(::getpid());
   fs::remove_all(out);
-  testing::Mission m(testing::writeFile("mhand.yaml", missionText("[1]")), {"--speed", "10"}, out);
+  // vehicle 1's nav source lingers (120 s at 10x) so that the mission, and its clock, outlast the two hand-started
+  // nav sources: its flight is over in ~3 s, and on a loaded machine the hand-started ones take longer than the
+  // 2 s drain to join under DDS Security
+  std::string text = missionText("[1]");
+  text = std::regex_replace(text, std::regex(R"("start_delay_s=1.5"\])"), R"("start_delay_s=1.5", "linger_s=1200"])");
+  REQUIRE(text.find("linger_s=1200") != std::string::npos);
+  testing::Mission m(testing::writeFile("mhand.yaml", text), {"--speed", "10"}, out);
   helimap_msg_MissionClock clock{};
   REQUIRE(testing::waitForSample<helimap_msg_MissionClock>(
       m.participant(), dds::topics::kClock,
@@ -1248,11 +1254,20 @@ TEST_CASE("a process started by hand with --clock topic follows a 10x mission's 
   // vehicle 2's nav source, which the mission does not run, started by hand with an identity of the mission's PKI
   const std::string id = testing::missionIdentity(testing::defaultPaths(), out, "hand-nav2", "vehicle:2");
   REQUIRE_FALSE(id.empty());
+  // it hovers for an hour of mission time, so that it publishes poses whenever it joins: with --clock topic it
+  // joins a mission tens of seconds in, past the end of a short flight, which it would answer with its one last pose
+  const std::string hover = testing::writeFile("hand-hover.yaml",
+                                               "start: [40, 8, -1.0]\nsteps:\n  - takeoff: {altitude_m: 9, speed_mps: "
+                                               "3}\n  - hover: {duration_s: 3600}\n  - land: {speed_mps: 3}\n");
   // how far its stamps are from the mission's clock when a sample of it arrives
   const auto offset_s = [&](bool follow) {
-    std::vector<std::string> argv{
-        testing::binDir() + "/helimap-nav-source", "--config", "config/nav_source.yaml", "--vehicle-id", "2", "--set",
-        "flight_plan=tests/data/flight2.yaml"};
+    std::vector<std::string> argv{testing::binDir() + "/helimap-nav-source",
+                                  "--config",
+                                  "config/nav_source.yaml",
+                                  "--vehicle-id",
+                                  "2",
+                                  "--set",
+                                  "flight_plan=" + hover};
     if (follow) argv.insert(argv.end(), {"--clock", "topic"});
     testing::Process::Options po;
     po.env = {{"HELIMAP_IDENTITY", id}};
