@@ -32,7 +32,7 @@ add_dependencies(helimap-launch helimap-pki)
 
 if(HELIMAP_BUILD_BENCH)
   find_package(octomap REQUIRED)
-  helimap_app(helimap-bench SOURCES bench_main.cpp LINKS helimap_options helimap_core ${OCTOMAP_LIBRARIES})
+  helimap_app(helimap-bench SOURCES bench_main.cpp LINKS helimap_options helimap_core helimap_replay ${OCTOMAP_LIBRARIES})
   target_include_directories(helimap-bench SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
   target_compile_definitions(helimap-bench PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()

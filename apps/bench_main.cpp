@@ -8,6 +8,8 @@
 #include "helimap/core/pipeline.hpp"
 #include "helimap/core/rangefinder.hpp"
 #include "helimap/core/shared_map.hpp"
+#include "helimap/replay/capture.hpp"
+#include "helimap/replay/replay.hpp"
 
 #include <octomap/OcTree.h>
 
@@ -16,6 +18,7 @@
 #include <cstring>
 #include <iostream>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -385,6 +388,51 @@ void caseMerger(const std::vector<Batch>& bs, double res) {
        num(1.0 / per_vehicle) + ",\"apply_leaves_per_s\":" + num(leaves / merger_s) + "}");
 }
 
+// The offline replay against OctoMap on the same samples: a simulated capture of
+// config/flights/survey-150.yaml over the urban block (as helimap-sim-capture writes it:
+// the nav log and the PIC ASCII stream), replayed whole (parsing, the plausibility
+// filter, '!' recovery, per-sample poses, the local map, the global map with
+// conglomeration: helimap-replay's defaults), against OctoMap's insertRay alone on
+// the same samples' rays at 0.5 m.
+void caseReplay(const std::string& src, int repeat) {
+  const World w = config::loadWorld(src + "/config/worlds/urban.yaml");
+  const LaserCalibration cal = config::loadCalibration(src + "/config/laser_calib.yaml");
+  const auto f = config::loadFlightPlan(src + "/config/flights/survey-150.yaml");
+  RangefinderModel m;
+  m.cal = cal;
+  const auto cap = replay::simulateCapture(f.plan, f.noise, w, m, false);
+  const Pose mount = RangefinderSim(m, w).mountPose();
+  Batch rays;
+  for (const auto& s : cap.samples) {
+    const Pose& body = cap.truth[std::min<size_t>(cap.truth.size() - 1, s.index / 5)].pose;
+    const Pose sensor = body.compose(mount);
+    const double az = cal.angle(s.angle_count);
+    const Vec3 dir = sensor.orientation * Vec3(std::cos(az), std::sin(az), 0);
+    const double r = s.no_return ? cal.max_range_m : cal.range(s.range_count);
+    rays.rays.push_back(
+        {sensor.position, sensor.position + std::min(r, cal.max_range_m) * dir, !s.no_return && r < cal.max_range_m});
+  }
+  const std::vector<Batch> bs{rays};
+  double best = 1e30, om = 1e30;
+  replay::Summary sum;
+  size_t om_mem = 0, om_nodes = 0;
+  for (int k = 0; k < repeat; ++k) {
+    replay::Options opt;
+    KdTree tree(opt.tree);
+    std::istringstream laser(cap.laser);
+    const auto t0 = Clock::now();
+    sum = replay::run(opt, cap.nav_csv, "nav.csv", laser, cal, tree);
+    best = std::min(best, seconds(t0));
+    if (g_octomap) om = std::min(om, runOctoRays(bs, 0.5, om_mem, om_nodes));
+  }
+  line("{\"case\":\"replay\",\"flight\":\"config/flights/survey-150.yaml\",\"samples\":" +
+       std::to_string(cap.samples.size()) + ",\"lines\":" + std::to_string(sum.lines) +
+       ",\"helimap_replay_s\":" + num(best) + ",\"leaves\":" + std::to_string(sum.leaves) +
+       (g_octomap ? ",\"octomap_insertRay_s\":" + num(om) + ",\"replay_over_octomap\":" + num(best / om)
+                  : std::string()) +
+       "}");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -395,21 +443,24 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
-      std::cout << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger] [--mission-s S] [--repeat N] "
-                   "[--source DIR] [--octomap on|off]\n\n"
-                   "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
-                   "and prints one JSON line per case:\n"
-                   "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
-                   "          local-map insertion (exact/bresenham x clamped/thesis) vs OctoMap insertRay and\n"
-                   "          insertPointCloud, at 0.5 m and 0.25 m\n"
-                   "  lidar   a dense 3D lidar (32 x 1024 per scan, 20 scans), same comparison\n"
-                   "  shift   cost of a one-cell move as the grid grows (ring buffer vs the thesis' copy)\n"
-                   "  global  the global map over the mission: CPU of all kd-tree work, nodes and memory vs\n"
-                   "          OctoMap's tree of the same rays at the same resolution\n"
-                   "  merger  the merger's CPU for one vehicle's deltas (1 per second) at the thesis' rates,\n"
-                   "          and how many such vehicles one merger core keeps up with\n"
-                   "Each timed figure is the best of N runs (default 3). --octomap off skips OctoMap in scan and\n"
-                   "lidar (helimap's lines only, for profiling; no ratio is printed).\n";
+      std::cout
+          << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger|replay] [--mission-s S] [--repeat N] "
+             "[--source DIR] [--octomap on|off]\n\n"
+             "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
+             "and prints one JSON line per case:\n"
+             "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
+             "          local-map insertion (exact/bresenham x clamped/thesis) vs OctoMap insertRay and\n"
+             "          insertPointCloud, at 0.5 m and 0.25 m\n"
+             "  lidar   a dense 3D lidar (32 x 1024 per scan, 20 scans), same comparison\n"
+             "  shift   cost of a one-cell move as the grid grows (ring buffer vs the thesis' copy)\n"
+             "  global  the global map over the mission: CPU of all kd-tree work, nodes and memory vs\n"
+             "          OctoMap's tree of the same rays at the same resolution\n"
+             "  merger  the merger's CPU for one vehicle's deltas (1 per second) at the thesis' rates,\n"
+             "          and how many such vehicles one merger core keeps up with\n"
+             "  replay  the whole offline replay (parse, filter, poses, local and global map) of a simulated\n"
+             "          capture of config/flights/survey-150.yaml vs OctoMap insertRay on its rays, 0.5 m\n"
+             "Each timed figure is the best of N runs (default 3). --octomap off skips OctoMap in scan and\n"
+             "lidar (helimap's lines only, for profiling; no ratio is printed).\n";
       return 0;
     } else if (a == "--case" && i + 1 < argc) {
       which = argv[++i];
@@ -452,6 +503,7 @@ int main(int argc, char** argv) {
       const auto bs = scannerRays(src, mission_s);
       for (int32_t tol : {0, 405, 1600}) caseGlobal(bs, 0.5, tol);
     }
+    if (which == "all" || which == "replay") caseReplay(src, repeat);
   } catch (const std::exception& e) {
     std::cerr << "helimap-bench: " << e.what() << "\n";
     return 1;

@@ -261,3 +261,50 @@ TEST_CASE("compaction drops freed pairs and keeps the map, its versions and its 
   t.addBox({Vec3(10, 10, 2), Vec3(11, 11, 3)}, 77);
   CHECK(t.leafAt(Vec3(10.5, 10.5, 2.5))->value == 77);
 }
+
+TEST_CASE("addBoxes in one descent builds the tree that addBox one box at a time builds", "[unit][kd_tree]") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> pos(-40, 40), size(0.3, 9), val(-900, 900);
+  for (const AddMode mode : {AddMode::kSet, AddMode::kAdd}) {
+    for (const double min_cell : {0.5, 1.0}) {
+      KdTreeOptions o = opts(box(-16, -16, -8, 16, 16, 2), min_cell);  // the boxes reach past it: the root grows
+      o.add_mode = mode;
+      KdTree one(o), batch(o);
+      for (int round = 0; round < 20; ++round) {
+        std::vector<ValuedBox> boxes;
+        for (int k = 0; k < 60; ++k) {
+          Vec3 lo(pos(rng), pos(rng), pos(rng) * 0.2);
+          // on the lattice or off it, overlapping each other
+          if (k % 2 == 0) lo = (lo / min_cell).array().round() * min_cell;
+          const Vec3 hi = lo + Vec3(size(rng), size(rng), size(rng) * 0.5);
+          boxes.push_back({{lo, hi}, static_cast<int32_t>(val(rng))});
+        }
+        boxes.push_back({box(0, 0, 0, std::nan(""), 1, 1), 3});  // rejected, counted
+        boxes.push_back({box(1e8, 0, 0, 1e8 + 1, 1, 1), 3});
+        for (const auto& b : boxes) one.addBox(b.box, b.value, mode);
+        CHECK(batch.addBoxes(boxes, mode) == boxes.size() - 2);
+        if (round % 5 == 4) {
+          one.conglomerate();
+          batch.conglomerate();
+        }
+      }
+      INFO("mode " << (mode == AddMode::kSet ? "set" : "add") << ", min cell " << min_cell);
+      const auto a = one.snapshot(), b = batch.snapshot();
+      CHECK(a.preorder == b.preorder);  // the same nodes, splits and values, in the same order
+      CHECK(a.root_box.lo == b.root_box.lo);
+      CHECK(a.root_box.hi == b.root_box.hi);
+      CHECK(one.rejectedBoxes() == batch.rejectedBoxes());
+      CHECK(one.nodeCount() == batch.nodeCount());
+      CHECK(one.sameFunction(batch));
+    }
+  }
+  // one version for the whole span, and changedSince sees every box of it
+  KdTree t(opts(box(0, 0, 0, 16, 16, 16), 1));
+  const uint32_t v0 = t.version();
+  const std::vector<ValuedBox> two{{box(0, 0, 0, 1, 1, 1), 5}, {box(8, 8, 8, 9, 9, 9), 6}};
+  CHECK(t.addBoxes(two) == 2);
+  CHECK(t.version() == v0 + 1);
+  int changed = 0;
+  t.changedSince(v0, [&](const Leaf& l) { changed += l.value != 0; });
+  CHECK(changed == 2);
+}

@@ -156,35 +156,114 @@ void KdTree::markAll(uint32_t n, int32_t value, AddMode mode) {
   refreshParent(n);
 }
 
-void KdTree::add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value, AddMode mode) {
+KdTree::Extent KdTree::extentOf(size_t begin, size_t end) const {
+  Extent e{pending_[begin].lo, pending_[begin].hi, pending_[begin].hi};
+  for (size_t k = begin + 1; k < end; ++k) {
+    e.lo_min = e.lo_min.cwiseMin(pending_[k].lo);
+    e.hi_min = e.hi_min.cwiseMin(pending_[k].hi);
+    e.hi_max = e.hi_max.cwiseMax(pending_[k].hi);
+  }
+  return e;
+}
+
+void KdTree::add(uint32_t n, Box nb, size_t begin, size_t end, AddMode mode, const Extent& ext) {
   const double minc = opt_.min_cell_size_m;
   const double roundup = kCubeRootOneHalf * minc;
   const double rounddown = minc - roundup;
-  // 3) the incoming box covers the node to within rounddown on every side.
-  if (covers(lo, hi, nb, rounddown, opt_.cover_test)) {
-    markAll(n, value, mode);
-    return;
+  // Down through the nodes where the boxes' extent alone decides: none of them can cover the node
+  // (on some axis they all start past its low face, or, where the cover test looks at the high
+  // face, all end short of it, beyond the tolerance) and all of them lie on one side of its split
+  // plane, uncut (the many levels above a local window's boxes). A leaf on the way is split, as the
+  // first of them would split it.
+  const bool all_hi = opt_.cover_test == CoverTest::kAllAxes;
+  const size_t path0 = path_.size();
+  while (true) {
+    const bool none_covers = (ext.lo_min.array() >= nb.lo.array() + rounddown).any() ||
+                             ext.hi_max.x() < nb.hi.x() - rounddown ||
+                             (all_hi && (ext.hi_max.array() < nb.hi.array() - rounddown).any());
+    if (!none_covers) break;
+    if (pool_[n].axis == kLeaf && !split(n, nb)) break;
+    const uint8_t a = pool_[n].axis;
+    const double sp = 0.5 * (nb.lo[a] + nb.hi[a]);
+    int w;
+    if (ext.hi_max[a] < sp + rounddown)
+      w = 0;  // every box below (as the per-box test: lo < hi < sp + rounddown)
+    else if (ext.lo_min[a] >= sp - rounddown && ext.hi_min[a] >= sp + rounddown)
+      w = 1;  // every box above, and none of them below
+    else
+      break;
+    path_.push_back(n);
+    n = pool_[n].child + static_cast<uint32_t>(w);
+    nb = childBox(nb, a, w);
   }
-  // 4) split (if not yet) and recurse, cutting the box at the split plane.
-  if (pool_[n].axis == kLeaf && !split(n, nb)) {
-    markAll(n, value, mode);  // too small to split: mark anyway (C.14)
-    return;
+  // 3) which of the boxes cover the node to within rounddown on every side (indices >= end are the
+  // deeper calls', so these flags stay while this node is visited)
+  if (cover_.size() < end) cover_.resize(std::max(end, 2 * cover_.size()));
+  for (size_t i = begin; i < end; ++i)
+    cover_[i] = covers(pending_[i].lo, pending_[i].hi, nb, rounddown, opt_.cover_test) ? 1 : 0;
+  size_t i = begin;
+  while (i < end) {
+    if (cover_[i]) {
+      markAll(n, pending_[i].value, mode);
+      ++i;
+      continue;
+    }
+    // a run of boxes that do not cover it: 4) split (if not yet) and take the run down, each box
+    // cut at the split plane, in order
+    size_t j = i + 1;
+    while (j < end && !cover_[j]) ++j;
+    if (pool_[n].axis == kLeaf && !split(n, nb)) {
+      for (; i < j; ++i) markAll(n, pending_[i].value, mode);  // too small to split: mark anyway (C.14)
+      continue;
+    }
+    const uint8_t a = pool_[n].axis;
+    const uint32_t c = pool_[n].child;
+    const double sp = 0.5 * (nb.lo[a] + nb.hi[a]);
+    const auto below = [&](const Pending& p) { return p.lo[a] < sp + rounddown && p.hi[a] < sp + rounddown; };
+    const auto above = [&](const Pending& p) { return p.lo[a] >= sp - rounddown && p.hi[a] >= sp - rounddown; };
+    // the whole run on one side, uncut: taken down in place (its cover flags at this node are no
+    // longer needed)
+    bool all0 = true, all1 = true;
+    for (size_t k = i; k < j && (all0 || all1); ++k) {
+      const bool b = below(pending_[k]);
+      all0 = all0 && b;
+      all1 = all1 && !b && above(pending_[k]);
+    }
+    if (all0 || all1) {
+      add(all0 ? c : c + 1, childBox(nb, a, all0 ? 0 : 1), i, j, mode, i == begin && j == end ? ext : extentOf(i, j));
+      refreshParent(n);
+      i = j;
+      continue;
+    }
+    const size_t base = pending_.size();
+    for (size_t k = i; k < j; ++k) {  // child 0's parts
+      Pending p = pending_[k];        // a copy: push_back may move the list
+      if (below(p)) {
+        pending_.push_back(p);
+      } else if (!above(p)) {
+        p.hi[a] = sp;
+        pending_.push_back(p);
+      }
+    }
+    const size_t mid = pending_.size();
+    for (size_t k = i; k < j; ++k) {  // child 1's parts
+      Pending p = pending_[k];
+      if (below(p)) continue;
+      if (!above(p)) p.lo[a] = sp;
+      pending_.push_back(p);
+    }
+    const size_t top = pending_.size();
+    if (mid > base) add(c, childBox(nb, a, 0), base, mid, mode, extentOf(base, mid));
+    if (top > mid) add(c + 1, childBox(nb, a, 1), mid, top, mode, extentOf(mid, top));
+    pending_.resize(base);
+    refreshParent(n);
+    i = j;
   }
-  const uint8_t a = pool_[n].axis;
-  const uint32_t c = pool_[n].child;
-  const double sp = 0.5 * (nb.lo[a] + nb.hi[a]);
-  if (lo[a] < sp + rounddown && hi[a] < sp + rounddown) {
-    add(c, childBox(nb, a, 0), lo, hi, value, mode);
-  } else if (lo[a] >= sp - rounddown && hi[a] >= sp - rounddown) {
-    add(c + 1, childBox(nb, a, 1), lo, hi, value, mode);
-  } else {
-    Vec3 h0 = hi, l1 = lo;
-    h0[a] = sp;
-    l1[a] = sp;
-    add(c, childBox(nb, a, 0), lo, h0, value, mode);
-    add(c + 1, childBox(nb, a, 1), l1, hi, value, mode);
+  // the parents of the nodes passed on the way down, deepest first
+  while (path_.size() > path0) {
+    refreshParent(path_.back());
+    path_.pop_back();
   }
-  refreshParent(n);
 }
 
 size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, bool* on_lattice) {
@@ -302,11 +381,21 @@ bool KdTree::addBox(const Box& box, int32_t value) {
 }
 
 bool KdTree::addBox(const Box& box, int32_t value, AddMode mode) {
+  const ValuedBox b{box, value};
+  return addBoxes({&b, 1}, mode) == 1;
+}
+
+size_t KdTree::addBoxes(std::span<const ValuedBox> boxes) {
+  return addBoxes(boxes, opt_.add_mode);
+}
+
+bool KdTree::admit(const Box& box, int32_t value, bool& versioned) {
   if (!box.valid() || (box.lo.array().abs() > kWorldLimit).any() || (box.hi.array().abs() > kWorldLimit).any()) {
     ++rejected_;
     return false;
   }
-  ++version_;
+  if (!versioned) ++version_;  // one version for the whole span
+  versioned = true;
   if (!growToContain(box)) {
     if (opt_.outside != OutsideBoxes::kMarkBorder) {
       ++rejected_;
@@ -314,8 +403,20 @@ bool KdTree::addBox(const Box& box, int32_t value, AddMode mode) {
     }
     ++outside_;  // the thesis' recursion marks the border cells nearest to its outside parts
   }
-  add(root_, root_box_, box.lo, box.hi, value, mode);
+  pending_.push_back({box.lo, box.hi, value});
   return true;
+}
+
+size_t KdTree::addBoxes(std::span<const ValuedBox> boxes, AddMode mode) {
+  pending_.clear();
+  // the root grows for all of them first: an earlier box then enters below the grown root, on the same
+  // lattice, where the calls one by one would have entered the smaller root
+  bool versioned = false;
+  for (const auto& b : boxes) admit(b.box, b.value, versioned);
+  const size_t n = pending_.size();
+  if (n > 0) add(root_, root_box_, 0, n, mode, extentOf(0, n));
+  pending_.clear();
+  return n;
 }
 
 size_t KdTree::congl(uint32_t n, uint32_t since) {

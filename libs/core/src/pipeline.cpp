@@ -196,13 +196,8 @@ GlobalPipeline::GlobalPipeline(const GlobalStageOptions& o) : opt_(o), tree_(o.t
 }
 
 size_t GlobalPipeline::apply(std::span<const ValuedBox> boxes) {
-  size_t ok = 0;
-  for (const auto& b : boxes) {
-    if (tree_.addBox(b.box, b.value))
-      ++ok;
-    else
-      ++stats_.bad_boxes;
-  }
+  const size_t ok = tree_.addBoxes(boxes);
+  stats_.bad_boxes += boxes.size() - ok;
   stats_.boxes += ok;
   return ok;
 }

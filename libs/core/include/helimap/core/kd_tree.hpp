@@ -82,6 +82,12 @@ struct Leaf {
   int32_t value;
 };
 
+// A box with the value to add or set over it (KdTree::addBoxes).
+struct ValuedBox {
+  Box box;
+  int32_t value;
+};
+
 struct BoxStats {
   int32_t min = 0, max = 0;
   double mean = 0;
@@ -166,6 +172,14 @@ class KdTree {
   // outsideBoxes()).
   bool addBox(const Box& box, int32_t value);
   bool addBox(const Box& box, int32_t value, AddMode mode);
+  // Adds (sets) each box in turn, as many addBox calls would, in one descent:
+  // the boxes are partitioned at each node on the way down, so a node shared by
+  // many boxes is visited (and its parent value refreshed) once, not once per
+  // box. The result is that of the calls in the same order (later boxes win
+  // where they overlap in kSet), with one version for the whole span. Returns
+  // how many boxes were taken; the others are rejected as addBox would.
+  size_t addBoxes(std::span<const ValuedBox> boxes);
+  size_t addBoxes(std::span<const ValuedBox> boxes, AddMode mode);
   // Conglomeration pass (C.15) over the subtrees changed since the last pass.
   // Returns the number of merges.
   size_t conglomerate();
@@ -246,7 +260,20 @@ class KdTree {
   static uint8_t chooseSplit(const Box& b, const KdTreeOptions& o);
   bool split(uint32_t n, const Box& b);
   void markAll(uint32_t n, int32_t value, AddMode mode);
-  void add(uint32_t n, const Box& nb, const Vec3& lo, const Vec3& hi, int32_t value, AddMode mode);
+  // A box (or a part of it, cut at the split planes above) on its way down.
+  struct Pending {
+    Vec3 lo, hi;
+    int32_t value;
+  };
+  // Where pending_[begin, end) reach: the least lo, the least hi and the greatest hi per axis.
+  struct Extent {
+    Vec3 lo_min, hi_min, hi_max;
+  };
+  [[nodiscard]] Extent extentOf(size_t begin, size_t end) const;
+  // Applies pending_[begin, end) (extent ext) to node n (box nb), in order, then drops them.
+  void add(uint32_t n, Box nb, size_t begin, size_t end, AddMode mode, const Extent& ext);
+  // Checks a box of addBoxes and grows the root for it; true: queued in pending_.
+  bool admit(const Box& box, int32_t value, bool& versioned);
   void refreshParent(uint32_t n);
   size_t congl(uint32_t n, uint32_t since);
   bool growToContain(const Box& b);
@@ -255,6 +282,9 @@ class KdTree {
   KdTreeOptions opt_;
   NodePool pool_;
   std::vector<uint32_t> free_pairs_;
+  std::vector<Pending> pending_;  // addBoxes' work list (kept for its capacity)
+  std::vector<uint8_t> cover_;    // per pending entry: covers the node being visited
+  std::vector<uint32_t> path_;    // nodes passed on the way down, to refresh on the way up
   Box root_box_;
   uint32_t root_ = 0;
   uint32_t version_ = 1;

@@ -58,11 +58,8 @@ struct MapVersion {
 // and the beam's tilt below the body's x-y plane (a pitch of -tilt).
 Pose sensorMount(const LaserCalibration& cal);
 
-// A world box with its value: what the local stage hands the global stage.
-struct ValuedBox {
-  Box box;
-  int32_t value;
-};
+// ValuedBox (a world box with its value, what the local stage hands the global
+// stage) is declared with the kd-tree, which takes a span of them.
 
 // One range sample with its own stamp (sensor frame), as a driver produces it.
 struct TimedSample {
