@@ -48,6 +48,12 @@ helimap_app(helimap-container SOURCES container_main.cpp
 helimap_app(helimap-example-live-query SOURCES ${PROJECT_SOURCE_DIR}/examples/live_query.cpp LINKS helimap_live)
 # ros2 topic in spirit, for every helimap topic (docs/topic-tool.md)
 helimap_app(helimap-topic SOURCES topic_main.cpp LINKS helimap_introspect helimap_io)
+# helimap-record: the IDL text goes into each recording as its schema
+file(READ ${PROJECT_SOURCE_DIR}/idl/helimap.idl _helimap_idl)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/generated/helimap_idl_text.inc "R\"HELIMAPIDL(${_helimap_idl})HELIMAPIDL\"\n")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/idl/helimap.idl)
+helimap_app(helimap-record SOURCES record_main.cpp LINKS helimap_introspect helimap_mcap)
+target_include_directories(helimap-record PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 # The thesis' results on helimap's pipeline (docs/thesis-reproduction.md): the scene and the
 # missions (header only) shared by helimap-thesis and the thesis tests
 add_library(helimap_thesis_setup INTERFACE)

@@ -33,6 +33,6 @@ install(PROGRAMS
         $<TARGET_FILE:helimap-scanner-driver> $<TARGET_FILE:helimap-nav-source> $<TARGET_FILE:helimap-local-mapper>
         $<TARGET_FILE:helimap-global-mapper> $<TARGET_FILE:helimap-map-merger> $<TARGET_FILE:helimap-launch>
         $<TARGET_FILE:helimap-container> $<TARGET_FILE:helimap-replay> $<TARGET_FILE:helimap-mapctl>
-        $<TARGET_FILE:helimap-map-replica> $<TARGET_FILE:helimap-planner> $<TARGET_FILE:helimap-topic> $<TARGET_FILE:helimap-ground>
+        $<TARGET_FILE:helimap-map-replica> $<TARGET_FILE:helimap-planner> $<TARGET_FILE:helimap-topic> $<TARGET_FILE:helimap-record> $<TARGET_FILE:helimap-ground>
         ${PROJECT_SOURCE_DIR}/scripts/helimap-pki
         DESTINATION ${CMAKE_INSTALL_BINDIR})

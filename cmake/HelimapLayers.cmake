@@ -2,6 +2,7 @@
 #
 #   rank 0  core                          pure algorithms (std + Eigen)
 #   rank 1  schema, dds, io, link         YAML schema; the Cyclone wrapper; files; the link's packed leaves (zstd)
+#           mcap                          MCAP recordings (writer, checking reader; zstd)
 #   rank 2  options, interchange, render, replay, introspect   (introspect: the IDL types as data)
 #   rank 3  runtime, live, web            component base, process host; the live map over DDS;
 #                                         the ground link's web server (Foxglove WebSocket protocol)
@@ -21,6 +22,7 @@ set(_HELIMAP_RANK_schema 1)
 set(_HELIMAP_RANK_dds 1)
 set(_HELIMAP_RANK_io 1)
 set(_HELIMAP_RANK_link 1)
+set(_HELIMAP_RANK_mcap 1)
 set(_HELIMAP_RANK_options 2)
 set(_HELIMAP_RANK_interchange 2)
 set(_HELIMAP_RANK_render 2)

@@ -40,6 +40,13 @@ helimap_layer(helimap_link_tests test)
 target_compile_options(helimap_link_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_link_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# MCAP recordings (libs/mcap): writer and checking reader, no DDS.
+add_executable(helimap_mcap_tests unit/test_mcap.cpp)
+target_link_libraries(helimap_mcap_tests PRIVATE helimap_mcap Catch2::Catch2WithMain)
+helimap_layer(helimap_mcap_tests test)
+target_compile_options(helimap_mcap_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_mcap_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
 target_link_libraries(helimap_config_tests PRIVATE helimap_options Catch2::Catch2WithMain)

@@ -5,11 +5,19 @@
 // mission report what its processes publish.
 #include "helimap/introspect/introspect.hpp"
 #include "helimap/introspect/topics.hpp"
+#include "helimap/mcap/mcap.hpp"
 #include "helpers.hpp"
 #include "samples.hpp"
 
+#include <dds/ddsi/ddsi_cdrstream.h>
 #include <yaml-cpp/yaml.h>
 #include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <set>
 
 #include <memory>
 #include <regex>
@@ -19,6 +27,7 @@ using namespace helimap;
 using namespace std::chrono_literals;
 using testing::Child;
 namespace is = helimap::introspect;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -296,4 +305,173 @@ TEST_CASE("helimap-topic list, info, hz and echo on a running secured mission re
   const int st = mission.stop();
   INFO(mission.log());
   CHECK(st != -1);
+}
+
+namespace {
+// Does the type (or a struct inside it) hold a sequence or array of structs? XCDR2 puts a length
+// header (DHEADER) before such a collection; Foxglove's XCDR2 reader (@foxglove/omgidl-serialization
+// 1.0.3) does not read it (docs/formats.md, "MCAP recordings").
+bool holdsStructCollection(const is::TypeDesc& t) {
+  for (const auto& f : t.fields) {
+    if (f.elem.kind != is::Kind::kStruct) continue;
+    if (f.sequence || f.array || holdsStructCollection(*f.elem.type)) return true;
+  }
+  return false;
+}
+
+// The recorded CDR bytes (4-byte encapsulation header, then XCDR2) decoded by Cyclone's own
+// deserializer, compared with the canonical sample.
+template <class T>
+bool cdrIsCanonical(const std::string& bytes, uint32_t vid) {
+  if (bytes.size() < 4 || bytes[0] != 0 || (bytes[1] != 0x07 && bytes[1] != 0x09)) return false;  // (D_)CDR2 LE
+  testing::SampleStore st;
+  T expected{};
+  testing::fill(st, expected, vid);
+  T back{};
+  dds_istream_t is;
+  dds_istream_init(&is, static_cast<uint32_t>(bytes.size() - 4), bytes.data() + 4, CDR_ENC_VERSION_2);
+  dds_stream_read(&is, reinterpret_cast<char*>(&back), dds::TopicTraits<T>::descriptor()->m_ops);
+  dds_istream_fini(&is);
+  const bool same = testing::equal(back, expected, st);
+  dds_sample_free(&back, dds::TopicTraits<T>::descriptor(), DDS_FREE_CONTENTS);
+  return same;
+}
+
+template <class T>
+bool yamlIsCanonical(const YAML::Node& n, uint32_t vid) {
+  testing::SampleStore st;
+  T expected{};
+  testing::fill(st, expected, vid);
+  T back{};
+  bool same = false;
+  try {
+    is::fromYaml(n, &back, is::typeOf<T>());
+    same = testing::equal(back, expected, st);
+  } catch (const std::exception& e) {
+    UNSCOPED_INFO("parse: " << e.what());
+  }
+  dds_sample_free(&back, dds::TopicTraits<T>::descriptor(), DDS_FREE_CONTENTS);
+  return same;
+}
+
+// node tests/web/mcap_check.js FILE --json: the channel lines, the statistics line, and per topic the
+// decoded messages (JSON) and the undecoded count.
+struct NodeCheck {
+  int status = -1;
+  std::string output;
+  size_t channels = 0;
+  std::string statistics;
+  std::map<std::string, std::vector<YAML::Node>> decoded;
+  std::set<std::string> undecoded;
+};
+NodeCheck nodeCheck(const std::string& file, const std::string& dir) {
+  NodeCheck c;
+  const std::string out = dir + "/" + fs::path(file).filename().string() + ".node.txt";
+  c.status =
+      testing::shell("node " + testing::srcDir() + "/tests/web/mcap_check.js " + file + " --json > " + out + " 2>&1");
+  std::ifstream in(out);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  c.output = ss.str();
+  std::stringstream ls(c.output);
+  for (std::string line; std::getline(ls, line);) {
+    if (line.rfind("channel ", 0) == 0) ++c.channels;
+    if (line.rfind("statistics ", 0) == 0) c.statistics = line;
+    if (line.rfind("undecoded ", 0) == 0) c.undecoded.insert(line.substr(10, line.find(' ', 10) - 10));
+    if (line.rfind("{", 0) == 0) {
+      const YAML::Node n = YAML::Load(line);
+      c.decoded[n["topic"].as<std::string>()].push_back(n["msg"]);
+    }
+  }
+  return c;
+}
+}  // namespace
+
+TEST_CASE("helimap-record writes every topic into MCAP that @mcap/core reads: CDR as published, JSON decoded whole",
+          "[integration][topic][record]") {
+  const uint32_t vid = 2;
+  const std::string dir = "/tmp/helimap_it_record_" + std::to_string(::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string cdr = dir + "/cdr.mcap", json = dir + "/json.mcap";
+  const std::string rec = testing::binDir() + "/helimap-record";
+  Child rc({rec, "--out", cdr}), rj({rec, "--out", json, "--encoding", "json"});
+  REQUIRE(rc.waitFor("recording", 30s));
+  REQUIRE(rj.waitFor("recording", 30s));
+  dds::Participant p(testing::testDomain());
+  std::vector<std::shared_ptr<void>> writers;
+  forEachTopic([&]<class T>(const char* topic) {
+    const is::TopicEntry* e = is::findTopic(topic);
+    REQUIRE(e != nullptr);
+    auto w = std::make_shared<dds::Publication<T>>(p, topic, e->qos);
+    INFO(topic);
+    REQUIRE(w->waitForReaders(2, 30s));
+    testing::SampleStore st;
+    T m{};
+    testing::fill(st, m, vid);
+    w->write(m);
+    CHECK(dds_wait_for_acks(w->handle(), DDS_SECS(10)) == DDS_RETCODE_OK);  // both recorders have it
+    writers.push_back(w);
+  });
+  rc.signal(SIGINT);
+  rj.signal(SIGINT);
+  for (Child* c : {&rc, &rj}) {
+    const int st = c->wait(30s);
+    INFO(c->output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 0);
+  }
+  const size_t n_topics = is::helimapTopics().size();
+
+  // helimap's own reader: one message per topic, CDR bytes Cyclone decodes back to the sample
+  const mcap::File fc = mcap::read(cdr, false), fj = mcap::read(json, false);
+  CHECK(fc.summary);
+  CHECK(fc.library == "helimap");
+  REQUIRE(fc.channels.size() == n_topics);
+  REQUIRE(fj.channels.size() == n_topics);
+  std::map<std::string, const mcap::Message*> cdr_msg, json_msg;
+  for (const auto& m : fc.messages) cdr_msg[fc.channels.at(m.channel_id).topic] = &m;
+  for (const auto& m : fj.messages) json_msg[fj.channels.at(m.channel_id).topic] = &m;
+  CHECK(fc.messages.size() == n_topics);
+  CHECK(fj.messages.size() == n_topics);
+  for (const auto& [id, ch] : fc.channels) {
+    CHECK(ch.message_encoding == "cdr");
+    CHECK(fc.schemas.at(ch.schema_id).encoding == "omgidl");
+    CHECK(fc.schemas.at(ch.schema_id).name == is::findTopic(ch.topic)->type->name);
+  }
+  const NodeCheck nc = nodeCheck(cdr, dir), nj = nodeCheck(json, dir);
+  INFO("node, CDR file:\n" << nc.output);
+  INFO("node, JSON file:\n" << nj.output);
+  REQUIRE(nc.status == 0);
+  REQUIRE(nj.status == 0);
+  CHECK(nc.channels == n_topics);
+  CHECK(nj.channels == n_topics);
+  CHECK(nc.statistics.find("messages " + std::to_string(n_topics) + " ") != std::string::npos);
+  CHECK(nj.statistics.find("messages " + std::to_string(n_topics) + " ") != std::string::npos);
+  // @mcap/core's stream reader, every CRC checked, reaches the footer
+  CHECK(nc.output.find("streamed messages " + std::to_string(n_topics) + " crcs checked") != std::string::npos);
+  CHECK(nj.output.find("streamed messages " + std::to_string(n_topics) + " crcs checked") != std::string::npos);
+  size_t foxglove_cdr = 0;
+  forEachTopic([&]<class T>(const char* topic) {
+    INFO(topic);
+    REQUIRE(cdr_msg.count(topic));
+    REQUIRE(json_msg.count(topic));
+    CHECK(cdrIsCanonical<T>(cdr_msg[topic]->data, vid));
+    CHECK(sameAsCanonical<T>(json_msg[topic]->data, vid));
+    // @mcap/core + JSON: every type, equal to what was published
+    REQUIRE(nj.decoded.count(topic));
+    CHECK(yamlIsCanonical<T>(nj.decoded.at(topic).front(), vid));
+    // @mcap/core + Foxglove's XCDR2 reader: equal where it can read the type, and it cannot read
+    // exactly the types holding a collection of structs
+    if (holdsStructCollection(is::typeOf<T>())) {
+      CHECK(nc.undecoded.count(topic) == 1);
+    } else {
+      REQUIRE(nc.decoded.count(topic));
+      CHECK(yamlIsCanonical<T>(nc.decoded.at(topic).front(), vid));
+      ++foxglove_cdr;
+    }
+  });
+  std::cout << "helimap-record: " << n_topics << " topics; Foxglove's XCDR2 reader decodes " << foxglove_cdr
+            << " of them from the CDR recording, all " << n_topics << " from the JSON one" << std::endl;
+  CHECK(foxglove_cdr >= 6);
 }

@@ -230,6 +230,71 @@ TEST_CASE("introspect: random samples of every type round-trip through JSON and 
   }
 }
 
+namespace {
+// Does the JSON (read as YAML) have the shape the schema (read as YAML) describes? The keywords
+// jsonSchema writes: type (one or a list), properties (all of them, no others), items, min/maxItems.
+bool conforms(const YAML::Node& v, const YAML::Node& schema, std::string& why, const std::string& at) {
+  std::vector<std::string> types;
+  if (schema["type"].IsSequence())
+    for (const auto& t : schema["type"]) types.push_back(t.as<std::string>());
+  else
+    types.push_back(schema["type"].as<std::string>());
+  for (const auto& type : types) {
+    if (type == "object" && v.IsMap()) {
+      size_t n = 0;
+      for (const auto& p : schema["properties"]) {
+        ++n;
+        const std::string k = p.first.as<std::string>();
+        if (!v[k]) {
+          why = at + "." + k + " missing";
+          return false;
+        }
+        if (!conforms(v[k], p.second, why, at + "." + k)) return false;
+      }
+      if (v.size() != n) {
+        why = at + ": members the schema does not name";
+        return false;
+      }
+      return true;
+    }
+    if (type == "array" && v.IsSequence()) {
+      if (schema["minItems"] && v.size() < schema["minItems"].as<size_t>()) break;
+      if (schema["maxItems"] && v.size() > schema["maxItems"].as<size_t>()) break;
+      for (size_t i = 0; i < v.size(); ++i)
+        if (!conforms(v[i], schema["items"], why, at + "[" + std::to_string(i) + "]")) return false;
+      return true;
+    }
+    if (!v.IsScalar()) continue;
+    const std::string x = v.Scalar();
+    if (type == "boolean" && (x == "true" || x == "false")) return true;
+    if (type == "integer" && !x.empty() && x.find_first_not_of("-0123456789") == std::string::npos) return true;
+    if (type == "number" && !x.empty() && x.find_first_not_of("-+.0123456789eE") == std::string::npos) return true;
+    if (type == "string" && v.Tag() != "?") return true;  // a quoted scalar
+  }
+  why = at + ": not a " + YAML::Dump(schema["type"]);
+  return false;
+}
+}  // namespace
+
+TEST_CASE("introspect: the JSON Schema of every type describes the JSON of its samples", "[unit][introspect]") {
+  std::mt19937_64 rng(20261221);
+  for (const auto* t : is::allTypes()) {
+    const YAML::Node schema = YAML::Load(is::jsonSchema(*t));
+    CHECK(schema["title"].as<std::string>() == t->name);
+    CHECK(schema["properties"].size() == t->fields.size());
+    for (int trial = 0; trial < 10; ++trial) {
+      Sample a(*t);
+      fillRandom(static_cast<char*>(a.p), *t, rng);
+      const std::string json = is::toJson(a.p, *t);
+      std::string why;
+      INFO(t->name << ": " << json);
+      const bool ok = conforms(YAML::Load(json), schema, why, t->name);
+      INFO(why);
+      CHECK(ok);
+    }
+  }
+}
+
 TEST_CASE("introspect: numbers print exactly and read back bit for bit", "[unit][introspect]") {
   helimap_msg_NavState n{};
   n.vehicle_id = std::numeric_limits<uint32_t>::max();

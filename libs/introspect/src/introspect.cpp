@@ -511,6 +511,49 @@ std::string jsonQuote(const std::string& s) {
   return out;
 }
 
+namespace {
+void elementSchema(std::string& out, const Element& e) {
+  switch (e.kind) {
+    case Kind::kBool:
+      out += R"({"type":"boolean"})";
+      break;
+    case Kind::kF32:
+    case Kind::kF64:
+      // NaN and the infinities are the strings "NaN", "Infinity", "-Infinity"
+      out += R"({"type":["number","string"]})";
+      break;
+    case Kind::kString:
+      out += R"({"type":"string"})";
+      break;
+    case Kind::kStruct:
+      out += jsonSchema(*e.type);
+      break;
+    default:
+      out += R"({"type":"integer"})";
+      break;
+  }
+}
+}  // namespace
+
+std::string jsonSchema(const TypeDesc& t) {
+  std::string out = R"({"type":"object","title":)" + jsonQuote(t.name) + R"(,"properties":{)";
+  bool first = true;
+  for (const auto& f : t.fields) {
+    if (!first) out += ',';
+    first = false;
+    out += jsonQuote(f.name) + ':';
+    if (f.array || f.sequence) {
+      out += R"({"type":"array","items":)";
+      elementSchema(out, f.elem);
+      if (f.array) out += R"(,"minItems":)" + std::to_string(f.array) + R"(,"maxItems":)" + std::to_string(f.array);
+      out += '}';
+    } else {
+      elementSchema(out, f.elem);
+    }
+  }
+  return out + "}}";
+}
+
 std::string outline(const TypeDesc& t) {
   std::string out;
   outlineOf(out, t, 2);

@@ -97,6 +97,9 @@ std::string jsonQuote(const std::string& s);
 // A short outline of the type, one member per line ("  uint64 seq", "  MapBox[] leaves"),
 // as `ros2 interface show` prints a message.
 std::string outline(const TypeDesc& t);
+// A JSON Schema (draft 2020-12 keywords only: type, properties, items, min/maxItems,
+// title) of the JSON toJson writes for t; what an MCAP "jsonschema" schema holds.
+std::string jsonSchema(const TypeDesc& t);
 
 // ---- the description of the generated C types ------------------------------------
 
