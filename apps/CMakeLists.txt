@@ -37,7 +37,8 @@ if(HELIMAP_BUILD_BENCH)
   target_compile_definitions(helimap-bench PRIVATE HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
-helimap_app(helimap-replay SOURCES replay_main.cpp LINKS helimap_replay helimap_options helimap_io helimap_render)
+helimap_app(helimap-replay SOURCES replay_main.cpp replay_mcap.cpp LINKS helimap_replay helimap_options helimap_io helimap_render
+  helimap_introspect helimap_mcap)
 helimap_app(helimap-sim-capture SOURCES sim_capture_main.cpp LINKS helimap_replay helimap_options helimap_io)
 helimap_app(helimap-mapctl SOURCES mapctl_main.cpp mapctl_report.cpp
             LINKS helimap_io helimap_interchange helimap_render helimap_options helimap_live helimap_runtime)

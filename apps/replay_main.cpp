@@ -8,6 +8,7 @@
 #include "helimap/render/image.hpp"
 #include "helimap/replay/accuracy.hpp"
 #include "helimap/replay/replay.hpp"
+#include "replay_mcap.hpp"
 
 #include <unistd.h>
 
@@ -38,7 +39,9 @@ int usage(int code) {
          "                      [--print-config]\n"
          "       helimap-replay --score world.yaml --flight flight.yaml --calib laser_calib.yaml [--config FILE]\n"
          "                      [--resolution 0.5,0.25] [--spurious P] [--range-sigma M] [--dropout P]\n"
-         "                      [--picture PREFIX]\n\n"
+         "                      [--picture PREFIX]\n"
+         "       helimap-replay --mcap FILE.mcap [--topics T1,T2] [--vehicle N] [--speed X | --full] [--wait S]\n"
+         "                      [--keep-stamps] [--domain D]\n\n"
          "Replays a recorded mission offline, as fast as it can: the driver's parsing and\n"
          "plausibility checks, per-sample pose interpolation, the local map and the global map\n"
          "(no DDS). Writes the global map as the export CSV (docs/formats.md) and prints a summary.\n"
@@ -53,7 +56,16 @@ int usage(int code) {
          "helimap and OctoMap (insertRay, the same samples), and scores both against the world at each\n"
          "resolution: precision, recall, F1, ghosts (occupied where there is nothing), misses, recall of the\n"
          "cells a true beam ended in. --picture writes PREFIX-<res>.png per map: ghosts and misses from above.\n"
-         "Exit: 0 done, 1 a file could not be read or is unusable, 2 bad arguments or config.\n";
+         "--mcap: publishes a recording of helimap-record (its cdr channels) into a running mission, at the\n"
+         "recorded pace (log times; --speed X: X times faster; --full: as fast as DDS takes it), after its\n"
+         "readers match (--wait S, default 10). --topics: only these (e.g. scan,nav: a vehicle's inputs, to run\n"
+         "fresh mappers on them); --vehicle N: only vehicle N's samples, written in its partition (with DDS\n"
+         "Security, HELIMAP_IDENTITY a vehicle:N identity). Each sample is checked against its IDL type before it\n"
+         "is read; a damaged one is counted and left out. The stamps (*stamp_ns, mission time) are moved by one\n"
+         "offset onto the running mission's clock (helimap/clock), the first replayed becoming its now: its\n"
+         "processes refuse samples far from their clock (--keep-stamps: as recorded). Set CYCLONEDDS_URI as the\n"
+         "mission's.\n"
+         "Exit: 0 done, 1 a file could not be read or is unusable, 2 bad arguments or config, 3 DDS refused.\n";
   return code;
 }
 void printScore(const char* who, const replay::AccuracyScore& s, size_t leaves, double secs) {
@@ -139,6 +151,19 @@ int main(int argc, char** argv) {
   replay::Options opt;
   opt.tree.initial_box = {core::Vec3(-128, -128, -32), core::Vec3(128, 128, 32)};
   double t0 = 0;
+  apps::McapReplayArgs mc;
+  if (const char* env = std::getenv("HELIMAP_DOMAIN"); env && *env)
+    mc.domain = static_cast<dds_domainid_t>(std::atoi(env));
+  auto numberArg = [](const std::string& flag, const std::string& v, double lo, double hi) {
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end || !(x >= lo && x <= hi)) {
+      std::cerr << "helimap-replay: " << flag << " expects a number in [" << lo << ", " << hi << "], got '" << v
+                << "'\n";
+      std::exit(2);
+    }
+    return x;
+  };
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto val = [&]() -> std::string {
@@ -199,6 +224,24 @@ int main(int argc, char** argv) {
       (a == "--spurious" ? spurious : a == "--dropout" ? dropout : range_sigma) = x;
     } else if (a == "--binary")
       opt.binary = true;
+    else if (a == "--mcap")
+      mc.file = val();
+    else if (a == "--topics") {
+      std::stringstream in(val());
+      for (std::string t; std::getline(in, t, ',');)
+        if (!t.empty()) mc.topics.push_back(t);
+    } else if (a == "--vehicle")
+      mc.vehicle = static_cast<uint32_t>(numberArg(a, val(), 1, 1e6));
+    else if (a == "--speed")
+      mc.speed = numberArg(a, val(), 0.01, 1000);
+    else if (a == "--full")
+      mc.full = true;
+    else if (a == "--keep-stamps")
+      mc.restamp = false;
+    else if (a == "--wait")
+      mc.wait_s = numberArg(a, val(), 0, 3600);
+    else if (a == "--domain")
+      mc.domain = static_cast<dds_domainid_t>(numberArg(a, val(), 0, 229));
     else if (a == "--include-free")
       include_free = true;
     else if (a == "--print-config")
@@ -216,6 +259,7 @@ int main(int argc, char** argv) {
       return usage(2);
     }
   }
+  if (!mc.file.empty()) return apps::replayMcap(mc);
   if (print) {
     std::cout << config::dump([&](config::Schema& s) { describe(s, opt); });
     return 0;

@@ -31,6 +31,6 @@ target_compile_definitions(helimap_integration_tests PRIVATE
   HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(helimap_integration_tests helimap-test-probe helimap-launch helimap-scanner-driver
   helimap-nav-source helimap-local-mapper helimap-global-mapper helimap-map-merger helimap-container helimap-mapctl helimap-test-evolution-probe helimap-map-replica
-  helimap-example-live-query helimap-planner helimap-pki helimap-topic helimap-record)
+  helimap-example-live-query helimap-planner helimap-pki helimap-topic helimap-record helimap-replay)
 catch_discover_tests(helimap_integration_tests TEST_PREFIX "integration: "
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests PROPERTIES LABELS integration TIMEOUT 400 SKIP_RETURN_CODE 77)

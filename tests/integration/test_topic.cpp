@@ -15,6 +15,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <set>
@@ -22,6 +23,7 @@
 #include <memory>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -471,7 +473,124 @@ TEST_CASE("helimap-record writes every topic into MCAP that @mcap/core reads: CD
       ++foxglove_cdr;
     }
   });
+  // a damaged recording: helimap-replay --mcap checks each sample against its type and refuses it
+  {
+    const std::string bad = dir + "/bad.mcap";
+    {
+      mcap::Writer w(bad);
+      const uint16_t s = w.addSchema("helimap::msg::NavState", "omgidl", "");
+      const uint16_t ch = w.addChannel(s, "helimap/nav", "cdr");
+      const uint16_t sc = w.addChannel(s, "helimap/scan", "cdr");
+      const std::string good = cdr_msg["helimap/nav"]->data;
+      std::string garbage = std::string("\x00\x09\x00\x00", 4) + std::string(40, '\xff');
+      std::string cut = cdr_msg["helimap/scan"]->data.substr(0, cdr_msg["helimap/scan"]->data.size() / 2);
+      w.write(ch, 1, 1, good.data(), good.size());
+      w.write(ch, 2, 2, garbage.data(), garbage.size());
+      w.write(sc, 3, 3, cut.data(), cut.size());
+      w.close();
+    }
+    Child r({testing::binDir() + "/helimap-replay", "--mcap", bad, "--full", "--wait", "1", "--keep-stamps"});
+    const int st = r.wait(60s);
+    INFO(r.output());
+    REQUIRE(st != -1);
+    CHECK(WEXITSTATUS(st) == 1);
+    CHECK(r.output().find("2 damaged samples refused") != std::string::npos);
+    CHECK(std::regex_search(r.output(), std::regex(R"(helimap/nav +1 samples)")));
+    CHECK(std::regex_search(r.output(), std::regex(R"(helimap/scan +0 samples)")));
+  }
   std::cout << "helimap-record: " << n_topics << " topics; Foxglove's XCDR2 reader decodes " << foxglove_cdr
             << " of them from the CDR recording, all " << n_topics << " from the JSON one" << std::endl;
   CHECK(foxglove_cdr >= 6);
+}
+
+namespace {
+// tests/data/mission-test.yaml for vehicle 1, with `edit` applied to its text
+std::string testMission(const std::function<std::string(std::string)>& edit) {
+  std::ifstream in(testing::srcDir() + "/tests/data/mission-test.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return edit(std::regex_replace(ss.str(), std::regex("vehicles: \\[1, 2\\]"), "vehicles: [1]"));
+}
+// helimap-mapctl diff A B: pieces occupied in one map only, pieces free/unknown in a different way,
+// pieces the same
+struct MapDiff {
+  long occupied_one = -1, other = -1, same = -1;
+};
+MapDiff mapDiff(const std::string& a, const std::string& b, const std::string& out) {
+  testing::shell(testing::binDir() + "/helimap-mapctl diff " + a + " " + b + " > " + out + " 2>&1");
+  std::ifstream in(out);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::smatch m;
+  const std::string text = ss.str();
+  if (!std::regex_search(
+          text, m, std::regex(R"(only in A: (\d+), only in B: (\d+), other class changes: (\d+), unchanged: (\d+))")))
+    return {};
+  return {std::stol(m[1]) + std::stol(m[2]), std::stol(m[3]), std::stol(m[4])};
+}
+}  // namespace
+
+TEST_CASE("a recorded mission replayed by helimap-replay --mcap through fresh mappers gives the same maps",
+          "[integration][record][mission]") {
+  const std::string out1 = "/tmp/helimap_it_rec1_" + std::to_string(::getpid()),
+                    out2 = "/tmp/helimap_it_rec2_" + std::to_string(::getpid());
+  fs::remove_all(out1);
+  fs::remove_all(out2);
+  // the flight starts 6 s in, so that the recorder (an identity of the mission's PKI, its handshakes)
+  // is listening before the first scan
+  testing::Mission m1(testing::writeFile("mrec1.yaml", testMission([](std::string s) {
+                                           s = std::regex_replace(s, std::regex("start_delay_s=1\\.5"),
+                                                                  "start_delay_s=6");
+                                           return s;
+                                         })),
+                      {}, out1);
+  const std::string rec_id = testing::missionIdentity(testing::defaultPaths(), out1, "recorder", "reader");
+  REQUIRE_FALSE(rec_id.empty());
+  const std::string mcap_file = out1 + "/inputs.mcap";
+  testing::Process::Options ro;
+  ro.env = {{"HELIMAP_IDENTITY", rec_id}};
+  testing::Process rec({testing::binDir() + "/helimap-record", "--out", mcap_file, "scan", "nav"}, ro);
+  REQUIRE(rec.waitFor("recording", 30s));
+  const int st1 = m1.launcher().wait(240s);  // the flight ends the mission
+  INFO(m1.log());
+  REQUIRE(st1 != -1);
+  REQUIRE(WEXITSTATUS(st1) == 0);
+  rec.signal(SIGINT);
+  REQUIRE(rec.wait(30s) != -1);
+  INFO(rec.output());
+  const mcap::File f = mcap::read(mcap_file, false);
+  REQUIRE(f.messages.size() > 1000);
+
+  // fresh mappers and a merger, no driver and no nav source: their inputs come from the recording
+  testing::Mission m2(testing::writeFile("mrec2.yaml", testMission([](std::string s) {
+                                           s = s.substr(0, s.find("  - name: nav_source"));
+                                           return std::regex_replace(s, std::regex("max_duration_s: 240"),
+                                                                     "max_duration_s: 200");
+                                         })),
+                      {}, out2);
+  const std::string rep_id = testing::missionIdentity(testing::defaultPaths(), out2, "replay1", "vehicle:1");
+  REQUIRE_FALSE(rep_id.empty());
+  testing::Process::Options po;
+  po.env = {{"HELIMAP_IDENTITY", rep_id}};
+  testing::Process replay(
+      {testing::binDir() + "/helimap-replay", "--mcap", mcap_file, "--vehicle", "1", "--wait", "60"}, po);
+  const int st = replay.wait(180s);
+  INFO(replay.output());
+  REQUIRE(st != -1);
+  CHECK(WEXITSTATUS(st) == 0);
+  CHECK(replay.output().find("stamps moved by") != std::string::npos);
+  std::this_thread::sleep_for(4s);  // the last delta merged and both maps saved (save_interval_s 1)
+  m2.stop();
+  for (const std::string map : {"vehicle1.hmap", "shared.hmap"}) {
+    const MapDiff d = mapDiff(out1 + "/state/" + map, out2 + "/state/" + map, out2 + "/" + map + ".diff");
+    std::cout << "replayed through fresh mappers, " << map << ": " << d.same << " pieces the same, " << d.occupied_one
+              << " occupied in one map only, " << d.other << " free/unknown otherwise" << std::endl;
+    INFO(map);
+    CHECK(d.same > 5000);
+    // the mappers cut batches where samples arrive, not where they were recorded, so a cell at a
+    // batch's edge may be decided a batch later (seen: 1-119 pieces of 38 000, 7 of them occupied)
+    CHECK(d.occupied_one >= 0);
+    CHECK(static_cast<double>(d.occupied_one) <= 0.001 * static_cast<double>(d.same));
+    CHECK(static_cast<double>(d.other) <= 0.01 * static_cast<double>(d.same));
+  }
 }
