@@ -30,6 +30,7 @@ add_subdirectory(idl)
 add_subdirectory(libs)
 add_subdirectory(components)
 add_subdirectory(apps)
+add_subdirectory(python)
 
 if(HELIMAP_BUILD_TESTS)
   find_package(Catch2 2 REQUIRED)

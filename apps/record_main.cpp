@@ -175,33 +175,41 @@ int main(int argc, char** argv) {
       if (!last) dds::check(dds_waitset_wait(ws.handle(), trig, 64, DDS_MSECS(100)), "dds_waitset_wait");
       for (auto& r : rec) {
         constexpr uint32_t kMax = 64;
-        ddsi_serdata* sd[kMax] = {};
-        dds_sample_info_t info[kMax];
-        const dds_return_t n =
-            dds::check(dds_takecdr(r->reader.handle(), sd, kMax, info, DDS_ANY_STATE), "dds_takecdr");
-        const uint64_t now = realtimeNs();
-        for (int i = 0; i < n; ++i) {
-          const auto published = static_cast<uint64_t>(std::max<int64_t>(0, info[i].source_timestamp));
-          if (info[i].valid_data && !json) {
-            const uint32_t size = ddsi_serdata_size(sd[i]);
-            buf.resize(size);
-            ddsi_serdata_to_ser(sd[i], 0, size, buf.data());
-            w.write(r->channel, now, published, buf.data(), size);
-            ++r->samples;
-            r->bytes += size;
-          } else if (info[i].valid_data) {
-            sample.assign(r->topic->type->size, 0);
-            if (ddsi_serdata_to_sample(sd[i], sample.data(), nullptr, nullptr)) {
-              const std::string j = is::toJson(sample.data(), *r->topic->type);
-              dds_sample_free(sample.data(), r->topic->descriptor, DDS_FREE_CONTENTS);
-              w.write(r->channel, now, published, j.data(), j.size());
-              ++r->samples;
-              r->bytes += j.size();
-            } else {
-              ++undecodable;
+        // take until the reader is empty (after the stop too: nothing that arrived is left behind)
+        for (dds_return_t n = kMax; n == static_cast<dds_return_t>(kMax);) {
+          struct Taken {  // every sample of a take is given back, also when a write throws
+            ddsi_serdata* sd[kMax] = {};
+            dds_return_t n = 0;
+            ~Taken() {
+              for (dds_return_t i = 0; i < n; ++i) ddsi_serdata_unref(sd[i]);
             }
+          } tk;
+          dds_sample_info_t info[kMax];
+          n = tk.n = dds::check(dds_takecdr(r->reader.handle(), tk.sd, kMax, info, DDS_ANY_STATE), "dds_takecdr");
+          const uint64_t now = realtimeNs();
+          for (int i = 0; i < n; ++i) {
+            if (!info[i].valid_data) continue;
+            const auto published = static_cast<uint64_t>(std::max<int64_t>(0, info[i].source_timestamp));
+            if (!json) {
+              const uint32_t size = ddsi_serdata_size(tk.sd[i]);
+              buf.resize(size);
+              ddsi_serdata_to_ser(tk.sd[i], 0, size, buf.data());
+              w.write(r->channel, now, published, buf.data(), size);
+              ++r->samples;
+              r->bytes += size;
+              continue;
+            }
+            sample.assign(r->topic->type->size, 0);
+            if (!ddsi_serdata_to_sample(tk.sd[i], sample.data(), nullptr, nullptr)) {
+              ++undecodable;
+              continue;
+            }
+            const std::string j = is::toJson(sample.data(), *r->topic->type);
+            dds_sample_free(sample.data(), r->topic->descriptor, DDS_FREE_CONTENTS);
+            w.write(r->channel, now, published, j.data(), j.size());
+            ++r->samples;
+            r->bytes += j.size();
           }
-          ddsi_serdata_unref(sd[i]);
         }
       }
     }

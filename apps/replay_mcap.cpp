@@ -159,7 +159,8 @@ int replayMcap(const McapReplayArgs& a) {
                  a.full ? " at full speed" : "", have_clock ? ", stamps moved onto the mission clock" : "");
     int64_t shift = 0;
     bool shifted = false;
-    uint64_t first = 0, bad = 0, other_vehicle = 0;
+    uint64_t last_log = 0, bad = 0, other_vehicle = 0;
+    double paced = 0;  // s after t0 at which the current message is due
     bool started = false;
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<char> buf, sample;
@@ -169,13 +170,21 @@ int replayMcap(const McapReplayArgs& a) {
       if (it == chosen.end()) continue;
       const is::TopicEntry* t = it->second;
       if (!started) {
-        first = m.log_time;
+        last_log = m.log_time;
         started = true;
       }
       if (!a.full) {
-        const double due = static_cast<double>(m.log_time - std::min(m.log_time, first)) * 1e-9 / a.speed;
-        std::this_thread::sleep_until(
-            t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(due)));
+        // due from the recording's start; a gap of more than a minute between two messages (a clock
+        // stepped while recording, a damaged stamp) is replayed as a minute, and Ctrl-C ends any wait
+        const uint64_t gap = m.log_time - std::min(m.log_time, last_log);
+        paced += std::min(static_cast<double>(gap) * 1e-9 / a.speed, 60.0);
+        last_log = std::max(last_log, m.log_time);
+        const auto due =
+            t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(paced));
+        while (!g_stop && std::chrono::steady_clock::now() < due)
+          std::this_thread::sleep_until(
+              std::min(due, std::chrono::steady_clock::now() + std::chrono::milliseconds(100)));
+        if (g_stop) break;
       }
       // the CDR checked against the type before it is read (a damaged or hostile sample is counted, never read)
       const std::string& d = m.data;
@@ -197,20 +206,24 @@ int replayMcap(const McapReplayArgs& a) {
       dds_istream_fini(&in);
       const bool mine = a.vehicle == 0 || t->vehicle_member == nullptr ||
                         memberU32(sample.data(), *t->type, t->vehicle_member) == a.vehicle;
+      bool overflow = false;
       if (mine && have_clock) {
         for (size_t at : outs[t]->stamps) {
           int64_t v;
           std::memcpy(&v, sample.data() + at, sizeof v);
           if (v == 0) continue;  // 0: "unknown" in every stamp member
           if (!shifted) {
-            shift = missionNow() - v;  // the first stamp replayed is "now" on the mission's clock
-            shifted = true;
+            // the first stamp replayed is "now" on the mission's clock
+            overflow = __builtin_sub_overflow(missionNow(), v, &shift);
+            shifted = !overflow;
           }
-          v += shift;
+          overflow = overflow || __builtin_add_overflow(v, shift, &v);
           std::memcpy(sample.data() + at, &v, sizeof v);
         }
       }
-      if (mine) {
+      if (overflow) {
+        ++bad;  // a stamp that cannot be moved (near the int64 limits): damaged
+      } else if (mine) {
         dds::check(dds_write(outs[t]->writer.handle(), sample.data()), "dds_write");
         ++outs[t]->written;
       } else {

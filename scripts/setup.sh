@@ -11,10 +11,13 @@ tests=0
 PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
       liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
-      libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev)
+      libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev
+      python3-dev pybind11-dev python3-numpy)
 if [ "$tests" = 1 ]; then
   # nftables: the radio tests' packet loss and partition; python3: the README options check
   PKGS+=(chromium fonts-dejavu-core nftables python3)
+  # pytest: the Python module's tests (tests/python)
+  PKGS+=(python3-pytest)
   # clang and libFuzzer: the fuzz targets' smoke runs (scripts/fuzz.sh, docs/reliability.md)
   PKGS+=(clang libclang-rt-14-dev)
   # the image may bring its own Node; a bare Debian 12 gets Debian's

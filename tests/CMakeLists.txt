@@ -62,6 +62,14 @@ helimap_layer(helimap_introspect_tests test)
 target_compile_options(helimap_introspect_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_introspect_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The Python module (python/, docs/python.md) under Debian's pytest; it also asks helimap-mapctl.
+if(TARGET helimap_python)
+  add_test(NAME "unit: python: the helimap module maps rays, answers as helimap-mapctl does and refuses bad input"
+           COMMAND ${HELIMAP_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python)
+  set_tests_properties("unit: python: the helimap module maps rays, answers as helimap-mapctl does and refuses bad input"
+                       PROPERTIES LABELS unit ENVIRONMENT "PYTHONPATH=${HELIMAP_PYTHON_MODULE_DIR};HELIMAP_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+endif()
+
 add_subdirectory(integration)
 
 # Accuracy against ground truth (links liboctomap for the comparison).

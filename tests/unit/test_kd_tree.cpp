@@ -263,40 +263,83 @@ TEST_CASE("compaction drops freed pairs and keeps the map, its versions and its 
 }
 
 TEST_CASE("addBoxes in one descent builds the tree that addBox one box at a time builds", "[unit][kd_tree]") {
+  // the review's two cases: a root grown within the span (the thesis' x1-only cover test would let an
+  // earlier box cover the grown root), and a box thinner than the tolerance on the old root's face
+  for (const CoverTest cover : {CoverTest::kAllAxes, CoverTest::kThesisX1}) {
+    KdTreeOptions o = opts(box(0, 0, 0, 8, 8, 8), 1);
+    o.cover_test = cover;
+    KdTree one(o), batch(o);
+    one.addBox(box(20, 1, 1, 21, 2, 2), 3);
+    batch.addBox(box(20, 1, 1, 21, 2, 2), 3);
+    const std::vector<ValuedBox> span{{box(-8, -8, 0, 24, -7, 1), 5},
+                                      {box(0, 10, 0, 1, 11, 1), 7},
+                                      {box(0, 1, 1, 0.1, 2, 2), 9},
+                                      {box(-1, 1, 1, -0.5, 2, 2), 11}};
+    for (const auto& b : span) one.addBox(b.box, b.value);
+    CHECK(batch.addBoxes(span) == span.size());
+    CHECK(one.snapshot().preorder == batch.snapshot().preorder);
+    CHECK(one.leafAt(Vec3(0.5, 20, 0.5))->value == batch.leafAt(Vec3(0.5, 20, 0.5))->value);
+  }
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> pos(-40, 40), size(0.3, 9), val(-900, 900);
-  for (const AddMode mode : {AddMode::kSet, AddMode::kAdd}) {
+  std::uniform_real_distribution<double> unit(0, 1), val(-900, 900);
+  struct Config {
+    AddMode mode;
+    CoverTest cover;
+    bool grow;
+    SplitChildren children;
+    ParentValue parent;
+  };
+  const std::vector<Config> configs{
+      {AddMode::kSet, CoverTest::kAllAxes, true, SplitChildren::kInherit, ParentValue::kMean},
+      {AddMode::kAdd, CoverTest::kAllAxes, true, SplitChildren::kInherit, ParentValue::kMax},
+      {AddMode::kSet, CoverTest::kThesisX1, true, SplitChildren::kInitValue, ParentValue::kMean},
+      {AddMode::kAdd, CoverTest::kThesisX1, false, SplitChildren::kInitValue, ParentValue::kMean},  // mark_border
+      {AddMode::kSet, CoverTest::kAllAxes, false, SplitChildren::kInherit, ParentValue::kMax}};
+  int k = 0;
+  for (const auto& c : configs) {
     for (const double min_cell : {0.5, 1.0}) {
-      KdTreeOptions o = opts(box(-16, -16, -8, 16, 16, 2), min_cell);  // the boxes reach past it: the root grows
-      o.add_mode = mode;
+      KdTreeOptions o = opts(box(-16, -16, -8, 16, 16, 2), min_cell);  // the boxes reach past it
+      o.add_mode = c.mode;
+      o.cover_test = c.cover;
+      o.grow = c.grow;
+      o.outside = c.grow ? OutsideBoxes::kReject : OutsideBoxes::kMarkBorder;
+      o.split_children = c.children;
+      o.parent_value = c.parent;
       KdTree one(o), batch(o);
       for (int round = 0; round < 20; ++round) {
+        // the boxes spread further every round: the root grows within later spans, not just the first
+        const double reach = 10 + 4.0 * round;
         std::vector<ValuedBox> boxes;
-        for (int k = 0; k < 60; ++k) {
-          Vec3 lo(pos(rng), pos(rng), pos(rng) * 0.2);
-          // on the lattice or off it, overlapping each other
-          if (k % 2 == 0) lo = (lo / min_cell).array().round() * min_cell;
-          const Vec3 hi = lo + Vec3(size(rng), size(rng), size(rng) * 0.5);
-          boxes.push_back({{lo, hi}, static_cast<int32_t>(val(rng))});
+        for (int j = 0; j < 60; ++j) {
+          Vec3 lo(reach * (2 * unit(rng) - 1), reach * (2 * unit(rng) - 1), 0.3 * reach * (2 * unit(rng) - 1));
+          if (j % 2 == 0) lo = (lo / min_cell).array().round() * min_cell;  // on the lattice, or off it
+          // thick, or thinner than the cover tolerance (a fifth of a cell) on some axis
+          Vec3 size(0.3 + 9 * unit(rng), 0.3 + 9 * unit(rng), 0.3 + 4 * unit(rng));
+          if (j % 5 == 0) size[j % 3] = 0.05 * min_cell;
+          if (j % 7 == 0) lo.x() = batch.rootBox().lo.x();  // on a face of the root as it is
+          boxes.push_back({{lo, lo + size}, static_cast<int32_t>(val(rng))});
         }
         boxes.push_back({box(0, 0, 0, std::nan(""), 1, 1), 3});  // rejected, counted
         boxes.push_back({box(1e8, 0, 0, 1e8 + 1, 1, 1), 3});
-        for (const auto& b : boxes) one.addBox(b.box, b.value, mode);
-        CHECK(batch.addBoxes(boxes, mode) == boxes.size() - 2);
+        for (const auto& b : boxes) one.addBox(b.box, b.value, c.mode);
+        CHECK(batch.addBoxes(boxes, c.mode) == boxes.size() - 2);
         if (round % 5 == 4) {
           one.conglomerate();
           batch.conglomerate();
         }
       }
-      INFO("mode " << (mode == AddMode::kSet ? "set" : "add") << ", min cell " << min_cell);
+      INFO("config " << k << ", min cell " << min_cell);
       const auto a = one.snapshot(), b = batch.snapshot();
       CHECK(a.preorder == b.preorder);  // the same nodes, splits and values, in the same order
       CHECK(a.root_box.lo == b.root_box.lo);
       CHECK(a.root_box.hi == b.root_box.hi);
       CHECK(one.rejectedBoxes() == batch.rejectedBoxes());
+      CHECK(one.outsideBoxes() == batch.outsideBoxes());
       CHECK(one.nodeCount() == batch.nodeCount());
       CHECK(one.sameFunction(batch));
+      if (c.grow) CHECK(batch.growSteps() > 4);
     }
+    ++k;
   }
   // one version for the whole span, and changedSince sees every box of it
   KdTree t(opts(box(0, 0, 0, 16, 16, 16), 1));

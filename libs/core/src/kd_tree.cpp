@@ -389,34 +389,43 @@ size_t KdTree::addBoxes(std::span<const ValuedBox> boxes) {
   return addBoxes(boxes, opt_.add_mode);
 }
 
-bool KdTree::admit(const Box& box, int32_t value, bool& versioned) {
+bool KdTree::admit(const Box& box, int32_t value, AddMode mode, bool& versioned, size_t& taken) {
   if (!box.valid() || (box.lo.array().abs() > kWorldLimit).any() || (box.hi.array().abs() > kWorldLimit).any()) {
     ++rejected_;
     return false;
   }
   if (!versioned) ++version_;  // one version for the whole span
   versioned = true;
-  if (!growToContain(box)) {
-    if (opt_.outside != OutsideBoxes::kMarkBorder) {
-      ++rejected_;
-      return false;
+  const bool inside = (box.lo.array() >= root_box_.lo.array()).all() && (box.hi.array() <= root_box_.hi.array()).all();
+  if (!inside) {
+    // the boxes before it go down the root as it is now, as the calls one by one would take them
+    flushPending(mode, taken);
+    if (!growToContain(box)) {
+      if (opt_.outside != OutsideBoxes::kMarkBorder) {
+        ++rejected_;
+        return false;
+      }
+      ++outside_;  // the thesis' recursion marks the border cells nearest to its outside parts
     }
-    ++outside_;  // the thesis' recursion marks the border cells nearest to its outside parts
   }
   pending_.push_back({box.lo, box.hi, value});
   return true;
 }
 
-size_t KdTree::addBoxes(std::span<const ValuedBox> boxes, AddMode mode) {
-  pending_.clear();
-  // the root grows for all of them first: an earlier box then enters below the grown root, on the same
-  // lattice, where the calls one by one would have entered the smaller root
-  bool versioned = false;
-  for (const auto& b : boxes) admit(b.box, b.value, versioned);
+void KdTree::flushPending(AddMode mode, size_t& taken) {
   const size_t n = pending_.size();
   if (n > 0) add(root_, root_box_, 0, n, mode, extentOf(0, n));
   pending_.clear();
-  return n;
+  taken += n;
+}
+
+size_t KdTree::addBoxes(std::span<const ValuedBox> boxes, AddMode mode) {
+  pending_.clear();
+  bool versioned = false;
+  size_t taken = 0;
+  for (const auto& b : boxes) admit(b.box, b.value, mode, versioned, taken);
+  flushPending(mode, taken);
+  return taken;
 }
 
 size_t KdTree::congl(uint32_t n, uint32_t since) {

@@ -114,11 +114,17 @@ uint32_t crc32(const void* data, size_t n, uint32_t crc) {
 Writer::Writer(const std::string& path, const WriterOptions& o) : opt_(o) {
   f_ = std::fopen(path.c_str(), "wb");
   if (f_ == nullptr) throw Error("mcap: cannot create " + path + ": " + std::strerror(errno));
-  put(std::string(kMagic, 8));
-  std::string h;
-  str(h, opt_.profile);
-  str(h, "helimap");
-  put(record(kHeader, h));
+  try {
+    put(std::string(kMagic, 8));
+    std::string h;
+    str(h, opt_.profile);
+    str(h, "helimap");
+    put(record(kHeader, h));
+  } catch (...) {
+    std::fclose(f_);
+    f_ = nullptr;
+    throw;
+  }
 }
 
 Writer::~Writer() {
@@ -132,7 +138,7 @@ void Writer::put(const std::string& bytes) {
   if (std::fwrite(bytes.data(), 1, bytes.size(), f_) != bytes.size())
     throw Error(std::string("mcap: write failed: ") + std::strerror(errno));
   offset_ += bytes.size();
-  if (!closed_) data_crc_ = crc32(bytes.data(), bytes.size(), data_crc_);  // the data section: from the magic on
+  if (!data_ended_) data_crc_ = crc32(bytes.data(), bytes.size(), data_crc_);  // the data section: from the magic on
 }
 
 uint16_t Writer::addSchema(const std::string& name, const std::string& encoding, const std::string& data) {
@@ -254,8 +260,20 @@ void Writer::flush() {
 
 void Writer::close() {
   if (closed_ || f_ == nullptr) return;
+  try {
+    finish();
+  } catch (...) {
+    closed_ = true;
+    std::fclose(f_);
+    f_ = nullptr;
+    throw;
+  }
+}
+
+void Writer::finish() {
   flush();
   closed_ = true;
+  data_ended_ = true;
   std::string de;
   le<uint32_t>(de, data_crc_);
   put(record(kDataEnd, de));
@@ -330,9 +348,9 @@ void Writer::close() {
   put(footer);
   put(std::string(kMagic, 8));
   const bool ok = std::fflush(f_) == 0;
-  std::fclose(f_);
+  const bool closed = std::fclose(f_) == 0;
   f_ = nullptr;
-  if (!ok) throw Error(std::string("mcap: flush failed: ") + std::strerror(errno));
+  if (!ok || !closed) throw Error(std::string("mcap: closing the file failed: ") + std::strerror(errno));
 }
 
 // ---- reader -------------------------------------------------------------------
@@ -402,6 +420,12 @@ void onRecord(uint8_t op, In c, File& f, bool allow_truncated, bool in_chunk, Da
       if (comp.empty()) {
         raw.assign(c.p, n);
       } else if (comp == "zstd") {
+        // the frame's own content size, where it has one, before anything is allocated
+        const unsigned long long fs = ZSTD_getFrameContentSize(c.p, n);
+        if (fs == ZSTD_CONTENTSIZE_ERROR) c.fail("a chunk that is not a zstd frame");
+        if (fs != ZSTD_CONTENTSIZE_UNKNOWN && fs != size)
+          c.fail("a chunk whose zstd frame holds " + std::to_string(fs) + " bytes where it says " +
+                 std::to_string(size));
         raw.resize(size);
         const size_t got = ZSTD_decompress(raw.data(), raw.size(), c.p, n);
         if (ZSTD_isError(got))
@@ -444,7 +468,10 @@ void parseRecords(In in, File& f, bool allow_truncated, bool in_chunk, DataEndSe
       in.fail("a record (opcode " + std::to_string(op) + ") of " + std::to_string(len) + " bytes past the end");
     }
     In c{h.p, h.p + len, in.base + static_cast<uint64_t>(h.p - in.start), h.p};
-    if (op == kFooter) return;
+    if (op == kFooter) {
+      if (in_chunk) in.fail("a Footer inside a chunk");
+      return;
+    }
     onRecord(op, c, f, allow_truncated, in_chunk, data_end);
     in.p = h.p + len;
   }

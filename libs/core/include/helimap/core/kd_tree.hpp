@@ -272,8 +272,10 @@ class KdTree {
   [[nodiscard]] Extent extentOf(size_t begin, size_t end) const;
   // Applies pending_[begin, end) (extent ext) to node n (box nb), in order, then drops them.
   void add(uint32_t n, Box nb, size_t begin, size_t end, AddMode mode, const Extent& ext);
-  // Checks a box of addBoxes and grows the root for it; true: queued in pending_.
-  bool admit(const Box& box, int32_t value, bool& versioned);
+  // Checks a box of addBoxes and queues it in pending_ (true); a box the root must grow for first
+  // sends the queued ones down the root as it is (the order of the calls one by one).
+  bool admit(const Box& box, int32_t value, AddMode mode, bool& versioned, size_t& taken);
+  void flushPending(AddMode mode, size_t& taken);
   void refreshParent(uint32_t n);
   size_t congl(uint32_t n, uint32_t since);
   bool growToContain(const Box& b);

@@ -10,8 +10,9 @@
 // chunk (the file then has no summary; stream readers still read it, and
 // Reader::open reads up to the damage). close() writes Data End, the summary
 // (Schemas, Channels, Statistics, Chunk Indexes), the Summary Offsets and the
-// Footer. CRCs: every chunk's (of its uncompressed records) and the summary's;
-// the data section's is 0 ("not computed", as the format allows).
+// Footer. CRCs: every chunk's (of its uncompressed records), the data section's
+// (every byte from the leading magic to Data End, as the format's reference
+// writers count it) and the summary's; the reader checks all three unless 0.
 //
 // The reader: the whole file in memory, every record checked against the
 // bounds of its parent (a length past the end, a chunk whose size or CRC does
@@ -83,6 +84,7 @@ class Writer {
 
  private:
   void put(const std::string& bytes);
+  void finish();  // close()'s work: the last chunk, Data End, the summary, the footer
 
   WriterOptions opt_;
   std::FILE* f_ = nullptr;
@@ -100,6 +102,7 @@ class Writer {
   uint64_t message_count_ = 0, start_ = UINT64_MAX, end_ = 0;
   uint32_t chunk_count_ = 0;
   uint32_t data_crc_ = 0;  // of every byte before Data End
+  bool data_ended_ = false;
   bool closed_ = false;
 };
 
