@@ -33,14 +33,6 @@ void onSignal(int) {
   g_stop = true;
 }
 
-uint32_t memberU32(const void* sample, const is::TypeDesc& t, const char* member) {
-  const is::Field* f = t.find(member);
-  if (f == nullptr || f->elem.kind != is::Kind::kU32 || f->array || f->sequence) return 0;
-  uint32_t v;
-  std::memcpy(&v, static_cast<const char*>(sample) + f->offset, sizeof v);
-  return v;
-}
-
 // The stamp members of a type (int64 *stamp_ns at the top level: mission time, docs/conventions.md).
 std::vector<size_t> stampOffsets(const is::TypeDesc& t) {
   std::vector<size_t> out;
@@ -205,7 +197,7 @@ int replayMcap(const McapReplayArgs& a) {
       dds_stream_read(&in, sample.data(), t->descriptor->m_ops);
       dds_istream_fini(&in);
       const bool mine = a.vehicle == 0 || t->vehicle_member == nullptr ||
-                        memberU32(sample.data(), *t->type, t->vehicle_member) == a.vehicle;
+                        is::memberU32(sample.data(), *t->type, t->vehicle_member) == a.vehicle;
       bool overflow = false;
       if (mine && have_clock) {
         for (size_t at : outs[t]->stamps) {

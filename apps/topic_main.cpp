@@ -330,14 +330,6 @@ struct AnyReader {
   }
 };
 
-uint32_t memberU32(const void* sample, const is::TypeDesc& t, const char* member) {
-  const is::Field* f = t.find(member);
-  if (f == nullptr || f->elem.kind != is::Kind::kU32 || f->array || f->sequence) return 0;
-  uint32_t v;
-  std::memcpy(&v, static_cast<const char*>(sample) + f->offset, sizeof v);
-  return v;
-}
-
 std::optional<uint32_t> vehicleFilter(const Args& a, const is::TopicEntry& t) {
   if (!a.opt.count("--vehicle")) return std::nullopt;
   if (t.vehicle_member == nullptr) usageError(t.name + " is not per vehicle: --vehicle does not apply");
@@ -363,7 +355,7 @@ int cmdEcho(const Args& a) {
     const dds_return_t n = dds::check(dds_take(r.reader.handle(), buf, info, kMax, kMax), "dds_take");
     for (int i = 0; i < n; ++i) {
       if (!info[i].valid_data || (count && shown >= count)) continue;
-      if (vehicle && memberU32(buf[i], *t.type, t.vehicle_member) != *vehicle) continue;
+      if (vehicle && is::memberU32(buf[i], *t.type, t.vehicle_member) != *vehicle) continue;
       if (a.json) {
         std::cout << is::toJson(buf[i], *t.type) << "\n";
       } else {
@@ -449,7 +441,7 @@ int cmdHz(const Args& a) {
         if (it == vehicle_of.end()) {
           uint32_t v = 0;
           if (dds_instance_get_key(r.reader.handle(), info[i].instance_handle, key_sample) == DDS_RETCODE_OK)
-            v = memberU32(key_sample, *t.type, t.vehicle_member);
+            v = is::memberU32(key_sample, *t.type, t.vehicle_member);
           it = vehicle_of.emplace(info[i].instance_handle, v).first;
         }
         if (it->second != *vehicle) continue;

@@ -74,23 +74,29 @@ std::vector<std::string> jsonLines(const std::string& out) {
   return lines;
 }
 
-// The JSON line parsed back into T (with the introspection's parser) and
-// compared with the canonical sample by samples.hpp's hand-written equality.
-template <class T>
-bool sameAsCanonical(const std::string& json, uint32_t vid) {
+// A sample parsed by `parse` (with the introspection's parser) compared with the canonical sample by
+// samples.hpp's hand-written equality.
+template <class T, class Parse>
+bool parsedIsCanonical(Parse&& parse, uint32_t vid) {
   testing::SampleStore st;
   T expected{};
   testing::fill(st, expected, vid);
   T back{};
   bool same = false;
   try {
-    is::fromText(json, &back, is::typeOf<T>());
+    parse(&back);
     same = testing::equal(back, expected, st);
   } catch (const std::exception& e) {
     UNSCOPED_INFO("parse: " << e.what());
   }
   dds_sample_free(&back, dds::TopicTraits<T>::descriptor(), DDS_FREE_CONTENTS);
   return same;
+}
+
+// The JSON line parsed back into T, compared with the canonical sample.
+template <class T>
+bool sameAsCanonical(const std::string& json, uint32_t vid) {
+  return parsedIsCanonical<T>([&](T* back) { is::fromText(json, back, is::typeOf<T>()); }, vid);
 }
 
 }  // namespace
@@ -341,19 +347,7 @@ bool cdrIsCanonical(const std::string& bytes, uint32_t vid) {
 
 template <class T>
 bool yamlIsCanonical(const YAML::Node& n, uint32_t vid) {
-  testing::SampleStore st;
-  T expected{};
-  testing::fill(st, expected, vid);
-  T back{};
-  bool same = false;
-  try {
-    is::fromYaml(n, &back, is::typeOf<T>());
-    same = testing::equal(back, expected, st);
-  } catch (const std::exception& e) {
-    UNSCOPED_INFO("parse: " << e.what());
-  }
-  dds_sample_free(&back, dds::TopicTraits<T>::descriptor(), DDS_FREE_CONTENTS);
-  return same;
+  return parsedIsCanonical<T>([&](T* back) { is::fromYaml(n, back, is::typeOf<T>()); }, vid);
 }
 
 // node tests/web/mcap_check.js FILE --json: the channel lines, the statistics line, and per topic the

@@ -554,6 +554,14 @@ std::string jsonSchema(const TypeDesc& t) {
   return out + "}}";
 }
 
+uint32_t memberU32(const void* sample, const TypeDesc& t, const char* member) {
+  const Field* f = t.find(member);
+  if (f == nullptr || f->elem.kind != Kind::kU32 || f->array || f->sequence) return 0;
+  uint32_t v;
+  std::memcpy(&v, static_cast<const char*>(sample) + f->offset, sizeof v);
+  return v;
+}
+
 std::string outline(const TypeDesc& t) {
   std::string out;
   outlineOf(out, t, 2);

@@ -1,5 +1,7 @@
 #include "helimap/mcap/mcap.hpp"
 
+#include "helimap/core/map_codec.hpp"
+
 #include <zstd.h>
 
 #include <algorithm>
@@ -91,22 +93,34 @@ std::map<std::string, std::string> stringMap(In& in) {
   return out;
 }
 
+std::string schemaRecord(const Schema& s) {
+  std::string c;
+  le<uint16_t>(c, s.id);
+  str(c, s.name);
+  str(c, s.encoding);
+  str(c, s.data);
+  return record(kSchema, c);
+}
+
+std::string channelRecord(const Channel& ch) {
+  std::string c;
+  le<uint16_t>(c, ch.id);
+  le<uint16_t>(c, ch.schema_id);
+  str(c, ch.topic);
+  str(c, ch.message_encoding);
+  std::string m;
+  for (const auto& [k, v] : ch.metadata) {
+    str(m, k);
+    str(m, v);
+  }
+  str(c, m);
+  return record(kChannel, c);
+}
+
 }  // namespace
 
 uint32_t crc32(const void* data, size_t n, uint32_t crc) {
-  static const std::array<uint32_t, 256> table = [] {
-    std::array<uint32_t, 256> t{};
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  crc = ~crc;
-  const auto* b = static_cast<const uint8_t*>(data);
-  for (size_t i = 0; i < n; ++i) crc = table[(crc ^ b[i]) & 0xff] ^ (crc >> 8);
-  return ~crc;
+  return core::crc32({static_cast<const uint8_t*>(data), n}, crc);  // the same CRC-32 as the saved maps'
 }
 
 // ---- writer -------------------------------------------------------------------
@@ -144,12 +158,7 @@ void Writer::put(const std::string& bytes) {
 uint16_t Writer::addSchema(const std::string& name, const std::string& encoding, const std::string& data) {
   if (schemas_.size() >= 65534) throw Error("mcap: too many schemas");
   Schema s{static_cast<uint16_t>(schemas_.size() + 1), name, encoding, data};  // id 0 means "no schema"
-  std::string c;
-  le<uint16_t>(c, s.id);
-  str(c, s.name);
-  str(c, s.encoding);
-  str(c, s.data);
-  put(record(kSchema, c));
+  put(schemaRecord(s));
   schemas_.push_back(s);
   return s.id;
 }
@@ -159,18 +168,7 @@ uint16_t Writer::addChannel(uint16_t schema_id, const std::string& topic, const 
   if (channels_.size() >= 65535) throw Error("mcap: too many channels");
   if (schema_id > schemas_.size()) throw Error("mcap: channel " + topic + " names an unknown schema");
   Channel ch{static_cast<uint16_t>(channels_.size()), schema_id, topic, message_encoding, metadata};
-  std::string c;
-  le<uint16_t>(c, ch.id);
-  le<uint16_t>(c, ch.schema_id);
-  str(c, ch.topic);
-  str(c, ch.message_encoding);
-  std::string m;
-  for (const auto& [k, v] : metadata) {
-    str(m, k);
-    str(m, v);
-  }
-  str(c, m);
-  put(record(kChannel, c));
+  put(channelRecord(ch));
   channels_.push_back(ch);
   sequence_.push_back(0);
   channel_count_.push_back(0);
@@ -287,30 +285,10 @@ void Writer::finish() {
     summary += recs;
   };
   std::string g;
-  for (const auto& s : schemas_) {
-    std::string c;
-    le<uint16_t>(c, s.id);
-    str(c, s.name);
-    str(c, s.encoding);
-    str(c, s.data);
-    g += record(kSchema, c);
-  }
+  for (const auto& s : schemas_) g += schemaRecord(s);
   group(kSchema, g);
   g.clear();
-  for (const auto& ch : channels_) {
-    std::string c;
-    le<uint16_t>(c, ch.id);
-    le<uint16_t>(c, ch.schema_id);
-    str(c, ch.topic);
-    str(c, ch.message_encoding);
-    std::string m;
-    for (const auto& [k, v] : ch.metadata) {
-      str(m, k);
-      str(m, v);
-    }
-    str(c, m);
-    g += record(kChannel, c);
-  }
+  for (const auto& ch : channels_) g += channelRecord(ch);
   group(kChannel, g);
   std::string st;
   le<uint64_t>(st, message_count_);

@@ -100,6 +100,9 @@ std::string outline(const TypeDesc& t);
 // A JSON Schema (draft 2020-12 keywords only: type, properties, items, min/maxItems,
 // title) of the JSON toJson writes for t; what an MCAP "jsonschema" schema holds.
 std::string jsonSchema(const TypeDesc& t);
+// The value of a top-level uint32 member of a sample (e.g. a topic's vehicle_id); 0 when the type
+// has no such member.
+uint32_t memberU32(const void* sample, const TypeDesc& t, const char* member);
 
 // ---- the description of the generated C types ------------------------------------
 
