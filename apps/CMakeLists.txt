@@ -38,7 +38,7 @@ if(HELIMAP_BUILD_BENCH)
 endif()
 
 helimap_app(helimap-replay SOURCES replay_main.cpp replay_mcap.cpp LINKS helimap_replay helimap_options helimap_io helimap_render
-  helimap_introspect helimap_mcap)
+  helimap_introspect helimap_mcap helimap_runtime)
 helimap_app(helimap-sim-capture SOURCES sim_capture_main.cpp LINKS helimap_replay helimap_options helimap_io)
 helimap_app(helimap-mapctl SOURCES mapctl_main.cpp mapctl_report.cpp
             LINKS helimap_io helimap_interchange helimap_render helimap_options helimap_live helimap_runtime)
@@ -53,7 +53,7 @@ helimap_app(helimap-topic SOURCES topic_main.cpp LINKS helimap_introspect helima
 file(READ ${PROJECT_SOURCE_DIR}/idl/helimap.idl _helimap_idl)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/generated/helimap_idl_text.inc "R\"HELIMAPIDL(${_helimap_idl})HELIMAPIDL\"\n")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/idl/helimap.idl)
-helimap_app(helimap-record SOURCES record_main.cpp LINKS helimap_introspect helimap_mcap)
+helimap_app(helimap-record SOURCES record_main.cpp LINKS helimap_introspect helimap_mcap helimap_runtime)
 target_include_directories(helimap-record PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 # The thesis' results on helimap's pipeline (docs/thesis-reproduction.md): the scene and the
 # missions (header only) shared by helimap-thesis and the thesis tests

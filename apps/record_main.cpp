@@ -6,6 +6,7 @@
 #include "helimap/introspect/introspect.hpp"
 #include "helimap/introspect/topics.hpp"
 #include "helimap/mcap/mcap.hpp"
+#include "helimap/runtime/mission_clock.hpp"
 
 #include <dds/ddsi/ddsi_serdata.h>
 #include <signal.h>
@@ -67,15 +68,10 @@ double number(const std::string& flag, const std::string& v, double lo, double h
   return x;
 }
 
-uint64_t realtimeNs() {
-  return static_cast<uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-          .count());
-}
-
 struct Recorded {
+  Recorded(const dds::Participant& p, const is::TopicEntry& t) : topic(&t), dds(p, t) {}
   const is::TopicEntry* topic;
-  dds::Entity dds_topic, reader;
+  is::AnyReader dds;
   uint16_t channel = 0;
   uint64_t samples = 0, bytes = 0;
 };
@@ -143,15 +139,9 @@ int main(int argc, char** argv) {
     std::map<std::string, uint16_t> schema_of;
     dds::Entity ws(dds::check(dds_create_waitset(p.handle()), "dds_create_waitset"));
     for (const auto* t : topics) {
-      auto r = std::make_unique<Recorded>();
-      r->topic = t;
-      r->dds_topic = dds::Entity(dds::check(
-          dds_create_topic(p.handle(), t->descriptor, t->name.c_str(), t->qos.get(), nullptr), "dds_create_topic"));
-      r->reader = dds::Entity(dds::check(
-          dds_create_reader(p.handle(), r->dds_topic.handle(), p.readerQos(t->anyWriterReaderQos()).get(), nullptr),
-          "dds_create_reader"));
-      dds::check(dds_set_status_mask(r->reader.handle(), DDS_DATA_AVAILABLE_STATUS), "dds_set_status_mask");
-      dds::check(dds_waitset_attach(ws.handle(), r->reader.handle(), static_cast<dds_attach_t>(rec.size())),
+      auto r = std::make_unique<Recorded>(p, *t);
+      dds::check(dds_set_status_mask(r->dds.reader.handle(), DDS_DATA_AVAILABLE_STATUS), "dds_set_status_mask");
+      dds::check(dds_waitset_attach(ws.handle(), r->dds.reader.handle(), static_cast<dds_attach_t>(rec.size())),
                  "dds_waitset_attach");
       auto it = schema_of.find(t->type->name);
       if (it == schema_of.end())
@@ -185,8 +175,8 @@ int main(int argc, char** argv) {
             }
           } tk;
           dds_sample_info_t info[kMax];
-          n = tk.n = dds::check(dds_takecdr(r->reader.handle(), tk.sd, kMax, info, DDS_ANY_STATE), "dds_takecdr");
-          const uint64_t now = realtimeNs();
+          n = tk.n = dds::check(dds_takecdr(r->dds.reader.handle(), tk.sd, kMax, info, DDS_ANY_STATE), "dds_takecdr");
+          const auto now = static_cast<uint64_t>(runtime::realtimeNs());
           for (int i = 0; i < n; ++i) {
             if (!info[i].valid_data) continue;
             const auto published = static_cast<uint64_t>(std::max<int64_t>(0, info[i].source_timestamp));

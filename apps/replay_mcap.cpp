@@ -8,6 +8,7 @@
 #include "helimap/introspect/introspect.hpp"
 #include "helimap/introspect/topics.hpp"
 #include "helimap/mcap/mcap.hpp"
+#include "helimap/runtime/mission_clock.hpp"
 
 #include <dds/ddsi/ddsi_cdrstream.h>
 #include <signal.h>
@@ -45,14 +46,9 @@ std::vector<size_t> stampOffsets(const is::TypeDesc& t) {
   return out;
 }
 
-int64_t realtimeNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
 struct Out {
-  const is::TopicEntry* topic = nullptr;
-  dds::Entity dds_topic, writer;
+  Out(const dds::Participant& p, const is::TopicEntry& t) : dds(p, t) {}
+  is::AnyWriter dds;
   uint64_t written = 0;
   std::vector<size_t> stamps;
 };
@@ -103,25 +99,14 @@ int replayMcap(const McapReplayArgs& a) {
     std::map<const is::TopicEntry*, std::unique_ptr<Out>> outs;
     for (const auto& [id, t] : chosen) {
       if (outs.count(t)) continue;
-      auto o = std::make_unique<Out>();
-      o->topic = t;
-      o->dds_topic = dds::Entity(dds::check(
-          dds_create_topic(p.handle(), t->descriptor, t->name.c_str(), t->qos.get(), nullptr), "dds_create_topic"));
-      o->writer = dds::Entity(
-          dds::check(dds_create_writer(p.handle(), o->dds_topic.handle(), p.writerQos(t->qos).get(), nullptr),
-                     "dds_create_writer"));
-      outs[t] = std::move(o);
+      outs[t] = std::make_unique<Out>(p, *t);
     }
     // wait for the readers (the mission's processes) to match, as long as --wait allows
     const auto wait_until = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.wait_s);
     for (auto& [t, o] : outs) {
-      dds_publication_matched_status_t st{};
-      while (!g_stop && std::chrono::steady_clock::now() < wait_until) {
-        dds_get_publication_matched_status(o->writer.handle(), &st);
-        if (st.current_count > 0) break;
+      while (!g_stop && std::chrono::steady_clock::now() < wait_until && o->dds.matchedReaders() == 0)
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      }
-      if (st.current_count == 0)
+      if (o->dds.matchedReaders() == 0)
         std::cerr << "helimap-replay: no reader of " << t->name << " after " << a.wait_s << " s; publishing anyway\n";
     }
     // the running mission's clock (helimap/clock), which the recorded stamps are moved onto
@@ -145,7 +130,7 @@ int replayMcap(const McapReplayArgs& a) {
       for (auto& [t, o] : outs) o->stamps = stampOffsets(*t->type);
     }
     const auto missionNow = [&] {
-      return static_cast<int64_t>(static_cast<double>(realtimeNs() - clock.epoch_realtime_ns) * clock.speed);
+      return static_cast<int64_t>(static_cast<double>(runtime::realtimeNs() - clock.epoch_realtime_ns) * clock.speed);
     };
     std::fprintf(stderr, "helimap-replay: replaying %zu topic(s) of %s%s%s\n", outs.size(), a.file.c_str(),
                  a.full ? " at full speed" : "", have_clock ? ", stamps moved onto the mission clock" : "");
@@ -216,7 +201,7 @@ int replayMcap(const McapReplayArgs& a) {
       if (overflow) {
         ++bad;  // a stamp that cannot be moved (near the int64 limits): damaged
       } else if (mine) {
-        dds::check(dds_write(outs[t]->writer.handle(), sample.data()), "dds_write");
+        dds::check(dds_write(outs[t]->dds.writer.handle(), sample.data()), "dds_write");
         ++outs[t]->written;
       } else {
         ++other_vehicle;
@@ -224,7 +209,7 @@ int replayMcap(const McapReplayArgs& a) {
       dds_sample_free(sample.data(), t->descriptor, DDS_FREE_CONTENTS);
     }
     // reliable topics: let the readers have the last samples before the writers go
-    for (auto& [t, o] : outs) dds_wait_for_acks(o->writer.handle(), DDS_SECS(5));
+    for (auto& [t, o] : outs) dds_wait_for_acks(o->dds.writer.handle(), DDS_SECS(5));
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (const auto& [t, o] : outs)
       std::fprintf(stderr, "  %-32s %8llu samples\n", t->name.c_str(), static_cast<unsigned long long>(o->written));

@@ -317,19 +317,6 @@ int cmdTypes() {
 
 // ---- reading a topic
 
-// A reader of any helimap topic with helimap's QoS, relaxed so that it matches
-// every helimap writer: no deadline, no liveliness requirement.
-struct AnyReader {
-  dds::Entity topic, reader;
-  AnyReader(const dds::Participant& p, const is::TopicEntry& t) {
-    topic = dds::Entity(dds::check(dds_create_topic(p.handle(), t.descriptor, t.name.c_str(), t.qos.get(), nullptr),
-                                   "dds_create_topic"));
-    reader = dds::Entity(
-        dds::check(dds_create_reader(p.handle(), topic.handle(), p.readerQos(t.anyWriterReaderQos()).get(), nullptr),
-                   "dds_create_reader"));
-  }
-};
-
 std::optional<uint32_t> vehicleFilter(const Args& a, const is::TopicEntry& t) {
   if (!a.opt.count("--vehicle")) return std::nullopt;
   if (t.vehicle_member == nullptr) usageError(t.name + " is not per vehicle: --vehicle does not apply");
@@ -343,7 +330,7 @@ int cmdEcho(const Args& a) {
   const double timeout = number(a, "--timeout", 0.0, 0.0, 1e7);
   const auto max_el = static_cast<size_t>(integer(a, "--max-elements", 16, 0, INT32_MAX));
   const auto p = readingParticipant(a);
-  AnyReader r(p, t);
+  is::AnyReader r(p, t);
   std::fprintf(stderr, "helimap-topic: echoing %s (%s)\n", t.name.c_str(), t.type->name);
   std::fflush(stderr);
   const auto end = Clock::now() + std::chrono::duration<double>(timeout);
@@ -389,7 +376,7 @@ int cmdHz(const Args& a) {
   const double duration = number(a, "--duration", 0.0, 0.0, 1e7);
   const auto window = static_cast<size_t>(integer(a, "--window", 1000, 2, 10000000));
   const auto p = readingParticipant(a);
-  AnyReader r(p, t);
+  is::AnyReader r(p, t);
   std::fprintf(stderr, "helimap-topic: measuring %s\n", t.name.c_str());
   std::fflush(stderr);
   struct Arrival {
@@ -496,15 +483,9 @@ int cmdPub(const Args& a) {
     // without an identity and a vehicle: a plain DDS peer (the default partition), as any DDS tool
     const dds::Participant p = (!as_vehicle && (id == nullptr || *id == 0)) ? dds::Participant(domainOf(a))
                                                                             : dds::processParticipant(domainOf(a), vid);
-    dds::Entity topic(dds::check(dds_create_topic(p.handle(), t.descriptor, t.name.c_str(), t.qos.get(), nullptr),
-                                 "dds_create_topic"));
-    dds::Entity writer(dds::check(dds_create_writer(p.handle(), topic.handle(), p.writerQos(t.qos).get(), nullptr),
-                                  "dds_create_writer"));
-    const auto matched = [&] {
-      dds_publication_matched_status_t st{};
-      dds_get_publication_matched_status(writer.handle(), &st);
-      return st.current_count;
-    };
+    const is::AnyWriter w(p, t);
+    const dds::Entity& writer = w.writer;
+    const auto matched = [&] { return w.matchedReaders(); };
     const auto wait_end = Clock::now() + std::chrono::duration<double>(wait_s);
     while (matched() == 0 && Clock::now() < wait_end && !g_stop)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));

@@ -74,6 +74,27 @@ std::vector<std::string> jsonLines(const std::string& out) {
   return lines;
 }
 
+// Writes the canonical sample of every topic type (vehicle vid) once `readers` readers matched each
+// topic; acked: and waits until every reader has it. The writers are returned to keep them alive.
+std::vector<std::shared_ptr<void>> publishCanonical(const dds::Participant& p, uint32_t vid, uint32_t readers,
+                                                    bool acked) {
+  std::vector<std::shared_ptr<void>> writers;
+  forEachTopic([&]<class T>(const char* topic) {
+    const is::TopicEntry* e = is::findTopic(topic);
+    REQUIRE(e != nullptr);
+    auto w = std::make_shared<dds::Publication<T>>(p, topic, e->qos);
+    INFO(topic);
+    REQUIRE(w->waitForReaders(readers, 30s));
+    testing::SampleStore st;
+    T m{};
+    testing::fill(st, m, vid);
+    w->write(m);
+    if (acked) CHECK(dds_wait_for_acks(w->handle(), DDS_SECS(10)) == DDS_RETCODE_OK);
+    writers.push_back(w);
+  });
+  return writers;
+}
+
 // A sample parsed by `parse` (with the introspection's parser) compared with the canonical sample by
 // samples.hpp's hand-written equality.
 template <class T, class Parse>
@@ -114,19 +135,7 @@ TEST_CASE("helimap-topic echo prints every topic type as a typed writer publishe
     REQUIRE(c->waitFor("echoing", 30s));
   }
   dds::Participant p(testing::testDomain());
-  std::vector<std::shared_ptr<void>> writers;
-  forEachTopic([&]<class T>(const char* topic) {
-    const is::TopicEntry* e = is::findTopic(topic);
-    REQUIRE(e != nullptr);
-    auto w = std::make_shared<dds::Publication<T>>(p, topic, e->qos);
-    INFO(topic);
-    REQUIRE(w->waitForReaders(1, 30s));
-    testing::SampleStore st;
-    T m{};
-    testing::fill(st, m, vid);
-    w->write(m);
-    writers.push_back(w);
-  });
+  const auto writers = publishCanonical(p, vid, 1, false);
   size_t i = 0;
   forEachTopic([&]<class T>(const char* topic) {
     Child& c = *echoes[i++].second;
@@ -395,20 +404,7 @@ TEST_CASE("helimap-record writes every topic into MCAP that @mcap/core reads: CD
   REQUIRE(rc.waitFor("recording", 30s));
   REQUIRE(rj.waitFor("recording", 30s));
   dds::Participant p(testing::testDomain());
-  std::vector<std::shared_ptr<void>> writers;
-  forEachTopic([&]<class T>(const char* topic) {
-    const is::TopicEntry* e = is::findTopic(topic);
-    REQUIRE(e != nullptr);
-    auto w = std::make_shared<dds::Publication<T>>(p, topic, e->qos);
-    INFO(topic);
-    REQUIRE(w->waitForReaders(2, 30s));
-    testing::SampleStore st;
-    T m{};
-    testing::fill(st, m, vid);
-    w->write(m);
-    CHECK(dds_wait_for_acks(w->handle(), DDS_SECS(10)) == DDS_RETCODE_OK);  // both recorders have it
-    writers.push_back(w);
-  });
+  const auto writers = publishCanonical(p, vid, 2, true);  // both recorders have every sample
   rc.signal(SIGINT);
   rj.signal(SIGINT);
   for (Child* c : {&rc, &rj}) {

@@ -16,6 +16,11 @@ constexpr int kGrowDir[6] = {-1, -1, +1, +1, -1, +1};
 
 // Appendix C.14 case 3: the incoming box [lo, hi) covers node box nb to within
 // rounddown on every side (kThesisX1: the thesis' test, x1 three times).
+// b lies within outer (faces included): the root holds it without growing.
+bool within(const Box& b, const Box& outer) {
+  return (b.lo.array() >= outer.lo.array()).all() && (b.hi.array() <= outer.hi.array()).all();
+}
+
 bool covers(const Vec3& lo, const Vec3& hi, const Box& nb, double rounddown, CoverTest test) {
   if (!(lo.array() < nb.lo.array() + rounddown).all()) return false;
   if (test == CoverTest::kThesisX1) return hi.x() >= nb.hi.x() - rounddown;
@@ -272,7 +277,7 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
   // the roots the tree grows through (the fixed sequence of growToContain): roots[j] is made of
   // roots[j - 1] and a fresh half along grow axis (j - 1) % 6
   std::vector<Box> roots{o.initial_box};
-  while (!((box.lo.array() >= roots.back().lo.array()).all() && (box.hi.array() <= roots.back().hi.array()).all())) {
+  while (!within(box, roots.back())) {
     const auto g = static_cast<uint32_t>(roots.size() - 1);
     if (!o.grow || g >= kMaxGrowSteps) {
       if (o.outside == OutsideBoxes::kMarkBorder) break;  // applied to the root as it is
@@ -351,7 +356,7 @@ size_t KdTree::addCost(const Box& box, const KdTreeOptions& o, size_t limit, boo
 }
 
 bool KdTree::growToContain(const Box& b) {
-  while (!((b.lo.array() >= root_box_.lo.array()).all() && (b.hi.array() <= root_box_.hi.array()).all())) {
+  while (!within(b, root_box_)) {
     if (!opt_.grow || grow_steps_ >= kMaxGrowSteps) return false;
     const int k = static_cast<int>(grow_steps_ % 6);
     const auto a = static_cast<uint8_t>(kGrowAxis[k]);
@@ -396,8 +401,7 @@ bool KdTree::admit(const Box& box, int32_t value, AddMode mode, bool& versioned,
   }
   if (!versioned) ++version_;  // one version for the whole span
   versioned = true;
-  const bool inside = (box.lo.array() >= root_box_.lo.array()).all() && (box.hi.array() <= root_box_.hi.array()).all();
-  if (!inside) {
+  if (!within(box, root_box_)) {
     // the boxes before it go down the root as it is now, as the calls one by one would take them
     flushPending(mode, taken);
     if (!growToContain(box)) {

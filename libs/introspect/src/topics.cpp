@@ -48,6 +48,25 @@ dds::Qos TopicEntry::anyWriterReaderQos() const {
   return q;
 }
 
+AnyReader::AnyReader(const dds::Participant& p, const TopicEntry& t)
+    : topic(dds::check(dds_create_topic(p.handle(), t.descriptor, t.name.c_str(), t.qos.get(), nullptr),
+                       "dds_create_topic")),
+      reader(
+          dds::check(dds_create_reader(p.handle(), topic.handle(), p.readerQos(t.anyWriterReaderQos()).get(), nullptr),
+                     "dds_create_reader")) {}
+
+AnyWriter::AnyWriter(const dds::Participant& p, const TopicEntry& t)
+    : topic(dds::check(dds_create_topic(p.handle(), t.descriptor, t.name.c_str(), t.qos.get(), nullptr),
+                       "dds_create_topic")),
+      writer(dds::check(dds_create_writer(p.handle(), topic.handle(), p.writerQos(t.qos).get(), nullptr),
+                        "dds_create_writer")) {}
+
+int32_t AnyWriter::matchedReaders() const {
+  dds_publication_matched_status_t st{};
+  dds_get_publication_matched_status(writer.handle(), &st);
+  return static_cast<int32_t>(st.current_count);
+}
+
 const TopicEntry* findTopic(const std::string& name) {
   for (const TopicEntry& e : helimapTopics())
     if (name == e.name || "helimap/" + name == e.name) return &e;

@@ -22,6 +22,20 @@ struct TopicEntry {
   [[nodiscard]] dds::Qos anyWriterReaderQos() const;
 };
 
+// A reader of any helimap topic with helimap's QoS, relaxed so that it matches every helimap writer
+// (anyWriterReaderQos), on p's partitions: the tools' generic reader (helimap-topic, helimap-record).
+struct AnyReader {
+  dds::Entity topic, reader;
+  AnyReader(const dds::Participant& p, const TopicEntry& t);
+};
+// A writer of any helimap topic with the topic's own profile, in p's partition (helimap-topic pub,
+// helimap-replay --mcap).
+struct AnyWriter {
+  dds::Entity topic, writer;
+  AnyWriter(const dds::Participant& p, const TopicEntry& t);
+  [[nodiscard]] int32_t matchedReaders() const;
+};
+
 // Every topic helimap's components write or read, in the order of
 // docs/architecture.md's table.
 const std::vector<TopicEntry>& helimapTopics();
