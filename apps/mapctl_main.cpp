@@ -117,7 +117,7 @@ render::RenderOptions renderOptions(const Args& a, const core::KdTree& t, core::
       const auto fp = config::loadFlightPlan(f);
       const auto traj = core::simulateFlight(fp.plan, 10);
       render::Path p;
-      p.label = "FLIGHT " + std::to_string(k + 1);
+      p.label = "flight " + std::to_string(k + 1);
       p.color = colors[k % 4];
       for (const auto& s : traj) p.points.push_back(s.pose.position);
       o.paths.push_back(p);
@@ -382,7 +382,7 @@ int cmdRender(const Args& a) {
   bool hw = false;
   auto o = renderOptions(a, t, w, hw);
   if (o.title.empty()) o.title = a.pos[0].substr(a.pos[0].find_last_of('/') + 1);
-  render::renderTopDown(t, o).writePng(a.pos[1]);
+  render::renderTopDown(t, o).write(a.pos[1]);
   if (a.json)
     std::cout << "{\"wrote\":\"" << a.pos[1] << "\"}\n";
   else
@@ -396,10 +396,10 @@ int cmdDiff(const Args& a) {
   core::World w;
   bool hw = false;
   auto o = renderOptions(a, tb, w, hw);
-  o.title = "DIFF";
+  o.title = "difference: " + a.pos[0] + " (A) to " + a.pos[1] + " (B)";
   render::DiffCounts c;
   const auto img = render::renderDiff(ta, tb, o, c);
-  if (a.opt.count("--png")) img.writePng(a.opt.at("--png"));
+  if (a.opt.count("--png")) img.write(a.opt.at("--png"));
   if (a.json)
     std::cout << "{\"occupied_only_in_a\":" << c.only_a_occupied << ",\"occupied_only_in_b\":" << c.only_b_occupied
               << ",\"other_changes\":" << c.other << ",\"unchanged\":" << c.same << "}\n";
@@ -471,7 +471,7 @@ int cmdChart(const Args& a) {
   }
   const std::string title = a.opt.count("--title") ? a.opt.at("--title") : a.pos[0];
   const std::string x_label = a.opt.count("--x-label") ? a.opt.at("--x-label") : a.opt.at("--x");
-  render::renderChart(title, x_label, x, series).writePng(a.pos[1]);
+  render::renderChart(title, x_label, x, series).write(a.pos[1]);
   std::cout << "wrote " << a.pos[1] << " (" << x.size() << " rows, " << series.size() << " series)\n";
   return 0;
 }
@@ -525,9 +525,9 @@ int cmdPlan(const Args& a) {
     auto o = renderOptions(a, t, w, hw);
     o.region.lo = o.region.lo.cwiseMin(s.cwiseMin(g) - core::Vec3(5, 5, 0));
     o.region.hi = o.region.hi.cwiseMax(s.cwiseMax(g) + core::Vec3(5, 5, 0));
-    o.title = p ? "PLANNED PATH" : "NO PATH";
+    o.title = p ? "planned path" : "no path found";
     if (p) o.paths.push_back({"PATH", {230, 30, 30}, p->waypoints});
-    render::renderTopDown(t, o).writePng(a.opt.at("--png"));
+    render::renderTopDown(t, o).write(a.opt.at("--png"));
   }
   if (a.json) {
     std::cout << "{\"found\":" << (p ? "true" : "false");

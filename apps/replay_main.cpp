@@ -122,7 +122,7 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
       ro.world = &world;
       ro.px_per_m = std::clamp(900.0 / std::max(1.0, ro.region.size().y()), 1.0, 12.0);
       const std::vector<render::BoxClass> classes{
-          {"FOUND", {150, 150, 150}, 0}, {"GHOST", {215, 40, 40}, 2}, {"MISSED", {40, 80, 215}, 1}};
+          {"found", {150, 150, 150}, 0}, {"ghost", {215, 40, 40}, 2}, {"missed", {40, 80, 215}, 1}};
       for (const auto& [who, marks] :
            {std::pair{"helimap", &c.helimap_marks}, std::pair{"octomap", &c.octomap_marks}}) {
         std::vector<render::ClassifiedBox> boxes;
@@ -131,7 +131,7 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
         char name[64];
         std::snprintf(name, sizeof name, "-%s-%g.png", who, res);
         ro.title = std::string(who) + " at " + std::to_string(res).substr(0, 4) + " m: ghosts and misses";
-        render::renderClasses(boxes, classes, ro).writePng(picture + name);
+        render::renderClasses(boxes, classes, ro).write(picture + name);
         std::printf("  wrote %s%s\n", picture.c_str(), name);
       }
     }

@@ -35,22 +35,6 @@ std::string usage() {
          "Exit status: 0 done, 1 a file or run failed (the message names it), 2 bad arguments.\n";
 }
 
-// Two pictures side by side (local window left, global map right).
-render::Image beside(const render::Image& a, const render::Image& b) {
-  render::Image out(a.width() + b.width(), std::max(a.height(), b.height()));
-  auto copy = [&](const render::Image& im, int x0) {
-    const auto& px = im.pixels();
-    for (int y = 0; y < im.height(); ++y)
-      for (int x = 0; x < im.width(); ++x) {
-        const size_t i = (static_cast<size_t>(y) * im.width() + x) * 3;
-        out.set(x0 + x, y, {px[i], px[i + 1], px[i + 2]});
-      }
-  };
-  copy(a, 0);
-  copy(b, a.width());
-  return out;
-}
-
 void drawFigure(const std::string& path, const std::string& title, const core::WindowFrame& local,
                 const core::KdTree& global, const replay::ThesisScene& scene) {
   render::RenderOptions ro;
@@ -58,9 +42,9 @@ void drawFigure(const std::string& path, const std::string& title, const core::W
   ro.px_per_m = 5;
   ro.world = &scene.world;
   ro.title = "global map (kd-tree), " + title;
-  const render::Image g = render::renderTopDown(global, ro);
-  const render::Image l = render::renderLocalWindow(local, "local map, " + title, 10);
-  beside(l, g).writePng(path);
+  const render::Picture g = render::renderTopDown(global, ro);
+  const render::Picture l = render::renderLocalWindow(local, "local map, " + title, 10);
+  render::Picture::beside(l, g).write(path);
 }
 
 }  // namespace
@@ -134,7 +118,7 @@ int main(int argc, char** argv) {
           series.push_back({std::string("global-map CPU (s): ") + labels[k], rows[k].global_cpu_over_time, colours[k]});
         render::renderChart("the thesis-mode global map over the example flight", "mission time (s)", rows[0].t_s,
                             series)
-            .writePng(figures + "/s822-over-mission.png");
+            .write(figures + "/s822-over-mission.png");
       }
       const auto g = replay::compareClasses(*rows[1].tree, *rows[2].tree, rows[1].tree->options().initial_box, 1.0);
       std::printf(

@@ -12,10 +12,11 @@ PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
       liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
       libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev
-      python3-dev pybind11-dev python3-numpy)
+      python3-dev pybind11-dev python3-numpy
+      libcairo2-dev libpango1.0-dev libgif-dev fonts-dejavu-core)
 if [ "$tests" = 1 ]; then
   # nftables: the radio tests' packet loss and partition; python3: the README options check
-  PKGS+=(chromium fonts-dejavu-core nftables python3)
+  PKGS+=(chromium nftables python3)
   # pytest: the Python module's tests (tests/python)
   PKGS+=(python3-pytest)
   # clang and libFuzzer: the fuzz targets' smoke runs (scripts/fuzz.sh, docs/reliability.md)

@@ -47,6 +47,13 @@ helimap_layer(helimap_mcap_tests test)
 target_compile_options(helimap_mcap_tests PRIVATE ${HELIMAP_WARNINGS})
 catch_discover_tests(helimap_mcap_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
 
+# The pictures and animations (libs/render: cairo, pango, giflib), no DDS.
+add_executable(helimap_render_tests unit/test_render.cpp)
+target_link_libraries(helimap_render_tests PRIVATE helimap_render Catch2::Catch2WithMain)
+helimap_layer(helimap_render_tests test)
+target_compile_options(helimap_render_tests PRIVATE ${HELIMAP_WARNINGS})
+catch_discover_tests(helimap_render_tests TEST_PREFIX "unit: " EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
+
 # Config tests link the config library (YAML) but no DDS.
 add_executable(helimap_config_tests unit/test_config.cpp)
 target_link_libraries(helimap_config_tests PRIVATE helimap_options Catch2::Catch2WithMain)

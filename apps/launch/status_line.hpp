@@ -84,11 +84,15 @@ class LatencyTable {
   struct Row {
     double local_ms[3] = {-1, -1, -1};   // p50, p99, max
     double shared_ms[3] = {-1, -1, -1};  // p50, p99, max
+    // every observation in power-of-two bins: upper edge (us) -> count (latency_hist_le_<N>_us)
+    std::map<uint64_t, uint64_t> local_hist, shared_hist;
   };
   void localMapper(uint32_t vehicle, const std::string& counter, uint64_t us) {
     static const char* k[3] = {"latency_p50_us", "latency_p99_us", "latency_max_us"};
     for (int i = 0; i < 3; ++i)
       if (counter == k[i]) rows_[vehicle].local_ms[i] = us / 1000.0;
+    uint64_t le = 0;
+    if (histBin(counter, "latency_hist_le_", le)) rows_[vehicle].local_hist[le] = us;
   }
   void merger(const std::string& counter, uint64_t us) {
     static const char* k[3] = {"stamp_to_shared_p50_us_v", "stamp_to_shared_p99_us_v", "stamp_to_shared_max_us_v"};
@@ -99,6 +103,25 @@ class LatencyTable {
       const unsigned long v = std::strtoul(counter.c_str() + p.size(), &end, 10);
       if (end && *end == 0) rows_[static_cast<uint32_t>(v)].shared_ms[i] = us / 1000.0;
     }
+    // stamp_to_shared_hist_le_<N>_us_v<vehicle>
+    const auto vpos = counter.rfind("_us_v");
+    uint64_t le = 0;
+    if (vpos != std::string::npos && histBin(counter.substr(0, vpos + 3), "stamp_to_shared_hist_le_", le)) {
+      char* end = nullptr;
+      const unsigned long v = std::strtoul(counter.c_str() + vpos + 5, &end, 10);
+      if (end && *end == 0 && counter.size() > vpos + 5) rows_[static_cast<uint32_t>(v)].shared_hist[le] = us;
+    }
+  }
+  // The histograms as CSV: vehicle,stage,le_us,count (stage: stamp_to_local or stamp_to_shared).
+  [[nodiscard]] std::string histogramCsv() const {
+    std::string s = "vehicle,stage,le_us,count\n";
+    for (const auto& [id, r] : rows_) {
+      for (const auto& [le, n] : r.local_hist)
+        s += std::to_string(id) + ",stamp_to_local," + std::to_string(le) + "," + std::to_string(n) + "\n";
+      for (const auto& [le, n] : r.shared_hist)
+        s += std::to_string(id) + ",stamp_to_shared," + std::to_string(le) + "," + std::to_string(n) + "\n";
+    }
+    return s;
   }
   [[nodiscard]] bool empty() const { return rows_.empty(); }
   [[nodiscard]] const std::map<uint32_t, Row>& rows() const { return rows_; }
@@ -123,6 +146,16 @@ class LatencyTable {
   }
 
  private:
+  // "<prefix><N>_us" -> N
+  static bool histBin(const std::string& c, const std::string& prefix, uint64_t& le) {
+    if (c.size() <= prefix.size() + 3 || c.compare(0, prefix.size(), prefix) != 0 ||
+        c.compare(c.size() - 3, 3, "_us") != 0)
+      return false;
+    const std::string n = c.substr(prefix.size(), c.size() - prefix.size() - 3);
+    if (n.empty() || n.size() > 19 || n.find_first_not_of("0123456789") != std::string::npos) return false;
+    le = std::stoull(n);
+    return true;
+  }
   static std::string ms(double v) {
     if (v < 0) return "-";
     char b[32];

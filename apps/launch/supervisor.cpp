@@ -3,6 +3,7 @@
 // in reverse start order and writes summary.json.
 #include "helimap/dds/types.hpp"
 #include "log_mux.hpp"
+#include "metrics.hpp"
 #include "mission.hpp"
 #include "status_line.hpp"
 #include "summary.hpp"
@@ -394,6 +395,11 @@ int run(const Mission& m, const std::string& bin_dir) {
   };
   Glance glance;
   LatencyTable latency;
+  // the maps' sizes as MapStats last told them (map_id 0: shared), for metrics.csv
+  struct MapFigures {
+    uint64_t leaves = 0, memory_bytes = 0;
+  };
+  std::map<uint32_t, MapFigures> map_figures;
   double status_at = 0;
   auto refreshStatus = [&](bool force = false) {
     if (!readers || (!force && nowS() - status_at < 0.5)) return;
@@ -412,6 +418,7 @@ int run(const Mission& m, const std::string& bin_dir) {
         }
     });
     readers->stats.take([&](const helimap_msg_MapStats& s, const dds_sample_info_t&) {
+      map_figures[s.map_id] = {s.leaves, s.memory_bytes};
       if (s.map_id == 0) {
         glance.sharedLeaves(s.leaves);
         for (const auto& c : dds::view<helimap_msg_VehicleContribution>(s.contributions))
@@ -449,10 +456,36 @@ int run(const Mission& m, const std::string& bin_dir) {
                        std::to_string(until_ns / 1e9) + " s");
     publishClock(true);
   };
+  // every second: each process' CPU and memory, each map's size (metrics.hpp)
+  MetricsLog metrics((fs::path(out_abs) / "metrics.csv").string());
+  if (!metrics.ok()) say("cannot write " + (fs::path(out_abs) / "metrics.csv").string() + ": no metrics over time");
+  double metrics_at = -1;
+  auto sampleMetrics = [&] {
+    if (!metrics.ok() || (metrics_at >= 0 && nowS() - metrics_at < 1.0)) return;
+    metrics_at = nowS();
+    const double t = static_cast<double>(missionAt(realNs())) * 1e-9;
+    metrics.row(t, "launch", "wall_s", nowS() - t0);  // CPU shares are per wall second (a mission may run at --speed)
+    for (const auto& p : procs) {
+      double cpu = p.cpu_user + p.cpu_sys;  // the incarnations that ended
+      long rss = 0;
+      if (p.pid > 0)
+        if (const auto u = procUsage(p.pid)) cpu += u->cpu_s, rss = u->rss_kb;
+      if (p.pid <= 0 && p.state == Proc::State::kPending && p.restarts == 0) continue;  // not started yet
+      metrics.row(t, p.label, "cpu_s", cpu);
+      metrics.row(t, p.label, "rss_kb", static_cast<double>(rss));
+    }
+    for (const auto& [id, f] : map_figures) {
+      const std::string name = id == 0 ? "map:shared" : "map:" + std::to_string(id);
+      metrics.row(t, name, "leaves", static_cast<double>(f.leaves));
+      metrics.row(t, name, "memory_bytes", static_cast<double>(f.memory_bytes));
+    }
+    metrics.flush();
+  };
   int steps_done = 0;
   while (exit_code == 0 && !g_signal) {
     pump(0.1);
     refreshStatus();
+    sampleMetrics();
     if (m.step_s > 0 && until_ns != std::numeric_limits<long long>::max()) {
       if (g_free) {
         stepClock(true);
@@ -529,6 +562,7 @@ int run(const Mission& m, const std::string& bin_dir) {
                        p.state == Proc::State::kFailed    ? "failed"
                        : p.state == Proc::State::kStopped ? "stopped"
                                                           : "finished"});
+  if (!latency.empty()) std::ofstream(fs::path(out_abs) / "latency_hist.csv") << latency.histogramCsv();
   std::ofstream(fs::path(out_abs) / "summary.json")
       << summaryJson(m.name, nowS() - t0, records, latency.json(), m.security ? 1 : 0);
   std::cout << "[launch] processes:\n";

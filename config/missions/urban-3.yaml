@@ -14,7 +14,8 @@ site:
   - name: map_merger
     exe: helimap-map-merger
     config: config/map_merger.yaml
-    set: ["state_dir={out}/state"]
+    # a copy of the shared map every 6 s for the report's animation (out/shared_growth.gif)
+    set: ["state_dir={out}/state", "history_period_s=6"]
   # the live view: http://127.0.0.1:8765/ in a browser, or Foxglove on ws://127.0.0.1:8765/
   - name: ground
     exe: helimap-ground

@@ -24,7 +24,7 @@ add_executable(helimap_integration_tests test_main.cpp test_dds.cpp test_process
   test_evolution.cpp test_container.cpp test_live.cpp test_readback.cpp test_avoid.cpp test_security.cpp test_topic.cpp
   test_thesis_mission.cpp)
 target_link_libraries(helimap_integration_tests PRIVATE helimap_testing helimap_introspect helimap_options
-  helimap_thesis_setup helimap_live helimap_runtime helimap_dds helimap_core helimap_io helimap_mcap Catch2::Catch2)
+  helimap_thesis_setup helimap_live helimap_runtime helimap_dds helimap_core helimap_io helimap_mcap helimap_render Catch2::Catch2)
 helimap_layer(helimap_integration_tests test)
 target_compile_options(helimap_integration_tests PRIVATE ${HELIMAP_WARNINGS})
 target_compile_definitions(helimap_integration_tests PRIVATE

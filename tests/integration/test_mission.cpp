@@ -6,10 +6,13 @@
 #include "helimap/dds/types.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/map_files.hpp"
+#include "helimap/render/animation.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -17,7 +20,9 @@
 #include <random>
 #include <regex>
 #include <set>
+#include <sstream>
 #include <thread>
+#include <tuple>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -161,23 +166,105 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
           "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_m2_" + std::to_string(::getpid());
   fs::remove_all(out);
-  const std::string m = testing::writeFile("m2.yaml", missionText("[1, 2]"));
+  // with the merger's history (a copy of the shared map every 2 s) for the report's animation
+  std::string text = missionText("[1, 2]");
+  text = std::regex_replace(text, std::regex("\"save_interval_s=1.0\"\\]"),
+                            "\"save_interval_s=1.0\", \"history_period_s=2\"]");
+  REQUIRE(text.find("history_period_s=2") != std::string::npos);
+  const std::string m = testing::writeFile("m2.yaml", text);
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
   waitMissionOk(l);
   checkSharedEqualsMerge(out, {1, 2});
   CHECK(fs::exists(out + "/summary.json"));
-  // the report after the mission: exports, pictures, local-window frames drawn
+  // the launcher's figures over time: every process' CPU (never falling) and each map's memory
+  std::map<std::string, std::vector<double>> cpu;
+  double shared_bytes = 0;
+  {
+    std::ifstream in(out + "/metrics.csv");
+    std::string line;
+    std::getline(in, line);
+    CHECK(line == "t_s,name,metric,value");
+    while (std::getline(in, line)) {
+      std::stringstream ls(line);
+      std::string t, name, metric, value;
+      std::getline(ls, t, ',');
+      std::getline(ls, name, ',');
+      std::getline(ls, metric, ',');
+      std::getline(ls, value);
+      if (metric == "cpu_s") cpu[name].push_back(std::stod(value));
+      if (name == "map:shared" && metric == "memory_bytes") shared_bytes = std::stod(value);
+    }
+  }
+  for (const char* p : {"map_merger", "local_mapper.1", "local_mapper.2", "scanner_driver.2", "global_mapper.1"}) {
+    INFO(p);
+    REQUIRE(cpu[p].size() > 5);
+    CHECK(std::is_sorted(cpu[p].begin(), cpu[p].end()));
+    CHECK(cpu[p].back() > 0.1);
+  }
+  CHECK(shared_bytes > 10000);
+  // the latency histograms: both stages of both vehicles counted
+  std::map<std::string, double> hist;
+  {
+    std::ifstream in(out + "/latency_hist.csv");
+    std::string line;
+    std::getline(in, line);
+    CHECK(line == "vehicle,stage,le_us,count");
+    while (std::getline(in, line)) {
+      std::stringstream ls(line);
+      std::string v, stage, le, n;
+      std::getline(ls, v, ',');
+      std::getline(ls, stage, ',');
+      std::getline(ls, le, ',');
+      std::getline(ls, n);
+      hist[v + " " + stage] += std::stod(n);
+    }
+  }
+  CHECK(hist["1 stamp_to_local"] > 100);
+  CHECK(hist["2 stamp_to_local"] > 100);
+  CHECK(hist["1 stamp_to_shared"] > 0);
+  CHECK(hist["2 stamp_to_shared"] > 0);
+  // the report after the mission: exports, pictures, animations and plots
+  fs::create_directories(out + "/local_frames/heli1");
+  std::ofstream(out + "/local_frames/heli1/index.html") << "an earlier version's player";
   Child r({testing::binDir() + "/helimap-mapctl", "report", out, "--world",
            testing::srcDir() + "/config/worlds/urban.yaml"});
   REQUIRE(r.wait(120s) == 0);
   INFO(r.output());
   CHECK(fs::exists(out + "/shared.csv"));
-  CHECK(fs::exists(out + "/shared.png"));
   CHECK(fs::exists(out + "/vehicle2.bt"));
   CHECK(fs::exists(out + "/report.json"));
+  auto png = [](const std::string& f) {
+    const auto b = io::readFile(f);
+    return b && b->size() > 1000 && std::memcmp(b->data(), "\x89PNG\r\n\x1a\n", 8) == 0;
+  };
+  for (const char* p : {"shared.png", "shared_slice_9m.png", "vehicle1.png", "latency_local.png", "latency_shared.png",
+                        "cpu.png", "memory.png", "locks.png", "locks_zoom.png"}) {
+    INFO(p);
+    CHECK(png(out + "/" + p));
+  }
   CHECK(fs::exists(out + "/local_frames/heli1/frame_0000.hwin"));
-  CHECK(fs::exists(out + "/local_frames/heli1/frame_0000.png"));
-  CHECK(fs::exists(out + "/local_frames/heli1/index.html"));
+  CHECK(png(out + "/local_frames/heli1/frame_0000.png"));
+  CHECK(!fs::exists(out + "/local_frames/heli1/index.html"));  // the GIF plays the frames now
+  // the animations: a GIF frame per window frame, per history snapshot
+  for (const auto& [gif, dir, ext] :
+       {std::tuple{out + "/local_frames/heli2/local_window.gif", out + "/local_frames/heli2", ".hwin"},
+        std::tuple{out + "/shared_growth.gif", out + "/state/history", ".hmap"}}) {
+    INFO(gif);
+    size_t files = 0;
+    for (const auto& e : fs::directory_iterator(dir)) files += e.path().extension() == ext;
+    const auto bytes = io::readFile(gif);
+    REQUIRE(bytes);
+    const auto g = render::decodeGif(*bytes);
+    CHECK(files >= 3);
+    CHECK(g.frames_rgb.size() == files);
+    CHECK(g.loops);
+    CHECK(g.width > 300);
+  }
+  std::ifstream rj(out + "/report.json");
+  std::stringstream rs;
+  rs << rj.rdbuf();
+  CHECK(rs.str().find("\"locks.png\"") != std::string::npos);
+  CHECK(rs.str().find("\"shared_growth_frames\": 0") == std::string::npos);
 }
 
 TEST_CASE("a van drives off: helicopter 2 sees through its place and clears helicopter 1's van from the shared map",

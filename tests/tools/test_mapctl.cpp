@@ -240,8 +240,8 @@ TEST_CASE("helimap-replay --trace-csv and mapctl chart: memory and CPU against d
   auto r = mapctl("chart " + trace + " " + png +
                   " --x distance_m --y tree_bytes,cpu_s --scale 1e-6,1 --labels 'map, MB;cpu, s' --title T");
   CHECK(r.code == 0);
-  CHECK(pngDim(png, 16) == 900);                       // width
-  CHECK(pngDim(png, 20) == 40 + 2 * (220 + 40) + 10);  // two panels
+  CHECK(pngDim(png, 16) == 900);                            // width
+  CHECK(pngDim(png, 20) == 64 + 2 * (220 + 54) - 54 + 52);  // two panels (top margin, panels and gap, x axis)
   // a bad row is refused with its line number; an unknown column by name
   std::ofstream(kDir + "/bad.csv") << "a,b\n1,2\n3,x\n";
   r = mapctl("chart " + kDir + "/bad.csv " + png + " --x a --y b");

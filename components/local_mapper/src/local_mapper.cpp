@@ -70,6 +70,7 @@ void LocalMapper::deactivate() {
 
 void LocalMapper::reportLatency() {
   runtime::reportPercentiles(health_, "latency", sample_latency_us_);
+  runtime::reportHistogram(health_, "latency", sample_latency_us_);
   runtime::reportPercentiles(health_, "batch_latency", latency_us_);
 }
 

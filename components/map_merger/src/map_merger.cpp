@@ -25,6 +25,10 @@ void describe(config::Schema& s, Options& o) {
   s.section("tree", [&](config::Schema& t) { config::describe(t, o.tree); });
   s.field("state_dir", o.state_dir, "directory of durable state (shared map, token, lock log)");
   s.field("save_interval_s", o.save_interval_s, "save the shared map this often", {0.1, 1e6});
+  s.field("history_period_s", o.history_period_s,
+          "copy the shared tree to <state_dir>/history/shared_<mission ms>.hmap this often, in mission seconds "
+          "(helimap-mapctl report animates them; 0: never)",
+          {0, 1e6});
   s.field("max_lease_s", o.max_lease_s, "longest lease granted", {0.01, 3600});
   s.field("conglomerate_period_s", o.conglomerate_period_s, "conglomerate the shared tree this often", {0.01, 1e6});
   s.field("publish_period_s", o.publish_period_s, "publish MapStats (and any unpublished change) this often",
@@ -120,8 +124,10 @@ struct MapMerger::Impl {
   void reportAges() {
     runtime::reportPercentiles(health, "delta_age", delta_age_us);
     runtime::reportPercentiles(health, "journal_sync", sync_us);
-    for (const auto& [v, a] : stamp_to_shared)
+    for (const auto& [v, a] : stamp_to_shared) {
       runtime::reportPercentiles(health, "stamp_to_shared", a, "_v" + std::to_string(v));
+      runtime::reportHistogram(health, "stamp_to_shared", a, "_v" + std::to_string(v));
+    }
   }
   bool publish_pending = false;
   int64_t last_publish_ns = INT64_MIN / 2;  // mission-speed steady clock
@@ -653,6 +659,25 @@ struct MapMerger::Impl {
       health.count("journal_records");
     } catch (const std::exception& e) {
       journalFailed(e);
+    }
+  }
+
+  // A picture of the shared map for later (history_period_s): the shared tree alone, written
+  // atomically; a failure is counted and logged, and never stops the mapping.
+  uint64_t history_version = 0;
+  void writeHistory() {
+    if (!acting() || shared.shared().leafCount() == 0 || history_version == packedVersion()) return;
+    try {
+      std::filesystem::create_directories(opt.state_dir + "/history");
+      char name[64];
+      std::snprintf(name, sizeof name, "/history/shared_%012lld.hmap",
+                    static_cast<long long>(std::max<int64_t>(0, now() / 1000000)));
+      io::atomicWriteFile(opt.state_dir + name, core::encodeMap(shared.shared()));
+      history_version = packedVersion();
+      health.count("history_snapshots");
+    } catch (const std::exception& e) {
+      health.count("history_failures");
+      ctx.log.throttled(runtime::LogLevel::kError, "history", std::string("history snapshot not written: ") + e.what());
     }
   }
 
@@ -1264,6 +1289,8 @@ void MapMerger::configure(dds::Executor& exec) {
   exec.every(runtime::toRealSeconds(im.opt.conglomerate_period_s),
              [this] { health_.count("merges", impl_->shared.conglomerate()); });
   exec.every(runtime::toRealSeconds(im.opt.publish_period_s), [this] { impl_->publish(); });
+  if (im.opt.history_period_s > 0)
+    exec.every(runtime::toRealSeconds(im.opt.history_period_s), [this] { impl_->writeHistory(); });
   exec.every(std::chrono::milliseconds(200), [this] {
     auto& i = *impl_;
     if (i.dirty && std::chrono::steady_clock::now() - i.last_save >

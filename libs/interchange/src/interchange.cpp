@@ -82,7 +82,10 @@ void writeBt(const core::KdTree& t, const std::string& path, double res, size_t 
   });
   ot.updateInnerOccupancy();
   ot.prune();
-  if (!ot.writeBinary(path)) throw std::runtime_error("cannot write '" + path + "'");
+  // through a stream, so that it is written atomically as every output
+  std::ostringstream bt;
+  if (!ot.writeBinaryConst(bt)) throw std::runtime_error("OctoMap cannot encode '" + path + "'");
+  io::atomicWriteFile(path, bt.str());
 }
 
 }  // namespace helimap::interchange

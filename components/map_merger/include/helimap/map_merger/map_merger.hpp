@@ -28,6 +28,10 @@ struct Options {
   core::KdTreeOptions tree;  // the shared tree (and the mirrors' lattice)
   std::string state_dir = "out/state";
   double save_interval_s = 5.0;
+  // every this many mission seconds, a copy of the shared tree goes to
+  // <state_dir>/history/shared_<mission ms>.hmap (what helimap-mapctl report
+  // animates); 0: none
+  double history_period_s = 0;
   double max_lease_s = 10.0;
   double conglomerate_period_s = 1.0;
   double publish_period_s = 1.0;         // MapStats, and SharedMapDelta at the latest

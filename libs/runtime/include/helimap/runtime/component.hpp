@@ -20,8 +20,10 @@
 #include "helimap/dds/types.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -111,7 +113,17 @@ class Percentiles {
       v_[next_++ % cap_] = v;
     ++n_;
     max_ = n_ == 1 ? v : std::max(max_, v);
+    ++hist_[bin(v)];
   }
+  // Every observation (not only the last `capacity`) in bins of powers of two:
+  // bin k counts values in (2^(k-1), 2^k], bin 0 those <= 1, the last bin
+  // also everything above it (for microseconds: 2^25 us = 33.6 s).
+  static constexpr int kBins = 26;
+  static int bin(double v) {
+    if (!(v > 1)) return 0;
+    return std::min(kBins - 1, static_cast<int>(std::ceil(std::log2(v))));
+  }
+  [[nodiscard]] const std::array<uint64_t, kBins>& histogram() const { return hist_; }
   [[nodiscard]] double at(double q) const {
     if (v_.empty()) return 0;
     std::vector<double> s = v_;
@@ -128,6 +140,7 @@ class Percentiles {
   uint64_t n_ = 0;
   double max_ = 0;
   std::vector<double> v_;
+  std::array<uint64_t, kBins> hist_{};
 };
 
 // Sets `<name>_p50_us<suffix>`, `<name>_p99_us<suffix>` and `<name>_max_us<suffix>`
@@ -138,6 +151,15 @@ inline void reportPercentiles(Health& h, const std::string& name, const Percenti
   h.set(name + "_p50_us" + suffix, us(p.at(0.5)));
   h.set(name + "_p99_us" + suffix, us(p.at(0.99)));
   h.set(name + "_max_us" + suffix, us(p.max()));
+}
+
+// Sets `<name>_hist_le_<2^k>_us<suffix>` for each non-empty bin of p's
+// histogram (counts of all observations; the last bin also counts slower ones).
+inline void reportHistogram(Health& h, const std::string& name, const Percentiles& p, const std::string& suffix = "") {
+  const auto& hist = p.histogram();
+  for (int k = 0; k < Percentiles::kBins; ++k)
+    if (hist[static_cast<size_t>(k)] > 0)
+      h.set(name + "_hist_le_" + std::to_string(uint64_t{1} << k) + "_us" + suffix, hist[static_cast<size_t>(k)]);
 }
 
 struct Context {
