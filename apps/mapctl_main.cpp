@@ -598,7 +598,7 @@ const Command kCommands[] = {
      "the export CSV (docs/formats.md), PLY boxes or points, OctoMap .bt", cmdExport},
     {"render",
      "MAP OUT.png [--z-min Z --z-max Z] [--world W.yaml] [--flights F1.yaml,F2.yaml] [--px-per-m N] [--title T]",
-     "top-down picture (a slice with a thin z range)", cmdRender},
+     "top-down picture (a slice with a thin z range); .png, .svg or .pdf by OUT's extension", cmdRender},
     {"diff", "A B [--png OUT.png]", "leaves whose class (occupied/free/unknown) changed", cmdDiff},
     {"chart", "CSV OUT.png --x COL --y COL[,COL...] [--scale K[,K...]] [--labels 'L;L...'] [--x-label L] [--title T]",
      "a CSV (e.g. helimap-replay --trace-csv) as a line chart, one panel per y column", cmdChart},
@@ -607,7 +607,8 @@ const Command kCommands[] = {
      "a path through known-free space (A*), its waypoints", cmdPlan},
     {"import-bt", "IN.bt OUT.hmap [--min-cell M]", "an OctoMap file as an a-priori map (validated)", cmdImportBt},
     {"report", "OUT_DIR [--vehicles 1,2,3] [--world W.yaml] [--flights 'F{vehicle}.yaml']",
-     "after a mission: exports (CSV, PLY, .bt), pictures, local-window frames and report.json from OUT_DIR/state",
+     "after a mission: exports (CSV, PLY, .bt), pictures, local-window frames and local_window.gif, "
+     "shared_growth.gif (state/history), plots (latency, CPU, memory, locks) and report.json",
      cmdReport},
     {"query-bench", "--live [--map N] X Y Z [--count N]",
      "round-trip latency of live queries (point, ray, clearance, box) near X Y Z: p50/p99/max as JSON", cmdQueryBench},

@@ -163,7 +163,8 @@ std::vector<std::string> plotLatency(const fs::path& out) {
     const std::string name = local ? "latency_local.png" : "latency_shared.png";
     render::renderHistogram(local ? "latency: a laser sample's stamp to the local map"
                                   : "latency: a laser sample's stamp to the shared map",
-                            "latency (ms), the upper edge of each bin (bins double)", "samples", labels, series)
+                            "latency (ms), the upper edge of each bin (bins double)",
+                            local ? "laser samples" : "deltas applied (by their oldest sample)", labels, series)
         .write((out / name).string());
     wrote.push_back(name);
   }
