@@ -25,6 +25,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <optional>
@@ -64,6 +65,19 @@ std::vector<int> vehiclesIn(const fs::path& state) {
   return v;
 }
 
+// At most `cap` of `n` items, evenly spread, the last always among them (animations of long missions).
+std::vector<size_t> spread(size_t n, size_t cap) {
+  std::vector<size_t> k;
+  if (n == 0) return k;
+  if (n <= cap) {
+    for (size_t i = 0; i < n; ++i) k.push_back(i);
+    return k;
+  }
+  for (size_t i = 0; i < cap; ++i) k.push_back(i * (n - 1) / (cap - 1));
+  return k;
+}
+constexpr size_t kMaxGifFrames = 150;
+
 // The local-window frames of one vehicle: a PNG each and local_window.gif.
 size_t renderFrames(const fs::path& dir) {
   std::vector<fs::path> files;
@@ -71,22 +85,27 @@ size_t renderFrames(const fs::path& dir) {
     if (e.path().extension() == ".hwin") files.push_back(e.path());
   std::sort(files.begin(), files.end());
   std::vector<render::Picture> frames;
-  for (const auto& f : files) {
+  const auto keep = spread(files.size(), kMaxGifFrames);
+  size_t next = 0;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const fs::path& f = files[i];
     const auto bytes = io::readFile(f.string(), size_t(1) << 28);
     if (!bytes) continue;
-    core::WindowFrame w;
     try {
-      w = core::decodeWindowFrame(*bytes);
-    } catch (const core::MapFormatError& e) {
+      const core::WindowFrame w = core::decodeWindowFrame(*bytes);
+      char title[96];
+      std::snprintf(title, sizeof title, "local map of helicopter %u, t = %.1f s", w.vehicle_id, w.stamp_ns * 1e-9);
+      fs::path png = f;
+      png.replace_extension(".png");
+      // 6 px a cell, fewer for a window too wide for that (a picture is at most 20000 px)
+      const int px = std::clamp(20000 / std::max({1, w.dims[0], w.dims[1]}), 1, 6);
+      render::Picture pic = render::renderLocalWindow(w, title, px);
+      pic.write(png.string());
+      while (next < keep.size() && keep[next] < i) ++next;
+      if (next < keep.size() && keep[next] == i) frames.push_back(std::move(pic));
+    } catch (const std::exception& e) {  // a frame that cannot be read or drawn takes nothing else with it
       std::cerr << "helimap-mapctl: report: " << f.string() << " skipped: " << e.what() << "\n";
-      continue;
     }
-    char title[96];
-    std::snprintf(title, sizeof title, "local map of helicopter %u, t = %.1f s", w.vehicle_id, w.stamp_ns * 1e-9);
-    fs::path png = f;
-    png.replace_extension(".png");
-    frames.push_back(render::renderLocalWindow(w, title, 6));
-    frames.back().write(png.string());
   }
   fs::remove(dir / "index.html");  // the player of earlier versions: the GIF replaces it
   if (!frames.empty()) render::writeGif((dir / "local_window.gif").string(), frames, {0.4, 2.0, true});
@@ -101,27 +120,37 @@ std::vector<std::string> splitCsv(std::string line) {
   return out;
 }
 
-// Rows of a CSV file after its header, split; a row that does not parse is the caller's to skip.
-std::vector<std::vector<std::string>> readCsv(const fs::path& file, const std::string& header) {
+// Each row of a CSV file after its header, split, to `row` (streamed: a long mission's file is
+// not held whole). A file that is not a regular file or has another header is skipped, named.
+void eachCsvRow(const fs::path& file, const std::string& header,
+                const std::function<void(const std::vector<std::string>&)>& row) {
+  std::error_code ec;
+  if (!fs::exists(file, ec)) return;
+  if (!fs::is_regular_file(file, ec)) {
+    std::cerr << "helimap-mapctl: report: " << file.string() << ": not a regular file: skipped\n";
+    return;
+  }
   std::ifstream in(file);
   std::string line;
-  if (!std::getline(in, line)) return {};
+  if (!std::getline(in, line)) return;
   if (!line.empty() && line.back() == '\r') line.pop_back();
   if (line.rfind(header, 0) != 0) {
     std::cerr << "helimap-mapctl: report: " << file.string() << ": not the expected header '" << header
               << "': skipped\n";
-    return {};
+    return;
   }
-  std::vector<std::vector<std::string>> rows;
   while (std::getline(in, line))
-    if (!line.empty()) rows.push_back(splitCsv(line));
-  return rows;
+    if (!line.empty()) row(splitCsv(line));
 }
 
 bool number(const std::string& s, double& v) {
   char* end = nullptr;
   v = std::strtod(s.c_str(), &end);
   return !s.empty() && end && *end == 0 && std::isfinite(v);
+}
+// A whole number in [lo, hi].
+bool whole(const std::string& s, double lo, double hi, double& v) {
+  return number(s, v) && v >= lo && v <= hi && v == std::floor(v);
 }
 
 const render::Rgb kPalette[] = {{31, 119, 180}, {255, 127, 14},  {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
@@ -133,30 +162,38 @@ render::Rgb colour(size_t i) {
 // latency_hist.csv (the launcher): a histogram per stage, a bar per vehicle.
 std::vector<std::string> plotLatency(const fs::path& out) {
   std::vector<std::string> wrote;
-  // stage -> vehicle -> le_us -> count
-  std::map<std::string, std::map<int, std::map<uint64_t, double>>> h;
-  for (const auto& r : readCsv(out / "latency_hist.csv", "vehicle,stage,le_us,count")) {
+  // stage -> vehicle -> bin (le_us = 2^bin) -> count
+  std::map<std::string, std::map<uint32_t, std::map<int, double>>> h;
+  constexpr int kTop = 25;  // the histograms' last bin (2^25 us), which also counts everything slower
+  eachCsvRow(out / "latency_hist.csv", "vehicle,stage,le_us,count", [&](const std::vector<std::string>& r) {
     double v = 0, le = 0, n = 0;
-    if (r.size() != 4 || !number(r[0], v) || !number(r[2], le) || !number(r[3], n) || le < 1) continue;
-    h[r[1]][static_cast<int>(v)][static_cast<uint64_t>(le)] = n;
-  }
+    if (r.size() != 4 || (r[1] != "stamp_to_local" && r[1] != "stamp_to_shared") || !whole(r[0], 0, 4294967295.0, v) ||
+        !whole(r[2], 1, std::ldexp(1.0, kTop), le) || !whole(r[3], 0, 1e18, n))
+      return;
+    int bin = 0;
+    const double l = std::frexp(le, &bin);  // le = 0.5 * 2^bin for a power of two
+    if (l != 0.5) return;                   // not a bin's edge
+    h[r[1]][static_cast<uint32_t>(v)][bin - 1] = n;
+  });
   for (const auto& [stage, per_vehicle] : h) {
-    std::set<uint64_t> edges;
+    int lo = kTop, hi = 0;
     for (const auto& [v, bins] : per_vehicle)
-      for (const auto& [le, n] : bins) edges.insert(le);
-    if (edges.empty()) continue;
+      for (const auto& [b, n] : bins) lo = std::min(lo, b), hi = std::max(hi, b);
+    if (lo > hi) continue;
     std::vector<std::string> labels;
-    std::vector<uint64_t> all;
-    for (uint64_t le = *edges.begin(); le <= *edges.rbegin(); le *= 2) {
-      all.push_back(le);
-      char b[32];
-      std::snprintf(b, sizeof b, le < 1000 ? "%.3f" : le < 100000 ? "%.1f" : "%.0f", static_cast<double>(le) / 1000.0);
-      labels.push_back(b);
+    for (int b = lo; b <= hi; ++b) {
+      const double ms = std::ldexp(1.0, b) / 1000.0;
+      char t[32];
+      if (b == kTop)
+        std::snprintf(t, sizeof t, "> %.0f", ms / 2);  // the last bin: everything slower too
+      else
+        std::snprintf(t, sizeof t, ms < 1 ? "%.3f" : ms < 100 ? "%.1f" : "%.0f", ms);
+      labels.push_back(t);
     }
     std::vector<render::ChartSeries> series;
     for (const auto& [v, bins] : per_vehicle) {
       render::ChartSeries sr{"heli " + std::to_string(v), {}, colour(series.size())};
-      for (uint64_t le : all) sr.y.push_back(bins.count(le) ? bins.at(le) : 0.0);
+      for (int b = lo; b <= hi; ++b) sr.y.push_back(bins.count(b) ? bins.at(b) : 0.0);
       series.push_back(sr);
     }
     const bool local = stage == "stamp_to_local";
@@ -177,41 +214,49 @@ std::vector<std::string> plotMetrics(const fs::path& out) {
   // (name, metric) -> t -> value
   std::map<std::pair<std::string, std::string>, std::map<double, double>> m;
   std::set<double> times;
-  for (const auto& r : readCsv(out / "metrics.csv", "t_s,name,metric,value")) {
+  eachCsvRow(out / "metrics.csv", "t_s,name,metric,value", [&](const std::vector<std::string>& r) {
     double t = 0, v = 0;
-    if (r.size() != 4 || !number(r[0], t) || !number(r[3], v)) continue;
+    if (r.size() != 4 || !number(r[0], t) || !number(r[3], v) || m.size() > 10000) return;
     m[{r[1], r[2]}][t] = v;
     times.insert(t);
-  }
+  });
   if (times.size() < 3) return wrote;
-  const std::vector<double> x(times.begin(), times.end());
+  // at most ~2000 points a series (a day-long mission has 86 400): every k-th sample time
+  std::vector<double> x;
+  const size_t step = std::max<size_t>(1, times.size() / 2000);
+  size_t i = 0;
+  for (double t : times)
+    if (i++ % step == 0 || t == *times.rbegin()) x.push_back(t);
   auto seriesOf = [&](const std::map<double, double>& pts, double scale) {
     std::vector<double> y;
-    for (double t : x) y.push_back(pts.count(t) ? pts.at(t) * scale : NAN);
+    for (double t : x) {
+      const auto it = pts.find(t);
+      y.push_back(it != pts.end() ? it->second * scale : NAN);
+    }
     return y;
   };
   // CPU: the share of one core between samples, one panel per kind of process
   const auto wall = m.find({"launch", "wall_s"});
   if (wall != m.end()) {
+    const std::map<double, double>& w = wall->second;
     std::map<std::string, std::vector<render::ChartSeries>> kinds;
     for (const auto& [key, pts] : m) {
       if (key.second != "cpu_s") continue;
       const std::string kind = key.first.substr(0, key.first.find('.'));
       std::vector<double> y(x.size(), NAN);
-      for (size_t i = 1; i < x.size(); ++i) {
-        const std::map<double, double>& w = wall->second;
-        const auto a = pts.find(x[i - 1]), b = pts.find(x[i]);
-        const auto wa = w.find(x[i - 1]), wb = w.find(x[i]);
+      for (size_t k = 1; k < x.size(); ++k) {
+        const auto a = pts.find(x[k - 1]), b = pts.find(x[k]);
+        const auto wa = w.find(x[k - 1]), wb = w.find(x[k]);
         if (a == pts.end() || b == pts.end() || wa == w.end() || wb == w.end()) continue;
         const double dt = wb->second - wa->second;
-        if (dt > 0) y[i] = std::max(0.0, (b->second - a->second) / dt * 100.0);
+        if (dt > 0) y[k] = std::max(0.0, (b->second - a->second) / dt * 100.0);
       }
-      auto& k = kinds[kind];
-      k.push_back({key.first, y, colour(k.size())});
+      auto& kd = kinds[kind];
+      kd.push_back({key.first, y, colour(kd.size())});
     }
     std::vector<render::ChartPanel> panels;
     for (auto& [kind, series] : kinds) panels.push_back({kind + ": CPU (% of one core)", series});
-    if (!panels.empty()) {
+    if (!panels.empty() && panels.size() <= 32) {
       render::renderChart("CPU per process over the mission", "mission time (s)", x, panels, 1000, 150)
           .write((out / "cpu.png").string());
       wrote.push_back("cpu.png");
@@ -225,46 +270,52 @@ std::vector<std::string> plotMetrics(const fs::path& out) {
     if (key.second == "memory_bytes") mem.push_back({label, seriesOf(pts, 1e-6), colour(mem.size())});
     if (key.second == "leaves") leaves.push_back({label, seriesOf(pts, 1e-3), colour(leaves.size())});
   }
-  if (!mem.empty()) {
-    render::renderChart("the maps over the mission", "mission time (s)", x,
-                        std::vector<render::ChartPanel>{{"map memory (MB)", mem}, {"leaves (thousands)", leaves}}, 1000,
-                        220)
+  std::vector<render::ChartPanel> panels;
+  if (!mem.empty()) panels.push_back({"map memory (MB)", mem});
+  if (!leaves.empty()) panels.push_back({"leaves (thousands)", leaves});
+  if (!panels.empty()) {
+    render::renderChart("the maps over the mission", "mission time (s)", x, panels, 1000, 220)
         .write((out / "memory.png").string());
     wrote.push_back("memory.png");
   }
   return wrote;
 }
 
-// state/lock_log.csv (the merger): who held the lock when, in the last run.
+// state/lock_log.csv (the merger): who held the lock when, since the merger last started.
 std::vector<std::string> plotLocks(const fs::path& out) {
-  const auto rows = readCsv(out / "state" / "lock_log.csv", "t_ns,event,vehicle,token,expiry_ns,detail");
-  size_t from = 0;  // the log is appended across runs: the last run's rows
-  for (size_t i = 0; i < rows.size(); ++i)
-    if (!rows[i].empty() && rows[i].size() > 1 && rows[i][1] == "start") from = i;
-  std::map<int, size_t> row_of;
-  std::map<int, double> held_since;
+  std::map<uint32_t, size_t> row_of;
+  std::map<uint32_t, double> held_since;
   std::vector<render::Span> spans;
   const render::Rgb kHeld{31, 119, 180}, kExpired{214, 39, 40}, kRefused{255, 127, 14};
-  auto rowOf = [&](int v) { return row_of.emplace(v, row_of.size()).first->second; };
-  for (size_t i = from; i < rows.size(); ++i) {
-    const auto& r = rows[i];
-    double t = 0, v = 0;
-    if (r.size() < 3 || !number(r[0], t) || !number(r[2], v) || v < 1) continue;
-    const int veh = static_cast<int>(v);
-    t *= 1e-9;
-    const std::string& e = r[1];
-    if (e == "grant") {
-      rowOf(veh);
-      held_since[veh] = t;
-    } else if (e == "release" || e == "expire") {
-      const auto h = held_since.find(veh);
-      if (h == held_since.end()) continue;
-      spans.push_back({rowOf(veh), h->second, std::max(t, h->second), e == "expire" ? kExpired : kHeld});
-      held_since.erase(h);
-    } else if (e == "deny" || e == "reject_token" || e == "invalid") {
-      spans.push_back({rowOf(veh), t, t, kRefused});
-    }
-  }
+  auto rowOf = [&](uint32_t v) { return row_of.emplace(v, row_of.size()).first->second; };
+  double last_t = 0;
+  eachCsvRow(out / "state" / "lock_log.csv", "t_ns,event,vehicle,token,expiry_ns,detail",
+             [&](const std::vector<std::string>& r) {
+               double t = 0, v = 0;
+               if (r.size() < 3 || !number(r[0], t)) return;
+               t *= 1e-9;
+               const std::string& e = r[1];
+               if (e == "start") {  // the log is appended across runs: what follows the last start
+                 row_of.clear(), held_since.clear(), spans.clear();
+                 return;
+               }
+               last_t = std::max(last_t, t);
+               if (!whole(r[2], 1, 4294967295.0, v) || row_of.size() > 1000) return;
+               const auto veh = static_cast<uint32_t>(v);
+               if (e == "grant") {
+                 rowOf(veh);
+                 held_since[veh] = t;
+               } else if (e == "release" || e == "expire") {
+                 const auto h = held_since.find(veh);
+                 if (h == held_since.end()) return;
+                 spans.push_back({rowOf(veh), h->second, std::max(t, h->second), e == "expire" ? kExpired : kHeld});
+                 held_since.erase(h);
+               } else if (e == "deny" || e == "reject_token" || e == "invalid") {
+                 spans.push_back({rowOf(veh), t, t, kRefused});
+               }
+             });
+  for (const auto& [veh, t0] : held_since)
+    spans.push_back({row_of[veh], t0, std::max(t0, last_t), kHeld});  // still held
   if (spans.empty()) return {};
   // rows in vehicle order
   std::vector<std::string> labels(row_of.size());
@@ -277,7 +328,7 @@ std::vector<std::string> plotLocks(const fs::path& out) {
   render::renderTimeline("the shared map's lock: who held it when (shade: share of the time held)", "mission time (s)",
                          labels, spans, legend)
       .write((out / "locks.png").string());
-  // two seconds in the middle of the busiest stretch, where each lease shows
+  // two seconds in the middle of the log, where each lease shows
   double lo = spans.front().t0, hi = spans.front().t1;
   for (const auto& sp : spans) lo = std::min(lo, sp.t0), hi = std::max(hi, sp.t1);
   const double mid = (lo + hi) / 2, w0 = mid - 1, w1 = mid + 1;
@@ -291,31 +342,54 @@ std::vector<std::string> plotLocks(const fs::path& out) {
   return {"locks.png", "locks_zoom.png"};
 }
 
-// state/history/shared_<ms>.hmap (the merger's history_period_s): shared_growth.gif.
+// state/history/shared_<ms>.hmap (the merger's history_period_s) and the final state/shared.hmap:
+// shared_growth.gif. The directory may hold several missions' copies (the merger keeps its
+// history_keep newest): the last mission's are those after the last fall of the mission time in
+// the order the files were written.
 size_t renderGrowth(const fs::path& out, const render::RenderOptions& base) {
   const fs::path dir = out / "state" / "history";
-  if (!fs::is_directory(dir)) return 0;
-  std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(dir))
-    if (e.path().extension() == ".hmap" && e.path().filename().string().rfind("shared_", 0) == 0)
-      files.push_back(e.path());
-  std::sort(files.begin(), files.end());
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return 0;
+  struct Copy {
+    fs::file_time_type written;
+    double ms;
+    fs::path file;
+  };
+  std::vector<Copy> copies;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    double ms = 0;
+    if (e.path().extension() != ".hmap" || n.rfind("shared_", 0) != 0 || !e.is_regular_file(ec) ||
+        !number(n.substr(7, n.size() - 7 - 5), ms))
+      continue;
+    copies.push_back({e.last_write_time(ec), ms, e.path()});
+  }
+  std::sort(copies.begin(), copies.end(),
+            [](const Copy& a, const Copy& b) { return a.written != b.written ? a.written < b.written : a.ms < b.ms; });
+  size_t from = 0;
+  for (size_t i = 1; i < copies.size(); ++i)
+    if (copies[i].ms < copies[i - 1].ms) from = i;
+  std::vector<std::pair<fs::path, std::string>> files;  // file, when
+  for (size_t i = from; i < copies.size(); ++i) {
+    char when[48];
+    std::snprintf(when, sizeof when, "t = %.0f s", copies[i].ms / 1000.0);
+    files.emplace_back(copies[i].file, when);
+  }
+  if (files.empty()) return 0;
+  if (fs::exists(out / "state" / "shared.hmap")) files.emplace_back(out / "state" / "shared.hmap", "the end");
   std::vector<render::Picture> frames;
-  for (const auto& f : files) {
-    std::optional<core::KdTree> t;
+  for (size_t i : spread(files.size(), kMaxGifFrames)) {
+    const auto& [f, when] = files[i];
     try {
-      t.emplace(io::loadAnyMap(f.string()));
+      const core::KdTree t = io::loadAnyMap(f.string());
+      render::RenderOptions o = base;
+      char title[128];
+      std::snprintf(title, sizeof title, "the shared map at %s (%zu leaves)", when.c_str(), t.leafCount());
+      o.title = title;
+      frames.push_back(render::renderTopDown(t, o));
     } catch (const std::exception& e) {
       std::cerr << "helimap-mapctl: report: " << f.string() << " skipped: " << e.what() << "\n";
-      continue;
     }
-    const std::string stem = f.stem().string();
-    const double ms = std::strtod(stem.c_str() + 7, nullptr);
-    render::RenderOptions o = base;
-    char title[96];
-    std::snprintf(title, sizeof title, "the shared map at t = %.0f s (%zu leaves)", ms / 1000.0, t->leafCount());
-    o.title = title;
-    frames.push_back(render::renderTopDown(*t, o));
   }
   if (!frames.empty()) render::writeGif((out / "shared_growth.gif").string(), frames, {0.5, 3.0, true});
   return frames.size();
@@ -411,14 +485,25 @@ int cmdReport(const helimap_mapctl::Args& a) {
   for (int v : vehicles) {
     const fs::path dir = fs::path(out_dir) / "local_frames" / ("heli" + std::to_string(v));
     if (!fs::is_directory(dir)) continue;
-    const size_t n = renderFrames(dir);
+    size_t n = 0;
+    try {
+      n = renderFrames(dir);
+    } catch (const std::exception& e) {
+      std::cerr << "helimap-mapctl: report: " << dir.string() << ": the frames were not all drawn: " << e.what()
+                << "\n";
+    }
     js << (first ? "" : ", ") << "{\"vehicle\": " << v << ", \"frames\": " << n << "}";
     first = false;
     frames += n;
   }
   render::RenderOptions growth = view;
   growth.paths = paths;
-  const size_t growth_frames = renderGrowth(fs::path(out_dir), growth);
+  size_t growth_frames = 0;
+  try {
+    growth_frames = renderGrowth(fs::path(out_dir), growth);
+  } catch (const std::exception& e) {
+    std::cerr << "helimap-mapctl: report: shared_growth.gif not drawn: " << e.what() << "\n";
+  }
   std::vector<std::string> plots;
   for (auto* plot : {plotLatency, plotMetrics, plotLocks}) {
     try {

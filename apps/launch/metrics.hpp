@@ -52,7 +52,8 @@ inline std::optional<ProcUsage> procUsage(pid_t pid) {
 
 class MetricsLog {
  public:
-  explicit MetricsLog(const std::string& path) : f_(std::fopen(path.c_str(), "w")) {
+  // "e": close-on-exec, the processes the launcher starts do not inherit it
+  explicit MetricsLog(const std::string& path) : f_(std::fopen(path.c_str(), "we")) {
     if (f_) std::fputs("t_s,name,metric,value\n", f_);
   }
   MetricsLog(const MetricsLog&) = delete;
@@ -61,8 +62,9 @@ class MetricsLog {
     if (f_) std::fclose(f_);
   }
   [[nodiscard]] bool ok() const { return f_ != nullptr; }
-  void row(double t_s, const std::string& name, const char* metric, double value) {
-    if (f_) std::fprintf(f_, "%.3f,%s,%s,%.6g\n", t_s, name.c_str(), metric, value);
+  // seconds to the millisecond; counts (leaves, bytes, kB) as whole numbers
+  void row(double t_s, const std::string& name, const char* metric, double value, bool whole = false) {
+    if (f_) std::fprintf(f_, whole ? "%.3f,%s,%s,%.0f\n" : "%.3f,%s,%s,%.3f\n", t_s, name.c_str(), metric, value);
   }
   void flush() {
     if (f_) std::fflush(f_);

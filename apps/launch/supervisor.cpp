@@ -456,7 +456,11 @@ int run(const Mission& m, const std::string& bin_dir) {
                        std::to_string(until_ns / 1e9) + " s");
     publishClock(true);
   };
-  // every second: each process' CPU and memory, each map's size (metrics.hpp)
+  // every second: each process' CPU and memory, each map's size (metrics.hpp); an earlier
+  // mission's histograms in the same directory are not this one's
+  std::error_code stale;
+  fs::remove(fs::path(out_abs) / "latency_hist.csv", stale);
+  fs::remove(fs::path(out_abs) / "metrics.csv", stale);
   MetricsLog metrics((fs::path(out_abs) / "metrics.csv").string());
   if (!metrics.ok()) say("cannot write " + (fs::path(out_abs) / "metrics.csv").string() + ": no metrics over time");
   double metrics_at = -1;
@@ -472,12 +476,12 @@ int run(const Mission& m, const std::string& bin_dir) {
         if (const auto u = procUsage(p.pid)) cpu += u->cpu_s, rss = u->rss_kb;
       if (p.pid <= 0 && p.state == Proc::State::kPending && p.restarts == 0) continue;  // not started yet
       metrics.row(t, p.label, "cpu_s", cpu);
-      metrics.row(t, p.label, "rss_kb", static_cast<double>(rss));
+      metrics.row(t, p.label, "rss_kb", static_cast<double>(rss), true);
     }
     for (const auto& [id, f] : map_figures) {
       const std::string name = id == 0 ? "map:shared" : "map:" + std::to_string(id);
-      metrics.row(t, name, "leaves", static_cast<double>(f.leaves));
-      metrics.row(t, name, "memory_bytes", static_cast<double>(f.memory_bytes));
+      metrics.row(t, name, "leaves", static_cast<double>(f.leaves), true);
+      metrics.row(t, name, "memory_bytes", static_cast<double>(f.memory_bytes), true);
     }
     metrics.flush();
   };

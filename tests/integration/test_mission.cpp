@@ -166,10 +166,10 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
           "[integration][mission][slow]") {
   const std::string out = "/tmp/helimap_it_m2_" + std::to_string(::getpid());
   fs::remove_all(out);
-  // with the merger's history (a copy of the shared map every 2 s) for the report's animation
+  // with the merger's history (a copy of the shared map every 2 s, the newest 4 kept) for the report's animation
   std::string text = missionText("[1, 2]");
   text = std::regex_replace(text, std::regex("\"save_interval_s=1.0\"\\]"),
-                            "\"save_interval_s=1.0\", \"history_period_s=2\"]");
+                            "\"save_interval_s=1.0\", \"history_period_s=2\", \"history_keep=4\"]");
   REQUIRE(text.find("history_period_s=2") != std::string::npos);
   const std::string m = testing::writeFile("m2.yaml", text);
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
@@ -256,7 +256,9 @@ TEST_CASE("two vehicles end to end: the shared map equals the merge of the per-v
     REQUIRE(bytes);
     const auto g = render::decodeGif(*bytes);
     CHECK(files >= 3);
-    CHECK(g.frames_rgb.size() == files);
+    if (ext == std::string(".hmap")) CHECK(files == 4);  // ~12 copies in the ~25 s flight, the 4 newest kept
+    // (the growth ends with the final shared map)
+    CHECK(g.frames_rgb.size() == files + (ext == std::string(".hmap") ? 1 : 0));
     CHECK(g.loops);
     CHECK(g.width > 300);
   }

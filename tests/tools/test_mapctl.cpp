@@ -8,7 +8,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -250,4 +252,60 @@ TEST_CASE("helimap-replay --trace-csv and mapctl chart: memory and CPU against d
   r = mapctl("chart " + kDir + "/bad.csv " + png + " --x a --y c");
   CHECK(r.code == 1);
   CHECK_THAT(r.out, Catch::Contains("no column 'c'"));
+}
+
+TEST_CASE("mapctl report draws what it can read and refuses hostile plot data without stopping",
+          "[unit][mapctl][report]") {
+  namespace fs = std::filesystem;
+  const std::string out = kDir + "/report";
+  fs::remove_all(out);
+  fs::create_directories(out + "/state/history");
+  const KdTree t = sampleMap();
+  io::atomicWriteFile(out + "/state/shared.hmap", encodeMap(t));
+  // two missions' history copies in one directory: the report animates the later one (its mission clock
+  // restarts), in the order they were written, then the final map
+  const auto base = fs::file_time_type::clock::now() - std::chrono::hours(1);
+  int k = 0;
+  for (const char* name : {"shared_000000006000.hmap", "shared_000000012000.hmap", "shared_000000018000.hmap",
+                           "shared_000000005000.hmap", "shared_000000011000.hmap"}) {
+    io::atomicWriteFile(out + "/state/history/" + name, encodeMap(t));
+    fs::last_write_time(out + "/state/history/" + name, base + std::chrono::seconds(10 * k++));
+  }
+  std::ofstream(out + "/state/history/shared_000000008000.hmap") << "not a map";  // skipped, named
+  fs::last_write_time(out + "/state/history/shared_000000008000.hmap", base + std::chrono::seconds(35));
+  // hostile histogram rows: a bin edge of 2^63+ (a loop doubling to it would never end), edges that are
+  // no bin's, a vehicle past 32 bits, an unknown stage, non-numbers; one good row per stage
+  std::ofstream(out + "/latency_hist.csv") << "vehicle,stage,le_us,count\n"
+                                           << "1,stamp_to_local,10000000000000000000,5\n"
+                                           << "1,stamp_to_local,3,5\n1,stamp_to_local,1e300,5\n"
+                                           << "99999999999,stamp_to_local,1024,5\n1,elsewhere,1024,5\n"
+                                           << "x,stamp_to_local,1024,y\n1,stamp_to_local\n"
+                                           << "1,stamp_to_local,2048,40\n2,stamp_to_shared,131072,7\n";
+  std::ofstream(out + "/metrics.csv") << "t_s,name,metric,value\n0,launch,wall_s,0\nnan,a,cpu_s,1\n"
+                                      << "1,launch,wall_s,1\n1,a.1,cpu_s,0.5\n2,launch,wall_s,2\n2,a.1,cpu_s,1.0\n"
+                                      << "2,map:shared,memory_bytes,1e400\n3,launch,wall_s,3\n3,a.1,cpu_s,1.25\n"
+                                      << "1,map:shared,memory_bytes,50000\n3,map:shared,memory_bytes,60000\n";
+  std::ofstream(out + "/state/lock_log.csv") << "t_ns,event,vehicle,token,expiry_ns,detail\n"
+                                             << "0,start,0,1,0,\n1000000000,grant,1,1,0,\n2000000000,release,1,1,0,\n"
+                                             << "0,start,0,1,0,\n500000000,grant,2,2,0,\n900000000,release,2,2,0,\n"
+                                             << "950000000,grant,-4,3,0,\n1200000000,grant,3,4,0,\n";
+  const auto r = mapctl("report " + out + " --json");
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("shared_000000008000.hmap skipped"));
+  CHECK_THAT(r.out, Catch::Contains("\"shared_growth_frames\": 3"));  // 5 s and 11 s of the later run, the end
+  for (const char* p : {"latency_local.png", "latency_shared.png", "cpu.png", "memory.png", "locks.png",
+                        "locks_zoom.png", "shared_growth.gif", "shared.png"}) {
+    INFO(p);
+    CHECK(fs::file_size(out + "/" + p) > 1000);
+  }
+  // the lock log since its last start: vehicles 2 and 3 (3 still held at the end), not 1
+  CHECK_THAT(r.out, Catch::Contains("\"locks.png\""));
+  // a FIFO in place of a CSV is refused, not read forever
+  fs::remove(out + "/metrics.csv");
+  REQUIRE(::mkfifo((out + "/metrics.csv").c_str(), 0600) == 0);
+  const auto r2 = mapctl("report " + out);
+  CHECK(r2.code == 0);
+  CHECK_THAT(r2.out, Catch::Contains("metrics.csv: not a regular file"));
+  fs::remove_all(out);
 }

@@ -90,7 +90,7 @@ TEST_CASE("render: pictures are written as PNG, SVG and PDF, with text as glyphs
   const std::string png = pic.encode("png"), svg = pic.encode("svg"), pdf = pic.encode("pdf");
   CHECK(png.rfind("\x89PNG\r\n\x1a\n", 0) == 0);
   CHECK(svg.find("<svg") != std::string::npos);
-  CHECK(svg.find("width=\"686pt\"") != std::string::npos);
+  CHECK(svg.find("width=\"686px\"") != std::string::npos);  // pixels, as the PNG
   // cairo writes text as glyph outlines (symbols) and the map as one embedded image
   CHECK(svg.find("id=\"glyph") != std::string::npos);
   CHECK(svg.find("<image") != std::string::npos);
@@ -121,19 +121,25 @@ TEST_CASE("render: pictures are written as PNG, SVG and PDF, with text as glyphs
 
 TEST_CASE("render: lines and text are anti-aliased, the map's cells are not", "[unit][render]") {
   auto o = sampleView();
-  o.title = "";
+  const auto plain = render::renderTopDown(sampleMap(), o).rgb();
   o.paths.push_back({"diagonal", {230, 30, 120}, {core::Vec3(-15, -15, -5), core::Vec3(15, 12, -5)}});
   const auto pic = render::renderTopDown(sampleMap(), o);
   const auto rgb = pic.rgb();
   const int w = pic.width();
-  // along the diagonal path: blends of the path's colour and the free grey, not only the two
-  std::set<std::tuple<int, int, int>> along;
-  for (int x = 56 + 80; x < 56 + 300; ++x)
-    for (int y = 48; y < 48 + 400; ++y) {
-      const Px p = at(rgb, w, x, y);
-      along.insert({p.r, p.g, p.b});
+  // inside the map, the pixels the path changed: its colour where it covers them whole, and blends of it
+  // with what lies beneath at its edges (no blends: a jagged line)
+  size_t full = 0, blended = 0;
+  for (int y = 48; y < 48 + 400; ++y)
+    for (int x = 56 + 60; x < 56 + 400; ++x) {
+      const Px a = at(plain, w, x, y), b = at(rgb, w, x, y);
+      if (a == b) continue;
+      if (b == Px{230, 30, 120})
+        ++full;
+      else
+        ++blended;
     }
-  CHECK(along.size() > 10);
+  CHECK(full > 200);     // ~420 px of path, 2 px wide
+  CHECK(blended > 400);  // both edges of it
   // the block's edge (E -10 .. -5 at 10 px/m) is sharp: the pixel columns each side are pure colours
   const int row = 48 + static_cast<int>((20 - 7.5) * 10);
   CHECK(at(rgb, w, 56 + 100 - 1, row) == px({214, 218, 224}));

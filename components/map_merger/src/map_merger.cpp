@@ -29,6 +29,8 @@ void describe(config::Schema& s, Options& o) {
           "copy the shared tree to <state_dir>/history/shared_<mission ms>.hmap this often, in mission seconds "
           "(helimap-mapctl report animates them; 0: never)",
           {0, 1e6});
+  s.field("history_keep", o.history_keep,
+          "the newest history copies kept, the older removed (each about the size of the shared map then)", {1, 1e6});
   s.field("max_lease_s", o.max_lease_s, "longest lease granted", {0.01, 3600});
   s.field("conglomerate_period_s", o.conglomerate_period_s, "conglomerate the shared tree this often", {0.01, 1e6});
   s.field("publish_period_s", o.publish_period_s, "publish MapStats (and any unpublished change) this often",
@@ -675,6 +677,16 @@ struct MapMerger::Impl {
       io::atomicWriteFile(opt.state_dir + name, core::encodeMap(shared.shared()));
       history_version = packedVersion();
       health.count("history_snapshots");
+      // the newest history_keep, by when they were written (earlier missions' copies go first)
+      std::vector<std::pair<std::filesystem::file_time_type, std::filesystem::path>> copies;
+      std::error_code ec;
+      for (const auto& e : std::filesystem::directory_iterator(opt.state_dir + "/history", ec))
+        if (e.path().extension() == ".hmap" && e.path().filename().string().rfind("shared_", 0) == 0)
+          copies.emplace_back(e.last_write_time(ec), e.path());
+      if (copies.size() > opt.history_keep) {
+        std::sort(copies.begin(), copies.end());
+        for (size_t i = 0; i + opt.history_keep < copies.size(); ++i) std::filesystem::remove(copies[i].second, ec);
+      }
     } catch (const std::exception& e) {
       health.count("history_failures");
       ctx.log.throttled(runtime::LogLevel::kError, "history", std::string("history snapshot not written: ") + e.what());

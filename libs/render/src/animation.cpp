@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 
 namespace helimap::render {
@@ -25,23 +26,40 @@ int toCs(double s) {
 struct Sink {
   std::vector<uint8_t> bytes;
 };
-int writeTo(GifFileType* g, const GifByteType* data, int len) {
-  auto* s = static_cast<Sink*>(g->UserData);
-  s->bytes.insert(s->bytes.end(), data, data + len);
-  return len;
+// (called from C: nothing may be thrown through it; a short write is giflib's error)
+int writeTo(GifFileType* g, const GifByteType* data, int len) noexcept {
+  try {
+    auto* s = static_cast<Sink*>(g->UserData);
+    s->bytes.insert(s->bytes.end(), data, data + len);
+    return len;
+  } catch (...) {
+    return 0;
+  }
 }
 
 struct Source {
   const std::vector<uint8_t>* bytes;
   size_t at = 0;
 };
-int readFrom(GifFileType* g, GifByteType* out, int len) {
+int readFrom(GifFileType* g, GifByteType* out, int len) noexcept {
   auto* s = static_cast<Source*>(g->UserData);
   const size_t n = std::min(static_cast<size_t>(std::max(0, len)), s->bytes->size() - s->at);
   std::memcpy(out, s->bytes->data() + s->at, n);
   s->at += n;
   return static_cast<int>(n);
 }
+struct EncoderClose {
+  void operator()(GifFileType* g) const {
+    int err = 0;
+    EGifCloseFile(g, &err);
+  }
+};
+struct DecoderClose {
+  void operator()(GifFileType* g) const {
+    int err = 0;
+    DGifCloseFile(g, &err);
+  }
+};
 }  // namespace
 
 std::vector<uint8_t> encodeGif(const std::vector<Picture>& frames, const GifOptions& opt) {
@@ -51,13 +69,10 @@ std::vector<uint8_t> encodeGif(const std::vector<Picture>& frames, const GifOpti
   if (sw > 65535 || sh > 65535) throw std::invalid_argument("animation: frames larger than a GIF allows");
   Sink sink;
   int err = 0;
-  GifFileType* g = EGifOpen(&sink, writeTo, &err);
-  if (!g) throw std::runtime_error("giflib: " + gifError(err));
-  auto fail = [&](const std::string& what) {
-    const int code = g->Error;
-    EGifCloseFile(g, &err);
-    throw std::runtime_error("giflib: " + what + ": " + gifError(code));
-  };
+  std::unique_ptr<GifFileType, EncoderClose> owned(EGifOpen(&sink, writeTo, &err));  // closed on every way out
+  if (!owned) throw std::runtime_error("giflib: " + gifError(err));
+  GifFileType* g = owned.get();
+  auto fail = [&](const std::string& what) { throw std::runtime_error("giflib: " + what + ": " + gifError(g->Error)); };
   EGifSetGifVersion(g, true);
   if (EGifPutScreenDesc(g, sw, sh, 8, 0, nullptr) == GIF_ERROR) fail("screen");
   if (opt.loop) {  // NETSCAPE2.0: loop forever
@@ -99,7 +114,7 @@ std::vector<uint8_t> encodeGif(const std::vector<Picture>& frames, const GifOpti
         colours[c].Green = static_cast<GifByteType>((sum[c][1] + m / 2) / m);
         colours[c].Blue = static_cast<GifByteType>((sum[c][2] + m / 2) / m);
       }
-    ColorMapObject* map = GifMakeMapObject(256, colours);
+    std::unique_ptr<ColorMapObject, void (*)(ColorMapObject*)> map(GifMakeMapObject(256, colours), GifFreeMapObject);
     if (!map) fail("colour map");
     GraphicsControlBlock gcb{};
     gcb.DisposalMode = DISPOSE_DO_NOT;
@@ -108,14 +123,13 @@ std::vector<uint8_t> encodeGif(const std::vector<Picture>& frames, const GifOpti
     GifByteType ext[4];
     EGifGCBToExtension(&gcb, ext);
     const bool ok = EGifPutExtension(g, GRAPHICS_EXT_FUNC_CODE, 4, ext) != GIF_ERROR &&
-                    EGifPutImageDesc(g, 0, 0, sw, sh, false, map) != GIF_ERROR;
-    GifFreeMapObject(map);
+                    EGifPutImageDesc(g, 0, 0, sw, sh, false, map.get()) != GIF_ERROR;
     if (!ok) fail("frame " + std::to_string(k));
     for (int y = 0; y < sh; ++y)
       if (EGifPutLine(g, idx.data() + static_cast<size_t>(y) * static_cast<size_t>(sw), sw) == GIF_ERROR)
         fail("frame " + std::to_string(k) + " pixels");
   }
-  if (EGifCloseFile(g, &err) == GIF_ERROR) throw std::runtime_error("giflib: closing: " + gifError(err));
+  if (EGifCloseFile(owned.release(), &err) == GIF_ERROR) throw std::runtime_error("giflib: closing: " + gifError(err));
   return std::move(sink.bytes);
 }
 
@@ -136,13 +150,10 @@ void writeGif(const std::string& path, const std::vector<Picture>& frames, const
 DecodedGif decodeGif(const std::vector<uint8_t>& bytes) {
   Source src{&bytes};
   int err = 0;
-  GifFileType* g = DGifOpen(&src, readFrom, &err);
-  if (!g) throw std::runtime_error("giflib: " + gifError(err));
-  if (DGifSlurp(g) == GIF_ERROR) {
-    const int code = g->Error;
-    DGifCloseFile(g, &err);
-    throw std::runtime_error("giflib: reading: " + gifError(code));
-  }
+  std::unique_ptr<GifFileType, DecoderClose> owned(DGifOpen(&src, readFrom, &err));
+  if (!owned) throw std::runtime_error("giflib: " + gifError(err));
+  GifFileType* g = owned.get();
+  if (DGifSlurp(g) == GIF_ERROR) throw std::runtime_error("giflib: reading: " + gifError(g->Error));
   DecodedGif out;
   out.width = g->SWidth;
   out.height = g->SHeight;
@@ -169,7 +180,6 @@ DecodedGif decodeGif(const std::vector<uint8_t>& bytes) {
       }
     out.frames_rgb.push_back(screen);
   }
-  DGifCloseFile(g, &err);
   return out;
 }
 

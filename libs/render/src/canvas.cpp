@@ -191,9 +191,14 @@ int Picture::height() const {
 }
 
 namespace {
-cairo_status_t appendTo(void* closure, const unsigned char* data, unsigned int len) {
-  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), len);
-  return CAIRO_STATUS_SUCCESS;
+// (called from C: nothing may be thrown through it)
+cairo_status_t appendTo(void* closure, const unsigned char* data, unsigned int len) noexcept {
+  try {
+    static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), len);
+    return CAIRO_STATUS_SUCCESS;
+  } catch (...) {
+    return CAIRO_STATUS_WRITE_ERROR;
+  }
 }
 
 // Draws the recording onto `s` (white first) and finishes it.
@@ -231,6 +236,8 @@ std::string Picture::encode(const std::string& format) const {
   } else if (format == "svg" || format == "pdf") {
     cairo_surface_t* s = format == "svg" ? cairo_svg_surface_create_for_stream(appendTo, &out, impl_->w, impl_->h)
                                          : cairo_pdf_surface_create_for_stream(appendTo, &out, impl_->w, impl_->h);
+    // SVG in pixels (cairo's default is points: a browser would show it 4/3 the PNG's size)
+    if (format == "svg") cairo_svg_surface_set_document_unit(s, CAIRO_SVG_UNIT_PX);
     try {
       replayOnto(s, *impl_);
     } catch (...) {

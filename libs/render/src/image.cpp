@@ -42,11 +42,13 @@ std::vector<double> niceTicks(double lo, double hi, int want = 5) {
   return t;
 }
 
+// As many decimals as the step needs (a step of 0.002 shows 100.002 as such).
 std::string tickLabel(double v, double step) {
   if (step >= 1 || v == 0) return fmt("%.0f", v);
-  if (step >= 0.1) return fmt("%.1f", v);
-  if (step >= 0.01) return fmt("%.2f", v);
-  return fmt("%.3g", v);
+  const int decimals = std::clamp(static_cast<int>(std::ceil(-std::log10(step) - 1e-9)), 1, 12);
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", decimals, v);
+  return b;
 }
 
 struct Frame {
@@ -337,8 +339,7 @@ Picture renderLocalWindow(const core::WindowFrame& m, const std::string& title, 
   cairo_stroke(cr);
   cv.text(kLeft, 14, title, kTitlePx, kInk, Align::kLeft, true);
   Legend lg{cv, kLeft + mw + 18.0, static_cast<double>(kTop)};
-  lg.note("origin N " + fmt("%.1f", o.x()) + " m");
-  lg.note("       E " + fmt("%.1f", o.y()) + " m");
+  lg.note("origin: N " + fmt("%.1f", o.x()) + " m, E " + fmt("%.1f", o.y()) + " m");
   lg.note("cell " + fmt("%.2f", m.cell_size_m) + " m");
   lg.note(std::to_string(d[0]) + " x " + std::to_string(d[1]) + " x " + std::to_string(d[2]) + " cells");
   lg.y += 6;

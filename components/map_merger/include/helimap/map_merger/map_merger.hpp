@@ -32,6 +32,7 @@ struct Options {
   // <state_dir>/history/shared_<mission ms>.hmap (what helimap-mapctl report
   // animates); 0: none
   double history_period_s = 0;
+  uint32_t history_keep = 500;  // the newest copies kept (each is the size of the shared map then)
   double max_lease_s = 10.0;
   double conglomerate_period_s = 1.0;
   double publish_period_s = 1.0;         // MapStats, and SharedMapDelta at the latest

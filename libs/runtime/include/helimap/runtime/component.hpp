@@ -121,6 +121,7 @@ class Percentiles {
   static constexpr int kBins = 26;
   static int bin(double v) {
     if (!(v > 1)) return 0;
+    if (!(v <= 33554432.0)) return kBins - 1;  // 2^25, and infinity
     return std::min(kBins - 1, static_cast<int>(std::ceil(std::log2(v))));
   }
   [[nodiscard]] const std::array<uint64_t, kBins>& histogram() const { return hist_; }
