@@ -1202,7 +1202,16 @@ TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directo
 
   // 2. read-only: a read-only bind mount over the directory (the files the processes hold open
   // stay writable, as after a remount with open files refused; every new file is refused)
-  REQUIRE(std::system(("mount --bind " + state + " " + state + " && mount -o remount,ro,bind " + state).c_str()) == 0);
+  // (the remount is refused, "busy", while a process has a file open for writing through the new bind:
+  // a save between the two commands; seen once in a fresh clone's CI: retried)
+  REQUIRE(std::system(("mount --bind " + state + " " + state).c_str()) == 0);
+  bool read_only = false;
+  for (int i = 0; i < 100 && !read_only; ++i) {
+    read_only = std::system(("mount -o remount,ro,bind " + state + " 2>/dev/null").c_str()) == 0;
+    if (!read_only) std::this_thread::sleep_for(20ms);
+  }
+  if (!read_only) std::system(("umount " + state).c_str());
+  REQUIRE(read_only);
   CHECK(l.waitFor("Read-only file system", 10s));
   CHECK(loads(shared));
   t = fs::file_time_type::clock::now();
