@@ -6,6 +6,7 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/pipeline.hpp"
 #include "helimap/core/shared_map_codec.hpp"
+#include "helimap/io/background_writer.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/journal_file.hpp"
 
@@ -13,6 +14,7 @@
 #include <catch2/catch.hpp>
 
 #include <filesystem>
+#include <mutex>
 #include <random>
 
 using namespace helimap;
@@ -316,4 +318,47 @@ TEST_CASE("global mapper crash at 200 random moments: the map comes back as of i
     REQUIRE(s.records.size() >= synced_records);  // nothing synced is lost
     CHECK(back.tree().sameFunction(after[s.records.size()]));
   }
+}
+
+TEST_CASE(
+    "background writer: files written atomically off the caller's thread, the oldest dropped when too many wait, "
+    "errors reported",
+    "[unit][io]") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("helimap_bgw_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::vector<std::string> after;
+  std::mutex after_m;
+  {
+    io::BackgroundWriter w(2, [&](const std::string& p) {
+      std::lock_guard<std::mutex> l(after_m);
+      after.push_back(p);
+    });
+    for (int i = 0; i < 5; ++i)
+      w.write((dir / ("f" + std::to_string(i))).string(), std::vector<uint8_t>(1000, uint8_t(i)));
+    w.flush();
+    const auto r = w.take();
+    // 5 written at once with 2 allowed to wait: the writer took some before the rest came, so between
+    // 0 and 3 were dropped, always the oldest waiting; the last is always written
+    CHECK(r.written + r.dropped == 5);
+    CHECK(r.written >= 2);
+    CHECK(r.errors.empty());
+    CHECK(fs::file_size(dir / "f4") == 1000);
+    CHECK(io::readFile((dir / "f4").string())->at(999) == 4);
+    CHECK(after.size() == r.written);
+    CHECK(w.take().written == 0);  // take() empties the report
+    // a file that cannot be written (its parent is a file): reported with its path, the writer goes on
+    w.write((dir / "f4" / "x").string(), {1, 2, 3});
+    w.write((dir / "f5").string(), {7});
+    w.flush();
+    const auto r2 = w.take();
+    REQUIRE(r2.errors.size() == 1);
+    CHECK(r2.errors[0].find("f4/x") != std::string::npos);
+    CHECK(r2.written == 1);
+    // destroyed with work waiting: it is written first
+    for (int i = 0; i < 2; ++i) w.write((dir / ("g" + std::to_string(i))).string(), std::vector<uint8_t>(100000, 1));
+  }
+  CHECK(fs::file_size(dir / "g1") == 100000);
+  fs::remove_all(dir);
 }

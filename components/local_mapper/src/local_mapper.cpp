@@ -55,6 +55,12 @@ void describe(config::Schema& s, Options& o) {
 void LocalMapper::deactivate() {
   // what the window changed since its last update reaches the global map
   pipeline_.finish(window_sink_);
+  if (frame_writer_) {  // the frames taken are on disk before the process ends
+    frame_writer_->flush();
+    const auto r = frame_writer_->take();
+    if (r.written) health_.count("frames", r.written);
+    if (!r.errors.empty()) health_.count("frame_failures", r.errors.size());
+  }
   char b[320];
   std::snprintf(b, sizeof b,
                 "latency from each sample's stamp to the local map: p50 %.2f ms, p99 %.2f ms, max %.1f ms (%llu "
@@ -74,17 +80,28 @@ void LocalMapper::reportLatency() {
   runtime::reportPercentiles(health_, "batch_latency", latency_us_);
 }
 
+// The window is captured here (a consistent copy) and written by frame_writer_'s thread.
 void LocalMapper::writeFrame() {
-  if (!pipeline_.map().placed()) return;
-  try {
-    char name[64];
-    std::snprintf(name, sizeof name, "/frame_%04d.hwin", frame_);
-    const auto f = core::captureWindow(pipeline_.map(), ctx_.vehicle_id, runtime::missionNowNs());
-    io::atomicWriteFile(opt_.frames_dir + name, core::encodeWindowFrame(f));
-    ++frame_;
-    health_.count("frames");
-  } catch (const std::exception& e) {
-    ctx_.log.throttled(runtime::LogLevel::kWarn, "frame", std::string("cannot write a local-map frame: ") + e.what());
+  if (!frame_writer_) return;
+  if (pipeline_.map().placed()) {
+    try {
+      char name[64];
+      std::snprintf(name, sizeof name, "/frame_%04d.hwin", frame_);
+      const auto f = core::captureWindow(pipeline_.map(), ctx_.vehicle_id, runtime::missionNowNs());
+      frame_writer_->write(opt_.frames_dir + name, core::encodeWindowFrame(f));
+      ++frame_;
+    } catch (const std::exception& e) {
+      ctx_.log.throttled(runtime::LogLevel::kWarn, "frame",
+                         std::string("cannot capture a local-map frame: ") + e.what());
+    }
+  }
+  // what the writer did since the last frame
+  auto r = frame_writer_->take();
+  if (r.written) health_.count("frames", r.written);
+  if (r.dropped) health_.count("frames_dropped", r.dropped);
+  for (const auto& e : r.errors) {
+    health_.count("frame_failures");
+    ctx_.log.throttled(runtime::LogLevel::kWarn, "frame", "cannot write a local-map frame: " + e);
   }
 }
 
@@ -190,7 +207,10 @@ void LocalMapper::configure(dds::Executor& exec) {
       [this] { return snap_seq_; });
   // percentiles sort their window: once a second (the Diagnostics period), not per batch
   exec.every(std::chrono::seconds(1), [this] { reportLatency(); });
-  if (!opt_.frames_dir.empty()) exec.every(runtime::toRealSeconds(opt_.frame_period_s), [this] { writeFrame(); });
+  if (!opt_.frames_dir.empty()) {
+    frame_writer_ = std::make_unique<io::BackgroundWriter>(4);
+    exec.every(runtime::toRealSeconds(opt_.frame_period_s), [this] { writeFrame(); });
+  }
   // the nav deadline and batches waiting for a pose (a pose's arrival releases them at once; this
   // clock only bounds the deadline check and drops batches that waited pending_limit_s)
   exec.every(std::chrono::milliseconds(25), [this] {

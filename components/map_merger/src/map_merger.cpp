@@ -7,6 +7,7 @@
 #include "helimap/core/map_codec.hpp"
 #include "helimap/core/merger_ha.hpp"
 #include "helimap/core/shared_map_codec.hpp"
+#include "helimap/io/background_writer.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/io/journal_file.hpp"
 #include "helimap/link/leaf_pack.hpp"
@@ -18,6 +19,7 @@
 #include <deque>
 #include <filesystem>
 #include <map>
+#include <memory>
 
 namespace helimap::map_merger {
 
@@ -664,32 +666,45 @@ struct MapMerger::Impl {
     }
   }
 
-  // A picture of the shared map for later (history_period_s): the shared tree alone, written
-  // atomically; a failure is counted and logged, and never stops the mapping.
+  // A picture of the shared map for later (history_period_s): the shared tree alone, encoded here,
+  // written (atomically) and the oldest beyond history_keep removed on history_writer's thread, so
+  // that its fsync holds up neither this executor nor, through it, anyone waiting on a grant; a
+  // failure is counted and logged, and never stops the mapping.
   uint64_t history_version = 0;
+  std::unique_ptr<io::BackgroundWriter> history_writer;
   void writeHistory() {
+    if (!history_writer) {
+      const std::string dir = opt.state_dir + "/history";
+      const uint32_t keep = opt.history_keep;
+      history_writer = std::make_unique<io::BackgroundWriter>(2, [dir, keep](const std::string&) {
+        // the newest `keep`, by when they were written (earlier missions' copies go first)
+        std::vector<std::pair<std::filesystem::file_time_type, std::filesystem::path>> copies;
+        std::error_code ec;
+        for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+          if (e.path().extension() == ".hmap" && e.path().filename().string().rfind("shared_", 0) == 0)
+            copies.emplace_back(e.last_write_time(ec), e.path());
+        if (copies.size() <= keep) return;
+        std::sort(copies.begin(), copies.end());
+        for (size_t i = 0; i + keep < copies.size(); ++i) std::filesystem::remove(copies[i].second, ec);
+      });
+    }
+    const auto r = history_writer->take();
+    if (r.written) health.count("history_snapshots", r.written);
+    if (r.dropped) health.count("history_dropped", r.dropped);
+    for (const auto& e : r.errors) {
+      health.count("history_failures");
+      ctx.log.throttled(runtime::LogLevel::kError, "history", "history snapshot not written: " + e);
+    }
     if (!acting() || shared.shared().leafCount() == 0 || history_version == packedVersion()) return;
     try {
-      std::filesystem::create_directories(opt.state_dir + "/history");
       char name[64];
       std::snprintf(name, sizeof name, "/history/shared_%012lld.hmap",
                     static_cast<long long>(std::max<int64_t>(0, now() / 1000000)));
-      io::atomicWriteFile(opt.state_dir + name, core::encodeMap(shared.shared()));
+      history_writer->write(opt.state_dir + name, core::encodeMap(shared.shared()));
       history_version = packedVersion();
-      health.count("history_snapshots");
-      // the newest history_keep, by when they were written (earlier missions' copies go first)
-      std::vector<std::pair<std::filesystem::file_time_type, std::filesystem::path>> copies;
-      std::error_code ec;
-      for (const auto& e : std::filesystem::directory_iterator(opt.state_dir + "/history", ec))
-        if (e.path().extension() == ".hmap" && e.path().filename().string().rfind("shared_", 0) == 0)
-          copies.emplace_back(e.last_write_time(ec), e.path());
-      if (copies.size() > opt.history_keep) {
-        std::sort(copies.begin(), copies.end());
-        for (size_t i = 0; i + opt.history_keep < copies.size(); ++i) std::filesystem::remove(copies[i].second, ec);
-      }
     } catch (const std::exception& e) {
       health.count("history_failures");
-      ctx.log.throttled(runtime::LogLevel::kError, "history", std::string("history snapshot not written: ") + e.what());
+      ctx.log.throttled(runtime::LogLevel::kError, "history", std::string("history snapshot not encoded: ") + e.what());
     }
   }
 

@@ -8,10 +8,12 @@
 
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/pipeline.hpp"
+#include "helimap/io/background_writer.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/component.hpp"
 
 #include <deque>
+#include <memory>
 #include <optional>
 
 namespace helimap::local_mapper {
@@ -91,6 +93,8 @@ class LocalMapper : public runtime::Component {
   std::deque<Pending> pending_;
   bool nav_lost_ = false;
   int frame_ = 0;
+  // window frames go to disk on a thread of their own: an fsync never holds up integration
+  std::unique_ptr<io::BackgroundWriter> frame_writer_;
   runtime::Percentiles latency_us_;                // last sample's stamp -> integrated
   runtime::Percentiles arrival_us_;                // last sample's stamp -> the batch arrived here
   runtime::Percentiles sample_latency_us_{50000};  // each sample's stamp -> integrated
