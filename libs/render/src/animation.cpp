@@ -1,6 +1,6 @@
 #include "helimap/render/animation.hpp"
 
-#include "helimap/io/files.hpp"
+#include "canvas.hpp"
 
 #include <gif_lib.h>
 
@@ -134,17 +134,7 @@ std::vector<uint8_t> encodeGif(const std::vector<Picture>& frames, const GifOpti
 }
 
 void writeGif(const std::string& path, const std::vector<Picture>& frames, const GifOptions& opt) {
-  std::vector<uint8_t> bytes;
-  try {
-    bytes = encodeGif(frames, opt);
-  } catch (const std::exception& e) {
-    throw std::runtime_error("'" + path + "': " + e.what());
-  }
-  try {
-    io::atomicWriteFile(path, bytes);
-  } catch (const std::exception& e) {
-    throw std::runtime_error("cannot write '" + path + "': " + e.what());
-  }
+  detail::writeNamed(path, [&] { return encodeGif(frames, opt); });
 }
 
 DecodedGif decodeGif(const std::vector<uint8_t>& bytes) {

@@ -1,7 +1,5 @@
 #include "canvas.hpp"
 
-#include "helimap/io/files.hpp"
-
 #include <cairo-pdf.h>
 #include <cairo-svg.h>
 #include <pango/pangocairo.h>
@@ -262,17 +260,7 @@ void Picture::write(const std::string& path) const {
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (ext != "png" && ext != "svg" && ext != "pdf")
     throw std::runtime_error("'" + path + "': a picture is written as .png, .svg or .pdf");
-  std::string bytes;
-  try {
-    bytes = encode(ext);
-  } catch (const std::exception& e) {
-    throw std::runtime_error("'" + path + "': " + e.what());
-  }
-  try {
-    io::atomicWriteFile(path, bytes);
-  } catch (const std::exception& e) {
-    throw std::runtime_error("cannot write '" + path + "': " + e.what());
-  }
+  detail::writeNamed(path, [&] { return encode(ext); });
 }
 
 std::vector<uint8_t> Picture::rgb() const {

@@ -5,8 +5,11 @@
 
 #include "helimap/render/image.hpp"
 
+#include "helimap/io/files.hpp"
+
 #include <cairo.h>
 
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -60,6 +63,22 @@ class Canvas {
   cairo_surface_t* rec_ = nullptr;
   cairo_t* cr_ = nullptr;
 };
+
+// `encode()` the file's bytes, written atomically to `path`; every error names the file.
+template <class Encode>
+void writeNamed(const std::string& path, Encode encode) {
+  decltype(encode()) bytes;
+  try {
+    bytes = encode();
+  } catch (const std::exception& e) {
+    throw std::runtime_error("'" + path + "': " + e.what());
+  }
+  try {
+    io::atomicWriteFile(path, bytes);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("cannot write '" + path + "': " + e.what());
+  }
+}
 
 }  // namespace detail
 }  // namespace helimap::render
