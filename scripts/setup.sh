@@ -10,7 +10,7 @@ tests=0
 [ "${1:-}" = "--tests" ] && tests=1
 PKGS=(build-essential cmake ninja-build pkg-config
       cyclonedds-dev cyclonedds-tools libeigen3-dev libyaml-cpp-dev catch2
-      liboctomap-dev libpng-dev iproute2 util-linux procps clang-format git
+      liboctomap-dev iproute2 util-linux procps clang-format git
       libcivetweb-dev nlohmann-json3-dev libjs-three libzstd-dev
       python3-dev pybind11-dev python3-numpy
       libcairo2-dev libpango1.0-dev libgif-dev fonts-dejavu-core)
