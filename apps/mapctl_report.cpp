@@ -328,10 +328,16 @@ std::vector<std::string> plotLocks(const fs::path& out) {
   render::renderTimeline("the shared map's lock: who held it when (shade: share of the time held)", "mission time (s)",
                          labels, spans, legend)
       .write((out / "locks.png").string());
-  // two seconds in the middle of the log, where each lease shows
-  double lo = spans.front().t0, hi = spans.front().t1;
-  for (const auto& sp : spans) lo = std::min(lo, sp.t0), hi = std::max(hi, sp.t1);
-  const double mid = (lo + hi) / 2, w0 = mid - 1, w1 = mid + 1;
+  // the two seconds with the most leases begun in them, where each lease shows
+  std::vector<double> starts;
+  for (const auto& sp : spans) starts.push_back(sp.t0);
+  std::sort(starts.begin(), starts.end());
+  size_t best = 0, best_n = 0;
+  for (size_t a = 0, b = 0; a < starts.size(); ++a) {
+    while (b < starts.size() && starts[b] < starts[a] + 2.0) ++b;
+    if (b - a > best_n) best_n = b - a, best = a;
+  }
+  const double w0 = starts[best] - 0.1, w1 = w0 + 2.0;
   std::vector<render::Span> zoom;
   for (const auto& sp : spans)
     if (sp.t1 >= w0 && sp.t0 <= w1) zoom.push_back({sp.row, std::max(sp.t0, w0), std::min(sp.t1, w1), sp.color});
