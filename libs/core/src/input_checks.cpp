@@ -24,7 +24,8 @@ std::string checkScanHeader(double min_range_m, double max_range_m, int64_t firs
   if (first_stamp_ns < -kMaxStampNs || first_stamp_ns > kMaxStampNs)
     return "scan_bad_stamp: first_stamp_ns " + std::to_string(first_stamp_ns);
   // the last sample's stamp must not overflow either
-  if (max_slot > 0 && double(max_slot) * double(sample_period_ns) > double(kMaxStampNs - first_stamp_ns))
+  // (in double: kMaxStampNs - first_stamp_ns reaches 2^63 for the earliest stamp allowed; found by the delta fuzzer)
+  if (max_slot > 0 && double(max_slot) * double(sample_period_ns) > double(kMaxStampNs) - double(first_stamp_ns))
     return "scan_bad_stamp: slot " + std::to_string(max_slot) + " x period overflows the stamp";
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(offset_m[i]) || std::fabs(offset_m[i]) > lim.max_mount_offset_m)
