@@ -57,9 +57,7 @@ void LocalMapper::deactivate() {
   pipeline_.finish(window_sink_);
   if (frame_writer_) {  // the frames taken are on disk before the process ends
     frame_writer_->flush();
-    const auto r = frame_writer_->take();
-    if (r.written) health_.count("frames", r.written);
-    if (!r.errors.empty()) health_.count("frame_failures", r.errors.size());
+    countFrameWrites();
   }
   char b[320];
   std::snprintf(b, sizeof b,
@@ -95,8 +93,12 @@ void LocalMapper::writeFrame() {
                          std::string("cannot capture a local-map frame: ") + e.what());
     }
   }
-  // what the writer did since the last frame
-  auto r = frame_writer_->take();
+  countFrameWrites();
+}
+
+// What the frame writer did since it was last asked: counted, failures logged.
+void LocalMapper::countFrameWrites() {
+  const auto r = frame_writer_->take();
   if (r.written) health_.count("frames", r.written);
   if (r.dropped) health_.count("frames_dropped", r.dropped);
   for (const auto& e : r.errors) {

@@ -102,6 +102,7 @@ class LocalMapper : public runtime::Component {
   std::chrono::steady_clock::time_point last_integrated_{};
   void deactivate() override;
   void writeFrame();
+  void countFrameWrites();
   void reportLatency();
   dds_instance_handle_t nav_writer_ = 0;  // our nav source's publication handle
   std::chrono::steady_clock::time_point last_nav_{};
