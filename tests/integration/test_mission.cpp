@@ -1159,10 +1159,13 @@ TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directo
   fs::remove_all(out);
   fs::create_directories(state);
   REQUIRE(std::system(("mount -t tmpfs -o size=16m helimap-test " + state).c_str()) == 0);
-  struct Unmount {
-    std::string dir;
-    ~Unmount() { (void)std::system(("umount -l " + dir + " 2>/dev/null").c_str()); }
-  } unmount{state};
+  struct Unmount {  // whatever is still mounted when the test ends: the read-only layers, then the tmpfs
+    std::string out, state;
+    ~Unmount() {
+      (void)std::system(("umount -l " + out + "/ro_stage 2>/dev/null").c_str());
+      for (int i = 0; i < 3; ++i) (void)std::system(("umount -l " + state + " 2>/dev/null").c_str());
+    }
+  } unmount{out, state};
   const std::string m = testing::writeFile("disk.yaml", longMission(3.5));
   Child l({testing::binDir() + "/helimap-launch", m, "--out", out});
   REQUIRE(l.waitFor("started scanner_driver.2", 30s));
@@ -1201,21 +1204,21 @@ TEST_CASE("disk faults mid-mission: full, read-only, a map replaced by a directo
   CHECK(savedAfter(shared, t, 15s));
 
   // 2. read-only: a read-only bind mount over the directory (the files the processes hold open
-  // stay writable, as after a remount with open files refused; every new file is refused)
-  // (the remount is refused, "busy", while a process has a file open for writing through the new bind:
-  // a save between the two commands; seen once in a fresh clone's CI: retried)
-  REQUIRE(std::system(("mount --bind " + state + " " + state).c_str()) == 0);
-  bool read_only = false;
-  for (int i = 0; i < 100 && !read_only; ++i) {
-    read_only = std::system(("mount -o remount,ro,bind " + state + " 2>/dev/null").c_str()) == 0;
-    if (!read_only) std::this_thread::sleep_for(20ms);
-  }
-  if (!read_only) std::system(("umount " + state).c_str());
-  REQUIRE(read_only);
+  // stay writable, as after a remount with open files refused; every new file is refused). The
+  // mount is made read-only at a stage no process knows, and only then bound over the directory
+  // (a bind keeps the read-only flag), so it is read-only from its first moment: made in place,
+  // a save between the bind and the remount kept a file open through it, and the remount was
+  // refused ("busy") for as long as that file stayed open (seen in fresh clones' CI). It is
+  // cleared by lazy unmounts, which a file still open through it does not hold up.
+  const std::string stage = out + "/ro_stage";
+  fs::create_directories(stage);
+  REQUIRE(std::system(("mount --bind " + state + " " + stage).c_str()) == 0);
+  REQUIRE(std::system(("mount -o remount,ro,bind " + stage).c_str()) == 0);
+  REQUIRE(std::system(("mount --bind " + stage + " " + state).c_str()) == 0);
   CHECK(l.waitFor("Read-only file system", 10s));
   CHECK(loads(shared));
   t = fs::file_time_type::clock::now();
-  REQUIRE(std::system(("umount " + state).c_str()) == 0);
+  REQUIRE(std::system(("umount -l " + state + " && umount -l " + stage).c_str()) == 0);
   CHECK(savedAfter(shared, t, 15s));
 
   // 3. the shared map replaced by a directory (the last good one kept aside)
