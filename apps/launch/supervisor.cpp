@@ -405,7 +405,19 @@ int run(const Mission& m, const std::string& bin_dir) {
     if (!readers || (!force && nowS() - status_at < 0.5)) return;
     status_at = nowS();
     const double now = nowS();
-    readers->diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
+    // only what this mission's own processes may say: a vehicle id it launched (0: the site), from a
+    // writer that may speak for it (docs/security.md); anything else would grow the tables with made-up ids
+    const auto ours = [&](const auto& reader, const dds_sample_info_t& info, uint32_t id) {
+      if (id != 0 && std::find(m.vehicles.begin(), m.vehicles.end(), static_cast<int>(id)) == m.vehicles.end())
+        return false;
+      if (id == 0) {
+        const auto part = reader.writerPartition(info);
+        return part && (*part == "site" || (part->empty() && !readers->p.secure()));
+      }
+      return dds::writerMayClaim(reader, info, id, readers->p.secure());
+    };
+    readers->diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t& info) {
+      if (!ours(readers->diag, info, d.vehicle_id) || d.counters._length > 4096) return;
       const std::string comp = d.component ? d.component : "";
       if (comp == "scanner_driver") glance.driverSamples(d.vehicle_id, d.samples_out, now);
       if (comp == "local_mapper" || comp == "map_merger")
@@ -417,17 +429,20 @@ int run(const Mission& m, const std::string& bin_dir) {
             latency.merger(c.name, c.value);
         }
     });
-    readers->stats.take([&](const helimap_msg_MapStats& s, const dds_sample_info_t&) {
+    readers->stats.take([&](const helimap_msg_MapStats& s, const dds_sample_info_t& info) {
+      if (!ours(readers->stats, info, s.map_id)) return;
       map_figures[s.map_id] = {s.leaves, s.memory_bytes};
       if (s.map_id == 0) {
         glance.sharedLeaves(s.leaves);
         for (const auto& c : dds::view<helimap_msg_VehicleContribution>(s.contributions))
-          glance.deltasApplied(c.vehicle_id, c.deltas_applied, now);
+          if (std::find(m.vehicles.begin(), m.vehicles.end(), static_cast<int>(c.vehicle_id)) != m.vehicles.end())
+            glance.deltasApplied(c.vehicle_id, c.deltas_applied, now);
       } else {
         glance.vehicleLeaves(s.map_id, s.leaves);
       }
     });
-    readers->grants.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t&) {
+    readers->grants.take([&](const helimap_msg_LockGrant& g, const dds_sample_info_t& info) {
+      if (!ours(readers->grants, info, 0)) return;  // only the site's merger grants
       if (g.status == helimap_msg_LOCK_GRANTED) glance.lock(g.requester_id);
       if (g.status == helimap_msg_LOCK_RELEASED || g.status == helimap_msg_LOCK_EXPIRED) glance.lock(0);
     });

@@ -136,6 +136,7 @@ int main(int argc, char** argv) {
       Pub<helimap_msg_Route> route(p, dds::topics::kRoute, dds::profiles::route());
       Pub<helimap_msg_MapQueryRequest> query(p, dds::topics::kQueryRequest, dds::profiles::service());
       Pub<helimap_msg_MapSnapshotRequest> sreq(p, dds::topics::kSnapshotRequest, dds::profiles::service());
+      Pub<helimap_msg_Diagnostics> diagw(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
       std::this_thread::sleep_for(2s);  // matched (secured discovery takes a moment)
       std::puts("hostile ready");
       std::fflush(stdout);
@@ -226,7 +227,20 @@ int main(int argc, char** argv) {
         sr.map_id = variant == 3 ? 77 : 0;
         sr.max_chunk_bytes = variant == 0 ? 1 : UINT32_MAX;
         sreq.write(sr);
-        n += 9;
+        // diagnostics of its own vehicle with hostile texts and counters: unnamed or 5000 counters,
+        // a 10 kB message, made-up component names (a new one each time)
+        static const std::string long_text(10000, 'x');
+        static std::vector<helimap_msg_Counter> counters_many(5000, helimap_msg_Counter{const_cast<char*>("c"), 1});
+        static std::vector<helimap_msg_Counter> counters_unnamed(3, helimap_msg_Counter{nullptr, 1});
+        const std::string comp = "made_up_" + std::to_string(k);
+        helimap_msg_Diagnostics dg{};
+        dg.vehicle_id = v;
+        dg.component = const_cast<char*>(variant == 0 ? long_text.c_str() : comp.c_str());
+        dg.message = const_cast<char*>(variant == 1 ? long_text.c_str() : "");
+        if (variant == 2) dds::borrow(dg.counters, counters_many);
+        if (variant == 3 && k % 8 == 3) dds::borrow(dg.counters, counters_unnamed);
+        diagw.write(dg);
+        n += 10;
         std::this_thread::sleep_for(20ms);
       }
       std::printf("hostile done %llu\n", static_cast<unsigned long long>(n));

@@ -192,3 +192,61 @@ TEST_CASE(
     if (l) CHECK(a.value == l->value);
   }
 }
+
+// Queries are bounded per peer (live::QueryBudget): a participant that asks more than its share of
+// the server's time is answered MAP_ERROR_BUSY at once, while another participant is still answered,
+// and its own share comes back as the bucket refills.
+TEST_CASE("live map: a peer that floods the merger with queries is answered busy past its share, another peer is not",
+          "[integration][live]") {
+  const std::string out = "/tmp/helimap_it_qbudget_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  // 0.002 of a core: 2 ms of answers a second, 1 ms in the bucket, at least 10 us a request
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
+                "state_dir=" + out + "/state", "--set", "query_cpu_share=0.002"});
+  dds::Participant pa(testing::testDomain()), pb(testing::testDomain());
+  live::QueryClient a(pa), b(pb);
+  REQUIRE(a.waitForServer(15s));
+  REQUIRE(b.waitForServer(15s));
+  core::QueryRequest q;
+  q.point = core::Vec3(1, 2, -3);
+  auto ask = [&](live::QueryClient& c, int n) {
+    std::map<core::QueryError, int> got;
+    for (int i = 0; i < n; ++i) {
+      const auto r = c.call(0, q, 2000ms);
+      REQUIRE_FALSE(r.timed_out);
+      ++got[r.answer.error];
+      if (r.answer.error == core::QueryError::kBusy) CHECK_THAT(r.answer.error_text, Catch::Contains("share"));
+    }
+    return got;
+  };
+  // warm-up: the server has discovered both (a first request may have been resent)
+  (void)ask(a, 1);
+  (void)ask(b, 1);
+  std::this_thread::sleep_for(1s);  // both buckets full again
+  auto fa = ask(a, 400);
+  std::cout << "query budget: flooding peer " << fa[core::QueryError::kOk] << " answered, "
+            << fa[core::QueryError::kBusy] << " busy" << std::endl;
+  CHECK(fa[core::QueryError::kOk] >= 50);     // its burst (1 ms at >= 10 us each: at most 100, plus refill)
+  CHECK(fa[core::QueryError::kBusy] >= 150);  // and then refused
+  const auto fb = ask(b, 20);                 // the other peer is still served
+  CHECK(fb.count(core::QueryError::kBusy) == 0);
+  CHECK(fb.at(core::QueryError::kOk) == 20);
+  std::this_thread::sleep_for(1s);  // the flooding peer's bucket refills
+  CHECK(ask(a, 5)[core::QueryError::kOk] == 5);
+  // counted in the merger's Diagnostics
+  dds::Subscription<helimap_msg_Diagnostics> diag(pa, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+  uint64_t limited = 0;
+  dds::waitFor(
+      [&] {
+        diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t&) {
+          if (!d.component || std::string(d.component) != "map_merger") return;
+          for (const auto& c : dds::view<helimap_msg_Counter>(d.counters))
+            if (c.name && std::string(c.name) == "queries_rate_limited") limited = c.value;
+        });
+        return limited >= static_cast<uint64_t>(fa[core::QueryError::kBusy]);
+      },
+      5s);
+  CHECK(limited == static_cast<uint64_t>(fa[core::QueryError::kBusy]));
+  merger.signal(SIGTERM);
+  CHECK(merger.wait(20s) == 0);
+}

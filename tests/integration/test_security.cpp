@@ -291,7 +291,11 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
   CHECK(any("map_merger", "lock_request_wrong_vehicle"));
   CHECK(any("map_merger", "lock_release_wrong_vehicle"));
   CHECK(any("ground_station", "nav_wrong_vehicle"));
-  CHECK(any("map_merger", "snapshot_rate_limited"));  // 50 snapshot requests a second from one writer
+  CHECK(any("ground_station", "diagnostics_bad_text"));             // a 10 kB name or message
+  CHECK(any("ground_station", "diagnostics_too_many_counters"));    // 5000 counters
+  CHECK(any("ground_station", "diagnostics_bad_counter"));          // counters without a name
+  CHECK(any("ground_station", "diagnostics_too_many_components"));  // past 32 made-up components
+  CHECK(any("map_merger", "snapshot_rate_limited"));                // 50 snapshot requests a second from one writer
   // no map holds anything: the shared map and vehicle 1's map, leaf for leaf
   for (const std::string f : {"/state/shared.hmap", "/state/vehicle1.hmap"}) {
     INFO(f);

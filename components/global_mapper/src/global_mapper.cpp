@@ -1,6 +1,7 @@
 #include "helimap/global_mapper/global_mapper.hpp"
 
 #include "helimap/core/delta_client.hpp"
+#include "helimap/core/input_checks.hpp"
 #include "helimap/core/journal.hpp"
 #include "helimap/core/map_codec.hpp"
 #include "helimap/io/files.hpp"
@@ -338,6 +339,12 @@ struct GlobalMapper::Impl {
       };
       if (v.size() > lim.max_leaves) {
         refuse("too_many_leaves: " + std::to_string(v.size()) + " boxes");
+        return;
+      }
+      if (const std::string why = core::checkSnapshotHeader(s.kind, s.stamp_ns, s.oldest_sample_stamp_ns,
+                                                            s.origin_ned_m, s.cell_size_m, s.dims, s.value_kind);
+          !why.empty()) {
+        refuse(why);
         return;
       }
       boxes.clear();

@@ -1,6 +1,7 @@
 #include "helimap/ground_station/ground_station.hpp"
 
 #include "helimap/config/schema.hpp"
+#include "helimap/core/input_checks.hpp"
 #include "helimap/io/colour.hpp"
 #include "helimap/io/files.hpp"
 #include "helimap/runtime/mission_clock.hpp"
@@ -421,6 +422,14 @@ struct GroundStation::Impl {
   void onDiag() {
     diag_reader->take([&](const helimap_msg_Diagnostics& m, const dds_sample_info_t& info) {
       if (!fromOwner(*diag_reader, info, m.vehicle_id, "diagnostics")) return;
+      // bounded: a component's few dozen counters, short names; a vehicle's few components
+      if (const std::string why = core::checkDiagnostics(m.component, m.message, m.counters._length,
+                                                         dds::view<helimap_msg_Counter>(m.counters));
+          !why.empty()) {
+        health.reject("diagnostics_" + why.substr(0, why.find(':')));
+        ctx.log.throttled(runtime::LogLevel::kWarn, "diagnostics_check", "a Diagnostics sample refused: " + why);
+        return;
+      }
       Diag d;
       d.level = m.level;
       d.message = m.message ? m.message : "";
@@ -431,10 +440,18 @@ struct GroundStation::Impl {
       const std::string comp = m.component ? m.component : "?";
       std::lock_guard lk(mu);
       if (m.vehicle_id == 0) {
+        if (!site_diag.count(comp) && site_diag.size() >= core::DiagnosticsLimits{}.max_components) {
+          health.reject("diagnostics_too_many_components");
+          return;
+        }
         site_diag[comp] = std::move(d);
         return;
       }
       auto& v = vehicles[m.vehicle_id];
+      if (!v.diag.count(comp) && v.diag.size() >= core::DiagnosticsLimits{}.max_components) {
+        health.reject("diagnostics_too_many_components");
+        return;
+      }
       const auto now = std::chrono::steady_clock::now();
       // a rate from two diagnostics of the same component (each has its own clock here)
       auto rate = [&](uint64_t cur, uint64_t& last, std::chrono::steady_clock::time_point& at, double& out) {

@@ -37,6 +37,10 @@ void describe(config::Schema& s, Options& o) {
           {0, 3.6e6});
   s.field("use_batch_range_limits", o.use_batch_range_limits, "take min/max range from each ScanBatch");
   s.section("limits", [&](config::Schema& l) { config::describe(l, o.limits); });
+  s.field("query_cpu_share", o.query_cpu_share,
+          "share of a core one peer (a participant) may use for its map queries, averaged over 0.5 s; more are "
+          "answered MAP_ERROR_BUSY (0: no limit)",
+          {0, 1});
   s.field("frames_dir", o.frames_dir, "write a frame of the local window here every frame_period_s (empty: none)");
   s.field("frame_period_s", o.frame_period_s, "period of the local-window pictures", {0.1, 3600});
   s.choice("readback", o.readback, "what the window knows before its laser sees it (its prior layer, never exported)",
@@ -206,7 +210,7 @@ void LocalMapper::configure(dds::Executor& exec) {
   // live queries on this vehicle's window (map id = vehicle id)
   queries_ = std::make_unique<live::QueryServer>(
       p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
-      [this] { return snap_seq_; });
+      [this] { return snap_seq_; }, live::QueryBudget{opt_.query_cpu_share});
   // percentiles sort their window: once a second (the Diagnostics period), not per batch
   exec.every(std::chrono::seconds(1), [this] { reportLatency(); });
   if (!opt_.frames_dir.empty()) {
@@ -451,6 +455,7 @@ bool LocalMapper::integrate(const Pending& p) {
   if (opt_.readback != Options::Readback::kOff && !window_seeded_ && pipeline_.map().placed()) refreshWindowPrior();
   health_.set("queries", queries_->counters().requests);
   health_.set("query_errors", queries_->counters().errors);
+  health_.set("queries_rate_limited", queries_->counters().rate_limited);
   if (changes_writer_) {
     for (const auto& e : pipeline_.takeEvents()) {
       helimap_msg_MapChangeEvent m{};

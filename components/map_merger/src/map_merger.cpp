@@ -77,6 +77,10 @@ void describe(config::Schema& s, Options& o) {
   });
   s.field("max_leaves_per_s", o.max_leaves_per_s,
           "leaves one vehicle may have applied per second, burst limits.max_leaves (0: no limit)", {0, 1e9});
+  s.field("query_cpu_share", o.query_cpu_share,
+          "share of a core one peer (a participant) may use for its map queries, averaged over 0.5 s; more are "
+          "answered MAP_ERROR_BUSY (0: no limit)",
+          {0, 1});
   s.field("max_lock_queue", o.max_lock_queue, "requesters that may wait for the lock at once; more are denied",
           {1, 1e6});
   s.field("journal", o.journal,
@@ -1213,6 +1217,7 @@ struct MapMerger::Impl {
     health.set("snapshot_requests_rate_limited", snapshots->counters().rate_limited);
     health.set("queries", queries->counters().requests);
     health.set("query_errors", queries->counters().errors);
+    health.set("queries_rate_limited", queries->counters().rate_limited);
     health.set("lock_waits", lock_waits);
   }
 };
@@ -1258,7 +1263,7 @@ void MapMerger::configure(dds::Executor& exec) {
   });
   im.queries = std::make_unique<live::QueryServer>(
       p, exec, 0, [this](const core::QueryRequest& r) { return core::answer(impl_->shared.shared(), r); },
-      [this] { return impl_->packedVersion(); });
+      [this] { return impl_->packedVersion(); }, live::QueryBudget{im.opt.query_cpu_share});
   if (im.ha) {
     // only the primary answers (two answers to one request would confuse a client)
     im.snapshots->setServing([this] { return impl_->acting(); });

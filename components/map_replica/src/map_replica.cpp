@@ -11,6 +11,10 @@ void describe(config::Schema& s, Options& o) {
   s.field("save_file", o.save_file, "save the replica here at shutdown (and every save_interval_s); empty: never");
   s.field("save_interval_s", o.save_interval_s, "save this often (0: only at shutdown)", {0, 1e6});
   s.field("serve_queries", o.serve_queries, "answer map queries on the replica");
+  s.field("query_cpu_share", o.query_cpu_share,
+          "share of a core one peer (a participant) may use for its map queries, averaged over 0.5 s; more are "
+          "answered MAP_ERROR_BUSY (0: no limit)",
+          {0, 1});
   s.field("serve_map_id", o.serve_map_id, "the map id whose queries it answers", {0, 1e6});
   s.field("snapshot_timeout_s", o.snapshot_timeout_s, "ask again for a snapshot not complete in this time", {0.1, 600});
 }
@@ -47,7 +51,7 @@ void MapReplica::configure(dds::Executor& exec) {
           }
           return core::answer(client_->replica().tree(), q);
         },
-        [this] { return client_->replica().version(); });
+        [this] { return client_->replica().version(); }, live::QueryBudget{opt_.query_cpu_share});
   exec.every(std::chrono::seconds(1), [this] {
     const auto& c = client_->counters();
     const auto& s = client_->replica().stats();
@@ -55,6 +59,7 @@ void MapReplica::configure(dds::Executor& exec) {
     health_.set("snapshots_loaded", c.snapshots_loaded);
     health_.set("bad_snapshots", c.bad_snapshots);
     health_.set("bad_deltas", c.bad_deltas);
+    health_.set("foreign_deltas", c.foreign_deltas);
     health_.set("resyncs", c.resyncs);
     health_.set("deltas_applied", s.applied);
     health_.set("deltas_stale", s.stale);

@@ -48,4 +48,65 @@ std::string checkNav(int64_t stamp_ns, const double position_m[3], const double 
   return {};
 }
 
+std::string checkSnapshotHeader(uint8_t kind, int64_t stamp_ns, int64_t oldest_sample_stamp_ns,
+                                const double origin_m[3], float cell_size_m, const uint32_t dims[3],
+                                uint8_t value_kind) {
+  if (kind > 1) return "bad_header: kind " + std::to_string(kind) + " (0 window, 1 evicted)";
+  if (stamp_ns < -kMaxStampNs || stamp_ns > kMaxStampNs) return "bad_header: stamp_ns " + std::to_string(stamp_ns);
+  if (oldest_sample_stamp_ns < -kMaxStampNs || oldest_sample_stamp_ns > kMaxStampNs)
+    return "bad_header: oldest_sample_stamp_ns " + std::to_string(oldest_sample_stamp_ns);
+  if (!std::isfinite(cell_size_m) || cell_size_m <= 0 || cell_size_m > 100)
+    return "bad_header: cell_size_m " + std::to_string(cell_size_m) + " (expected 0 < cell <= 100)";
+  double cells = 1;
+  for (int i = 0; i < 3; ++i) {
+    // the site's extent (DeltaLimits::site_extent_m, 100 km) bounds where a window can stand
+    if (!std::isfinite(origin_m[i]) || std::fabs(origin_m[i]) > 1e5)
+      return "bad_header: origin " + std::to_string(origin_m[i]) + " m";
+    if (dims[i] == 0 || dims[i] > 65536) return "bad_header: dims " + std::to_string(dims[i]);
+    cells *= dims[i];
+  }
+  if (cells > double(uint64_t(1) << 31)) return "bad_header: a grid of " + std::to_string(cells) + " cells";
+  if (value_kind > 1) return "bad_header: value_kind " + std::to_string(value_kind) + " (0 integer, 1 log-odds)";
+  return {};
+}
+
+std::string checkSharedVersions(uint64_t base, uint64_t version, uint64_t max_step) {
+  if (version == 0) return "bad_version: version 0";
+  if (base == 0) return {};
+  if (version <= base)
+    return "bad_version: version " + std::to_string(version) + " not after its base " + std::to_string(base);
+  if ((version >> 32) != (base >> 32))
+    return "bad_version: base " + std::to_string(base) + " and version " + std::to_string(version) +
+           " of different epochs";
+  if (version - base > max_step)
+    return "bad_version: " + std::to_string(version - base) + " versions in one delta (at most " +
+           std::to_string(max_step) + ")";
+  return {};
+}
+
+namespace {
+// a C string's length, looking at most max + 1 bytes (nullptr: empty)
+size_t boundedLength(const char* s, size_t max) {
+  if (s == nullptr) return 0;
+  size_t n = 0;
+  while (n <= max && s[n] != 0) ++n;
+  return n;
+}
+}  // namespace
+
+std::string checkDiagnosticsTexts(const char* component, const char* message, const DiagnosticsLimits& lim) {
+  if (boundedLength(component, lim.max_text) > lim.max_text || boundedLength(component, lim.max_text) == 0)
+    return "bad_text: the component's name is empty or longer than " + std::to_string(lim.max_text) + " bytes";
+  if (boundedLength(message, lim.max_text) > lim.max_text)
+    return "bad_text: the message is longer than " + std::to_string(lim.max_text) + " bytes";
+  return {};
+}
+
+std::string checkCounterName(const char* name, const DiagnosticsLimits& lim) {
+  const size_t n = boundedLength(name, lim.max_name);
+  if (n == 0 || n > lim.max_name)
+    return "bad_counter: a counter's name is empty or longer than " + std::to_string(lim.max_name) + " bytes";
+  return {};
+}
+
 }  // namespace helimap::core

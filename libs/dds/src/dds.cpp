@@ -294,24 +294,25 @@ Qos Participant::readerQos(const Qos& q) const {
 }
 
 namespace detail {
-std::optional<std::string> PartitionCache::lookup(dds_entity_t reader, dds_instance_handle_t writer) const {
+std::optional<PartitionCache::Writer> PartitionCache::lookup(dds_entity_t reader, dds_instance_handle_t writer) const {
   std::lock_guard<std::mutex> g(mu_);
   for (const auto& [h, p] : known_)
     if (h == writer) return p;
   dds_builtintopic_endpoint_t* ep = dds_get_matched_publication_data(reader, writer);
   if (ep == nullptr) return std::nullopt;
-  std::string part;
+  Writer w;
+  w.participant = ep->participant_instance_handle;
   uint32_t n = 0;
   char** ps = nullptr;
   if (ep->qos != nullptr && dds_qget_partition(ep->qos, &n, &ps)) {
-    if (n > 0 && ps[0] != nullptr) part = ps[0];
+    if (n > 0 && ps[0] != nullptr) w.partition = ps[0];
     for (uint32_t i = 0; i < n; ++i) dds_free(ps[i]);
     dds_free(ps);
   }
   dds_builtintopic_free_endpoint(ep);
   if (known_.size() >= 4096) known_.erase(known_.begin());
-  known_.emplace_back(writer, part);
-  return part;
+  known_.emplace_back(writer, w);
+  return w;
 }
 
 void PartitionCache::refresh(dds_entity_t reader) const {

@@ -1,5 +1,7 @@
 #include "helimap/live/live.hpp"
 
+#include "helimap/core/input_checks.hpp"
+#include "helimap/core/link_budget.hpp"
 #include "helimap/core/map_codec.hpp"
 
 #include <unistd.h>
@@ -161,25 +163,51 @@ CallResult QueryClient::call(uint32_t map_id, const core::QueryRequest& r, std::
 struct QueryServer::Impl {
   dds::Subscription<helimap_msg_MapQueryRequest> req;
   dds::Publication<helimap_msg_MapQueryReply> rep;
+  // per peer (participant): microseconds of answering it may still use (QueryBudget)
+  std::map<dds_instance_handle_t, core::TokenBucket> budget;
   Impl(const dds::Participant& p)
       : req(p, dds::topics::kQueryRequest, dds::profiles::service()),
         rep(p, dds::topics::kQueryReply, dds::profiles::service()) {}
 };
 
 QueryServer::QueryServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, AnswerFn answer,
-                         VersionFn version)
-    : impl_(std::make_unique<Impl>(p)), map_id_(map_id), answer_(std::move(answer)), version_(std::move(version)) {
+                         VersionFn version, const QueryBudget& budget)
+    : impl_(std::make_unique<Impl>(p)),
+      map_id_(map_id),
+      answer_(std::move(answer)),
+      version_(std::move(version)),
+      budget_(budget) {
   exec.add(impl_->req, {[this] { onRequest(); }, nullptr, nullptr});
 }
 QueryServer::~QueryServer() = default;
 
 void QueryServer::onRequest() {
-  impl_->req.take([&](const helimap_msg_MapQueryRequest& m, const dds_sample_info_t&) {
+  impl_->req.take([&](const helimap_msg_MapQueryRequest& m, const dds_sample_info_t& info) {
     if (m.map_id != map_id_) return;  // another server's
     if (serving_ && !serving_()) return;
     ++counters_.requests;
-    const core::QueryAnswer a = answer_(fromWire(m));
-    if (a.error != core::QueryError::kOk) ++counters_.errors;
+    core::TokenBucket* bucket = nullptr;
+    if (budget_.cpu_share > 0) {
+      // a writer not matched (any more) is its own peer
+      const dds_instance_handle_t peer = impl_->req.writerParticipant(info).value_or(info.publication_handle);
+      if (impl_->budget.size() >= 4096 && !impl_->budget.count(peer)) impl_->budget.erase(impl_->budget.begin());
+      bucket = &impl_->budget.try_emplace(peer, budget_.cpu_share * 1e6, budget_.burst_s).first->second;
+      bucket->refill(std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
+    }
+    core::QueryAnswer a;
+    if (bucket != nullptr && bucket->tokens() <= 0) {
+      ++counters_.rate_limited;
+      a.error = core::QueryError::kBusy;
+      a.error_text = "busy: this peer has used its share of the server (" +
+                     std::to_string(static_cast<int>(budget_.cpu_share * 100 + 0.5)) + " % of a core); ask again later";
+    } else {
+      const auto t0 = Clock::now();
+      a = answer_(fromWire(m));
+      if (bucket != nullptr)
+        bucket->take(
+            std::max(budget_.min_cost_us, std::chrono::duration<double, std::micro>(Clock::now() - t0).count()));
+      if (a.error != core::QueryError::kOk) ++counters_.errors;
+    }
     helimap_msg_MapQueryReply r{};
     r.client_id = m.client_id;
     r.request_id = m.request_id;
@@ -274,7 +302,7 @@ struct ReplicaClient::Impl {
 };
 
 ReplicaClient::ReplicaClient(const dds::Participant& p, dds::Executor& exec, const ReplicaOptions& o)
-    : impl_(std::make_unique<Impl>(p)), opt_(o), client_id_(newClientId()) {
+    : impl_(std::make_unique<Impl>(p)), opt_(o), participant_secure_(p.secure()), client_id_(newClientId()) {
   exec.add(impl_->deltas, {[this] { onDelta(); }, nullptr, nullptr});
   exec.add(impl_->chunks, {[this] { onChunk(); }, nullptr, nullptr});
   exec.every(std::chrono::milliseconds(100), [this] { tick(); });
@@ -301,9 +329,20 @@ void ReplicaClient::tick() {
 void ReplicaClient::onDelta() {
   std::vector<core::DeltaLeaf> leaves;
   bool changed = false;
-  impl_->deltas.take([&](const helimap_msg_SharedMapDelta& d, const dds_sample_info_t&) {
+  impl_->deltas.take([&](const helimap_msg_SharedMapDelta& d, const dds_sample_info_t& info) {
     if (d.map_id != opt_.map_id) return;
     ++counters_.deltas;
+    // only the site writes the shared map's deltas (a secured vehicle cannot: its permissions; an
+    // unsecured peer in the default partition only when this replica is unsecured too)
+    const auto part = impl_->deltas.writerPartition(info);
+    if (!part || !(*part == "site" || (part->empty() && !participant_secure_))) {
+      ++counters_.foreign_deltas;
+      return;
+    }
+    if (!core::checkSharedVersions(d.base_version, d.version).empty()) {
+      ++counters_.bad_deltas;
+      return;
+    }
     leaves.clear();
     for (const auto& b : dds::view<helimap_msg_MapBox>(d.leaves)) leaves.push_back({coreBox(b), b.value});
     // the same limits as the merger's (only the merger may write here, but a copy is not trusted blindly):

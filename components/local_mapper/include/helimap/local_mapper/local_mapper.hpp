@@ -40,6 +40,7 @@ struct Options {
   double max_stamp_skew_ms = 1000;
   bool use_batch_range_limits = true;  // take min/max range from the ScanBatch
   core::SensorLimits limits;           // used when use_batch_range_limits is false (and for the FOV)
+  double query_cpu_share = 0.25;       // of a core, per peer, for live queries (live::QueryBudget; 0: no limit)
   std::string frames_dir;  // when set: a window frame file every frame_period_s (Figures 8-5..8-11; helimap-mapctl
                            // report draws them)
   double frame_period_s = 2.0;

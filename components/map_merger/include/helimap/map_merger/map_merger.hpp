@@ -46,7 +46,8 @@ struct Options {
   // leaves one vehicle may have applied per second, with a burst of limits.max_leaves (0: no limit);
   // a delta beyond it is refused (DELTA_INVALID) and the vehicle's next try carries it
   double max_leaves_per_s = 1e6;
-  uint32_t max_lock_queue = 64;  // requesters waiting for the lock at once; more are denied
+  double query_cpu_share = 0.25;  // of a core, per peer, for live queries (live::QueryBudget; 0: no limit)
+  uint32_t max_lock_queue = 64;   // requesters waiting for the lock at once; more are denied
   // every applied delta is appended to <state_dir>/shared.journal and fsynced before it is acknowledged;
   // replayed on top of the shared map at start, emptied at each save (false: acknowledged deltas since
   // the last save are lost by a crash)

@@ -10,11 +10,12 @@
 namespace helimap::map_replica {
 
 struct Options {
-  uint32_t map_id = 0;         // the map replicated (0: the shared map)
-  std::string save_file;       // empty: never saved; else saved at shutdown and every save_interval_s
-  double save_interval_s = 0;  // 0: only at shutdown
-  bool serve_queries = false;  // answer queries on the replica
-  uint32_t serve_map_id = 0;   // ... addressed to this map id
+  uint32_t map_id = 0;            // the map replicated (0: the shared map)
+  std::string save_file;          // empty: never saved; else saved at shutdown and every save_interval_s
+  double save_interval_s = 0;     // 0: only at shutdown
+  bool serve_queries = false;     // answer queries on the replica
+  double query_cpu_share = 0.25;  // of a core, per peer (live::QueryBudget; 0: no limit)
+  uint32_t serve_map_id = 0;      // ... addressed to this map id
   double snapshot_timeout_s = 5.0;
 };
 

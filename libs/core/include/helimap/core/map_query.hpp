@@ -21,7 +21,8 @@ enum class QueryError : int32_t {
   kUnknownMap = 2,
   kUnsupported = 3,
   kNotReady = 4,
-  kTooBig = 5
+  kTooBig = 5,
+  kBusy = 6  // the asking peer has used its share of the server (live::QueryBudget)
 };
 const char* toString(QueryKind k);
 

@@ -201,14 +201,18 @@ namespace detail {
 // Matched writer -> its (first) partition.
 class PartitionCache {
  public:
-  std::optional<std::string> lookup(dds_entity_t reader, dds_instance_handle_t writer) const;
+  struct Writer {
+    std::string partition;                  // its first partition ("": the default one)
+    dds_instance_handle_t participant = 0;  // the participant it belongs to
+  };
+  std::optional<Writer> lookup(dds_entity_t reader, dds_instance_handle_t writer) const;
   // Caches every writer matched now (called when the match changes, so that a writer that
   // writes and goes away at once is still known when its last samples are taken).
   void refresh(dds_entity_t reader) const;
 
  private:
   mutable std::mutex mu_;
-  mutable std::vector<std::pair<dds_instance_handle_t, std::string>> known_;
+  mutable std::vector<std::pair<dds_instance_handle_t, Writer>> known_;
 };
 }  // namespace detail
 
@@ -277,7 +281,14 @@ class Reader : public Entity {
   // the writer is not (or no longer) matched. A reader that takes samples of
   // several vehicles checks a sample's vehicle id against it.
   [[nodiscard]] std::optional<std::string> writerPartition(const dds_sample_info_t& info) const {
-    return partition_cache_.lookup(h_, info.publication_handle);
+    const auto w = partition_cache_.lookup(h_, info.publication_handle);
+    return w ? std::optional<std::string>(w->partition) : std::nullopt;
+  }
+  // The participant of the writer of a sample (its instance handle), looked up and cached as
+  // above: one process however many writers it makes (a budget per peer is kept per participant).
+  [[nodiscard]] std::optional<dds_instance_handle_t> writerParticipant(const dds_sample_info_t& info) const {
+    const auto w = partition_cache_.lookup(h_, info.publication_handle);
+    return w ? std::optional<dds_instance_handle_t>(w->participant) : std::nullopt;
   }
   // Learns the partitions of the writers matched now and resets the matched status.
   void refreshWriters() const {

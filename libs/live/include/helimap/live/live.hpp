@@ -63,11 +63,24 @@ struct ServerCounters {
   uint64_t requests = 0, errors = 0, rate_limited = 0;
 };
 
+// What one peer (a participant: a process, however many clients it makes) may
+// cost a query server: its answers' time is charged to a bucket that refills at
+// cpu_share of a core and holds burst_s of it; a request that finds the bucket
+// empty is answered MAP_ERROR_BUSY at once, without being looked at. Each
+// request costs at least min_cost_us, so a flood of cheap ones is bounded too
+// (at the default 25 000 a second). cpu_share 0: no limit.
+struct QueryBudget {
+  double cpu_share = 0.25;
+  double burst_s = 0.5;
+  double min_cost_us = 10;
+};
+
 class QueryServer {
  public:
   using AnswerFn = std::function<core::QueryAnswer(const core::QueryRequest&)>;
   using VersionFn = std::function<uint64_t()>;
-  QueryServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, AnswerFn answer, VersionFn version);
+  QueryServer(const dds::Participant& p, dds::Executor& exec, uint32_t map_id, AnswerFn answer, VersionFn version,
+              const QueryBudget& budget = {});
   ~QueryServer();
   [[nodiscard]] const ServerCounters& counters() const { return counters_; }
   // Requests are answered only while serving() holds (a standby merger's are dropped).
@@ -80,6 +93,7 @@ class QueryServer {
   uint32_t map_id_;
   AnswerFn answer_;
   VersionFn version_;
+  QueryBudget budget_;
   ServerCounters counters_;
   std::function<bool()> serving_;
 };
@@ -118,7 +132,8 @@ struct ReplicaOptions {
 
 struct ReplicaCounters {
   uint64_t snapshot_requests = 0, snapshots_loaded = 0, bad_snapshots = 0, deltas = 0, resyncs = 0;
-  uint64_t bad_deltas = 0;           // dropped: a leaf outside core::DeltaLimits
+  uint64_t bad_deltas = 0;           // dropped: a leaf outside core::DeltaLimits, versions out of order
+  uint64_t foreign_deltas = 0;       // dropped: not written by the site
   uint64_t last_snapshot_bytes = 0;  // the encoding of the last snapshot loaded
   double last_snapshot_ms = 0;       // request -> loaded (transfer, check, decode)
 };
@@ -149,6 +164,7 @@ class ReplicaClient {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   ReplicaOptions opt_;
+  bool participant_secure_ = false;
   core::MapReplica replica_;
   core::SnapshotAssembler assembler_;
   ReplicaCounters counters_;
