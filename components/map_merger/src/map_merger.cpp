@@ -597,7 +597,11 @@ struct MapMerger::Impl {
         }
         b.take(charge);
       }
-      const auto r = core::applyDelta(arbiter, shared, in, now());
+      // the lease is checked at this moment, and the row says so: the insertion that follows may outlast
+      // the rest of the lease (a large delta on a slow host), but no other lease can begin before this
+      // handler returns (one executor thread), so nothing is written by two holders at once
+      const int64_t checked_at = now();
+      const auto r = core::applyDelta(arbiter, shared, in, checked_at);
       emit(r.lock_events);
       const std::string seq = "seq=" + std::to_string(d.seq);
       switch (r.result) {
@@ -614,7 +618,7 @@ struct MapMerger::Impl {
           health.out();
           health.count("leaves_applied", leaves.size());
           // logged once durable (the crash test reads an "apply" row as a promise)
-          after_durable.push_back([this, v = d.vehicle_id, t = d.fencing_token, at = now(),
+          after_durable.push_back([this, v = d.vehicle_id, t = d.fencing_token, at = checked_at,
                                    detail = seq + " leaves=" + std::to_string(leaves.size()) + " version=" +
                                             std::to_string(d.version)] { logLine("apply", v, t, 0, detail, at); });
           break;
