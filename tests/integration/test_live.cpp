@@ -11,10 +11,12 @@
 
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <filesystem>
 #include <iostream>
 #include <random>
 #include <regex>
+#include <thread>
 
 using namespace helimap;
 using namespace std::chrono_literals;
@@ -247,6 +249,80 @@ TEST_CASE("live map: a peer that floods the merger with queries is answered busy
       },
       5s);
   CHECK(limited == static_cast<uint64_t>(fa[core::QueryError::kBusy]));
+  merger.signal(SIGTERM);
+  CHECK(merger.wait(20s) == 0);
+}
+
+// Who may answer for a map (docs/security.md): a vehicle's identity may write query replies, for its
+// own window. One that answers for the shared map (map 0) or another vehicle's window, with a
+// made-up value, is not believed: with no merger the client's calls time out; with the merger up it
+// gets the merger's answers. Its answers for its own window are taken.
+TEST_CASE("live map: a vehicle answering queries for the shared map is not believed, the merger's answer is taken",
+          "[integration][live]") {
+  const std::string out = "/tmp/helimap_it_imposter_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  // the imposter: vehicle 2's partition, answering every request at once with value 4242
+  std::atomic<bool> stop{false};
+  std::atomic<uint64_t> forged{0};
+  dds::Participant pv(testing::testDomain(), std::nullopt, dds::Partitions::vehicle(2));
+  dds::Subscription<helimap_msg_MapQueryRequest> req(pv, dds::topics::kQueryRequest, dds::profiles::service());
+  dds::Publication<helimap_msg_MapQueryReply> rep(pv, dds::topics::kQueryReply, dds::profiles::service());
+  std::thread imposter([&] {
+    while (!stop) {
+      req.take([&](const helimap_msg_MapQueryRequest& m, const dds_sample_info_t&) {
+        helimap_msg_MapQueryReply r{};
+        r.client_id = m.client_id;
+        r.request_id = m.request_id;
+        r.map_id = m.map_id;
+        r.kind = m.kind;
+        r.found = 1;
+        r.value = 4242;
+        r.error_text = const_cast<char*>("");
+        rep.write(r);
+        ++forged;
+      });
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+  });
+  dds::Participant p(testing::testDomain());
+  live::QueryClient client(p);
+  REQUIRE(client.waitForServer(15s));  // the imposter's reader and writer
+  std::this_thread::sleep_for(500ms);
+  core::QueryRequest q;
+  q.point = core::Vec3(3, 4, -5);
+  // its own window: believed
+  for (int i = 0; i < 5; ++i) {
+    const auto r = client.call(2, q, 2000ms);
+    CHECK_FALSE(r.timed_out);
+    CHECK(r.answer.value == 4242);
+  }
+  CHECK(client.foreignReplies() == 0);
+  // the shared map and vehicle 3's window: not believed (no one else answers: time-outs)
+  for (const uint32_t map : {0u, 3u})
+    for (int i = 0; i < 3; ++i) {
+      const auto r = client.call(map, q, 400ms);
+      CHECK(r.timed_out);
+      CHECK(r.answer.value != 4242);
+    }
+  CHECK(client.foreignReplies() >= 6);
+  // with the merger up, the merger's answers are the ones taken
+  Child merger({testing::binDir() + "/helimap-map-merger", "--config", "config/map_merger.yaml", "--set",
+                "state_dir=" + out + "/state"});
+  REQUIRE(dds::waitFor([&] { return !client.call(0, q, 500ms).timed_out; }, 15s));
+  int forged_taken = 0, answered = 0;
+  for (int i = 0; i < 30; ++i) {
+    const auto r = client.call(0, q, 3000ms);
+    if (r.timed_out) continue;
+    ++answered;
+    forged_taken += r.answer.value == 4242;
+  }
+  stop = true;
+  imposter.join();
+  std::cout << "imposter: " << forged << " forged replies sent, " << client.foreignReplies()
+            << " reached the client before an answer and were dropped; " << answered << " of 30 answered by the merger"
+            << std::endl;
+  CHECK(answered == 30);
+  CHECK(forged_taken == 0);
   merger.signal(SIGTERM);
   CHECK(merger.wait(20s) == 0);
 }

@@ -60,6 +60,7 @@ void MapReplica::configure(dds::Executor& exec) {
     health_.set("bad_snapshots", c.bad_snapshots);
     health_.set("bad_deltas", c.bad_deltas);
     health_.set("foreign_deltas", c.foreign_deltas);
+    health_.set("foreign_chunks", c.foreign_chunks);
     health_.set("resyncs", c.resyncs);
     health_.set("deltas_applied", s.applied);
     health_.set("deltas_stale", s.stale);

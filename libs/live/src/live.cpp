@@ -15,6 +15,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// May the writer of this reply serve map `map_id`? The site's processes (the merger, replicas)
+// any map; vehicle N's only its own window, map N (a vehicle's identity may write replies, for
+// its window: without this it could answer for the shared map); the default partition only
+// while this side is unsecured (plain DDS tools, tests).
+template <class R>
+bool mayServe(const R& reader, const dds_sample_info_t& info, uint32_t map_id, bool secure) {
+  const auto part = reader.writerPartition(info);
+  if (!part) return false;
+  if (*part == "site") return true;
+  if (part->empty()) return !secure;
+  return map_id != 0 && dds::vehicleOfPartition(*part) == map_id;
+}
+
 }  // namespace
 
 helimap_msg_MapBox wireBox(const core::Box& b, int32_t v) {
@@ -94,7 +107,8 @@ struct QueryClient::Impl {
   }
 };
 
-QueryClient::QueryClient(const dds::Participant& p) : impl_(std::make_unique<Impl>(p)), id_(newClientId()) {}
+QueryClient::QueryClient(const dds::Participant& p)
+    : impl_(std::make_unique<Impl>(p)), id_(newClientId()), secure_(p.secure()) {}
 QueryClient::~QueryClient() = default;
 
 bool QueryClient::waitForServer(std::chrono::milliseconds timeout) {
@@ -118,8 +132,12 @@ CallResult QueryClient::call(uint32_t map_id, const core::QueryRequest& r, std::
   auto resend_gap = std::chrono::milliseconds(100);
   bool got = false;
   while (!got) {
-    impl_->rep.take([&](const helimap_msg_MapQueryReply& a, const dds_sample_info_t&) {
+    impl_->rep.take([&](const helimap_msg_MapQueryReply& a, const dds_sample_info_t& info) {
       if (got || a.client_id != id_ || a.request_id != m.request_id) return;  // another client's, or a late one
+      if (a.map_id != map_id || !mayServe(impl_->rep, info, map_id, secure_)) {
+        ++foreign_replies_;  // an answer for this map from a writer that may not serve it: not the answer
+        return;
+      }
       got = true;
       auto& q = out.answer;
       q.error = static_cast<core::QueryError>(a.error);
@@ -371,8 +389,12 @@ void ReplicaClient::onDelta() {
 
 void ReplicaClient::onChunk() {
   bool loaded = false;
-  impl_->chunks.take([&](const helimap_msg_MapSnapshotChunk& c, const dds_sample_info_t&) {
+  impl_->chunks.take([&](const helimap_msg_MapSnapshotChunk& c, const dds_sample_info_t& info) {
     if (c.client_id != client_id_ || c.request_id != request_id_ || c.error != 0) return;
+    if (c.map_id != opt_.map_id || !mayServe(impl_->chunks, info, opt_.map_id, participant_secure_)) {
+      ++counters_.foreign_chunks;  // a snapshot of this map from a writer that may not serve it
+      return;
+    }
     if (!assembler_.active() || c.chunk_index == 0)
       assembler_.start(c.request_id, c.chunk_count, c.total_bytes, c.crc32, c.version);
     assembler_.add(c.request_id, c.chunk_index, c.chunk_count, c.total_bytes, c.crc32, c.version,

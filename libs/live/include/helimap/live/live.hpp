@@ -49,13 +49,18 @@ class QueryClient {
   [[nodiscard]] uint64_t clientId() const { return id_; }
   // Requests sent again because no answer came in time (see call()).
   [[nodiscard]] uint64_t resends() const { return resends_; }
+  // Replies to this client's requests from writers that may not serve the map asked (a vehicle
+  // answering for the shared map or another's window): dropped, the real server's awaited.
+  [[nodiscard]] uint64_t foreignReplies() const { return foreign_replies_; }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   uint64_t id_;
+  bool secure_ = false;
   uint64_t next_request_ = 0;
   uint64_t resends_ = 0;
+  uint64_t foreign_replies_ = 0;
 };
 
 // Counters a server reports into its component's Diagnostics.
@@ -134,6 +139,7 @@ struct ReplicaCounters {
   uint64_t snapshot_requests = 0, snapshots_loaded = 0, bad_snapshots = 0, deltas = 0, resyncs = 0;
   uint64_t bad_deltas = 0;           // dropped: a leaf outside core::DeltaLimits, versions out of order
   uint64_t foreign_deltas = 0;       // dropped: not written by the site
+  uint64_t foreign_chunks = 0;       // dropped: a snapshot chunk from a writer that may not serve the map
   uint64_t last_snapshot_bytes = 0;  // the encoding of the last snapshot loaded
   double last_snapshot_ms = 0;       // request -> loaded (transfer, check, decode)
 };
