@@ -410,11 +410,8 @@ int run(const Mission& m, const std::string& bin_dir) {
     const auto ours = [&](const auto& reader, const dds_sample_info_t& info, uint32_t id) {
       if (id != 0 && std::find(m.vehicles.begin(), m.vehicles.end(), static_cast<int>(id)) == m.vehicles.end())
         return false;
-      if (id == 0) {
-        const auto part = reader.writerPartition(info);
-        return part && (*part == "site" || (part->empty() && !readers->p.secure()));
-      }
-      return dds::writerMayClaim(reader, info, id, readers->p.secure());
+      return id == 0 ? dds::writerIsSite(reader, info, readers->p.secure())
+                     : dds::writerMayClaim(reader, info, id, readers->p.secure());
     };
     readers->diag.take([&](const helimap_msg_Diagnostics& d, const dds_sample_info_t& info) {
       if (!ours(readers->diag, info, d.vehicle_id) || d.counters._length > 4096) return;

@@ -476,8 +476,7 @@ struct GroundStation::Impl {
   bool fromOwner(const R& r, const dds_sample_info_t& info, uint32_t id, const char* what) {
     bool ok = false;
     if (id == 0) {
-      const auto part = r.writerPartition(info);
-      ok = part && (*part == "site" || (part->empty() && !ctx.participant.secure()));
+      ok = dds::writerIsSite(r, info, ctx.participant.secure());
     } else {
       ok = dds::writerMayClaim(r, info, id, ctx.participant.secure());
     }

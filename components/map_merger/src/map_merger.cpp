@@ -504,8 +504,7 @@ struct MapMerger::Impl {
   // A writer of the site's own topics: a site participant (partition "site"), or any while unsecured.
   template <class R>
   bool siteWriter(const R& reader, const dds_sample_info_t& info, const char* what) {
-    const auto part = reader.writerPartition(info);
-    const bool ok = part && (*part == "site" || (part->empty() && !ctx.participant.secure()));
+    const bool ok = dds::writerIsSite(reader, info, ctx.participant.secure());
     if (!ok) health.reject(std::string(what) + "_not_site");
     return ok;
   }  // one journal fsync (a take's deltas)

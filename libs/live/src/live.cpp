@@ -21,11 +21,7 @@ using Clock = std::chrono::steady_clock;
 // while this side is unsecured (plain DDS tools, tests).
 template <class R>
 bool mayServe(const R& reader, const dds_sample_info_t& info, uint32_t map_id, bool secure) {
-  const auto part = reader.writerPartition(info);
-  if (!part) return false;
-  if (*part == "site") return true;
-  if (part->empty()) return !secure;
-  return map_id != 0 && dds::vehicleOfPartition(*part) == map_id;
+  return dds::writerIsSite(reader, info, secure) || dds::writerMayClaim(reader, info, map_id, secure);
 }
 
 }  // namespace
@@ -352,8 +348,7 @@ void ReplicaClient::onDelta() {
     ++counters_.deltas;
     // only the site writes the shared map's deltas (a secured vehicle cannot: its permissions; an
     // unsecured peer in the default partition only when this replica is unsecured too)
-    const auto part = impl_->deltas.writerPartition(info);
-    if (!part || !(*part == "site" || (part->empty() && !participant_secure_))) {
+    if (!dds::writerIsSite(impl_->deltas, info, participant_secure_)) {
       ++counters_.foreign_deltas;
       return;
     }

@@ -313,6 +313,15 @@ bool writerMayClaim(const Reader<T>& r, const dds_sample_info_t& info, uint32_t 
   return vid > 0 && vehicleOfPartition(*part) == vid;
 }
 
+// Is the writer of this sample one of the site's processes (the merger, replicas, the ground
+// station: partition "site")? One in the default partition only when the reader's participant
+// is unsecured, as above.
+template <class T>
+bool writerIsSite(const Reader<T>& r, const dds_sample_info_t& info, bool reader_secure) {
+  const auto part = r.writerPartition(info);
+  return part && (*part == "site" || (part->empty() && !reader_secure));
+}
+
 namespace detail {
 template <class T>
 struct TopicHolder {
