@@ -38,8 +38,8 @@ TEST_CASE("Figure 6-5: a move of +3 cells in x and -1 in y shifts the content ex
   REQUIRE(m.placed());
   // a square block and a marker, as in the figure
   for (int x = 5; x < 7; ++x)
-    for (int y = 2; y < 4; ++y) m.ref({x, y, 1}) = 42;
-  m.ref({9, 9, 0}) = 7;
+    for (int y = 2; y < 4; ++y) m.set({x, y, 1}, 42);
+  m.set({9, 9, 0}, 7);
   std::vector<std::pair<Box, int32_t>> evicted;
   const bool moved = m.follow(Vec3(8.5, 4.5, 1.5), [&](const Box& b, int32_t v, bool) { evicted.emplace_back(b, v); });
   REQUIRE(moved);
@@ -64,7 +64,7 @@ TEST_CASE("the ring buffer clears only the entering slabs and hands over leaving
   m.follow(Vec3(5.5, 5.5, 1.5));
   for (int x = 0; x < 10; ++x)
     for (int y = 0; y < 10; ++y)
-      for (int z = 0; z < 3; ++z) m.ref({x, y, z}) = 1 + x + 10 * y + 100 * z;
+      for (int z = 0; z < 3; ++z) m.set({x, y, z}, 1 + x + 10 * y + 100 * z);
   const Box before = m.cellBox({0, 0, 0});
   size_t n_evicted = 0;
   m.follow(Vec3(7.5, 5.5, 1.5), [&](const Box& b, int32_t v, bool) {
@@ -136,7 +136,7 @@ TEST_CASE("Bresenham lets a ray slip through a diagonal wall, the exact traversa
     LocalMap m(o);
     m.follow(Vec3(10, 10, 0.5));
     // a one-cell-thick diagonal wall: cells (i, 19 - i)
-    for (int i = 0; i < 20; ++i) m.ref({i, 19 - i, 0}) = 1000;
+    for (int i = 0; i < 20; ++i) m.set({i, 19 - i, 0}, 1000);
     // a ray along the wall's normal direction crossing it between cell centres
     const Vec3 a = m.origin() + Vec3(2.2, 2.6, 0.5), b = m.origin() + Vec3(17.6, 17.2, 0.5);
     m.insertSegment(a, b, true);
@@ -449,7 +449,7 @@ TEST_CASE("local conglomeration exports every known cell once, as boxes of equal
   std::mt19937 rng(3);
   for (int x = 0; x < 10; ++x)
     for (int y = 0; y < 10; ++y)
-      for (int z = 0; z < 3; ++z) m.ref({x, y, z}) = (x < 6 && y > 2) ? -4 : int(rng() % 3);
+      for (int z = 0; z < 3; ++z) m.set({x, y, z}, (x < 6 && y > 2) ? -4 : int(rng() % 3));
   for (int32_t tol : {0, 1, 3}) {
     const auto boxes = m.conglomerate(tol);
     std::vector<int> count(300, 0);
@@ -509,7 +509,7 @@ TEST_CASE("a-priori seeding fills the prior layer of entering cells, never the o
 TEST_CASE("reinitialize changes dimensions and cell size while running", "[unit][local_map]") {
   LocalMap m(smallOptions());
   m.follow(Vec3(5.5, 5.5, 1.5));
-  m.ref({1, 1, 1}) = 9;
+  m.set({1, 1, 1}, 9);
   LocalMapOptions o = smallOptions();
   o.dims = {20, 20, 4};
   o.cell_size_m = 0.5;

@@ -19,10 +19,10 @@ inline int positiveMod(long a, int n) {
   return static_cast<int>(m < 0 ? m + n : m);
 }
 
-inline int32_t saturatingAdd(int32_t a, int32_t b) {
+// The thesis rule's addition, held to the cell's int16 range.
+inline int16_t saturatingAdd(int32_t a, int32_t b) {
   const int64_t s = static_cast<int64_t>(a) + b;
-  return static_cast<int32_t>(
-      std::clamp<int64_t>(s, std::numeric_limits<int32_t>::min(), std::numeric_limits<int32_t>::max()));
+  return static_cast<int16_t>(std::clamp<int64_t>(s, LocalMap::kCellMin, LocalMap::kCellMax));
 }
 
 }  // namespace
@@ -58,6 +58,14 @@ void LocalMapOptions::validate() const {
   if (!(max_deviation_m >= 0)) throw std::invalid_argument("local map: max_deviation_m must be >= 0");
   if (rule == UpdateRule::kClamped && !(clamped.min < 0 && clamped.max > 0 && clamped.hit > 0 && clamped.miss < 0))
     throw std::invalid_argument("local map: clamped needs min < 0 < max, hit > 0 > miss");
+  // cells are int16 (LocalMap::kCellMin..kCellMax)
+  const auto cell_range = [](int32_t v) { return v >= LocalMap::kCellMin && v <= LocalMap::kCellMax; };
+  if (rule == UpdateRule::kClamped &&
+      !(cell_range(clamped.min) && cell_range(clamped.max) && cell_range(clamped.hit) && cell_range(clamped.miss)))
+    throw std::invalid_argument(
+        "local map: clamped min, max, hit and miss must be in [-32768, 32767] (cells are int16)");
+  if (rule == UpdateRule::kThesis && !(cell_range(hit_points) && cell_range(miss_points)))
+    throw std::invalid_argument("local map: hit_points and miss_points must be in [-32768, 32767] (cells are int16)");
   if (rule == UpdateRule::kClamped && clamped.mode == ClampedMode::kVisit &&
       !(clamped.near_weight >= 0 && clamped.near_weight <= 1 && clamped.behind_weight >= 0 &&
         clamped.behind_weight <= 4 && clamped.confirm_s >= 0 && std::isfinite(clamped.confirm_s)))
@@ -75,9 +83,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   options.validate();
   opt_ = options;
   const size_t n = size_t(opt_.dims[0]) * opt_.dims[1] * opt_.dims[2];
-  cells_.assign(n, 0);
+  cell_.assign(n, Cell{0, 0, 0});
   prior_.assign(n, 0);
-  observed_.assign(n, 0);
   // one entry per cell at most, plus the slot the branch-free walk writes before it knows
   const bool visit = opt_.rule == UpdateRule::kClamped && opt_.clamped.mode == ClampedMode::kVisit;
   touched_.assign(opt_.rule == UpdateRule::kClamped && !visit ? n + 1 : 0, 0);
@@ -91,8 +98,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
   pending_seq_.clear();
   next_seq_ = 0;
   now_s_ = 0;
-  changed_list_.clear();
-  changed_list_.reserve(n);
+  changed_list_.assign(n + 1, 0);
+  changed_n_ = 0;
   prior_used_ = false;
   in_batch_ = false;
   placed_ = false;
@@ -105,10 +112,9 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
 size_t LocalMap::memoryBytes() const {
   size_t offsets = 0;
   for (const auto& o : soff_) offsets += o.size() * sizeof(int32_t);
-  return cells_.size() * sizeof(int32_t) + prior_.size() * sizeof(int32_t) + observed_.size() +
-         touched_.size() * sizeof(uint32_t) + changed_list_.capacity() * sizeof(uint32_t) + offsets +
-         pending_.size() * sizeof(Pending) + pending_seq_.size() * (sizeof(uint32_t) + sizeof(uint64_t) + 16) +
-         sizeof(*this);
+  return cell_.size() * sizeof(Cell) + prior_.size() * sizeof(int32_t) + touched_.size() * sizeof(uint32_t) +
+         changed_list_.size() * sizeof(uint32_t) + offsets + pending_.size() * sizeof(Pending) +
+         pending_seq_.size() * (sizeof(uint32_t) + sizeof(uint64_t) + 16) + sizeof(*this);
 }
 
 void LocalMap::rebuildOffsets() {
@@ -261,15 +267,15 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
     for (int j = 0; j < d[a1]; ++j) {
       const size_t bj = base + j * stride[a1];
       const size_t run = d[a2], step = stride[a2];
-      int32_t* cell = cells_.data() + bj;
+      Cell* cell = cell_.data() + bj;
       // the cells that carry evidence leave through the callback first
       if (!evict && step == 1) {  // only counted: a loop that vectorizes
         size_t nonzero = 0;
-        for (size_t k = 0; k < run; ++k) nonzero += cell[k] != 0;
+        for (size_t k = 0; k < run; ++k) nonzero += cell[k].value != 0;
         stats_.cells_evicted += nonzero;
       } else
         for (size_t k = 0; k < run; ++k) {
-          if (cell[k * step] == 0) continue;
+          if (cell[k * step].value == 0) continue;
           ++stats_.cells_evicted;
           if (evict) {
             Idx3 g;
@@ -277,20 +283,16 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
             g[a1] = lattice(a1, j);
             g[a2] = lattice(a2, static_cast<int>(k));
             const Vec3 lo = anchor_ + c * Vec3(g[0], g[1], g[2]);
-            evict({lo, lo + Vec3::Constant(c)}, cell[k * step], (observed_[bj + k * step] & kChanged) != 0);
+            evict({lo, lo + Vec3::Constant(c)}, cell[k * step].value, (cell[k * step].flags & kChanged) != 0);
           }
         }
       int32_t* pr = prior_.data() + bj;
-      uint8_t* fl = observed_.data() + bj;
+      // the value cleared, the flags but kListed (a listed cell stays listed: once)
       if (step == 1) {
-        std::fill_n(cell, run, 0);
+        for (size_t k = 0; k < run; ++k) cell[k] = Cell{uint8_t(cell[k].flags & kListed), 0, 0};
         if (prior_used_) std::fill_n(pr, run, 0);
-        for (size_t k = 0; k < run; ++k) fl[k] &= kListed;  // a listed cell stays listed (once)
       } else {
-        for (size_t k = 0; k < run; ++k) {
-          cell[k * step] = 0;
-          fl[k * step] &= kListed;
-        }
+        for (size_t k = 0; k < run; ++k) cell[k * step] = Cell{uint8_t(cell[k * step].flags & kListed), 0, 0};
         if (prior_used_)
           for (size_t k = 0; k < run; ++k) pr[k * step] = 0;
       }
@@ -317,20 +319,22 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
 
 inline void LocalMap::applyMiss(size_t s) {
   if (opt_.rule == UpdateRule::kThesis) {
-    cells_[s] = saturatingAdd(cells_[s], opt_.miss_points);
+    cell_[s].value = saturatingAdd(cell_[s].value, opt_.miss_points);
   } else {
-    cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + miss_));
+    cell_[s].value =
+        static_cast<int16_t>(std::max(opt_.clamped.min, std::min(opt_.clamped.max, cell_[s].value + miss_)));
   }
   markChanged(s);
 }
 
 inline void LocalMap::applyHit(size_t s) {
   if (opt_.rule == UpdateRule::kThesis) {
-    cells_[s] = saturatingAdd(cells_[s], opt_.hit_points);
+    cell_[s].value = saturatingAdd(cell_[s].value, opt_.hit_points);
   } else {
     // a weighted (uncertain) hit strengthens an obstacle already there, never makes one
-    if (!weighted_ || cells_[s] > 0)
-      cells_[s] = std::max(opt_.clamped.min, std::min(opt_.clamped.max, cells_[s] + hit_));
+    if (!weighted_ || cell_[s].value > 0)
+      cell_[s].value =
+          static_cast<int16_t>(std::max(opt_.clamped.min, std::min(opt_.clamped.max, cell_[s].value + hit_)));
   }
   markChanged(s);
 }
@@ -339,11 +343,11 @@ inline void LocalMap::applyHit(size_t s) {
 // wins over free passes), branch-free: the index is always written, kept only
 // when the cell is new to the batch (touched has room for that extra write).
 // On plain pointers and a local count, so the traversal keeps them in registers.
-inline void LocalMap::markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit) {
-  const uint8_t f = flags[s];
+inline void LocalMap::markBatch(Cell* cells, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit) {
+  const uint8_t f = cells[s].flags;
   touched[tn] = s;
   tn += (f & (kBatchFree | kBatchHit | kBatchThrough | kBatchBehind)) == 0;
-  flags[s] = f | bit | ((f & bit & kBatchHit) << 3);  // a hit on a hit: kBatchHit2
+  cells[s].flags = f | bit | ((f & bit & kBatchHit) << 3);  // a hit on a hit: kBatchHit2
 }
 
 inline void LocalMap::visitFree(size_t s) {
@@ -351,7 +355,7 @@ inline void LocalMap::visitFree(size_t s) {
   if (opt_.rule == UpdateRule::kThesis || opt_.clamped.mode == ClampedMode::kVisit)
     applyMiss(s);
   else
-    markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchFree);
+    markBatch(cell_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchFree);
 }
 
 inline void LocalMap::visitHit(size_t s, int x, int y, int z) {
@@ -361,7 +365,7 @@ inline void LocalMap::visitHit(size_t s, int x, int y, int z) {
   else if (opt_.clamped.mode == ClampedMode::kVisit)
     confirmHit(static_cast<uint32_t>(s), x, y, z);
   else
-    markBatch(observed_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchHit);
+    markBatch(cell_.data(), touched_.data(), touched_n_, static_cast<uint32_t>(s), kBatchHit);
 }
 
 void LocalMap::setWeight(double w) {
@@ -381,7 +385,7 @@ void LocalMap::setMissWeights() {
 }
 
 void LocalMap::dropPending(uint32_t s) {
-  observed_[s] &= static_cast<uint8_t>(~kPending);
+  cell_[s].flags &= static_cast<uint8_t>(~kPending);
   pending_seq_.erase(s);
 }
 
@@ -427,11 +431,11 @@ void LocalMap::confirmHit(uint32_t s, int cx, int cy, int cz) {
         const int z = cz + dz;
         if (unsigned(z) >= unsigned(n[2])) continue;
         const uint32_t t = uint32_t(soff_[0][x] + soff_[1][y] + soff_[2][z]);
-        const uint8_t f = observed_[t];
+        const uint8_t f = cell_[t].flags;
         if (f & kPending) {
           supported = true;
           confirm[nc++] = t;
-        } else if ((f & kObserved) && cells_[t] > 0) {
+        } else if ((f & kObserved) && cell_[t].value > 0) {
           supported = true;
         }
       }
@@ -445,7 +449,7 @@ void LocalMap::confirmHit(uint32_t s, int cx, int cy, int cz) {
       }
       pending_.pop_front();
     }
-    observed_[s] |= kPending;
+    cell_[s].flags |= kPending;
     const uint64_t seq = next_seq_++;
     pending_seq_[s] = seq;
     pending_.push_back({s, {origin_idx_[0] + cx, origin_idx_[1] + cy, origin_idx_[2] + cz}, now_s_, seq});
@@ -470,7 +474,7 @@ void LocalMap::endBatch() {
   if (opt_.rule != UpdateRule::kClamped || !in_batch_) return;
   for (size_t i = 0; i < touched_n_; ++i) {
     const uint32_t s = touched_[i];
-    const uint8_t f = observed_[s];
+    const uint8_t f = cell_[s].flags;
     if ((f & kBatchHit2) || (f & (kBatchHit | kBatchThrough | kBatchBehind)) == kBatchHit)
       applyHit(s);  // (markChanged clears the batch bits)
     else
@@ -600,14 +604,19 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
   const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
   size_t visits;
   if (opt_.rule == UpdateRule::kThesis) {
+    // on locals (see traceVisit): the flag stores would otherwise reload every member each step
+    Cell* const cells = cell_.data();
+    uint32_t* const list = changed_list_.data();
+    size_t listed = changed_n_;
+    const int32_t miss = opt_.miss_points, hit_pts = opt_.hit_points;
+    auto add = [&](uint32_t s, int32_t d) {
+      cells[s].value = saturatingAdd(cells[s].value, d);
+      markListed(cells, list, listed, s, 0);
+    };
     visits = exactWalk(
-        a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { applyMiss(s); },
-        [&](uint32_t s, bool inside, int, int, int, int) {
-          if (hit && inside)
-            applyHit(s);
-          else
-            applyMiss(s);
-        });
+        a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { add(s, miss); },
+        [&](uint32_t s, bool inside, int, int, int, int) { add(s, hit && inside ? hit_pts : miss); });
+    changed_n_ = listed;
   } else {
     // the clamped rule's pass kinds: a pass leaving its cell before near_t goes on (a miss goes on
     // throughout), one leaving it after behind_t ends just behind it
@@ -616,46 +625,68 @@ void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
     const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
     const double u = opt_.clamped.end_uncertainty_m;
     const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
-    visits = opt_.clamped.mode == ClampedMode::kVisit ? traceVisit(a, b, off, near_t, behind_t, hit)
-                                                      : traceBatch(a, b, off, near_t, behind_t, hit);
+    if (opt_.clamped.mode == ClampedMode::kBatch)
+      visits = traceBatch(a, b, off, near_t, behind_t, hit);
+    else if (!hit && opt_.clamped.miss_stops_at_obstacle)
+      visits = traceVisit<true>(a, b, off, near_t, behind_t, hit);
+    else
+      visits = traceVisit<false>(a, b, off, near_t, behind_t, hit);
   }
   if (visits == 0) ++stats_.outside_grid;
   stats_.cell_visits += visits;
 }
 
+// kStop: a ray without a return whose pass stops at the first obstacle (miss_stops_at_obstacle); the
+// walk of every other ray has no exit but its end.
+template <bool kStop>
 size_t LocalMap::traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
                             bool hit) {
   // a pass counts its kind's share of a miss (kind: 1 = goes on, 2 = ends just behind, 0 = near)
   const int32_t lo = opt_.clamped.min;
-  const bool stop = !hit && opt_.clamped.miss_stops_at_obstacle;
-  return exactWalk(
+  const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
+  // The walk works on locals: every flag store is a byte store, which may alias anything, so
+  // through members each step would reload the arrays and the list's count (a store-to-load chain
+  // through memory). changed_n_ is written back before a member function runs and at the end.
+  Cell* const cells = cell_.data();
+  uint32_t* const list = changed_list_.data();
+  size_t listed = changed_n_;
+  const uint8_t keep = keep_;
+  auto pass = [&](uint32_t s, int kind) {
+    const int32_t m = vm[kind];
+    if (m == 0) return true;
+    // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
+    // behind it does not (the beam may have ended there on a surface that sent nothing back)
+    const int32_t v = cells[s].value;
+    cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
+    markListed(cells, list, listed, s, keep);
+    return v <= 0;
+  };
+  const size_t visits = exactWalk(
       a, b, opt_.dims, off, near_t, behind_t,
       [&](uint32_t s, int kind) {
-        const int32_t m = visit_miss_[kind];
-        if (m == 0) return true;
-        // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
-        // behind it does not (the beam may have ended there on a surface that sent nothing back)
-        const bool go_on = !stop || cells_[s] <= 0;
-        cells_[s] = std::max(lo, cells_[s] + m);
-        markChanged(s);
-        return go_on;
+        if constexpr (kStop)
+          return pass(s, kind);
+        else
+          pass(s, kind);
       },
       [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
-        if (hit && inside)
+        if (hit && inside) {
+          changed_n_ = listed;
           confirmHit(s, cx, cy, cz);
-        else if (!hit)
-          applyMiss(s);  // a ray without a return went on through the cell
-        else if (const int32_t m = visit_miss_[kind]; m != 0) {
-          // a return beyond the grid: the last cell is a pass like any other
-          cells_[s] = std::max(lo, cells_[s] + m);
-          markChanged(s);
+          listed = changed_n_;
+        } else if (!hit) {
+          pass(s, 1);  // a ray without a return went on through the cell: a whole miss
+        } else {
+          pass(s, kind);  // a return beyond the grid: the last cell is a pass like any other
         }
       });
+  changed_n_ = listed;
+  return visits;
 }
 
 size_t LocalMap::traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
                             bool hit) {
-  uint8_t* flags = observed_.data();
+  Cell* flags = cell_.data();
   uint32_t* touched = touched_.data();
   size_t tn = touched_n_;
   // kind: 1 = goes on (through), 2 = ends just behind, 0 = near
@@ -891,8 +922,9 @@ void LocalMap::forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) 
 
 void LocalMap::forEachChanged(const std::function<void(const Idx3&)>& f) const {
   const auto& n = opt_.dims;
-  for (uint32_t s : changed_list_) {
-    if (!(observed_[s] & kChanged)) continue;  // left the grid since
+  for (size_t i = 0; i < changed_n_; ++i) {
+    const uint32_t s = changed_list_[i];
+    if (!(cell_[s].flags & kChanged)) continue;  // left the grid since
     const int sx = static_cast<int>(s / (size_t(n[1]) * n[2])), sy = static_cast<int>((s / n[2]) % n[1]),
               sz = static_cast<int>(s % n[2]);
     f({positiveMod(long(sx) - origin_idx_[0], n[0]), positiveMod(long(sy) - origin_idx_[1], n[1]),
@@ -901,8 +933,8 @@ void LocalMap::forEachChanged(const std::function<void(const Idx3&)>& f) const {
 }
 
 void LocalMap::clearChanged() {
-  for (uint32_t s : changed_list_) observed_[s] &= static_cast<uint8_t>(~(kChanged | kListed));
-  changed_list_.clear();
+  for (size_t i = 0; i < changed_n_; ++i) cell_[changed_list_[i]].flags &= static_cast<uint8_t>(~(kChanged | kListed));
+  changed_n_ = 0;
 }
 
 std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, bool only_changed) const {
@@ -920,22 +952,22 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
   // seeds in local order: every cell, or just the changed ones
   std::vector<uint32_t> seeds;
   if (only_changed) {
-    seeds.reserve(changed_list_.size());
+    seeds.reserve(changed_n_);
     forEachChanged([&](const Idx3& g) { seeds.push_back(static_cast<uint32_t>(li(g[0], g[1], g[2]))); });
     std::sort(seeds.begin(), seeds.end());
   }
-  std::vector<uint8_t> used(cells_.size(), 0);  // by local index
+  std::vector<uint8_t> used(cell_.size(), 0);  // by local index
   std::vector<CellBox> out;
   auto grow = [&](int x, int y, int z) {
     if (used[li(x, y, z)]) return;
     const size_t s0 = st(x, y, z);
-    const int32_t v0 = cells_[s0];
-    if (v0 == 0 || (observed_[s0] & need) != need) return;
+    const int32_t v0 = cell_[s0].value;
+    if (v0 == 0 || (cell_[s0].flags & need) != need) return;
     auto ok = [&](int a, int b, int c) {
       if (used[li(a, b, c)]) return false;
       const size_t s = st(a, b, c);
-      const int32_t v = cells_[s];
-      if (v == 0 || (observed_[s] & need) != need) return false;
+      const int32_t v = cell_[s].value;
+      if (v == 0 || (cell_[s].flags & need) != need) return false;
       return std::abs(int64_t(v) - v0) <= tol;
     };
     int z1 = z + 1;
@@ -958,7 +990,7 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
       for (int b = y; b < y1; ++b)
         for (int c = z; c < z1; ++c) {
           used[li(a, b, c)] = 1;
-          sum += cells_[st(a, b, c)];
+          sum += cell_[st(a, b, c)].value;
         }
     const int64_t cnt = int64_t(x1 - x) * (y1 - y) * (z1 - z);
     const int32_t mean = static_cast<int32_t>(std::llround(static_cast<double>(sum) / static_cast<double>(cnt)));

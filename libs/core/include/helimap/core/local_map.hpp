@@ -5,10 +5,13 @@
 // (g mod dims); moving the grid clears only the slabs that enter it, so a move
 // costs O(slab) whatever the grid's volume (the thesis copies every cell twice).
 //
-// Values are int32: 0 means "no information" (unknown) in both update rules.
+// Values are 16-bit integers (the thesis' `shortint` cell, §6.2.3: 2 bytes
+// where a float takes 4), held with the cell's flag byte in one 4-byte word, so
+// a visit touches one cache line; 0 means "no information" (unknown) in both
+// update rules.
 //  * UpdateRule::Thesis  — integer hit_points / miss_points added per visit,
-//    without bound (thesis §6.2.3; saturates at the int32 limits instead of
-//    overflowing).
+//    without bound but the int16 range (saturates at -32768 / +32767 instead
+//    of overflowing).
 //  * UpdateRule::Clamped — milli-log-odds (1000 * ln(p/(1-p))) with OctoMap's
 //    defaults (prob_hit 0.7 -> +847, prob_miss 0.4 -> -405, clamping 0.12/0.97 ->
 //    -1992/+3476), so an obstacle that moves away is forgotten after a bounded
@@ -26,6 +29,7 @@
 
 #include "helimap/core/geometry.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -210,24 +214,30 @@ class LocalMap {
   // Sensor offset in the grid (the thesis' x_offset, y_offset, z_offset), m.
   [[nodiscard]] Vec3 sensorOffset() const { return offset_; }
   // Own evidence at grid index (0 <= idx < dims).
-  [[nodiscard]] int32_t at(const Idx3& grid_idx) const { return cells_[storageIndex(grid_idx)]; }
+  [[nodiscard]] int32_t at(const Idx3& grid_idx) const { return cell_[storageIndex(grid_idx)].value; }
   // The a-priori value (read back from the shared map or a prior map file).
   [[nodiscard]] int32_t prior(const Idx3& grid_idx) const { return prior_[storageIndex(grid_idx)]; }
   // What the vehicle knows: its own evidence where its sensor observed the
   // cell since it entered the window, else the prior.
   [[nodiscard]] int32_t fused(const Idx3& grid_idx) const {
     const size_t s = storageIndex(grid_idx);
-    return (observed_[s] & kObserved) ? cells_[s] : prior_[s];
+    return (cell_[s].flags & kObserved) ? cell_[s].value : prior_[s];
   }
   // Sets the prior of every cell of the window inside `world` (a changed leaf
   // of the shared map). Returns the cells set.
   size_t setPrior(const Box& world, int32_t value);
-  int32_t& ref(const Idx3& grid_idx) { return cells_[storageIndex(grid_idx)]; }
+  // Sets a cell's own evidence (tests and tools), held to the int16 range.
+  void set(const Idx3& grid_idx, int32_t value) {
+    cell_[storageIndex(grid_idx)].value = static_cast<int16_t>(std::clamp<int32_t>(value, kCellMin, kCellMax));
+  }
+  // The range a cell holds (int16).
+  static constexpr int32_t kCellMin = std::numeric_limits<int16_t>::min();
+  static constexpr int32_t kCellMax = std::numeric_limits<int16_t>::max();
   // Value at a world point; nullopt outside the grid.
   [[nodiscard]] std::optional<int32_t> valueAt(const Vec3& p) const;
   [[nodiscard]] Box cellBox(const Idx3& grid_idx) const;
   [[nodiscard]] const LocalMapStats& stats() const { return stats_; }
-  [[nodiscard]] size_t cellCount() const { return cells_.size(); }
+  [[nodiscard]] size_t cellCount() const { return cell_.size(); }
   [[nodiscard]] size_t memoryBytes() const;
   // Calls f(grid_idx, value) for every non-zero cell.
   void forEachKnown(const std::function<void(const Idx3&, int32_t)>& f) const;
@@ -245,7 +255,7 @@ class LocalMap {
   [[nodiscard]] Box toWorld(const CellBox& b) const;
   // Whether the cell was observed by this map's sensor since it entered.
   [[nodiscard]] bool observed(const Idx3& grid_idx) const {
-    return (observed_[storageIndex(grid_idx)] & kObserved) != 0;
+    return (cell_[storageIndex(grid_idx)].flags & kObserved) != 0;
   }
 
   [[nodiscard]] size_t storageIndex(const Idx3& grid_idx) const;
@@ -257,26 +267,39 @@ class LocalMap {
   void applyHit(size_t s);
   void traceExact(const Vec3& a, const Vec3& b, bool hit);
   // the clamped rule's exact walks (grid coordinates), by mode; they return the cells visited
+  template <bool kStop>
   size_t traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
                     bool hit);
   size_t traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
                     bool hit);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
-  static void markBatch(uint8_t* flags, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit);
+  struct Cell;
+  static void markBatch(Cell* cells, uint32_t* touched, size_t& tn, uint32_t s, uint8_t bit);
   void visitFree(size_t s);
   void visitHit(size_t s, int x, int y, int z);
   void confirmHit(uint32_t s, int cx, int cy, int cz);
   void setMissWeights();
+  // markChanged on plain pointers and a local count (the walks keep them in registers)
+  static void markListed(Cell* cells, uint32_t* list, size_t& n, uint32_t s, uint8_t keep) {
+    const uint8_t f = cells[s].flags;
+    list[n] = s;
+    n += (f & kListed) == 0;
+    cells[s].flags = static_cast<uint8_t>((f & keep) | kObserved | kChanged | kListed);
+  }
   void markChanged(size_t s) {
-    if (!(observed_[s] & kListed)) changed_list_.push_back(static_cast<uint32_t>(s));
-    observed_[s] = static_cast<uint8_t>((observed_[s] & keep_) | kObserved | kChanged | kListed);
+    // branch-free: the index is always written, kept only when the cell was not listed yet
+    // (the list has room for one entry per cell and that extra write)
+    const uint8_t f = cell_[s].flags;
+    changed_list_[changed_n_] = static_cast<uint32_t>(s);
+    changed_n_ += (f & kListed) == 0;
+    cell_[s].flags = static_cast<uint8_t>((f & keep_) | kObserved | kChanged | kListed);
   }
   void rebuildOffsets();
 
-  // Per-cell flag bits (one byte beside nothing else: the batch marks of the
-  // clamped rule live in the same byte as the observed/changed bits, so a
-  // traversal touches one byte per cell and no extra cache line).
+  // Per-cell flag bits (the cell's flag byte, beside its value: the batch
+  // marks of the clamped rule live in the same byte as the observed/changed
+  // bits, so a traversal touches one word per cell and no extra cache line).
   static constexpr uint8_t kObserved = 1;       // observed since entering the grid
   static constexpr uint8_t kChanged = 2;        // changed since clearChanged()
   static constexpr uint8_t kBatchFree = 4;      // clamped rule: crossed in this batch
@@ -288,14 +311,21 @@ class LocalMap {
   static constexpr uint8_t kPending = 64;       // kVisit: an unconfirmed end point (the batch bits are unused there)
 
   LocalMapOptions opt_;
-  std::vector<int32_t> cells_;
-  std::vector<int32_t> prior_;     // a-priori layer, same layout
-  std::vector<uint8_t> observed_;  // flag bits above
+  // One cell: its flag bits (above) and its own evidence in one 4-byte word.
+  struct Cell {
+    uint8_t flags;
+    uint8_t spare;
+    int16_t value;
+  };
+  static_assert(sizeof(Cell) == 4);
+  std::vector<Cell> cell_;
+  std::vector<int32_t> prior_;     // a-priori layer, same layout (int32: the shared map's sums)
   std::vector<uint32_t> touched_;  // clamped rule: storage indices touched in this batch (<= one per cell)
   size_t touched_n_ = 0;
   bool prior_used_ = false;             // a prior was ever set (else the prior layer is all zero and a move skips it)
   std::vector<int32_t> soff_[3];        // storage offset of grid coordinate i along each axis (ring position * stride)
-  std::vector<uint32_t> changed_list_;  // storage indices listed (kListed); those with kChanged are reported
+  std::vector<uint32_t> changed_list_;  // [0, changed_n_): storage indices listed (kListed); those with kChanged are
+  size_t changed_n_ = 0;                // reported
   bool in_batch_ = false;
   bool placed_ = false;
   Vec3 anchor_ = Vec3::Zero();  // world position of lattice index (0,0,0)
