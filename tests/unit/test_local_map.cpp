@@ -673,3 +673,33 @@ TEST_CASE("clamped batch mode: a batch that touches every cell of a small grid, 
   for (int x = 0; x < 4; ++x)
     for (int y = 0; y < 4; ++y) CHECK(m.at({x, y, 0}) == o.clamped.miss);  // one update each
 }
+
+TEST_CASE("cells are int16: limits outside its range are refused, the thesis rule saturates at it",
+          "[unit][local_map]") {
+  LocalMapOptions o;
+  o.dims = {8, 8, 4};
+  o.clamped.max = 40000;
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("cells are int16"));
+  o.clamped.max = 3476;
+  o.clamped.min = -40000;
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("cells are int16"));
+  o.clamped.min = -1992;
+  o.rule = UpdateRule::kThesis;
+  o.hit_points = 70000;
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("hit_points"));
+  o.hit_points = 3;
+  o.miss_points = -1;
+  o.traversal = Traversal::kExact;
+  o.cell_size_m = 1.0;
+  o.desired_offset_m = Vec3(4, 4, 2);
+  LocalMap m(o);
+  m.follow(Vec3(4.5, 4.5, 2.5));
+  // one end cell hit 12 000 times (+3 each): 36 000 would overflow int16; it holds at +32767
+  for (int i = 0; i < 12000; ++i) m.insertSegment(Vec3(4.5, 4.5, 2.5), Vec3(6.5, 4.5, 2.5), true);
+  CHECK(m.valueAt(Vec3(6.5, 4.5, 2.5)) == LocalMap::kCellMax);
+  // the cell it passes: -1 each, 12 000 times
+  CHECK(m.valueAt(Vec3(5.5, 4.5, 2.5)) == -12000);
+  // and a value set beyond the range is held to it
+  m.set({0, 0, 0}, -100000);
+  CHECK(m.at({0, 0, 0}) == LocalMap::kCellMin);
+}
