@@ -1,6 +1,7 @@
 #include "helimap/core/local_map.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -953,8 +954,21 @@ std::vector<CellBox> LocalMap::conglomerate(int32_t tol, bool only_observed, boo
   std::vector<uint32_t> seeds;
   if (only_changed) {
     seeds.reserve(changed_n_);
-    forEachChanged([&](const Idx3& g) { seeds.push_back(static_cast<uint32_t>(li(g[0], g[1], g[2]))); });
-    std::sort(seeds.begin(), seeds.end());
+    const size_t cells = cell_.size();
+    if (changed_n_ > cells / 512) {
+      // many: in local order through a bitmap (n/64 words, no sort: the sort was 6 % of a replay)
+      std::vector<uint64_t> bits((cells + 63) / 64, 0);
+      forEachChanged([&](const Idx3& g) {
+        const size_t l = li(g[0], g[1], g[2]);
+        bits[l >> 6] |= uint64_t(1) << (l & 63);
+      });
+      for (size_t w = 0; w < bits.size(); ++w)
+        for (uint64_t m = bits[w]; m != 0; m &= m - 1)
+          seeds.push_back(static_cast<uint32_t>(w * 64 + size_t(std::countr_zero(m))));
+    } else {
+      forEachChanged([&](const Idx3& g) { seeds.push_back(static_cast<uint32_t>(li(g[0], g[1], g[2]))); });
+      std::sort(seeds.begin(), seeds.end());
+    }
   }
   std::vector<uint8_t> used(cell_.size(), 0);  // by local index
   std::vector<CellBox> out;
