@@ -808,14 +808,16 @@ TEST_CASE(
 
 // The test mission with flights of `turns` orbits over the block (long enough for the faults a test
 // injects), and max_duration_s to match.
-std::string longMission(double turns) {
+// turns2: vehicle 2's orbits (default: turns; its orbit is 1.5 times as long as vehicle 1's)
+std::string longMission(double turns, double turns2 = -1) {
   for (int v = 1; v <= 2; ++v)
     testing::writeFile("longflight" + std::to_string(v) + ".yaml",
                        "start: [" + std::string(v == 1 ? "60, -60" : "40, 8") +
                            ", -1.0]\nsteps:\n"
                            "  - takeoff: {altitude_m: 9, speed_mps: 3}\n"
                            "  - orbit: {center: [30, -20], radius_m: " +
-                           std::string(v == 1 ? "30" : "45") + ", speed_mps: 6, turns: " + std::to_string(turns) +
+                           std::string(v == 1 ? "30" : "45") +
+                           ", speed_mps: 6, turns: " + std::to_string(v == 2 && turns2 > 0 ? turns2 : turns) +
                            ", clockwise: " + (v == 1 ? "true" : "false") +
                            "}\n"
                            "  - land: {speed_mps: 3}\nnav_noise: {position_sigma_m: 0.02, seed: " +
@@ -837,7 +839,11 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
   const int kills = env ? std::max(3, std::atoi(env)) : 12;
   const std::string out = "/tmp/helimap_it_crash_" + std::to_string(::getpid());
   fs::remove_all(out);
-  std::string text = longMission(0.5 + kills / 5.0);
+  // both vehicles fly as long (vehicle 2's orbit is 1.5 times longer), about 7 s of flight a kill
+  const double turns = 0.5 + kills / 4.5;
+  std::string text = longMission(turns, turns / 1.5);
+  text = std::regex_replace(text, std::regex("max_duration_s: 3000"),
+                            "max_duration_s: " + std::to_string(std::max(3000, static_cast<int>(600 + turns * 40))));
   text = std::regex_replace(text, std::regex("restart: \\{[^}]*\\}"),
                             "restart: {max_restarts: 1000, backoff_s: 0.1, backoff_max_s: 0.2}");
   const std::string m = testing::writeFile("crash.yaml", text);
@@ -853,7 +859,8 @@ TEST_CASE("crash loop: kill -9 of the merger and the global mappers at random mo
   REQUIRE(l.waitFor("started scanner_driver.2", 30s));
   std::this_thread::sleep_for(4s);  // the flights are up (start delay 1.5 s)
   std::mt19937 rng(static_cast<unsigned>(::getpid()));
-  const std::vector<std::string> targets{"map_merger", "global_mapper.1", "global_mapper.2"};
+  // half the kills are of the merger, a quarter of each global mapper
+  const std::vector<std::string> targets{"map_merger", "global_mapper.1", "map_merger", "global_mapper.2"};
   std::map<std::string, int> killed;
   // deltas applied so far (of one vehicle; 0: any), from the merger's lock log
   auto appliedCount = [&](uint32_t vehicle) {
