@@ -36,16 +36,16 @@ void describe(Schema& s, core::LocalMapOptions& o) {
   s.choice("update_rule", o.rule, "cell update rule",
            {{"clamped", core::UpdateRule::kClamped}, {"thesis", core::UpdateRule::kThesis}});
   int hp = o.hit_points, mp = o.miss_points;
-  s.field("hit_points", hp, "thesis rule: added on a hit", {-1e6, 1e6});
-  s.field("miss_points", mp, "thesis rule: added on a miss", {-1e6, 1e6});
+  s.field("hit_points", hp, "thesis rule: added on a hit", {-32768, 32767});
+  s.field("miss_points", mp, "thesis rule: added on a miss", {-32768, 32767});
   o.hit_points = hp;
   o.miss_points = mp;
   s.section("clamped", [&](Schema& c) {
     int h = o.clamped.hit, m = o.clamped.miss, lo = o.clamped.min, hi = o.clamped.max;
-    c.field("hit", h, "milli-log-odds added on a hit (OctoMap prob_hit 0.7)", {1, 1e6});
-    c.field("miss", m, "milli-log-odds added on a miss (prob_miss 0.4)", {-1e6, -1});
-    c.field("min", lo, "lower clamp (clamping_thres_min 0.12)", {-1e7, -1});
-    c.field("max", hi, "upper clamp (clamping_thres_max 0.97)", {1, 1e7});
+    c.field("hit", h, "milli-log-odds added on a hit (OctoMap prob_hit 0.7)", {1, 32767});
+    c.field("miss", m, "milli-log-odds added on a miss (prob_miss 0.4)", {-32768, -1});
+    c.field("min", lo, "lower clamp (clamping_thres_min 0.12)", {-32768, -1});
+    c.field("max", hi, "upper clamp (clamping_thres_max 0.97)", {1, 32767});
     double pt = o.clamped.pass_through_m;
     c.field("pass_through_m", pt,
             "a pass leaving the cell more than this before its own end goes on: it clears a batch's hit (batch), "
