@@ -83,8 +83,8 @@ set +e
   -artifact_prefix="$crashes/" "${dirs[@]}" 2>build-fuzz/$target.log
 rc=$?
 set -e
-grep -E "^stat::|^#[0-9]+ +DONE|ERROR|SUMMARY" build-fuzz/$target.log | tail -12 || true
-execs=$(grep -E "^stat::number_of_executed_units" build-fuzz/$target.log | awk '{print $2}')
+grep -a -E "^stat::|^#[0-9]+ +DONE|ERROR|SUMMARY" build-fuzz/$target.log | tail -12 || true
+execs=$(grep -a -E "^stat::number_of_executed_units" build-fuzz/$target.log | awk '{print $2}')
 echo "fuzz.sh: $target: ${execs:-?} executions in $mode s, rc $rc, corpus $(ls "$corpus" | wc -l) inputs"
 [ $rc -eq 0 ] || { echo "fuzz.sh: $target: crash; input in $crashes/, log build-fuzz/$target.log" >&2; tail -40 build-fuzz/$target.log >&2; }
 exit $rc
