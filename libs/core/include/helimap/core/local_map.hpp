@@ -287,13 +287,10 @@ class LocalMap {
     n += (f & kListed) == 0;
     cells[s].flags = static_cast<uint8_t>((f & keep) | kObserved | kChanged | kListed);
   }
+  // Branch-free: the index is always written, kept only when the cell was not listed yet (the list
+  // has room for one entry per cell and that extra write).
   void markChanged(size_t s) {
-    // branch-free: the index is always written, kept only when the cell was not listed yet
-    // (the list has room for one entry per cell and that extra write)
-    const uint8_t f = cell_[s].flags;
-    changed_list_[changed_n_] = static_cast<uint32_t>(s);
-    changed_n_ += (f & kListed) == 0;
-    cell_[s].flags = static_cast<uint8_t>((f & keep_) | kObserved | kChanged | kListed);
+    markListed(cell_.data(), changed_list_.data(), changed_n_, static_cast<uint32_t>(s), keep_);
   }
   void rebuildOffsets();
 
