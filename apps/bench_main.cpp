@@ -28,10 +28,7 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-struct Ray {
-  Vec3 origin, end;
-  bool hit;
-};
+using Ray = core::RaySegment;
 struct Batch {
   std::vector<Ray> rays;
   double t_s = 0;  // the batch's time (the local map's clock: end points are confirmed within confirm_s)
@@ -132,7 +129,7 @@ LocalResult runLocal(const std::vector<Batch>& bs, double res, Traversal t, Upda
     m.follow(b.rays.back().origin);
     m.setTime(b.t_s);
     m.beginBatch();
-    for (const auto& ray : b.rays) m.insertSegment(ray.origin, ray.end, ray.hit);
+    m.insertSegments(b.rays);
     m.endBatch();
   }
   return {seconds(t0), m.stats().cell_visits, m.stats().moves};

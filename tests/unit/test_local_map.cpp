@@ -7,6 +7,8 @@
 
 #include <random>
 #include <set>
+#include <tuple>
+#include <vector>
 
 using namespace helimap::core;
 
@@ -702,4 +704,73 @@ TEST_CASE("cells are int16: limits outside its range are refused, the thesis rul
   // and a value set beyond the range is held to it
   m.set({0, 0, 0}, -100000);
   CHECK(m.at({0, 0, 0}) == LocalMap::kCellMin);
+}
+
+TEST_CASE("exact walk: rays stepped 1, 4 or 8 at a time leave the map that rays one by one leave, every rule",
+          "[unit][local_map][traversal]") {
+  // The first pass steps several rays together (SIMD lanes); the result must not depend on how many.
+  // Random segments (some start or end outside the grid, some without a return) and structured ones
+  // whose boundary crossings tie (axis-aligned, diagonal through cell corners, from cell corners).
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-3.0, 19.0);
+  std::vector<RaySegment> rays;
+  for (int k = 0; k < 1500; ++k)
+    rays.push_back({Vec3(u(rng), u(rng), u(rng)), Vec3(u(rng), u(rng), u(rng)), k % 3 != 0});
+  for (int k = 0; k < 16; ++k) {
+    const double c = k;
+    rays.push_back({Vec3(0, c, 2), Vec3(16, c, 2), true});               // along x on a cell face
+    rays.push_back({Vec3(0, 0, 0), Vec3(16, 16, c), k % 2 == 0});        // through cell corners
+    rays.push_back({Vec3(c, c, c), Vec3(16 - c, 3 + c / 2, 16), true});  // from a corner
+    rays.push_back({Vec3(c + 0.5, 8, 8), Vec3(c + 0.5, 8, 8), true});    // zero length
+  }
+  for (const UpdateRule rule : {UpdateRule::kClamped, UpdateRule::kThesis}) {
+    for (const ClampedMode mode : {ClampedMode::kVisit, ClampedMode::kBatch}) {
+      if (rule == UpdateRule::kThesis && mode == ClampedMode::kBatch) continue;
+      LocalMapOptions o;
+      o.dims = {16, 16, 16};
+      o.cell_size_m = 1.0;
+      o.desired_offset_m = Vec3(8, 8, 8);
+      o.max_deviation_m = 0.9;
+      o.rule = rule;
+      o.clamped.mode = mode;
+      o.clamped.miss_stops_at_obstacle = true;
+      auto run = [&](int lanes, bool one_by_one) {
+        LocalMap::forceWalkLanes(lanes);
+        LocalMap m(o);
+        m.follow(Vec3(8, 8, 8));
+        m.follow(Vec3(11.2, 6.7, 9.4));  // the ring buffer wrapped on every axis
+        m.setTime(0);
+        std::vector<std::pair<Idx3, int32_t>> cells;
+        for (int pass = 0; pass < 3; ++pass) {  // again over the same cells: obstacles stop later misses
+          std::vector<RaySegment> shifted = rays;
+          for (auto& r : shifted) {
+            r.origin += m.origin();
+            r.end += m.origin();
+          }
+          m.beginBatch();
+          if (one_by_one)
+            for (const auto& r : shifted) m.insertSegment(r.origin, r.end, r.hit);
+          else
+            m.insertSegments(shifted);
+          m.endBatch();
+          m.setTime(pass + 0.5);
+        }
+        m.forEachKnown([&](const Idx3& i, int32_t v) { cells.push_back({i, v}); });
+        LocalMap::forceWalkLanes(0);
+        return std::make_tuple(cells, m.stats().cell_visits, m.stats().outside_grid, m.stats().hits_confirmed);
+      };
+      const auto reference = run(-1, true);  // the walk in one pass
+      CHECK(std::get<0>(reference).size() > 1500);
+      CHECK(std::get<2>(reference) > 0);  // some rays miss the grid
+      for (const int lanes : {1, 4, 8, 0}) {
+        const auto got = run(lanes, lanes == 0);
+        INFO("rule " << int(rule) << " mode " << int(mode) << " lanes " << lanes << " (this processor: up to "
+                     << LocalMap::walkLanes() << ")");
+        CHECK(std::get<0>(got) == std::get<0>(reference));
+        CHECK(std::get<1>(got) == std::get<1>(reference));
+        CHECK(std::get<2>(got) == std::get<2>(reference));
+        CHECK(std::get<3>(got) == std::get<3>(reference));
+      }
+    }
+  }
 }

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 #include <limits>
 #include <string>
 #include <type_traits>
@@ -113,6 +117,8 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
 size_t LocalMap::memoryBytes() const {
   size_t offsets = 0;
   for (const auto& o : soff_) offsets += o.size() * sizeof(int32_t);
+  for (const auto& o : walk_off_) offsets += o.size() * sizeof(int32_t);
+  offsets += walk_idx_.capacity() * sizeof(int64_t) + exact_q_.capacity() * sizeof(ExactRay);
   return cell_.size() * sizeof(Cell) + prior_.size() * sizeof(int32_t) + touched_.size() * sizeof(uint32_t) +
          changed_list_.size() * sizeof(uint32_t) + offsets + pending_.size() * sizeof(Pending) +
          pending_seq_.size() * (sizeof(uint32_t) + sizeof(uint64_t) + 16) + sizeof(*this);
@@ -124,6 +130,12 @@ void LocalMap::rebuildOffsets() {
   for (int a = 0; a < 3; ++a) {
     soff_[a].resize(static_cast<size_t>(d[a]));
     for (int i = 0; i < d[a]; ++i) soff_[a][i] = positiveMod(long(origin_idx_[a]) + i, d[a]) * stride[a];
+    const size_t n = static_cast<size_t>(d[a]);
+    walk_off_[a].assign(2 * n + 4, 0);
+    for (size_t i = 0; i < n; ++i) {
+      walk_off_[a][1 + i] = soff_[a][i];
+      walk_off_[a][n + 3 + i] = soff_[a][n - 1 - i];
+    }
   }
 }
 
@@ -597,57 +609,450 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
 }
 }  // namespace
 
-void LocalMap::traceExact(const Vec3& wa, const Vec3& wb, bool hit) {
+// ---- the exact walk in two passes, several rays at a time ---------------------
+//
+// Pass 1 steps a group of rays through the grid together, one SIMD lane each, and writes every cell
+// it enters (as packed indices into walk_off_); it touches no cell, so its whole state stays in
+// registers, and one loop-carried chain of compares and adds (~8 cycles a step) serves 4 or 8 rays.
+// Pass 2 then updates each ray's cells, ray by ray in the order they came, so the map is the one
+// the rays walked one at a time would leave (the first pass reads nothing that the second writes).
+// The cells, their order and their pass kinds are exactWalk's: a lane whose walk would leave the
+// grid through rounding (exactWalk's numerical guard) is flagged, and that ray is walked by
+// exactWalk instead.
+
+struct LocalMap::WalkCells {
+  size_t n = 0;   // cells (>= 1)
+  size_t k1 = 0;  // cells [0, k1): kind 1 (goes on); [k1, k2): kind2; [k2, n - 1): kind 2 (behind)
+  size_t k2 = 0;
+  int kind2 = 0;      // 0 (near), or 3 when the pass that goes on outlasts the one ending behind
+  int last_kind = 0;  // the last cell's pass kind (its exit is the segment's end)
+  bool end_inside = false;
+  bool guard = false;          // the walk left the grid, or outran its bound: use exactWalk
+  int cx = 0, cy = 0, cz = 0;  // the last cell
+  int lane = 0;
+};
+
+namespace {
+constexpr int kMaxLanes = 8;
+constexpr int kIdxBits = 21;  // a walk_off_ index per 21 bits (tables of up to 2^21 entries)
+constexpr int64_t kIdxMask = (int64_t(1) << kIdxBits) - 1;
+
+struct alignas(64) LaneSetup {
+  int64_t tx[kMaxLanes], ty[kMaxLanes], tz[kMaxLanes], dx[kMaxLanes], dy[kMaxLanes], dz[kMaxLanes];
+  int64_t end[kMaxLanes], e1[kMaxLanes], e2[kMaxLanes], idx[kMaxLanes];
+};
+struct alignas(64) LaneResult {
+  int64_t steps[kMaxLanes], k1[kMaxLanes], k2[kMaxLanes], idx[kMaxLanes], live[kMaxLanes];
+};
+
+// The first pass: steps every lane until its next boundary is at or past its end (at most `cap`
+// steps), writing each lane's packed index after every step (a lane that has ended repeats its own).
+// One scalar version and two SIMD ones, which do the same integer operations lane by lane.
+void walkLanes1(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
+  int64_t tx = in.tx[0], ty = in.ty[0], tz = in.tz[0], idx = in.idx[0];
+  const int64_t dx = in.dx[0], dy = in.dy[0], dz = in.dz[0], end = in.end[0], e1 = in.e1[0], e2 = in.e2[0];
+  int64_t steps = 0, k1 = 0, k2 = 0;
+  *out++ = idx;
+  bool live = true;
+  for (int64_t it = 0;; ++it) {
+    // the nearest boundary; ties go to z, then y (exactWalk's order)
+    const bool ylex = ty <= tx;
+    const int64_t txy = ylex ? ty : tx;
+    const bool selz = tz <= txy;
+    const int64_t tmin = selz ? tz : txy;
+    if (tmin >= end) {
+      live = false;
+      break;
+    }
+    if (it == cap) break;
+    // branch-free (a branch mispredicts on every diagonal ray)
+    const bool sely = !selz & ylex;
+    const bool selx = !selz & !ylex;
+    tx += dx & -int64_t(selx);
+    ty += dy & -int64_t(sely);
+    tz += dz & -int64_t(selz);
+    idx += int64_t(selx) | (int64_t(sely) << kIdxBits) | (int64_t(selz) << (2 * kIdxBits));
+    ++steps;
+    k1 += tmin < e1;
+    k2 += tmin < e2;
+    *out++ = idx;
+  }
+  res.steps[0] = steps;
+  res.k1[0] = k1;
+  res.k2[0] = k2;
+  res.idx[0] = idx;
+  res.live[0] = live;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx2"))) void walkLanes4(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
+#define HELIMAP_LD(p) _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))
+  __m256i tx = HELIMAP_LD(in.tx), ty = HELIMAP_LD(in.ty), tz = HELIMAP_LD(in.tz), idx = HELIMAP_LD(in.idx);
+  const __m256i dx = HELIMAP_LD(in.dx), dy = HELIMAP_LD(in.dy), dz = HELIMAP_LD(in.dz);
+  const __m256i end = HELIMAP_LD(in.end), e1 = HELIMAP_LD(in.e1), e2 = HELIMAP_LD(in.e2);
+#undef HELIMAP_LD
+  const __m256i ones = _mm256_set1_epi64x(-1);
+  const __m256i ox = _mm256_set1_epi64x(1), oy = _mm256_set1_epi64x(int64_t(1) << kIdxBits),
+                oz = _mm256_set1_epi64x(int64_t(1) << (2 * kIdxBits));
+  __m256i steps = _mm256_setzero_si256(), k1 = steps, k2 = steps, act = ones;
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), idx);
+  out += 4;
+  for (int64_t it = 0;; ++it) {
+    const __m256i ylex = _mm256_xor_si256(_mm256_cmpgt_epi64(ty, tx), ones);  // ty <= tx
+    const __m256i txy = _mm256_blendv_epi8(tx, ty, ylex);
+    const __m256i selz0 = _mm256_xor_si256(_mm256_cmpgt_epi64(tz, txy), ones);  // tz <= txy
+    const __m256i tmin = _mm256_blendv_epi8(txy, tz, selz0);
+    act = _mm256_cmpgt_epi64(end, tmin);
+    if (_mm256_movemask_pd(_mm256_castsi256_pd(act)) == 0 || it == cap) break;
+    const __m256i selz = _mm256_and_si256(selz0, act);
+    const __m256i sely = _mm256_andnot_si256(selz0, _mm256_and_si256(ylex, act));
+    const __m256i selx = _mm256_andnot_si256(selz0, _mm256_andnot_si256(ylex, act));
+    tx = _mm256_add_epi64(tx, _mm256_and_si256(dx, selx));
+    ty = _mm256_add_epi64(ty, _mm256_and_si256(dy, sely));
+    tz = _mm256_add_epi64(tz, _mm256_and_si256(dz, selz));
+    idx =
+        _mm256_add_epi64(idx, _mm256_or_si256(_mm256_and_si256(selx, ox),
+                                              _mm256_or_si256(_mm256_and_si256(sely, oy), _mm256_and_si256(selz, oz))));
+    steps = _mm256_sub_epi64(steps, act);
+    k1 = _mm256_sub_epi64(k1, _mm256_cmpgt_epi64(e1, tmin));
+    k2 = _mm256_sub_epi64(k2, _mm256_cmpgt_epi64(e2, tmin));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), idx);
+    out += 4;
+  }
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.steps), steps);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.k1), k1);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.k2), k2);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.idx), idx);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.live), act);
+}
+
+__attribute__((target("avx512f"))) void walkLanes8(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
+  __m512i tx = _mm512_loadu_si512(in.tx), ty = _mm512_loadu_si512(in.ty), tz = _mm512_loadu_si512(in.tz);
+  __m512i idx = _mm512_loadu_si512(in.idx);
+  const __m512i dx = _mm512_loadu_si512(in.dx), dy = _mm512_loadu_si512(in.dy), dz = _mm512_loadu_si512(in.dz);
+  const __m512i end = _mm512_loadu_si512(in.end), e1 = _mm512_loadu_si512(in.e1), e2 = _mm512_loadu_si512(in.e2);
+  const __m512i one = _mm512_set1_epi64(1), oy = _mm512_set1_epi64(int64_t(1) << kIdxBits),
+                oz = _mm512_set1_epi64(int64_t(1) << (2 * kIdxBits));
+  __m512i steps = _mm512_setzero_si512(), k1 = steps, k2 = steps;
+  __mmask8 act = 0xff;
+  _mm512_storeu_si512(out, idx);
+  out += 8;
+  for (int64_t it = 0;; ++it) {
+    const __mmask8 ylex = _mm512_cmple_epi64_mask(ty, tx);
+    const __m512i txy = _mm512_mask_blend_epi64(ylex, tx, ty);
+    const __mmask8 selz0 = _mm512_cmple_epi64_mask(tz, txy);
+    const __m512i tmin = _mm512_mask_blend_epi64(selz0, txy, tz);
+    act = _mm512_cmplt_epi64_mask(tmin, end);
+    if (act == 0 || it == cap) break;
+    const __mmask8 selz = selz0 & act;
+    const __mmask8 sely = ~selz0 & ylex & act;
+    const __mmask8 selx = ~selz0 & ~ylex & act;
+    tx = _mm512_mask_add_epi64(tx, selx, tx, dx);
+    ty = _mm512_mask_add_epi64(ty, sely, ty, dy);
+    tz = _mm512_mask_add_epi64(tz, selz, tz, dz);
+    idx = _mm512_mask_add_epi64(idx, selx, idx, one);
+    idx = _mm512_mask_add_epi64(idx, sely, idx, oy);
+    idx = _mm512_mask_add_epi64(idx, selz, idx, oz);
+    steps = _mm512_mask_add_epi64(steps, act, steps, one);
+    k1 = _mm512_mask_add_epi64(k1, _mm512_cmplt_epi64_mask(tmin, e1), k1, one);
+    k2 = _mm512_mask_add_epi64(k2, _mm512_cmplt_epi64_mask(tmin, e2), k2, one);
+    _mm512_storeu_si512(out, idx);
+    out += 8;
+  }
+  _mm512_storeu_si512(res.steps, steps);
+  _mm512_storeu_si512(res.k1, k1);
+  _mm512_storeu_si512(res.k2, k2);
+  _mm512_storeu_si512(res.idx, idx);
+  _mm512_storeu_si512(res.live, _mm512_maskz_mov_epi64(act, _mm512_set1_epi64(1)));
+}
+#endif
+
+int bestLanes() {
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f")) return 8;
+  if (__builtin_cpu_supports("avx2")) return 4;
+#endif
+  return 1;
+}
+const int kBestLanes = bestLanes();
+int forced_lanes = 0;  // 0: kBestLanes
+
+int lanesNow() {
+  return forced_lanes > 0 ? std::min(forced_lanes, kBestLanes) : forced_lanes < 0 ? 1 : kBestLanes;
+}
+
+void runLanes(int lanes, const LaneSetup& in, int64_t iters, int64_t* out, LaneResult& res) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (lanes == 8) return walkLanes8(in, iters, out, res);
+  if (lanes == 4) return walkLanes4(in, iters, out, res);
+#endif
+  walkLanes1(in, iters, out, res);
+}
+
+// A lane's setup (exactWalk's, in the same fixed point); false: the segment misses the grid.
+struct LaneInfo {
+  bool end_inside = false;
+  int kind2 = 0, last_kind = 0;
+};
+bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, double near_t, double behind_t, int j, LaneSetup& ls,
+               LaneInfo& w, int c[3], bool fwd[3]) {
+  double t0, t1;
+  if (!clipSegment(a, b, n, t0, t1)) return false;
+  w.end_inside = t1 >= 1.0;
+  const Vec3 d = b - a;
+  const Vec3 p0 = a + t0 * d;
+  double tmax[3], tdelta[3];
+  int64_t start[3];
+  for (int i = 0; i < 3; ++i) {
+    c[i] = clampCell(p0[i], n[i]);
+    fwd[i] = d[i] >= 0;
+    if (d[i] > 0) {
+      tdelta[i] = 1.0 / d[i];
+      tmax[i] = (c[i] + 1 - a[i]) / d[i];
+    } else if (d[i] < 0) {
+      tdelta[i] = -1.0 / d[i];
+      tmax[i] = (c[i] - a[i]) / d[i];
+    } else {
+      tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
+    }
+    start[i] = fwd[i] ? 1 + c[i] : int64_t(n[i]) + 3 + (n[i] - 1 - c[i]);
+  }
+  constexpr double kScale = 288230376151711744.0;  // 2^58, as exactWalk
+  auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
+  ls.tx[j] = fixed(tmax[0]);
+  ls.ty[j] = fixed(tmax[1]);
+  ls.tz[j] = fixed(tmax[2]);
+  ls.dx[j] = fixed(tdelta[0]);
+  ls.dy[j] = fixed(tdelta[1]);
+  ls.dz[j] = fixed(tdelta[2]);
+  const int64_t end_t = fixed(t1);
+  const int64_t through_t = near_t <= 0 ? 0 : fixed(near_t);
+  const int64_t behind_from = behind_t <= 0 ? 0 : fixed(behind_t);
+  ls.end[j] = end_t;
+  ls.e1[j] = std::min({through_t, behind_from, end_t});
+  ls.e2[j] = std::min(std::max(through_t, behind_from), end_t);
+  ls.idx[j] = start[0] | (start[1] << kIdxBits) | (start[2] << (2 * kIdxBits));
+  w.kind2 = through_t > behind_from ? 3 : 0;
+  w.last_kind = int(end_t < through_t) | (int(end_t >= behind_from) << 1);
+  return true;
+}
+}  // namespace
+
+int LocalMap::walkLanes() {
+  return lanesNow();
+}
+
+void LocalMap::forceWalkLanes(int lanes) {
+  forced_lanes = lanes == 8 || lanes == 4 || lanes == 1 || lanes == -1 ? lanes : 0;
+}
+
+bool LocalMap::queueExact(const Vec3& wa, const Vec3& wb, bool hit) {
   const double inv = 1.0 / opt_.cell_size_m;
   const Vec3 o = origin();
-  const Vec3 a = (wa - o) * inv;
-  const Vec3 b = (wb - o) * inv;
-  const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
-  size_t visits;
+  ExactRay r;
+  r.a = (wa - o) * inv;
+  r.b = (wb - o) * inv;
+  r.hit = hit;
+  double t0, t1;
+  if (!clipSegment(r.a, r.b, opt_.dims, t0, t1)) {
+    ++stats_.outside_grid;
+    return false;
+  }
   if (opt_.rule == UpdateRule::kThesis) {
-    // on locals (see traceVisit): the flag stores would otherwise reload every member each step
-    Cell* const cells = cell_.data();
-    uint32_t* const list = changed_list_.data();
-    size_t listed = changed_n_;
-    const int32_t miss = opt_.miss_points, hit_pts = opt_.hit_points;
-    auto add = [&](uint32_t s, int32_t d) {
-      cells[s].value = saturatingAdd(cells[s].value, d);
-      markListed(cells, list, listed, s, 0);
-    };
-    visits = exactWalk(
-        a, b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { add(s, miss); },
-        [&](uint32_t s, bool inside, int, int, int, int) { add(s, hit && inside ? hit_pts : miss); });
-    changed_n_ = listed;
+    r.near_t = r.behind_t = 0.0;
   } else {
     // the clamped rule's pass kinds: a pass leaving its cell before near_t goes on (a miss goes on
     // throughout), one leaving it after behind_t ends just behind it
     const double len_m = (wb - wa).norm();
     const double guard = opt_.clamped.pass_through_m;
-    const double near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
+    r.near_t = !hit ? 2.0 : guard < 0 || len_m <= guard ? 0.0 : 1.0 - guard / len_m;
     const double u = opt_.clamped.end_uncertainty_m;
-    const double behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
-    if (opt_.clamped.mode == ClampedMode::kBatch)
-      visits = traceBatch(a, b, off, near_t, behind_t, hit);
-    else if (!hit && opt_.clamped.miss_stops_at_obstacle)
-      visits = traceVisit<true>(a, b, off, near_t, behind_t, hit);
-    else
-      visits = traceVisit<false>(a, b, off, near_t, behind_t, hit);
+    r.behind_t = !hit || u <= 0 ? 2.0 : std::max(0.0, 1.0 - u / std::max(len_m, 1e-9));
   }
+  exact_q_.push_back(r);
+  if (exact_q_.size() >= size_t(lanesNow())) flushExact();
+  return true;
+}
+
+void LocalMap::flushExact() {
+  if (exact_q_.empty()) return;
+  if (forced_lanes < 0) {  // one pass (exactWalk), the oracle of the tests
+    WalkCells fused;
+    fused.guard = true;
+    for (const auto& r : exact_q_) applyExact(r, fused, nullptr, 0);
+    exact_q_.clear();
+    return;
+  }
+  const int lanes = exact_q_.size() == 1 ? 1 : std::clamp(lanesNow(), 1, kMaxLanes);
+  const auto& n = opt_.dims;
+  LaneSetup ls{};
+  LaneResult res;
+  WalkCells w[kMaxLanes];
+  int c0[kMaxLanes][3];
+  bool fwd[kMaxLanes][3];
+  const size_t cap = static_cast<size_t>(n[0]) + n[1] + n[2] + 4;  // steps the buffer holds
+  for (size_t begin = 0; begin < exact_q_.size(); begin += size_t(lanes)) {
+    const int count = int(std::min(exact_q_.size() - begin, size_t(lanes)));
+    for (int j = 0; j < lanes; ++j) {
+      w[j] = WalkCells{};
+      w[j].lane = j;
+      if (j >= count) {  // an idle lane: its end is at its start
+        ls.end[j] = ls.e1[j] = ls.e2[j] = 0;
+        ls.tx[j] = ls.ty[j] = ls.tz[j] = 1;
+        ls.idx[j] = 0;
+        continue;
+      }
+      const ExactRay& r = exact_q_[begin + size_t(j)];
+      LaneInfo info;
+      const bool in = setupLane(r.a, r.b, n, r.near_t, r.behind_t, j, ls, info, c0[j], fwd[j]);
+      w[j].end_inside = info.end_inside;
+      w[j].kind2 = info.kind2;
+      w[j].last_kind = info.last_kind;
+      if (!in) {
+        w[j].guard = true;  // (cannot happen: queueExact clipped it) walked the old way
+        ls.end[j] = ls.e1[j] = ls.e2[j] = 0;
+        ls.tx[j] = ls.ty[j] = ls.tz[j] = 1;
+        continue;
+      }
+    }
+    walk_idx_.resize((cap + 1) * size_t(lanes));
+    runLanes(lanes, ls, int64_t(cap), walk_idx_.data(), res);
+    for (int j = 0; j < count; ++j) {
+      WalkCells& x = w[j];
+      if (x.guard) continue;
+      x.n = size_t(res.steps[j]) + 1;
+      x.k1 = size_t(res.k1[j]);
+      x.k2 = size_t(res.k2[j]);
+      int cf[3];
+      for (int i = 0; i < 3; ++i) {
+        const int64_t moved = ((res.idx[j] >> (i * kIdxBits)) & kIdxMask) - ((ls.idx[j] >> (i * kIdxBits)) & kIdxMask);
+        cf[i] = fwd[j][i] ? c0[j][i] + int(moved) : c0[j][i] - int(moved);
+      }
+      x.cx = cf[0];
+      x.cy = cf[1];
+      x.cz = cf[2];
+      // every axis moves one way, so every cell was inside when the last one is
+      x.guard = res.live[j] != 0 || unsigned(cf[0]) >= unsigned(n[0]) || unsigned(cf[1]) >= unsigned(n[1]) ||
+                unsigned(cf[2]) >= unsigned(n[2]);
+    }
+    for (int j = 0; j < count; ++j) applyExact(exact_q_[begin + size_t(j)], w[j], walk_idx_.data() + j, size_t(lanes));
+  }
+  exact_q_.clear();
+}
+
+void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride) {
+  size_t visits;
+  const WalkCells* wp = w.guard ? nullptr : &w;
+  if (opt_.rule == UpdateRule::kThesis)
+    visits = applyThesis(r, wp, idx, stride);
+  else if (opt_.clamped.mode == ClampedMode::kBatch)
+    visits = applyBatch(r, wp, idx, stride);
+  else if (!r.hit && opt_.clamped.miss_stops_at_obstacle)
+    visits = wp ? applyVisit<true>(r, w, idx, stride) : fusedVisit<true>(r);
+  else
+    visits = wp ? applyVisit<false>(r, w, idx, stride) : fusedVisit<false>(r);
   if (visits == 0) ++stats_.outside_grid;
   stats_.cell_visits += visits;
+}
+
+namespace {
+// The storage index of the k-th cell of a first-pass walk.
+struct CellOf {
+  const int64_t* idx;
+  size_t stride;
+  const int32_t *wx, *wy, *wz;
+  uint32_t operator()(size_t k) const {
+    const int64_t v = idx[k * stride];
+    return uint32_t(wx[v & kIdxMask] + wy[(v >> kIdxBits) & kIdxMask] + wz[v >> (2 * kIdxBits)]);
+  }
+};
+}  // namespace
+
+size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride) {
+  // on locals (see applyVisit): the flag stores would otherwise reload every member each step
+  Cell* const cells = cell_.data();
+  uint32_t* const list = changed_list_.data();
+  size_t listed = changed_n_;
+  const int32_t miss = opt_.miss_points, hit_pts = opt_.hit_points;
+  auto add = [&](uint32_t s, int32_t d) {
+    cells[s].value = saturatingAdd(cells[s].value, d);
+    markListed(cells, list, listed, s, 0);
+  };
+  size_t visits;
+  if (w) {
+    const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+    for (size_t i = 0; i + 1 < w->n; ++i) add(cell(i), miss);
+    add(cell(w->n - 1), r.hit && w->end_inside ? hit_pts : miss);
+    visits = w->n;
+  } else {
+    const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
+    visits = exactWalk(
+        r.a, r.b, opt_.dims, off, 0.0, 0.0, [&](uint32_t s, int) { add(s, miss); },
+        [&](uint32_t s, bool inside, int, int, int, int) { add(s, r.hit && inside ? hit_pts : miss); });
+  }
+  changed_n_ = listed;
+  return visits;
 }
 
 // kStop: a ray without a return whose pass stops at the first obstacle (miss_stops_at_obstacle); the
 // walk of every other ray has no exit but its end.
 template <bool kStop>
-size_t LocalMap::traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
-                            bool hit) {
+size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride) {
   // a pass counts its kind's share of a miss (kind: 1 = goes on, 2 = ends just behind, 0 = near)
   const int32_t lo = opt_.clamped.min;
   const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
-  // The walk works on locals: every flag store is a byte store, which may alias anything, so
+  // The loop works on locals: every flag store is a byte store, which may alias anything, so
   // through members each step would reload the arrays and the list's count (a store-to-load chain
   // through memory). changed_n_ is written back before a member function runs and at the end.
+  Cell* const cells = cell_.data();
+  uint32_t* const list = changed_list_.data();
+  size_t listed = changed_n_;
+  const uint8_t keep = keep_;
+  const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+  // the cells but the last, phase by phase (one share of a miss each)
+  const size_t bounds[4] = {0, w.k1, w.k2, w.n - 1};
+  const int32_t ms[3] = {vm[1], vm[w.kind2], vm[2]};
+  for (int ph = 0; ph < 3; ++ph) {
+    const int32_t m = ms[ph];
+    if (m == 0) continue;
+    const size_t e = bounds[ph + 1];
+    for (size_t i = bounds[ph]; i < e; ++i) {
+      const uint32_t s = cell(i);
+      const int32_t v = cells[s].value;
+      cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
+      markListed(cells, list, listed, s, keep);
+      if constexpr (kStop) {
+        // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
+        // behind it does not (the beam may have ended there on a surface that sent nothing back)
+        if (v > 0) {
+          changed_n_ = listed;
+          return i + 1;
+        }
+      }
+    }
+  }
+  const uint32_t s = cell(w.n - 1);
+  changed_n_ = listed;
+  if (r.hit && w.end_inside) {
+    confirmHit(s, w.cx, w.cy, w.cz);
+  } else {
+    // a ray without a return went on through the cell: a whole miss; a return beyond the grid: the
+    // last cell is a pass like any other
+    const int32_t m = !r.hit ? vm[1] : vm[w.last_kind];
+    if (m != 0) {
+      cells[s].value = static_cast<int16_t>(std::max(lo, cells[s].value + m));
+      markChanged(s);
+    }
+  }
+  return w.n;
+}
+
+// The same in one pass (exactWalk), for a ray the first pass flagged.
+template <bool kStop>
+size_t LocalMap::fusedVisit(const ExactRay& r) {
+  const int32_t lo = opt_.clamped.min;
+  const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
   Cell* const cells = cell_.data();
   uint32_t* const list = changed_list_.data();
   size_t listed = changed_n_;
@@ -655,15 +1060,14 @@ size_t LocalMap::traceVisit(const Vec3& a, const Vec3& b, const int32_t* const o
   auto pass = [&](uint32_t s, int kind) {
     const int32_t m = vm[kind];
     if (m == 0) return true;
-    // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
-    // behind it does not (the beam may have ended there on a surface that sent nothing back)
     const int32_t v = cells[s].value;
     cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
     markListed(cells, list, listed, s, keep);
     return v <= 0;
   };
+  const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
   const size_t visits = exactWalk(
-      a, b, opt_.dims, off, near_t, behind_t,
+      r.a, r.b, opt_.dims, off, r.near_t, r.behind_t,
       [&](uint32_t s, int kind) {
         if constexpr (kStop)
           return pass(s, kind);
@@ -671,35 +1075,47 @@ size_t LocalMap::traceVisit(const Vec3& a, const Vec3& b, const int32_t* const o
           pass(s, kind);
       },
       [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
-        if (hit && inside) {
+        if (r.hit && inside) {
           changed_n_ = listed;
           confirmHit(s, cx, cy, cz);
           listed = changed_n_;
-        } else if (!hit) {
-          pass(s, 1);  // a ray without a return went on through the cell: a whole miss
+        } else if (!r.hit) {
+          pass(s, 1);
         } else {
-          pass(s, kind);  // a return beyond the grid: the last cell is a pass like any other
+          pass(s, kind);
         }
       });
   changed_n_ = listed;
   return visits;
 }
 
-size_t LocalMap::traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
-                            bool hit) {
+size_t LocalMap::applyBatch(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride) {
   Cell* flags = cell_.data();
   uint32_t* touched = touched_.data();
   size_t tn = touched_n_;
   // kind: 1 = goes on (through), 2 = ends just behind, 0 = near
   static constexpr uint8_t kPass[4] = {kBatchFree, kBatchThrough, kBatchBehind, kBatchThrough};
-  const size_t visits = exactWalk(
-      a, b, opt_.dims, off, near_t, behind_t,
-      [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
-      [&](uint32_t s, bool inside, int, int, int, int) {
-        // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
-        // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
-        markBatch(flags, touched, tn, s, (hit && inside) ? kBatchHit : (!hit && !inside ? kBatchThrough : kBatchFree));
-      });
+  // the last cell: an end point; a ray without a return that leaves the grid goes on through it;
+  // one that ends inside ends at the sensor's reach, which says nothing beyond (near)
+  auto last_bit = [&](bool inside) -> uint8_t {
+    return (r.hit && inside) ? kBatchHit : (!r.hit && !inside ? kBatchThrough : kBatchFree);
+  };
+  size_t visits;
+  if (w) {
+    const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+    const size_t bounds[4] = {0, w->k1, w->k2, w->n - 1};
+    const uint8_t bits[3] = {kPass[1], kPass[w->kind2], kPass[2]};
+    for (int ph = 0; ph < 3; ++ph)
+      for (size_t i = bounds[ph]; i < bounds[ph + 1]; ++i) markBatch(flags, touched, tn, cell(i), bits[ph]);
+    markBatch(flags, touched, tn, cell(w->n - 1), last_bit(w->end_inside));
+    visits = w->n;
+  } else {
+    const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
+    visits = exactWalk(
+        r.a, r.b, opt_.dims, off, r.near_t, r.behind_t,
+        [&](uint32_t s, int kind) { markBatch(flags, touched, tn, s, kPass[kind]); },
+        [&](uint32_t s, bool inside, int, int, int, int) { markBatch(flags, touched, tn, s, last_bit(inside)); });
+  }
   touched_n_ = tn;
   return visits;
 }
@@ -855,10 +1271,27 @@ void LocalMap::insertSegment(const Vec3& origin_w, const Vec3& end_w, bool hit) 
   if (!placed_ || !origin_w.allFinite() || !end_w.allFinite()) return;
   const bool own_batch = opt_.rule == UpdateRule::kClamped && !in_batch_;
   if (own_batch) beginBatch();
-  if (opt_.traversal == Traversal::kExact)
-    traceExact(origin_w, end_w, hit);
-  else
+  if (opt_.traversal == Traversal::kExact) {
+    queueExact(origin_w, end_w, hit);
+    flushExact();
+  } else {
     traceBresenham(origin_w, end_w, hit);
+  }
+  if (own_batch) endBatch();
+}
+
+void LocalMap::insertSegments(std::span<const RaySegment> segments) {
+  if (!placed_) return;
+  const bool own_batch = opt_.rule == UpdateRule::kClamped && !in_batch_;
+  if (own_batch) beginBatch();
+  for (const auto& g : segments) {
+    if (!g.origin.allFinite() || !g.end.allFinite()) continue;
+    if (opt_.traversal == Traversal::kExact)
+      queueExact(g.origin, g.end, g.hit);
+    else
+      traceBresenham(g.origin, g.end, g.hit);
+  }
+  flushExact();
   if (own_batch) endBatch();
 }
 
@@ -892,7 +1325,7 @@ void LocalMap::integrate(std::span<const SensorSample> samples, const SensorLimi
       if (opt_.thesis_compat) {
         traceThesis(offset_before_move_, dir, range, miss);
       } else if (opt_.traversal == Traversal::kExact) {
-        traceExact(o, o + range * dir, !miss);
+        queueExact(o, o + range * dir, !miss);  // (a miss of the grid is counted now; the walk comes later)
       } else {
         traceBresenham(o, o + range * dir, !miss);
       }
@@ -908,6 +1341,7 @@ void LocalMap::integrate(std::span<const SensorSample> samples, const SensorLimi
     }
     if (i < results.size()) results[i] = r;
   }
+  flushExact();
   if (own_batch) endBatch();
 }
 

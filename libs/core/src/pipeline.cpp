@@ -173,7 +173,7 @@ BatchCounts LocalPipeline::integrateRays(std::span<const WorldRay> rays, const V
   follow(sensor_position, evicted);
   map_.setTime(t_s);  // (NaN: ignored)
   map_.beginBatch();
-  for (const auto& r : rays) map_.insertSegment(r.origin, r.end, r.hit);
+  map_.insertSegments(rays);
   map_.endBatch();
   c.by_result[static_cast<size_t>(SampleResult::kHit)] = rays.size();
   if (++updates_ % static_cast<uint64_t>(opt_.update_rate) == 0) {

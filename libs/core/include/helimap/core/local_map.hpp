@@ -157,6 +157,13 @@ struct CellBox {
   int32_t value;
 };
 
+// A segment for LocalMap::insertSegments (world coordinates).
+struct RaySegment {
+  Vec3 origin;
+  Vec3 end;
+  bool hit;
+};
+
 class LocalMap {
  public:
   explicit LocalMap(const LocalMapOptions& options);
@@ -189,6 +196,14 @@ class LocalMap {
   // cell occupied (kVisit: once confirmed). Part of the current batch in the
   // clamped batch mode.
   void insertSegment(const Vec3& origin, const Vec3& end, bool hit);
+  // The same for many segments, in order, with the same result as insertSegment on each in turn;
+  // exact walks are stepped several rays at a time (SIMD where the processor has it).
+  void insertSegments(std::span<const RaySegment> segments);
+  // How many rays the exact walk steps at once on this processor (8: AVX-512, 4: AVX2, 1), and a way
+  // to force fewer for tests and benchmarks (-1: the walk in one pass, one ray at a time, as before
+  // the two passes; 0: back to the processor's best). The result never depends on it.
+  static int walkLanes();
+  static void forceWalkLanes(int lanes);
   void beginBatch();
   void endBatch();
   // Scales the clamped rule's updates (hit and miss, at least 1 each) until
@@ -265,13 +280,24 @@ class LocalMap {
   void shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn& seed);
   void applyMiss(size_t s);
   void applyHit(size_t s);
-  void traceExact(const Vec3& a, const Vec3& b, bool hit);
-  // the clamped rule's exact walks (grid coordinates), by mode; they return the cells visited
+  // The exact walk in two passes, a group of rays at a time (local_map.cpp). queueExact takes a
+  // segment (world) and returns false when it misses the grid (counted, nothing queued); the group is
+  // walked and applied when full and by flushExact, which every caller runs before it returns.
+  struct ExactRay {
+    Vec3 a, b;  // grid coordinates
+    double near_t, behind_t;
+    bool hit;
+  };
+  struct WalkCells;
+  bool queueExact(const Vec3& wa, const Vec3& wb, bool hit);
+  void flushExact();
+  void applyExact(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride);
   template <bool kStop>
-  size_t traceVisit(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
-                    bool hit);
-  size_t traceBatch(const Vec3& a, const Vec3& b, const int32_t* const off[3], double near_t, double behind_t,
-                    bool hit);
+  size_t applyVisit(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride);
+  template <bool kStop>
+  size_t fusedVisit(const ExactRay& r);
+  size_t applyBatch(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride);
+  size_t applyThesis(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
   struct Cell;
@@ -319,8 +345,14 @@ class LocalMap {
   std::vector<int32_t> prior_;     // a-priori layer, same layout (int32: the shared map's sums)
   std::vector<uint32_t> touched_;  // clamped rule: storage indices touched in this batch (<= one per cell)
   size_t touched_n_ = 0;
-  bool prior_used_ = false;             // a prior was ever set (else the prior layer is all zero and a move skips it)
-  std::vector<int32_t> soff_[3];        // storage offset of grid coordinate i along each axis (ring position * stride)
+  bool prior_used_ = false;       // a prior was ever set (else the prior layer is all zero and a move skips it)
+  std::vector<int32_t> soff_[3];  // storage offset of grid coordinate i along each axis (ring position * stride)
+  // soff_ for the exact walk's first pass: walk_off_[a][1 + i] = soff_[a][i] (forward) and
+  // walk_off_[a][n + 3 + i] = soff_[a][n - 1 - i] (backward), so that a walk's index only grows; a pad
+  // entry (offset 0) at each end of each half makes a numerical overshoot of one cell a safe read
+  std::vector<int32_t> walk_off_[3];
+  std::vector<ExactRay> exact_q_;       // the group being gathered (at most 8)
+  std::vector<int64_t> walk_idx_;       // the first pass' cells: (steps + 1) x lanes packed walk_off_ indices
   std::vector<uint32_t> changed_list_;  // [0, changed_n_): storage indices listed (kListed); those with kChanged are
   size_t changed_n_ = 0;                // reported
   bool in_batch_ = false;

@@ -71,11 +71,7 @@ struct TimedSample {
 };
 
 // A ray already in the world frame (benchmarks, dense sensors).
-struct WorldRay {
-  Vec3 origin;
-  Vec3 end;
-  bool hit;
-};
+using WorldRay = RaySegment;
 
 // What a sample's pose uncertainty does to it (the nav state's quality and
 // position sigma; docs/accuracy.md). INVALID poses are never integrated.
