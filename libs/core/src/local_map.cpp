@@ -117,8 +117,7 @@ void LocalMap::reinitialize(const LocalMapOptions& options) {
 size_t LocalMap::memoryBytes() const {
   size_t offsets = 0;
   for (const auto& o : soff_) offsets += o.size() * sizeof(int32_t);
-  for (const auto& o : walk_off_) offsets += o.size() * sizeof(int32_t);
-  offsets += walk_idx_.capacity() * sizeof(int64_t) + exact_q_.capacity() * sizeof(ExactRay);
+  offsets += walk_idx_.capacity() * sizeof(uint32_t) + exact_q_.capacity() * sizeof(ExactRay);
   return cell_.size() * sizeof(Cell) + prior_.size() * sizeof(int32_t) + touched_.size() * sizeof(uint32_t) +
          changed_list_.size() * sizeof(uint32_t) + offsets + pending_.size() * sizeof(Pending) +
          pending_seq_.size() * (sizeof(uint32_t) + sizeof(uint64_t) + 16) + sizeof(*this);
@@ -130,12 +129,6 @@ void LocalMap::rebuildOffsets() {
   for (int a = 0; a < 3; ++a) {
     soff_[a].resize(static_cast<size_t>(d[a]));
     for (int i = 0; i < d[a]; ++i) soff_[a][i] = positiveMod(long(origin_idx_[a]) + i, d[a]) * stride[a];
-    const size_t n = static_cast<size_t>(d[a]);
-    walk_off_[a].assign(2 * n + 4, 0);
-    for (size_t i = 0; i < n; ++i) {
-      walk_off_[a][1 + i] = soff_[a][i];
-      walk_off_[a][n + 3 + i] = soff_[a][n - 1 - i];
-    }
   }
 }
 
@@ -612,7 +605,7 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
 // ---- the exact walk in two passes, several rays at a time ---------------------
 //
 // Pass 1 steps a group of rays through the grid together, one SIMD lane each, and writes every cell
-// it enters (as packed indices into walk_off_); it touches no cell, so its whole state stays in
+// it enters (its storage index); it touches no cell, so its whole state stays in
 // registers, and one loop-carried chain of compares and adds (~8 cycles a step) serves 4 or 8 rays.
 // Pass 2 then updates each ray's cells, ray by ray in the order they came, so the map is the one
 // the rays walked one at a time would leave (the first pass reads nothing that the second writes).
@@ -634,25 +627,30 @@ struct LocalMap::WalkCells {
 
 namespace {
 constexpr int kMaxLanes = 8;
-constexpr int kIdxBits = 21;  // a walk_off_ index per 21 bits (tables of up to 2^21 entries)
+constexpr int kIdxBits = 21;  // the moves along each axis, packed in one int64 (21 bits each)
 constexpr int64_t kIdxMask = (int64_t(1) << kIdxBits) - 1;
 
+// A lane's storage offset along each axis steps by `inc` and wraps from `wrap_at` to `wrap_to`: the
+// ring buffer's soff_ table, stepped instead of looked up (so a numerical overshoot reads nothing).
 struct alignas(64) LaneSetup {
   int64_t tx[kMaxLanes], ty[kMaxLanes], tz[kMaxLanes], dx[kMaxLanes], dy[kMaxLanes], dz[kMaxLanes];
-  int64_t end[kMaxLanes], e1[kMaxLanes], e2[kMaxLanes], idx[kMaxLanes];
+  int64_t end[kMaxLanes], e1[kMaxLanes], e2[kMaxLanes];
+  int64_t off[3][kMaxLanes], inc[3][kMaxLanes], wrap_at[3][kMaxLanes], wrap_to[3][kMaxLanes];
 };
 struct alignas(64) LaneResult {
-  int64_t steps[kMaxLanes], k1[kMaxLanes], k2[kMaxLanes], idx[kMaxLanes], live[kMaxLanes];
+  int64_t moves[kMaxLanes], k1[kMaxLanes], k2[kMaxLanes], live[kMaxLanes];
 };
 
 // The first pass: steps every lane until its next boundary is at or past its end (at most `cap`
-// steps), writing each lane's packed index after every step (a lane that has ended repeats its own).
-// One scalar version and two SIMD ones, which do the same integer operations lane by lane.
-void walkLanes1(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
-  int64_t tx = in.tx[0], ty = in.ty[0], tz = in.tz[0], idx = in.idx[0];
+// steps), writing each lane's storage index after every step (a lane that has ended repeats its
+// own): out[k * lanes + j] is lane j's k-th cell. One scalar version and two SIMD ones, which do the
+// same integer operations lane by lane.
+void walkLanes1(const LaneSetup& in, int64_t cap, uint32_t* out, LaneResult& res) {
+  int64_t tx = in.tx[0], ty = in.ty[0], tz = in.tz[0];
   const int64_t dx = in.dx[0], dy = in.dy[0], dz = in.dz[0], end = in.end[0], e1 = in.e1[0], e2 = in.e2[0];
-  int64_t steps = 0, k1 = 0, k2 = 0;
-  *out++ = idx;
+  int64_t ox = in.off[0][0], oy = in.off[1][0], oz = in.off[2][0];
+  int64_t moves = 0, k1 = 0, k2 = 0;
+  *out++ = uint32_t(ox + oy + oz);
   bool live = true;
   for (int64_t it = 0;; ++it) {
     // the nearest boundary; ties go to z, then y (exactWalk's order)
@@ -671,31 +669,44 @@ void walkLanes1(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res)
     tx += dx & -int64_t(selx);
     ty += dy & -int64_t(sely);
     tz += dz & -int64_t(selz);
-    idx += int64_t(selx) | (int64_t(sely) << kIdxBits) | (int64_t(selz) << (2 * kIdxBits));
-    ++steps;
+    ox += in.inc[0][0] & -int64_t(selx);
+    oy += in.inc[1][0] & -int64_t(sely);
+    oz += in.inc[2][0] & -int64_t(selz);
+    ox = ox == in.wrap_at[0][0] ? in.wrap_to[0][0] : ox;
+    oy = oy == in.wrap_at[1][0] ? in.wrap_to[1][0] : oy;
+    oz = oz == in.wrap_at[2][0] ? in.wrap_to[2][0] : oz;
+    moves += int64_t(selx) | (int64_t(sely) << kIdxBits) | (int64_t(selz) << (2 * kIdxBits));
     k1 += tmin < e1;
     k2 += tmin < e2;
-    *out++ = idx;
+    *out++ = uint32_t(ox + oy + oz);
   }
-  res.steps[0] = steps;
+  res.moves[0] = moves;
   res.k1[0] = k1;
   res.k2[0] = k2;
-  res.idx[0] = idx;
   res.live[0] = live;
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-__attribute__((target("avx2"))) void walkLanes4(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
+__attribute__((target("avx2"))) void walkLanes4(const LaneSetup& in, int64_t cap, uint32_t* out, LaneResult& res) {
 #define HELIMAP_LD(p) _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))
-  __m256i tx = HELIMAP_LD(in.tx), ty = HELIMAP_LD(in.ty), tz = HELIMAP_LD(in.tz), idx = HELIMAP_LD(in.idx);
+  __m256i tx = HELIMAP_LD(in.tx), ty = HELIMAP_LD(in.ty), tz = HELIMAP_LD(in.tz);
   const __m256i dx = HELIMAP_LD(in.dx), dy = HELIMAP_LD(in.dy), dz = HELIMAP_LD(in.dz);
   const __m256i end = HELIMAP_LD(in.end), e1 = HELIMAP_LD(in.e1), e2 = HELIMAP_LD(in.e2);
+  __m256i ox = HELIMAP_LD(in.off[0]), oy = HELIMAP_LD(in.off[1]), oz = HELIMAP_LD(in.off[2]);
+  const __m256i ix = HELIMAP_LD(in.inc[0]), iy = HELIMAP_LD(in.inc[1]), iz = HELIMAP_LD(in.inc[2]);
+  const __m256i ax = HELIMAP_LD(in.wrap_at[0]), ay = HELIMAP_LD(in.wrap_at[1]), az = HELIMAP_LD(in.wrap_at[2]);
+  const __m256i wx = HELIMAP_LD(in.wrap_to[0]), wy = HELIMAP_LD(in.wrap_to[1]), wz = HELIMAP_LD(in.wrap_to[2]);
 #undef HELIMAP_LD
   const __m256i ones = _mm256_set1_epi64x(-1);
-  const __m256i ox = _mm256_set1_epi64x(1), oy = _mm256_set1_epi64x(int64_t(1) << kIdxBits),
-                oz = _mm256_set1_epi64x(int64_t(1) << (2 * kIdxBits));
-  __m256i steps = _mm256_setzero_si256(), k1 = steps, k2 = steps, act = ones;
-  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), idx);
+  const __m256i mx = _mm256_set1_epi64x(1), my = _mm256_set1_epi64x(int64_t(1) << kIdxBits),
+                mz = _mm256_set1_epi64x(int64_t(1) << (2 * kIdxBits));
+  // the low 32 bits of each 64-bit lane, packed into 128 bits
+  const __m256i pick = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+  auto store = [&](uint32_t * o, __m256i v) __attribute__((target("avx2"))) {
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(o), _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(v, pick)));
+  };
+  __m256i moves = _mm256_setzero_si256(), k1 = moves, k2 = moves, act = ones;
+  store(out, _mm256_add_epi64(_mm256_add_epi64(ox, oy), oz));
   out += 4;
   for (int64_t it = 0;; ++it) {
     const __m256i ylex = _mm256_xor_si256(_mm256_cmpgt_epi64(ty, tx), ones);  // ty <= tx
@@ -710,32 +721,43 @@ __attribute__((target("avx2"))) void walkLanes4(const LaneSetup& in, int64_t cap
     tx = _mm256_add_epi64(tx, _mm256_and_si256(dx, selx));
     ty = _mm256_add_epi64(ty, _mm256_and_si256(dy, sely));
     tz = _mm256_add_epi64(tz, _mm256_and_si256(dz, selz));
-    idx =
-        _mm256_add_epi64(idx, _mm256_or_si256(_mm256_and_si256(selx, ox),
-                                              _mm256_or_si256(_mm256_and_si256(sely, oy), _mm256_and_si256(selz, oz))));
-    steps = _mm256_sub_epi64(steps, act);
+    ox = _mm256_add_epi64(ox, _mm256_and_si256(ix, selx));
+    oy = _mm256_add_epi64(oy, _mm256_and_si256(iy, sely));
+    oz = _mm256_add_epi64(oz, _mm256_and_si256(iz, selz));
+    ox = _mm256_blendv_epi8(ox, wx, _mm256_cmpeq_epi64(ox, ax));
+    oy = _mm256_blendv_epi8(oy, wy, _mm256_cmpeq_epi64(oy, ay));
+    oz = _mm256_blendv_epi8(oz, wz, _mm256_cmpeq_epi64(oz, az));
+    moves = _mm256_add_epi64(moves,
+                             _mm256_or_si256(_mm256_and_si256(selx, mx),
+                                             _mm256_or_si256(_mm256_and_si256(sely, my), _mm256_and_si256(selz, mz))));
     k1 = _mm256_sub_epi64(k1, _mm256_cmpgt_epi64(e1, tmin));
     k2 = _mm256_sub_epi64(k2, _mm256_cmpgt_epi64(e2, tmin));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), idx);
+    store(out, _mm256_add_epi64(_mm256_add_epi64(ox, oy), oz));
     out += 4;
   }
-  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.steps), steps);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.moves), moves);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.k1), k1);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.k2), k2);
-  _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.idx), idx);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(res.live), act);
 }
 
-__attribute__((target("avx512f"))) void walkLanes8(const LaneSetup& in, int64_t cap, int64_t* out, LaneResult& res) {
+__attribute__((target("avx512f"))) void walkLanes8(const LaneSetup& in, int64_t cap, uint32_t* out, LaneResult& res) {
   __m512i tx = _mm512_loadu_si512(in.tx), ty = _mm512_loadu_si512(in.ty), tz = _mm512_loadu_si512(in.tz);
-  __m512i idx = _mm512_loadu_si512(in.idx);
   const __m512i dx = _mm512_loadu_si512(in.dx), dy = _mm512_loadu_si512(in.dy), dz = _mm512_loadu_si512(in.dz);
   const __m512i end = _mm512_loadu_si512(in.end), e1 = _mm512_loadu_si512(in.e1), e2 = _mm512_loadu_si512(in.e2);
-  const __m512i one = _mm512_set1_epi64(1), oy = _mm512_set1_epi64(int64_t(1) << kIdxBits),
-                oz = _mm512_set1_epi64(int64_t(1) << (2 * kIdxBits));
-  __m512i steps = _mm512_setzero_si512(), k1 = steps, k2 = steps;
+  __m512i ox = _mm512_loadu_si512(in.off[0]), oy = _mm512_loadu_si512(in.off[1]), oz = _mm512_loadu_si512(in.off[2]);
+  const __m512i ix = _mm512_loadu_si512(in.inc[0]), iy = _mm512_loadu_si512(in.inc[1]),
+                iz = _mm512_loadu_si512(in.inc[2]);
+  const __m512i ax = _mm512_loadu_si512(in.wrap_at[0]), ay = _mm512_loadu_si512(in.wrap_at[1]),
+                az = _mm512_loadu_si512(in.wrap_at[2]);
+  const __m512i wx = _mm512_loadu_si512(in.wrap_to[0]), wy = _mm512_loadu_si512(in.wrap_to[1]),
+                wz = _mm512_loadu_si512(in.wrap_to[2]);
+  const __m512i one = _mm512_set1_epi64(1), my = _mm512_set1_epi64(int64_t(1) << kIdxBits),
+                mz = _mm512_set1_epi64(int64_t(1) << (2 * kIdxBits));
+  __m512i moves = _mm512_setzero_si512(), k1 = moves, k2 = moves;
   __mmask8 act = 0xff;
-  _mm512_storeu_si512(out, idx);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out),
+                      _mm512_maskz_cvtepi64_epi32(0xff, _mm512_add_epi64(_mm512_add_epi64(ox, oy), oz)));
   out += 8;
   for (int64_t it = 0;; ++it) {
     const __mmask8 ylex = _mm512_cmple_epi64_mask(ty, tx);
@@ -750,19 +772,24 @@ __attribute__((target("avx512f"))) void walkLanes8(const LaneSetup& in, int64_t 
     tx = _mm512_mask_add_epi64(tx, selx, tx, dx);
     ty = _mm512_mask_add_epi64(ty, sely, ty, dy);
     tz = _mm512_mask_add_epi64(tz, selz, tz, dz);
-    idx = _mm512_mask_add_epi64(idx, selx, idx, one);
-    idx = _mm512_mask_add_epi64(idx, sely, idx, oy);
-    idx = _mm512_mask_add_epi64(idx, selz, idx, oz);
-    steps = _mm512_mask_add_epi64(steps, act, steps, one);
+    ox = _mm512_mask_add_epi64(ox, selx, ox, ix);
+    oy = _mm512_mask_add_epi64(oy, sely, oy, iy);
+    oz = _mm512_mask_add_epi64(oz, selz, oz, iz);
+    ox = _mm512_mask_mov_epi64(ox, _mm512_cmpeq_epi64_mask(ox, ax), wx);
+    oy = _mm512_mask_mov_epi64(oy, _mm512_cmpeq_epi64_mask(oy, ay), wy);
+    oz = _mm512_mask_mov_epi64(oz, _mm512_cmpeq_epi64_mask(oz, az), wz);
+    moves = _mm512_mask_add_epi64(moves, selx, moves, one);
+    moves = _mm512_mask_add_epi64(moves, sely, moves, my);
+    moves = _mm512_mask_add_epi64(moves, selz, moves, mz);
     k1 = _mm512_mask_add_epi64(k1, _mm512_cmplt_epi64_mask(tmin, e1), k1, one);
     k2 = _mm512_mask_add_epi64(k2, _mm512_cmplt_epi64_mask(tmin, e2), k2, one);
-    _mm512_storeu_si512(out, idx);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out),
+                        _mm512_maskz_cvtepi64_epi32(0xff, _mm512_add_epi64(_mm512_add_epi64(ox, oy), oz)));
     out += 8;
   }
-  _mm512_storeu_si512(res.steps, steps);
+  _mm512_storeu_si512(res.moves, moves);
   _mm512_storeu_si512(res.k1, k1);
   _mm512_storeu_si512(res.k2, k2);
-  _mm512_storeu_si512(res.idx, idx);
   _mm512_storeu_si512(res.live, _mm512_maskz_mov_epi64(act, _mm512_set1_epi64(1)));
 }
 #endif
@@ -776,34 +803,34 @@ int bestLanes() {
   return 1;
 }
 const int kBestLanes = bestLanes();
-int forced_lanes = 0;  // 0: kBestLanes
+int forced_lanes = 0;  // 0: kBestLanes; -1: one pass (exactWalk)
 
 int lanesNow() {
   return forced_lanes > 0 ? std::min(forced_lanes, kBestLanes) : forced_lanes < 0 ? 1 : kBestLanes;
 }
 
-void runLanes(int lanes, const LaneSetup& in, int64_t iters, int64_t* out, LaneResult& res) {
+void runLanes(int lanes, const LaneSetup& in, int64_t cap, uint32_t* out, LaneResult& res) {
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (lanes == 8) return walkLanes8(in, iters, out, res);
-  if (lanes == 4) return walkLanes4(in, iters, out, res);
+  if (lanes == 8) return walkLanes8(in, cap, out, res);
+  if (lanes == 4) return walkLanes4(in, cap, out, res);
 #endif
-  walkLanes1(in, iters, out, res);
+  walkLanes1(in, cap, out, res);
 }
 
-// A lane's setup (exactWalk's, in the same fixed point); false: the segment misses the grid.
 struct LaneInfo {
   bool end_inside = false;
   int kind2 = 0, last_kind = 0;
 };
-bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, double near_t, double behind_t, int j, LaneSetup& ls,
-               LaneInfo& w, int c[3], bool fwd[3]) {
+// A lane's setup (exactWalk's, in the same fixed point); false: the segment misses the grid.
+bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, const std::vector<int32_t> (&soff)[3], double near_t,
+               double behind_t, int j, LaneSetup& ls, LaneInfo& w, int c[3], bool fwd[3]) {
   double t0, t1;
   if (!clipSegment(a, b, n, t0, t1)) return false;
   w.end_inside = t1 >= 1.0;
   const Vec3 d = b - a;
   const Vec3 p0 = a + t0 * d;
   double tmax[3], tdelta[3];
-  int64_t start[3];
+  const int64_t stride[3] = {int64_t(n[1]) * n[2], n[2], 1};
   for (int i = 0; i < 3; ++i) {
     c[i] = clampCell(p0[i], n[i]);
     fwd[i] = d[i] >= 0;
@@ -816,7 +843,10 @@ bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, double near_t, doubl
     } else {
       tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
     }
-    start[i] = fwd[i] ? 1 + c[i] : int64_t(n[i]) + 3 + (n[i] - 1 - c[i]);
+    ls.off[i][j] = soff[i][size_t(c[i])];
+    ls.inc[i][j] = fwd[i] ? stride[i] : -stride[i];
+    ls.wrap_at[i][j] = fwd[i] ? n[i] * stride[i] : -stride[i];
+    ls.wrap_to[i][j] = fwd[i] ? 0 : (n[i] - 1) * stride[i];
   }
   constexpr double kScale = 288230376151711744.0;  // 2^58, as exactWalk
   auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
@@ -832,10 +862,16 @@ bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, double near_t, doubl
   ls.end[j] = end_t;
   ls.e1[j] = std::min({through_t, behind_from, end_t});
   ls.e2[j] = std::min(std::max(through_t, behind_from), end_t);
-  ls.idx[j] = start[0] | (start[1] << kIdxBits) | (start[2] << (2 * kIdxBits));
   w.kind2 = through_t > behind_from ? 3 : 0;
   w.last_kind = int(end_t < through_t) | (int(end_t >= behind_from) << 1);
   return true;
+}
+
+// A lane that walks nothing (a partial group's rest).
+void idleLane(int j, LaneSetup& ls) {
+  ls.end[j] = ls.e1[j] = ls.e2[j] = 0;
+  ls.tx[j] = ls.ty[j] = ls.tz[j] = 1;
+  for (int i = 0; i < 3; ++i) ls.off[i][j] = ls.inc[i][j] = ls.wrap_at[i][j] = ls.wrap_to[i][j] = 0;
 }
 }  // namespace
 
@@ -897,36 +933,34 @@ void LocalMap::flushExact() {
     for (int j = 0; j < lanes; ++j) {
       w[j] = WalkCells{};
       w[j].lane = j;
-      if (j >= count) {  // an idle lane: its end is at its start
-        ls.end[j] = ls.e1[j] = ls.e2[j] = 0;
-        ls.tx[j] = ls.ty[j] = ls.tz[j] = 1;
-        ls.idx[j] = 0;
+      if (j >= count) {
+        idleLane(j, ls);
         continue;
       }
       const ExactRay& r = exact_q_[begin + size_t(j)];
       LaneInfo info;
-      const bool in = setupLane(r.a, r.b, n, r.near_t, r.behind_t, j, ls, info, c0[j], fwd[j]);
+      const bool in = setupLane(r.a, r.b, n, soff_, r.near_t, r.behind_t, j, ls, info, c0[j], fwd[j]);
       w[j].end_inside = info.end_inside;
       w[j].kind2 = info.kind2;
       w[j].last_kind = info.last_kind;
       if (!in) {
         w[j].guard = true;  // (cannot happen: queueExact clipped it) walked the old way
-        ls.end[j] = ls.e1[j] = ls.e2[j] = 0;
-        ls.tx[j] = ls.ty[j] = ls.tz[j] = 1;
+        idleLane(j, ls);
         continue;
       }
     }
-    walk_idx_.resize((cap + 1) * size_t(lanes));
+    walk_idx_.resize((cap + 1) * size_t(lanes));  // (a no-op but for the first group)
     runLanes(lanes, ls, int64_t(cap), walk_idx_.data(), res);
     for (int j = 0; j < count; ++j) {
       WalkCells& x = w[j];
       if (x.guard) continue;
-      x.n = size_t(res.steps[j]) + 1;
       x.k1 = size_t(res.k1[j]);
       x.k2 = size_t(res.k2[j]);
       int cf[3];
+      x.n = 1;
       for (int i = 0; i < 3; ++i) {
-        const int64_t moved = ((res.idx[j] >> (i * kIdxBits)) & kIdxMask) - ((ls.idx[j] >> (i * kIdxBits)) & kIdxMask);
+        const int64_t moved = (res.moves[j] >> (i * kIdxBits)) & kIdxMask;
+        x.n += size_t(moved);
         cf[i] = fwd[j][i] ? c0[j][i] + int(moved) : c0[j][i] - int(moved);
       }
       x.cx = cf[0];
@@ -941,7 +975,7 @@ void LocalMap::flushExact() {
   exact_q_.clear();
 }
 
-void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride) {
+void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride) {
   size_t visits;
   const WalkCells* wp = w.guard ? nullptr : &w;
   if (opt_.rule == UpdateRule::kThesis)
@@ -959,17 +993,13 @@ void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const int64_t* 
 namespace {
 // The storage index of the k-th cell of a first-pass walk.
 struct CellOf {
-  const int64_t* idx;
+  const uint32_t* idx;
   size_t stride;
-  const int32_t *wx, *wy, *wz;
-  uint32_t operator()(size_t k) const {
-    const int64_t v = idx[k * stride];
-    return uint32_t(wx[v & kIdxMask] + wy[(v >> kIdxBits) & kIdxMask] + wz[v >> (2 * kIdxBits)]);
-  }
+  uint32_t operator()(size_t k) const { return idx[k * stride]; }
 };
 }  // namespace
 
-size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride) {
+size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride) {
   // on locals (see applyVisit): the flag stores would otherwise reload every member each step
   Cell* const cells = cell_.data();
   uint32_t* const list = changed_list_.data();
@@ -981,7 +1011,7 @@ size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const int64_
   };
   size_t visits;
   if (w) {
-    const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+    const CellOf cell{idx, stride};
     for (size_t i = 0; i + 1 < w->n; ++i) add(cell(i), miss);
     add(cell(w->n - 1), r.hit && w->end_inside ? hit_pts : miss);
     visits = w->n;
@@ -998,7 +1028,7 @@ size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const int64_
 // kStop: a ray without a return whose pass stops at the first obstacle (miss_stops_at_obstacle); the
 // walk of every other ray has no exit but its end.
 template <bool kStop>
-size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride) {
+size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride) {
   // a pass counts its kind's share of a miss (kind: 1 = goes on, 2 = ends just behind, 0 = near)
   const int32_t lo = opt_.clamped.min;
   const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
@@ -1009,7 +1039,7 @@ size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const int64_t
   uint32_t* const list = changed_list_.data();
   size_t listed = changed_n_;
   const uint8_t keep = keep_;
-  const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+  const CellOf cell{idx, stride};
   // the cells but the last, phase by phase (one share of a miss each)
   const size_t bounds[4] = {0, w.k1, w.k2, w.n - 1};
   const int32_t ms[3] = {vm[1], vm[w.kind2], vm[2]};
@@ -1089,7 +1119,7 @@ size_t LocalMap::fusedVisit(const ExactRay& r) {
   return visits;
 }
 
-size_t LocalMap::applyBatch(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride) {
+size_t LocalMap::applyBatch(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride) {
   Cell* flags = cell_.data();
   uint32_t* touched = touched_.data();
   size_t tn = touched_n_;
@@ -1102,7 +1132,7 @@ size_t LocalMap::applyBatch(const ExactRay& r, const WalkCells* w, const int64_t
   };
   size_t visits;
   if (w) {
-    const CellOf cell{idx, stride, walk_off_[0].data(), walk_off_[1].data(), walk_off_[2].data()};
+    const CellOf cell{idx, stride};
     const size_t bounds[4] = {0, w->k1, w->k2, w->n - 1};
     const uint8_t bits[3] = {kPass[1], kPass[w->kind2], kPass[2]};
     for (int ph = 0; ph < 3; ++ph)

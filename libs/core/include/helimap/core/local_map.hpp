@@ -291,13 +291,13 @@ class LocalMap {
   struct WalkCells;
   bool queueExact(const Vec3& wa, const Vec3& wb, bool hit);
   void flushExact();
-  void applyExact(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride);
+  void applyExact(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride);
   template <bool kStop>
-  size_t applyVisit(const ExactRay& r, const WalkCells& w, const int64_t* idx, size_t stride);
+  size_t applyVisit(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride);
   template <bool kStop>
   size_t fusedVisit(const ExactRay& r);
-  size_t applyBatch(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride);
-  size_t applyThesis(const ExactRay& r, const WalkCells* w, const int64_t* idx, size_t stride);
+  size_t applyBatch(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride);
+  size_t applyThesis(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
   void traceThesis(const Vec3& sensor_offset_before, const Vec3& dir, double range, bool clip);
   struct Cell;
@@ -345,14 +345,10 @@ class LocalMap {
   std::vector<int32_t> prior_;     // a-priori layer, same layout (int32: the shared map's sums)
   std::vector<uint32_t> touched_;  // clamped rule: storage indices touched in this batch (<= one per cell)
   size_t touched_n_ = 0;
-  bool prior_used_ = false;       // a prior was ever set (else the prior layer is all zero and a move skips it)
-  std::vector<int32_t> soff_[3];  // storage offset of grid coordinate i along each axis (ring position * stride)
-  // soff_ for the exact walk's first pass: walk_off_[a][1 + i] = soff_[a][i] (forward) and
-  // walk_off_[a][n + 3 + i] = soff_[a][n - 1 - i] (backward), so that a walk's index only grows; a pad
-  // entry (offset 0) at each end of each half makes a numerical overshoot of one cell a safe read
-  std::vector<int32_t> walk_off_[3];
+  bool prior_used_ = false;             // a prior was ever set (else the prior layer is all zero and a move skips it)
+  std::vector<int32_t> soff_[3];        // storage offset of grid coordinate i along each axis (ring position * stride)
   std::vector<ExactRay> exact_q_;       // the group being gathered (at most 8)
-  std::vector<int64_t> walk_idx_;       // the first pass' cells: (steps + 1) x lanes packed walk_off_ indices
+  std::vector<uint32_t> walk_idx_;      // the first pass' cells: (steps + 1) x lanes storage indices
   std::vector<uint32_t> changed_list_;  // [0, changed_n_): storage indices listed (kListed); those with kChanged are
   size_t changed_n_ = 0;                // reported
   bool in_batch_ = false;
