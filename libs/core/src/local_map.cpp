@@ -274,32 +274,37 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
       const size_t bj = base + j * stride[a1];
       const size_t run = d[a2], step = stride[a2];
       Cell* cell = cell_.data() + bj;
-      // the cells that carry evidence leave through the callback first
-      if (!evict && step == 1) {  // only counted: a loop that vectorizes
+      // the cells that carry evidence leave through the callback first; then the value is cleared,
+      // the flags but kListed (a listed cell stays listed: once)
+      if (!evict && step == 1) {  // only counted: loops that vectorize
         size_t nonzero = 0;
         for (size_t k = 0; k < run; ++k) nonzero += cell[k].value != 0;
         stats_.cells_evicted += nonzero;
-      } else
-        for (size_t k = 0; k < run; ++k) {
-          if (cell[k * step].value == 0) continue;
-          ++stats_.cells_evicted;
-          if (evict) {
-            Idx3 g;
-            g[axis] = static_cast<int>(g_old);
-            g[a1] = lattice(a1, j);
-            g[a2] = lattice(a2, static_cast<int>(k));
-            const Vec3 lo = anchor_ + c * Vec3(g[0], g[1], g[2]);
-            evict({lo, lo + Vec3::Constant(c)}, cell[k * step].value, (cell[k * step].flags & kChanged) != 0);
-          }
-        }
-      int32_t* pr = prior_.data() + bj;
-      // the value cleared, the flags but kListed (a listed cell stays listed: once)
-      if (step == 1) {
         for (size_t k = 0; k < run; ++k) cell[k] = Cell{uint8_t(cell[k].flags & kListed), 0, 0};
-        if (prior_used_) std::fill_n(pr, run, 0);
       } else {
-        for (size_t k = 0; k < run; ++k) cell[k * step] = Cell{uint8_t(cell[k * step].flags & kListed), 0, 0};
-        if (prior_used_)
+        // one pass over the run, so that each cell is touched once (in a z slab each cell is on a
+        // line of its own)
+        for (size_t k = 0; k < run; ++k) {
+          Cell& x = cell[k * step];
+          if (x.value != 0) {
+            ++stats_.cells_evicted;
+            if (evict) {
+              Idx3 g;
+              g[axis] = static_cast<int>(g_old);
+              g[a1] = lattice(a1, j);
+              g[a2] = lattice(a2, static_cast<int>(k));
+              const Vec3 lo = anchor_ + c * Vec3(g[0], g[1], g[2]);
+              evict({lo, lo + Vec3::Constant(c)}, x.value, (x.flags & kChanged) != 0);
+            }
+          }
+          x = Cell{uint8_t(x.flags & kListed), 0, 0};
+        }
+      }
+      if (prior_used_) {
+        int32_t* pr = prior_.data() + bj;
+        if (step == 1)
+          std::fill_n(pr, run, 0);
+        else
           for (size_t k = 0; k < run; ++k) pr[k * step] = 0;
       }
       if (seed)
@@ -821,11 +826,10 @@ struct LaneInfo {
   bool end_inside = false;
   int kind2 = 0, last_kind = 0;
 };
-// A lane's setup (exactWalk's, in the same fixed point); false: the segment misses the grid.
-bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, const std::vector<int32_t> (&soff)[3], double near_t,
-               double behind_t, int j, LaneSetup& ls, LaneInfo& w, int c[3], bool fwd[3]) {
-  double t0, t1;
-  if (!clipSegment(a, b, n, t0, t1)) return false;
+// A lane's setup (exactWalk's, in the same fixed point).
+// t0, t1: the segment clipped to the grid (clipSegment).
+void setupLane(const Vec3& a, const Vec3& b, double t0, double t1, const Idx3& n, const std::vector<int32_t> (&soff)[3],
+               double near_t, double behind_t, int j, LaneSetup& ls, LaneInfo& w, int c[3], bool fwd[3]) {
   w.end_inside = t1 >= 1.0;
   const Vec3 d = b - a;
   const Vec3 p0 = a + t0 * d;
@@ -864,7 +868,6 @@ bool setupLane(const Vec3& a, const Vec3& b, const Idx3& n, const std::vector<in
   ls.e2[j] = std::min(std::max(through_t, behind_from), end_t);
   w.kind2 = through_t > behind_from ? 3 : 0;
   w.last_kind = int(end_t < through_t) | (int(end_t >= behind_from) << 1);
-  return true;
 }
 
 // A lane that walks nothing (a partial group's rest).
@@ -890,8 +893,7 @@ bool LocalMap::queueExact(const Vec3& wa, const Vec3& wb, bool hit) {
   r.a = (wa - o) * inv;
   r.b = (wb - o) * inv;
   r.hit = hit;
-  double t0, t1;
-  if (!clipSegment(r.a, r.b, opt_.dims, t0, t1)) {
+  if (!clipSegment(r.a, r.b, opt_.dims, r.t0, r.t1)) {
     ++stats_.outside_grid;
     return false;
   }
@@ -939,15 +941,10 @@ void LocalMap::flushExact() {
       }
       const ExactRay& r = exact_q_[begin + size_t(j)];
       LaneInfo info;
-      const bool in = setupLane(r.a, r.b, n, soff_, r.near_t, r.behind_t, j, ls, info, c0[j], fwd[j]);
+      setupLane(r.a, r.b, r.t0, r.t1, n, soff_, r.near_t, r.behind_t, j, ls, info, c0[j], fwd[j]);
       w[j].end_inside = info.end_inside;
       w[j].kind2 = info.kind2;
       w[j].last_kind = info.last_kind;
-      if (!in) {
-        w[j].guard = true;  // (cannot happen: queueExact clipped it) walked the old way
-        idleLane(j, ls);
-        continue;
-      }
     }
     walk_idx_.resize((cap + 1) * size_t(lanes));  // (a no-op but for the first group)
     runLanes(lanes, ls, int64_t(cap), walk_idx_.data(), res);

@@ -284,7 +284,8 @@ class LocalMap {
   // segment (world) and returns false when it misses the grid (counted, nothing queued); the group is
   // walked and applied when full and by flushExact, which every caller runs before it returns.
   struct ExactRay {
-    Vec3 a, b;  // grid coordinates
+    Vec3 a, b;      // grid coordinates
+    double t0, t1;  // the part of a -> b inside the grid
     double near_t, behind_t;
     bool hit;
   };
