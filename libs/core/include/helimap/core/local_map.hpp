@@ -196,8 +196,9 @@ class LocalMap {
   // cell occupied (kVisit: once confirmed). Part of the current batch in the
   // clamped batch mode.
   void insertSegment(const Vec3& origin, const Vec3& end, bool hit);
-  // The same for many segments, in order, with the same result as insertSegment on each in turn;
-  // exact walks are stepped several rays at a time (SIMD where the processor has it).
+  // The same for many segments, in order: inside a batch, the same result as insertSegment on each
+  // in turn; outside one, the segments are one batch (the clamped batch mode). Exact walks are
+  // stepped several rays at a time (SIMD where the processor has it).
   void insertSegments(std::span<const RaySegment> segments);
   // How many rays the exact walk steps at once on this processor (8: AVX-512, 4: AVX2, 1), and a way
   // to force fewer for tests and benchmarks (-1: the walk in one pass, one ray at a time, as before
