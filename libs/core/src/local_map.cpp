@@ -281,9 +281,16 @@ void LocalMap::shiftAxis(int axis, int delta, const EvictFn& evict, const SeedFn
         for (size_t k = 0; k < run; ++k) nonzero += cell[k].value != 0;
         stats_.cells_evicted += nonzero;
         for (size_t k = 0; k < run; ++k) cell[k] = Cell{uint8_t(cell[k].flags & kListed), 0, 0};
+      } else if (!evict) {  // a strided run (a z slab: each cell on a line of its own), one pass
+        size_t nonzero = 0;
+        for (size_t k = 0; k < run; ++k) {
+          Cell& x = cell[k * step];
+          nonzero += x.value != 0;
+          x = Cell{uint8_t(x.flags & kListed), 0, 0};
+        }
+        stats_.cells_evicted += nonzero;
       } else {
-        // one pass over the run, so that each cell is touched once (in a z slab each cell is on a
-        // line of its own)
+        // one pass over the run, so that each cell is touched once
         for (size_t k = 0; k < run; ++k) {
           Cell& x = cell[k * step];
           if (x.value != 0) {
