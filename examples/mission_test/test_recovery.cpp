@@ -22,7 +22,9 @@ size_t wallCells(const std::optional<core::KdTree>& map) {
 }
 
 TEST_CASE("the shared map keeps a building's walls across a crash of the merger") {
-  testing::Mission mission("config/missions/urban-3.yaml", {"--speed", "10"});
+  // 5x: fast, with room for a slow host (at 10x a loaded machine saw the walls only as the flights
+  // ended, and a merger killed while the mission drains is not restarted)
+  testing::Mission mission("config/missions/urban-3.yaml", {"--speed", "5"});
   const dds::Participant& p = mission.participant();
   size_t before = 0, after = 0;
   REQUIRE(dds::waitFor([&] { return (before = wallCells(testing::fetchMap(p, 0, 10s))) >= 60; }, 180s));

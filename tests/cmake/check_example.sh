@@ -16,13 +16,16 @@ cmake -S "$src/examples/mission_test" -B "$work/example" -G Ninja -DCMAKE_PREFIX
 cmake --build "$work/example" > "$work/build.log"
 # the example's own test, with its logs kept next to it
 mkdir -p "$work/logs"
+touch "$work/started"
 if ! HELIMAP_TEST_LOG_DIR="$work/logs" "$work/example/mission_test" --durations yes; then
-  # the processes' own logs say why (kept in $work/logs; a flake once left nothing to read)
-  echo "check_example: the mission test failed; the last lines of each process log under $work/logs:"
-  find "$work/logs" -type f -name '*.log' | sort | while read -r f; do
-    echo "---- $f"
-    tail -n 15 "$f"
-  done
+  # the processes' own logs say why: the harness' logs in $work/logs, the mission's launch.log in
+  # its /tmp/helimap_mission_* folder (a flake once left nothing to read)
+  echo "check_example: the mission test failed; the last lines of its logs:"
+  { find "$work/logs" -type f -name '*.log'; find /tmp -maxdepth 2 -path '/tmp/helimap_mission_*/launch.log' -newer "$work/started"; } |
+    sort | while read -r f; do
+      echo "---- $f"
+      tail -n 40 "$f"
+    done
   exit 1
 fi
 rm -rf "$work"

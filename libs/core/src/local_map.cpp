@@ -987,9 +987,9 @@ void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const uint32_t*
   else if (opt_.clamped.mode == ClampedMode::kBatch)
     visits = applyBatch(r, wp, idx, stride);
   else if (!r.hit && opt_.clamped.miss_stops_at_obstacle)
-    visits = wp ? applyVisit<true>(r, w, idx, stride) : fusedVisit<true>(r);
+    visits = applyVisit<true>(r, wp, idx, stride);
   else
-    visits = wp ? applyVisit<false>(r, w, idx, stride) : fusedVisit<false>(r);
+    visits = applyVisit<false>(r, wp, idx, stride);
   if (visits == 0) ++stats_.outside_grid;
   stats_.cell_visits += visits;
 }
@@ -1030,9 +1030,10 @@ size_t LocalMap::applyThesis(const ExactRay& r, const WalkCells* w, const uint32
 }
 
 // kStop: a ray without a return whose pass stops at the first obstacle (miss_stops_at_obstacle); the
-// walk of every other ray has no exit but its end.
+// walk of every other ray has no exit but its end. w null: the ray the first pass flagged, walked
+// in one pass (exactWalk).
 template <bool kStop>
-size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride) {
+size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride) {
   // a pass counts its kind's share of a miss (kind: 1 = goes on, 2 = ends just behind, 0 = near)
   const int32_t lo = opt_.clamped.min;
   const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
@@ -1043,84 +1044,63 @@ size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells& w, const uint32_
   uint32_t* const list = changed_list_.data();
   size_t listed = changed_n_;
   const uint8_t keep = keep_;
-  const CellOf cell{idx, stride};
-  // the cells but the last, phase by phase (one share of a miss each)
-  const size_t bounds[4] = {0, w.k1, w.k2, w.n - 1};
-  const int32_t ms[3] = {vm[1], vm[w.kind2], vm[2]};
-  for (int ph = 0; ph < 3; ++ph) {
-    const int32_t m = ms[ph];
-    if (m == 0) continue;
-    const size_t e = bounds[ph + 1];
-    for (size_t i = bounds[ph]; i < e; ++i) {
-      const uint32_t s = cell(i);
-      const int32_t v = cells[s].value;
-      cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
-      markListed(cells, list, listed, s, keep);
-      if constexpr (kStop) {
-        // a ray without a return that meets an obstacle: the obstacle counts the miss, what lies
-        // behind it does not (the beam may have ended there on a surface that sent nothing back)
-        if (v > 0) {
-          changed_n_ = listed;
-          return i + 1;
-        }
-      }
-    }
-  }
-  const uint32_t s = cell(w.n - 1);
-  changed_n_ = listed;
-  if (r.hit && w.end_inside) {
-    confirmHit(s, w.cx, w.cy, w.cz);
-  } else {
-    // a ray without a return went on through the cell: a whole miss; a return beyond the grid: the
-    // last cell is a pass like any other
-    const int32_t m = !r.hit ? vm[1] : vm[w.last_kind];
-    if (m != 0) {
-      cells[s].value = static_cast<int16_t>(std::max(lo, cells[s].value + m));
-      markChanged(s);
-    }
-  }
-  return w.n;
-}
-
-// The same in one pass (exactWalk), for a ray the first pass flagged.
-template <bool kStop>
-size_t LocalMap::fusedVisit(const ExactRay& r) {
-  const int32_t lo = opt_.clamped.min;
-  const int32_t vm[4] = {visit_miss_[0], visit_miss_[1], visit_miss_[2], visit_miss_[3]};
-  Cell* const cells = cell_.data();
-  uint32_t* const list = changed_list_.data();
-  size_t listed = changed_n_;
-  const uint8_t keep = keep_;
-  auto pass = [&](uint32_t s, int kind) {
-    const int32_t m = vm[kind];
+  // one pass of share m; false: an obstacle a ray without a return stops at (the obstacle counts
+  // the miss, what lies behind it does not: the beam may have ended there on a surface that sent
+  // nothing back)
+  auto pass = [&](uint32_t s, int32_t m) {
     if (m == 0) return true;
     const int32_t v = cells[s].value;
     cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
     markListed(cells, list, listed, s, keep);
     return v <= 0;
   };
-  const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
-  const size_t visits = exactWalk(
-      r.a, r.b, opt_.dims, off, r.near_t, r.behind_t,
-      [&](uint32_t s, int kind) {
-        if constexpr (kStop)
-          return pass(s, kind);
-        else
-          pass(s, kind);
-      },
-      [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
-        if (r.hit && inside) {
+  // the last cell: an end point; a ray without a return went on through it (a whole miss); a return
+  // beyond the grid: the last cell is a pass like any other
+  auto last = [&](uint32_t s, bool inside, int cx, int cy, int cz, int kind) {
+    if (r.hit && inside) {
+      changed_n_ = listed;
+      confirmHit(s, cx, cy, cz);
+      listed = changed_n_;
+    } else {
+      pass(s, !r.hit ? vm[1] : vm[kind]);
+    }
+  };
+  if (!w) {
+    const int32_t* const off[3] = {soff_[0].data(), soff_[1].data(), soff_[2].data()};
+    const size_t visits = exactWalk(
+        r.a, r.b, opt_.dims, off, r.near_t, r.behind_t,
+        [&](uint32_t s, int kind) {
+          if constexpr (kStop)
+            return pass(s, vm[kind]);
+          else
+            pass(s, vm[kind]);
+        },
+        last);
+    changed_n_ = listed;
+    return visits;
+  }
+  const CellOf cell{idx, stride};
+  // the cells but the last, phase by phase (one share of a miss each)
+  const size_t bounds[4] = {0, w->k1, w->k2, w->n - 1};
+  const int32_t ms[3] = {vm[1], vm[w->kind2], vm[2]};
+  for (int ph = 0; ph < 3; ++ph) {
+    const int32_t m = ms[ph];
+    if (m == 0) continue;
+    const size_t e = bounds[ph + 1];
+    for (size_t i = bounds[ph]; i < e; ++i) {
+      if constexpr (kStop) {
+        if (!pass(cell(i), m)) {
           changed_n_ = listed;
-          confirmHit(s, cx, cy, cz);
-          listed = changed_n_;
-        } else if (!r.hit) {
-          pass(s, 1);
-        } else {
-          pass(s, kind);
+          return i + 1;
         }
-      });
+      } else {
+        pass(cell(i), m);
+      }
+    }
+  }
+  last(cell(w->n - 1), w->end_inside, w->cx, w->cy, w->cz, w->last_kind);
   changed_n_ = listed;
-  return visits;
+  return w->n;
 }
 
 size_t LocalMap::applyBatch(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride) {

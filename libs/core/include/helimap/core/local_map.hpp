@@ -295,9 +295,7 @@ class LocalMap {
   void flushExact();
   void applyExact(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride);
   template <bool kStop>
-  size_t applyVisit(const ExactRay& r, const WalkCells& w, const uint32_t* idx, size_t stride);
-  template <bool kStop>
-  size_t fusedVisit(const ExactRay& r);
+  size_t applyVisit(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride);
   size_t applyBatch(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride);
   size_t applyThesis(const ExactRay& r, const WalkCells* w, const uint32_t* idx, size_t stride);
   void traceBresenham(const Vec3& a, const Vec3& b, bool hit);
