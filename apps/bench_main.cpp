@@ -442,7 +442,7 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout
           << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger|replay] [--mission-s S] [--repeat N] "
-             "[--source DIR] [--octomap on|off]\n\n"
+             "[--source DIR] [--octomap on|off] [--walk-lanes 8|4|1|-1]\n\n"
              "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
              "and prints one JSON line per case:\n"
              "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
@@ -457,7 +457,9 @@ int main(int argc, char** argv) {
              "  replay  the whole offline replay (parse, filter, poses, local and global map) of a simulated\n"
              "          capture of config/flights/survey-150.yaml vs OctoMap insertRay on its rays, 0.5 m\n"
              "Each timed figure is the best of N runs (default 3). --octomap off skips OctoMap in scan and\n"
-             "lidar (helimap's lines only, for profiling; no ratio is printed).\n";
+             "lidar (helimap's lines only, for profiling; no ratio is printed). --walk-lanes steps the exact\n"
+             "walk's rays 8 (AVX-512), 4 (AVX2) or 1 at a time, or -1: in one pass, one ray at a time (the\n"
+             "default is the most this processor has; the maps are the same).\n";
       return 0;
     } else if (a == "--case" && i + 1 < argc) {
       which = argv[++i];
@@ -472,6 +474,13 @@ int main(int argc, char** argv) {
         return 2;
       }
       g_octomap = v == "on";
+    } else if (a == "--walk-lanes" && i + 1 < argc) {
+      const std::string v = argv[++i];
+      if (v != "8" && v != "4" && v != "1" && v != "-1") {
+        std::cerr << "helimap-bench: --walk-lanes takes 8, 4, 1 or -1, got '" << v << "'\n";
+        return 2;
+      }
+      LocalMap::forceWalkLanes(std::stoi(v));
     } else if (a == "--source" && i + 1 < argc) {
       src = argv[++i];
     } else {
@@ -481,7 +490,7 @@ int main(int argc, char** argv) {
   }
   std::printf("{\"command\":\"");
   for (int i = 0; i < argc; ++i) std::printf("%s%s", i ? " " : "", argv[i]);
-  std::printf("\"}\n");
+  std::printf("\",\"walk_lanes\":%d}\n", LocalMap::walkLanes());
   try {
     if (which == "all" || which == "scan") {
       const auto bs = scannerRays(src, mission_s);
