@@ -532,6 +532,55 @@ inline int clampCell(double v, int n) {
 }  // namespace
 
 namespace {
+// The start of an exact walk of the segment a -> b clipped to [t0, t1] (clipSegment), shared by
+// the one-pass walk and the two-pass one's lanes so that both step from the same values. The
+// stepping runs in 64-bit fixed point (t scaled by 2^58): integer compares and adds are one cycle
+// each and select without branches, where doubles cost 3-4 cycles a step on the loop's critical
+// path. Rounding is below 2^-58 per value, finer than the doubles' own accumulation error. t beyond
+// 4 cannot matter (t1 <= 1 and every axis' first crossing is < 1 + its tdelta), so values are
+// capped there before scaling.
+struct WalkStart {
+  int c[3];                        // the first cell
+  int step[3];                     // +1, -1 or 0 along each axis
+  int64_t tmax[3], tdelta[3];      // the next boundary's t and the t between boundaries, per axis
+  int64_t end_t;                   // the segment's end
+  int64_t through_t, behind_from;  // the pass kinds' bounds (queueExact)
+  int last_kind;                   // the last cell's pass kind (its exit is end_t)
+  bool end_inside;                 // the segment ends inside the grid
+};
+
+WalkStart walkStart(const Vec3& a, const Vec3& b, double t0, double t1, const Idx3& n, double near_t, double behind_t) {
+  constexpr double kScale = 288230376151711744.0;  // 2^58
+  auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
+  WalkStart w;
+  w.end_inside = t1 >= 1.0;
+  const Vec3 d = b - a;
+  const Vec3 p0 = a + t0 * d;
+  for (int i = 0; i < 3; ++i) {
+    w.c[i] = clampCell(p0[i], n[i]);
+    double tmax, tdelta;
+    if (d[i] > 0) {
+      w.step[i] = 1;
+      tdelta = 1.0 / d[i];
+      tmax = (w.c[i] + 1 - a[i]) / d[i];
+    } else if (d[i] < 0) {
+      w.step[i] = -1;
+      tdelta = -1.0 / d[i];
+      tmax = (w.c[i] - a[i]) / d[i];
+    } else {
+      w.step[i] = 0;
+      tdelta = tmax = std::numeric_limits<double>::infinity();
+    }
+    w.tmax[i] = fixed(tmax);
+    w.tdelta[i] = fixed(tdelta);
+  }
+  w.end_t = fixed(t1);
+  w.through_t = near_t <= 0 ? 0 : fixed(near_t);
+  w.behind_from = behind_t <= 0 ? 0 : fixed(behind_t);
+  w.last_kind = int(w.end_t < w.through_t) | (int(w.end_t >= w.behind_from) << 1);
+  return w;
+}
+
 // Amanatides & Woo over the ring buffer: calls free_fn(storage) for every cell
 // the clipped segment crosses but the last, and last_fn(storage, end_inside)
 // for the last. Returns the number of cells visited (0: misses the grid).
@@ -545,41 +594,12 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
                  double behind_t, FreeFn&& free_fn, LastFn&& last_fn) {
   double t0, t1;
   if (!clipSegment(a, b, n, t0, t1)) return 0;
-  const bool end_inside = t1 >= 1.0;
-  const Vec3 d = b - a;
-  const Vec3 p0 = a + t0 * d;
-  int c[3], step[3];
-  double tmax[3], tdelta[3];
-  for (int i = 0; i < 3; ++i) {
-    c[i] = clampCell(p0[i], n[i]);
-    if (d[i] > 0) {
-      step[i] = 1;
-      tdelta[i] = 1.0 / d[i];
-      tmax[i] = (c[i] + 1 - a[i]) / d[i];
-    } else if (d[i] < 0) {
-      step[i] = -1;
-      tdelta[i] = -1.0 / d[i];
-      tmax[i] = (c[i] - a[i]) / d[i];
-    } else {
-      step[i] = 0;
-      tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
-    }
-  }
-  // The stepping runs in 64-bit fixed point (t scaled by 2^58): integer
-  // compares and adds are one cycle each and select without branches, where
-  // doubles cost 3-4 cycles a step on the loop's critical path. Rounding is
-  // below 2^-58 per value, finer than the doubles' own accumulation error.
-  // t beyond 4 cannot matter (t1 <= 1 and every axis' first crossing is
-  // < 1 + its tdelta), so values are capped there before scaling.
-  constexpr double kScale = 288230376151711744.0;  // 2^58
-  auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
-  int64_t tx = fixed(tmax[0]), ty = fixed(tmax[1]), tz = fixed(tmax[2]);
-  const int64_t dx = fixed(tdelta[0]), dy = fixed(tdelta[1]), dz = fixed(tdelta[2]);
-  const int64_t end_t = fixed(t1);
-  const int64_t through_t = near_t <= 0 ? 0 : fixed(near_t);
-  const int64_t behind_from = behind_t <= 0 ? 0 : fixed(behind_t);
-  int cx = c[0], cy = c[1], cz = c[2];
-  const int sx = step[0], sy = step[1], sz = step[2];
+  const WalkStart w = walkStart(a, b, t0, t1, n, near_t, behind_t);
+  int64_t tx = w.tmax[0], ty = w.tmax[1], tz = w.tmax[2];
+  const int64_t dx = w.tdelta[0], dy = w.tdelta[1], dz = w.tdelta[2];
+  const int64_t end_t = w.end_t, through_t = w.through_t, behind_from = w.behind_from;
+  int cx = w.c[0], cy = w.c[1], cz = w.c[2];
+  const int sx = w.step[0], sy = w.step[1], sz = w.step[2];
   const unsigned nx = unsigned(n[0]), ny = unsigned(n[1]), nz = unsigned(n[2]);
   const int32_t *ox = off[0], *oy = off[1], *oz = off[2];
   uint32_t s = uint32_t(ox[cx] + oy[cy] + oz[cz]);
@@ -609,7 +629,7 @@ size_t exactWalk(const Vec3& a, const Vec3& b, const Idx3& n, const int32_t* con
     ++visits;
   }
   // the last cell's pass kind, for a segment that leaves the grid there (its exit is at end_t)
-  last_fn(s, end_inside, cx, cy, cz, int(end_t < through_t) | (int(end_t >= behind_from) << 1));
+  last_fn(s, w.end_inside, cx, cy, cz, w.last_kind);
   return visits;
 }
 }  // namespace
@@ -634,7 +654,6 @@ struct LocalMap::WalkCells {
   bool end_inside = false;
   bool guard = false;          // the walk left the grid, or outran its bound: use exactWalk
   int cx = 0, cy = 0, cz = 0;  // the last cell
-  int lane = 0;
 };
 
 namespace {
@@ -837,44 +856,28 @@ struct LaneInfo {
 // t0, t1: the segment clipped to the grid (clipSegment).
 void setupLane(const Vec3& a, const Vec3& b, double t0, double t1, const Idx3& n, const std::vector<int32_t> (&soff)[3],
                double near_t, double behind_t, int j, LaneSetup& ls, LaneInfo& w, int c[3], bool fwd[3]) {
-  w.end_inside = t1 >= 1.0;
-  const Vec3 d = b - a;
-  const Vec3 p0 = a + t0 * d;
-  double tmax[3], tdelta[3];
+  const WalkStart st = walkStart(a, b, t0, t1, n, near_t, behind_t);
   const int64_t stride[3] = {int64_t(n[1]) * n[2], n[2], 1};
   for (int i = 0; i < 3; ++i) {
-    c[i] = clampCell(p0[i], n[i]);
-    fwd[i] = d[i] >= 0;
-    if (d[i] > 0) {
-      tdelta[i] = 1.0 / d[i];
-      tmax[i] = (c[i] + 1 - a[i]) / d[i];
-    } else if (d[i] < 0) {
-      tdelta[i] = -1.0 / d[i];
-      tmax[i] = (c[i] - a[i]) / d[i];
-    } else {
-      tdelta[i] = tmax[i] = std::numeric_limits<double>::infinity();
-    }
+    c[i] = st.c[i];
+    fwd[i] = st.step[i] >= 0;
     ls.off[i][j] = soff[i][size_t(c[i])];
     ls.inc[i][j] = fwd[i] ? stride[i] : -stride[i];
     ls.wrap_at[i][j] = fwd[i] ? n[i] * stride[i] : -stride[i];
     ls.wrap_to[i][j] = fwd[i] ? 0 : (n[i] - 1) * stride[i];
   }
-  constexpr double kScale = 288230376151711744.0;  // 2^58, as exactWalk
-  auto fixed = [&](double t) { return static_cast<int64_t>(std::min(t, 4.0) * kScale); };
-  ls.tx[j] = fixed(tmax[0]);
-  ls.ty[j] = fixed(tmax[1]);
-  ls.tz[j] = fixed(tmax[2]);
-  ls.dx[j] = fixed(tdelta[0]);
-  ls.dy[j] = fixed(tdelta[1]);
-  ls.dz[j] = fixed(tdelta[2]);
-  const int64_t end_t = fixed(t1);
-  const int64_t through_t = near_t <= 0 ? 0 : fixed(near_t);
-  const int64_t behind_from = behind_t <= 0 ? 0 : fixed(behind_t);
-  ls.end[j] = end_t;
-  ls.e1[j] = std::min({through_t, behind_from, end_t});
-  ls.e2[j] = std::min(std::max(through_t, behind_from), end_t);
-  w.kind2 = through_t > behind_from ? 3 : 0;
-  w.last_kind = int(end_t < through_t) | (int(end_t >= behind_from) << 1);
+  ls.tx[j] = st.tmax[0];
+  ls.ty[j] = st.tmax[1];
+  ls.tz[j] = st.tmax[2];
+  ls.dx[j] = st.tdelta[0];
+  ls.dy[j] = st.tdelta[1];
+  ls.dz[j] = st.tdelta[2];
+  ls.end[j] = st.end_t;
+  ls.e1[j] = std::min({st.through_t, st.behind_from, st.end_t});
+  ls.e2[j] = std::min(std::max(st.through_t, st.behind_from), st.end_t);
+  w.end_inside = st.end_inside;
+  w.kind2 = st.through_t > st.behind_from ? 3 : 0;
+  w.last_kind = st.last_kind;
 }
 
 // A lane that walks nothing (a partial group's rest).
@@ -941,7 +944,6 @@ void LocalMap::flushExact() {
     const int count = int(std::min(exact_q_.size() - begin, size_t(lanes)));
     for (int j = 0; j < lanes; ++j) {
       w[j] = WalkCells{};
-      w[j].lane = j;
       if (j >= count) {
         idleLane(j, ls);
         continue;
@@ -957,7 +959,6 @@ void LocalMap::flushExact() {
     runLanes(lanes, ls, int64_t(cap), walk_idx_.data(), res);
     for (int j = 0; j < count; ++j) {
       WalkCells& x = w[j];
-      if (x.guard) continue;
       x.k1 = size_t(res.k1[j]);
       x.k2 = size_t(res.k2[j]);
       int cf[3];
@@ -1282,16 +1283,8 @@ void LocalMap::traceThesis(const Vec3& before, const Vec3& dir, double range, bo
 }
 
 void LocalMap::insertSegment(const Vec3& origin_w, const Vec3& end_w, bool hit) {
-  if (!placed_ || !origin_w.allFinite() || !end_w.allFinite()) return;
-  const bool own_batch = opt_.rule == UpdateRule::kClamped && !in_batch_;
-  if (own_batch) beginBatch();
-  if (opt_.traversal == Traversal::kExact) {
-    queueExact(origin_w, end_w, hit);
-    flushExact();
-  } else {
-    traceBresenham(origin_w, end_w, hit);
-  }
-  if (own_batch) endBatch();
+  const RaySegment g{origin_w, end_w, hit};
+  insertSegments({&g, 1});
 }
 
 void LocalMap::insertSegments(std::span<const RaySegment> segments) {
