@@ -991,8 +991,7 @@ void LocalMap::applyExact(const ExactRay& r, const WalkCells& w, const uint32_t*
     visits = applyVisit<true>(r, wp, idx, stride);
   else
     visits = applyVisit<false>(r, wp, idx, stride);
-  if (visits == 0) ++stats_.outside_grid;
-  stats_.cell_visits += visits;
+  stats_.cell_visits += visits;  // (a ray that misses the grid was counted by queueExact, never queued)
 }
 
 namespace {
