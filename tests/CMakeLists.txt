@@ -13,7 +13,8 @@ add_executable(helimap_unit_tests
   unit/test_delta_client.cpp
   unit/test_merger_ha.cpp
   unit/test_pipeline.cpp
-  unit/test_input_checks.cpp)
+  unit/test_input_checks.cpp
+  unit/test_position_fix.cpp)
 target_link_libraries(helimap_unit_tests PRIVATE helimap_core Catch2::Catch2WithMain)
 helimap_layer(helimap_unit_tests test)
 target_compile_options(helimap_unit_tests PRIVATE ${HELIMAP_WARNINGS})

@@ -23,7 +23,8 @@ add_library(helimap_core STATIC
   src/prior_verify.cpp
   src/link_budget.cpp
   src/journal.cpp
-  src/merger_ha.cpp)
+  src/merger_ha.cpp
+  src/position_fix.cpp)
 target_include_directories(helimap_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(helimap_core PUBLIC Eigen3::Eigen)
 target_compile_options(helimap_core PRIVATE ${HELIMAP_WARNINGS})
