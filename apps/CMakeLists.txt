@@ -8,7 +8,7 @@ function(helimap_app name)
   helimap_layer(${name} app)
 endfunction()
 
-foreach(app scanner_driver nav_source local_mapper global_mapper map_merger map_replica planner)
+foreach(app scanner_driver nav_source local_mapper global_mapper map_merger map_replica planner position_fix)
   string(REPLACE "_" "-" exe "helimap-${app}")
   helimap_app(${exe} SOURCES ${app}_main.cpp LINKS helimap_${app})
 endforeach()
@@ -44,7 +44,7 @@ helimap_app(helimap-mapctl SOURCES mapctl_main.cpp mapctl_report.cpp
             LINKS helimap_io helimap_interchange helimap_render helimap_options helimap_live helimap_runtime)
 helimap_app(helimap-container SOURCES container_main.cpp
             LINKS helimap_scanner_driver helimap_nav_source helimap_local_mapper helimap_global_mapper helimap_map_merger
-                  helimap_map_replica helimap_planner helimap_ground_station)
+                  helimap_map_replica helimap_planner helimap_ground_station helimap_position_fix)
 # The user guide's example of a planner asking the live map (run by tests/integration/test_live.cpp).
 helimap_app(helimap-example-live-query SOURCES ${PROJECT_SOURCE_DIR}/examples/live_query.cpp LINKS helimap_live)
 # ros2 topic in spirit, for every helimap topic (docs/topic-tool.md)

@@ -8,6 +8,7 @@
 #include "helimap/map_replica/map_replica.hpp"
 #include "helimap/nav_source/nav_source.hpp"
 #include "helimap/planner/planner.hpp"
+#include "helimap/position_fix/position_fix.hpp"
 #include "helimap/scanner_driver/scanner_driver.hpp"
 
 #include <cstdlib>
@@ -20,8 +21,8 @@ using namespace helimap;
 namespace {
 
 std::vector<runtime::ComponentSpec> registry() {
-  return {scanner_driver::spec(), nav_source::spec(),  local_mapper::spec(),  global_mapper::spec(),
-          map_merger::spec(),     map_replica::spec(), ground_station::spec()};
+  return {scanner_driver::spec(), nav_source::spec(),  local_mapper::spec(),   global_mapper::spec(),
+          map_merger::spec(),     map_replica::spec(), ground_station::spec(), position_fix::spec()};
 }
 
 void usage(std::ostream& o) {

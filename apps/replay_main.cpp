@@ -13,7 +13,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -29,6 +31,9 @@ void describe(config::Schema& s, replay::Options& o) {
   s.field("max_extrapolation_ms", o.max_extrapolation_ms, "never extrapolate a pose further", {0, 1e4});
   s.field("max_pose_gap_ms", o.max_pose_gap_ms, "never interpolate across a larger nav gap", {1, 6e4});
   config::describePoseUncertainty(s, o.pose_uncertainty, o.max_position_sigma_m);
+  s.field("fix_rate_hz", o.fix_rate_hz, "--position-fix: fixes per second while the nav is DEGRADED", {0.01, 100});
+  s.section("fixer", [&](config::Schema& f) { config::describe(f, o.fixer); });
+  s.section("fusion", [&](config::Schema& f) { config::describe(f, o.fusion); });
 }
 
 int usage(int code) {
@@ -40,6 +45,7 @@ int usage(int code) {
          "       helimap-replay --score world.yaml --flight flight.yaml --calib laser_calib.yaml [--config FILE]\n"
          "                      [--resolution 0.5,0.25] [--spurious P] [--range-sigma M] [--dropout P]\n"
          "                      [--picture PREFIX]\n"
+         "       (either: [--position-fix REFERENCE.hmap] [--fix-trace fix.csv])\n"
          "       helimap-replay --mcap FILE.mcap [--topics T1,T2] [--vehicle N] [--speed X | --full] [--wait S]\n"
          "                      [--keep-stamps] [--domain D]\n\n"
          "Replays a recorded mission offline, as fast as it can: the driver's parsing and\n"
@@ -51,6 +57,12 @@ int usage(int code) {
          "  --laser-t0 S    nav time of the capture's first line (default 0)\n"
          "  --trace-csv F   one row per mission second: t_s, north_m, east_m, distance_m, tree_bytes, leaves,\n"
          "                  cpu_s, max_batch_ms (memory and CPU against distance flown; mapctl chart draws it)\n"
+         "  --position-fix R  position fixes from the map while the nav is DEGRADED (a GPS dropout): the\n"
+         "                  laser's end points registered against the map file R and fused into the poses the\n"
+         "                  map is made with, as helimap-position-fix and the nav source do in flight\n"
+         "                  (docs/position-fix.md); with --score the position error against the true flight is\n"
+         "                  printed (and without it, the raw estimate's), --fix-trace F writes it per nav row:\n"
+         "                  t_s, raw_error_m, error_m, degraded, raw_error_north_m, raw_error_east_m\n"
          "--score: an accuracy report. Simulates the flight through the world (the laser with P spurious\n"
          "returns, default 0.01, range noise M, default 0.05 m, dropouts, default 0.01), replays it through\n"
          "helimap and OctoMap (insertRay, the same samples), and scores both against the world at each\n"
@@ -79,7 +91,7 @@ void printScore(const char* who, const replay::AccuracyScore& s, size_t leaves, 
 
 int scoreMode(replay::Options opt, const std::string& cfg, const std::string& world_file,
               const std::string& flight_file, const std::string& calib, const std::vector<double>& resolutions,
-              double spurious, double sigma, double dropout, const std::string& picture) {
+              double spurious, double sigma, double dropout, const std::string& picture, const std::string& fix_trace) {
   core::World world;
   core::RangefinderModel model;
   config::FlightFile fl;
@@ -102,7 +114,53 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
                 flight_file.c_str(), world_file.c_str(), cap.samples.size(),
                 cap.samples.size() / model.cal.sample_rate_hz, spurious, sigma, dropout);
     for (double res : resolutions) {
+      // the position error against the true flight while the nav is DEGRADED (raw estimate, and as mapped)
+      double ss_raw = 0, ss = 0, worst_raw = 0, worst = 0;
+      size_t n = 0;
+      std::string rows = "t_s,raw_error_m,error_m,degraded,raw_error_north_m,raw_error_east_m\n";
+      const double rate = cap.truth.size() > 1 ? 1e9 / double(cap.truth[1].stamp_ns - cap.truth[0].stamp_ns) : 100;
+      opt.on_pose = [&](int64_t t, const core::Vec3& used, const core::Vec3& raw, bool degraded) {
+        const double x = double(t - cap.truth.front().stamp_ns) * 1e-9 * rate;
+        const size_t i = std::min(cap.truth.size() - 1, static_cast<size_t>(std::max(0.0, std::round(x))));
+        const core::Vec3& tr = cap.truth[i].pose.position;
+        const double er = (raw - tr).head<2>().norm(), e = (used - tr).head<2>().norm();
+        if (!fix_trace.empty()) {
+          char b[128];
+          std::snprintf(b, sizeof b, "%.3f,%.4f,%.4f,%d,%.4f,%.4f\n", t * 1e-9, er, e, degraded ? 1 : 0,
+                        raw.x() - tr.x(), raw.y() - tr.y());
+          rows += b;
+        }
+        if (!degraded) return;
+        ss_raw += er * er;
+        ss += e * e;
+        worst_raw = std::max(worst_raw, er);
+        worst = std::max(worst, e);
+        ++n;
+      };
       const auto c = replay::compare(opt, cap, world, model.cal, model.max_range_m, res, !picture.empty());
+      if (n > 0) {
+        std::printf(
+            "position while DEGRADED (%zu nav rows): raw estimate rms %.3f m (worst %.3f), %s rms %.3f m "
+            "(worst %.3f)\n",
+            n, std::sqrt(ss_raw / n), worst_raw, opt.fix_reference ? "with position fixes" : "as mapped",
+            std::sqrt(ss / n), worst);
+        if (opt.fix_reference) {
+          std::string st;
+          uint64_t total = 0;
+          for (const auto& [k, v] : c.replay.fixes) {
+            st += " " + k + "=" + std::to_string(v);
+            total += v;
+          }
+          std::printf("  fixes: %llu (%.1f per s of dropout):%s; fused %llu; CPU %.3f s (%.2f ms a fix)\n",
+                      (unsigned long long)total, total / (n / rate), st.c_str(),
+                      (unsigned long long)c.replay.fixes_fused, c.replay.fix_cpu_s,
+                      total ? 1e3 * c.replay.fix_cpu_s / double(total) : 0.0);
+        }
+      }
+      if (!fix_trace.empty()) {
+        std::ofstream(fix_trace) << rows;
+        std::printf("  wrote %s\n", fix_trace.c_str());
+      }
       std::printf("resolution %.3g m: %zu cells crossed by true beams, %zu of them hold a true end point\n", res,
                   c.helimap.crossed, c.helimap.hit_cells);
       std::string rej;
@@ -144,7 +202,7 @@ int scoreMode(replay::Options opt, const std::string& cfg, const std::string& wo
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string nav, laser, calib, cfg, csv, save, trace_csv, score_world, flight, picture;
+  std::string nav, laser, calib, cfg, csv, save, trace_csv, score_world, flight, picture, fix_ref, fix_trace;
   std::vector<double> resolutions{0.5, 0.25};
   double spurious = 0.01, range_sigma = 0.05, dropout = 0.01;
   bool include_free = false, print = false;
@@ -195,6 +253,10 @@ int main(int argc, char** argv) {
       flight = val();
     else if (a == "--picture")
       picture = val();
+    else if (a == "--position-fix")
+      fix_ref = val();
+    else if (a == "--fix-trace")
+      fix_trace = val();
     else if (a == "--resolution") {
       resolutions.clear();
       std::stringstream in(val());
@@ -264,12 +326,21 @@ int main(int argc, char** argv) {
     std::cout << config::dump([&](config::Schema& s) { describe(s, opt); });
     return 0;
   }
+  if (!fix_ref.empty()) {
+    try {
+      opt.fix_reference = std::make_shared<const core::KdTree>(io::loadAnyMap(fix_ref));
+    } catch (const std::exception& e) {
+      std::cerr << "helimap-replay: --position-fix: " << e.what() << "\n";
+      return 1;
+    }
+  }
   if (!score_world.empty()) {
     if (flight.empty() || calib.empty()) {
       std::cerr << "helimap-replay: --score needs --flight and --calib\n";
       return usage(2);
     }
-    return scoreMode(opt, cfg, score_world, flight, calib, resolutions, spurious, range_sigma, dropout, picture);
+    return scoreMode(opt, cfg, score_world, flight, calib, resolutions, spurious, range_sigma, dropout, picture,
+                     fix_trace);
   }
   if (nav.empty() || laser.empty() || calib.empty() || csv.empty()) {
     std::cerr << "helimap-replay: --nav, --laser, --calib and --export-csv are required\n";

@@ -22,7 +22,7 @@ helimap_layer(helimap-test-evolution-probe test)
 
 add_executable(helimap_integration_tests test_main.cpp test_dds.cpp test_processes.cpp test_mission.cpp
   test_evolution.cpp test_container.cpp test_live.cpp test_readback.cpp test_avoid.cpp test_security.cpp test_topic.cpp
-  test_thesis_mission.cpp)
+  test_thesis_mission.cpp test_position_fix.cpp)
 target_link_libraries(helimap_integration_tests PRIVATE helimap_testing helimap_introspect helimap_options
   helimap_thesis_setup helimap_live helimap_runtime helimap_dds helimap_core helimap_io helimap_mcap helimap_render Catch2::Catch2)
 helimap_layer(helimap_integration_tests test)
@@ -31,6 +31,7 @@ target_compile_definitions(helimap_integration_tests PRIVATE
   HELIMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" HELIMAP_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 add_dependencies(helimap_integration_tests helimap-test-probe helimap-launch helimap-scanner-driver
   helimap-nav-source helimap-local-mapper helimap-global-mapper helimap-map-merger helimap-container helimap-mapctl helimap-test-evolution-probe helimap-map-replica
-  helimap-example-live-query helimap-planner helimap-pki helimap-topic helimap-record helimap-replay)
+  helimap-example-live-query helimap-planner helimap-pki helimap-topic helimap-record helimap-replay
+  helimap-position-fix helimap-sim-capture)
 catch_discover_tests(helimap_integration_tests TEST_PREFIX "integration: "
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} EXTRA_ARGS --warn NoTests PROPERTIES LABELS integration TIMEOUT 400 SKIP_RETURN_CODE 77)

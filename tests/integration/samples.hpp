@@ -71,6 +71,7 @@ inline void fill(SampleStore&, helimap_msg_NavState& m, uint32_t vid) {
   }
   m.position_sigma_m = 0.05f;
   m.quality = helimap_msg_NAV_QUALITY_DEGRADED;
+  for (int k = 0; k < 3; ++k) m.fix_correction_ned_m[k] = 0.25 * (k + 1) - 0.1 * vid;
 }
 
 inline void fill(SampleStore& st, helimap_msg_LocalMapSnapshot& m, uint32_t vid) {
@@ -249,6 +250,20 @@ inline void fill(SampleStore& st, helimap_msg_MapQueryReply& m, uint32_t vid) {
   dds::borrow(m.path, st.path);
 }
 
+inline void fill(SampleStore&, helimap_msg_PositionFix& m, uint32_t vid) {
+  m = {};
+  m.vehicle_id = vid;
+  m.seq = 9;
+  m.stamp_ns = 6000000000LL + vid;
+  m.status = helimap_msg_FIX_DEGENERATE;
+  for (int k = 0; k < 3; ++k) m.offset_ned_m[k] = 0.5 * k - 1.25;
+  for (int k = 0; k < 6; ++k) m.covariance_m2[k] = 0.01f * (k + 1);
+  m.horizontal_sigma_m = 2.5f;
+  m.inlier_ratio = 0.875f;
+  m.points = 123;
+  m.map_version = (uint64_t(3) << 32) | 41;
+}
+
 inline void fill(SampleStore& st, helimap_msg_Route& m, uint32_t vid) {
   st.path.clear();
   for (int i = 0; i < 3; ++i) st.path.push_back({{10.0 * i, 5.0, -30.0 - i}});
@@ -354,7 +369,7 @@ inline bool equal(const helimap_msg_ScanBatch& a, const helimap_msg_ScanBatch& b
 }
 inline bool equal(const helimap_msg_NavState& a, const helimap_msg_NavState& b, const SampleStore&) {
   return EQ(vehicle_id) && EQ(stamp_ns) && EQ3(position_ned_m) && EQ3(rpy_rad) && EQ3(velocity_ned_mps) &&
-         EQ(position_sigma_m) && EQ(quality);
+         EQ(position_sigma_m) && EQ(quality) && EQ3(fix_correction_ned_m);
 }
 inline bool equal(const helimap_msg_LocalMapSnapshot& a, const helimap_msg_LocalMapSnapshot& b, const SampleStore& st) {
   return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(kind) && EQ3(origin_ned_m) && EQ(cell_size_m) && EQ3(dims) &&
@@ -410,6 +425,12 @@ inline bool equal(const helimap_msg_MapQueryReply& a, const helimap_msg_MapQuery
          std::string(a.error_text) == b.error_text && EQ(map_version) && EQ(found) && EQ(value) &&
          equal(a.cell, b.cell) && EQ(distance_m) && EQ(occupied) && EQ(free) && EQ(unknown) && EQ(occupied_volume_m3) &&
          sameSeq(a.path, st.path);
+}
+inline bool equal(const helimap_msg_PositionFix& a, const helimap_msg_PositionFix& b, const SampleStore&) {
+  bool cov = true;
+  for (int k = 0; k < 6; ++k) cov = cov && a.covariance_m2[k] == b.covariance_m2[k];
+  return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(status) && EQ3(offset_ned_m) && cov &&
+         EQ(horizontal_sigma_m) && EQ(inlier_ratio) && EQ(points) && EQ(map_version);
 }
 inline bool equal(const helimap_msg_Route& a, const helimap_msg_Route& b, const SampleStore& st) {
   return EQ(vehicle_id) && EQ(seq) && EQ(stamp_ns) && EQ(start_stamp_ns) && EQ(speed_mps) && EQ(hover_s) &&

@@ -63,6 +63,7 @@ void forEachTopic(F&& f) {
   f.template operator()<helimap_msg_MergerLog>(t::kMergerLog);
   f.template operator()<helimap_msg_MergerLogAck>(t::kMergerLogAck);
   f.template operator()<helimap_msg_MergerState>(t::kMergerState);
+  f.template operator()<helimap_msg_PositionFix>(t::kPositionFix);
 }
 
 std::vector<std::string> jsonLines(const std::string& out) {

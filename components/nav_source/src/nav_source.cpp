@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "helimap/config/core_options.hpp"
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/mission_clock.hpp"
 
@@ -25,6 +26,9 @@ void describe(config::Schema& s, Options& o) {
   s.field("linger_s", o.linger_s, "stay alive this long after the last pose", {0, 3600});
   s.field("exit_at_end", o.exit_at_end, "exit 0 after the last pose (and the linger)");
   s.field("follow_route", o.follow_route, "sim: fly the vehicle's Route (helimap/route) from its start time on");
+  s.field("fuse_fixes", o.fuse_fixes,
+          "fuse position fixes from the map (helimap/position_fix) into the estimate while it is DEGRADED");
+  s.section("fusion", [&](config::Schema& f) { config::describe(f, o.fusion); });
 }
 
 NavSource::NavSource(runtime::Context ctx, Options o) : Component(std::move(ctx)), opt_(std::move(o)) {}
@@ -74,6 +78,17 @@ void NavSource::configure(dds::Executor& exec) {
   // a 5 ms real tick would hand the local mapper poses in 50 ms bursts: scans extrapolated 25 ms on average)
   exec.every(opt_.paced ? runtime::toReal(std::chrono::milliseconds(5)) : std::chrono::milliseconds(1),
              [this] { tick(); });
+  if (opt_.fuse_fixes) {
+    try {
+      opt_.fusion.validate();
+    } catch (const std::invalid_argument& e) {
+      throw config::ConfigError(std::string("nav_source: fusion: ") + e.what());
+    }
+    fusion_ = std::make_unique<core::FixFusion>(opt_.fusion);
+    fix_reader_ = std::make_unique<dds::Subscription<helimap_msg_PositionFix>>(
+        ctx_.participant, dds::topics::kPositionFix, dds::profiles::positionFix());
+    exec.add(*fix_reader_, {[this] { onFix(); }, nullptr, nullptr});
+  }
   if (opt_.follow_route && opt_.source == Options::Source::kSim) {
     route_reader_ = std::make_unique<dds::Subscription<helimap_msg_Route>>(ctx_.participant, dds::topics::kRoute,
                                                                            dds::profiles::route());
@@ -105,6 +120,32 @@ void NavSource::onRoute() {
     health_.count("routes");
     ctx_.log.info("route " + std::to_string(r.seq) + ": " + std::to_string(wp.size()) +
                   " waypoints from t=" + std::to_string(r.start_stamp_ns * 1e-9));
+  });
+}
+
+// A fix of this vehicle: fused when it is whole (FIX_OK) or partial (FIX_DEGENERATE: along the directions
+// it knows); every other status, and every refusal of the filter, is counted.
+void NavSource::onFix() {
+  fix_reader_->take([&](const helimap_msg_PositionFix& f, const dds_sample_info_t&) {
+    if (f.vehicle_id != ctx_.vehicle_id) return;
+    health_.count("fixes_in");
+    if (f.status != helimap_msg_FIX_OK && f.status != helimap_msg_FIX_DEGENERATE) {
+      health_.count("fixes_without_position");
+      return;
+    }
+    core::Mat3 cov;
+    const float* c = f.covariance_m2;
+    cov << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
+    const core::Vec3 off(f.offset_ned_m[0], f.offset_ned_m[1], f.offset_ned_m[2]);
+    const core::FuseResult r = fusion_->fuse(f.stamp_ns, off, cov);
+    if (r == core::FuseResult::kFused) {
+      health_.count("fixes_fused");
+    } else {
+      health_.reject(std::string(core::toString(r)));
+      if (r == core::FuseResult::kGated)
+        ctx_.log.throttled(runtime::LogLevel::kWarn, "fix_gated",
+                           "a position fix far from the estimate refused (Mahalanobis gate)");
+    }
   });
 }
 
@@ -142,13 +183,22 @@ void NavSource::tick() {
     helimap_msg_NavState m{};
     m.vehicle_id = ctx_.vehicle_id;
     m.stamp_ns = runtime::withClockFault(s.stamp_ns);
+    const double raw_sigma = s.position_sigma_m > 0 ? s.position_sigma_m : (s.degraded ? 5.0 : 0.05);
+    core::Vec3 position = s.pose.position;
+    double sigma = raw_sigma;
+    if (fusion_) {
+      const auto c = fusion_->correct(s.stamp_ns, s.pose.position, raw_sigma, s.degraded);
+      position = c.position;
+      sigma = c.sigma_m;
+      for (int i = 0; i < 3; ++i) m.fix_correction_ned_m[i] = fusion_->correction()[i];
+    }
     for (int i = 0; i < 3; ++i) {
-      m.position_ned_m[i] = s.pose.position[i];
+      m.position_ned_m[i] = position[i];
       m.velocity_ned_mps[i] = static_cast<float>(s.velocity[i]);
     }
     const core::Vec3 rpy = core::rpyFromRotation(s.pose.orientation.toRotationMatrix());
     for (int i = 0; i < 3; ++i) m.rpy_rad[i] = rpy[i];
-    m.position_sigma_m = static_cast<float>(s.position_sigma_m > 0 ? s.position_sigma_m : (s.degraded ? 5.0 : 0.05));
+    m.position_sigma_m = static_cast<float>(sigma);
     m.quality = s.degraded ? helimap_msg_NAV_QUALITY_DEGRADED : helimap_msg_NAV_QUALITY_GOOD;
     runtime::writeOrDrop(ctx_, health_, *writer_, m, "nav state");  // lost: the next pose follows at the nav rate
     health_.out();

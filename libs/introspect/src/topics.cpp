@@ -37,6 +37,7 @@ const std::vector<TopicEntry>& helimapTopics() {
       entry<helimap_msg_MergerLog>(t::kMergerLog, p::mergerLog(), nullptr),
       entry<helimap_msg_MergerLogAck>(t::kMergerLogAck, p::mergerLog(1), nullptr),
       entry<helimap_msg_MergerState>(t::kMergerState, p::mergerLog(1), nullptr),
+      entry<helimap_msg_PositionFix>(t::kPositionFix, p::positionFix(), "vehicle_id"),
   };
   return all;
 }

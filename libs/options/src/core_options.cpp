@@ -151,6 +151,49 @@ void describe(Schema& s, core::NavNoise& o) {
   s.field("seed", o.seed, "random seed");
 }
 
+void describe(Schema& s, core::PositionFixerOptions& o) {
+  s.field("window_s", o.window_s, "register the end points of this last time (two passes of the sweep)", {0.01, 60});
+  s.field("field_margin_m", o.field_margin_m, "the distance field reaches this far beyond the window's need",
+          {0, 1000});
+  s.section("field", [&](Schema& f) {
+    f.field("cell_m", o.field.cell_m, "distance field grid spacing", {0.01, 10});
+    f.field("truncation_m", o.field.truncation_m, "distances beyond this read as this", {0.01, 100});
+    f.field("occupied_above", o.field.occupied_above, "a reference leaf is occupied above this value", {-1e9, 1e9});
+    f.field("max_cells", o.field.max_cells, "refuse a field needing more grid points", {8, 1e9});
+  });
+  s.section("registration", [&](Schema& r) {
+    auto& g = o.registration;
+    r.field("max_offset_m", g.max_offset_m, "horizontal search radius around the prediction", {0, 100});
+    r.field("max_offset_down_m", g.max_offset_down_m, "vertical search radius", {0, 100});
+    r.field("coarse_step_m", g.coarse_step_m, "coarse search step", {0.05, 10});
+    r.field("inlier_m", g.inlier_m, "an end point this close to the map's surface fits", {0.01, 10});
+    r.field("min_inlier_ratio", g.min_inlier_ratio, "fewer fitting end points: too_few_inliers", {0, 1});
+    r.field("min_points", g.min_points, "fewer end points: too_few_points", {4, 1e7});
+    r.field("max_points", g.max_points, "more are subsampled evenly", {4, 1e7});
+    r.field("max_iterations", g.max_iterations, "Gauss-Newton iterations", {1, 1000});
+    r.field("prior_sigma_m", g.prior_sigma_m, "the weak prior on the offset (a direction not seen keeps it)",
+            {0.01, 1000});
+    r.field("point_sigma_m", g.point_sigma_m, "an end point's distance from its cell's plane, one sigma", {0.001, 10});
+    r.field("independent_cell_m", g.independent_cell_m, "end points in one cell this big count as one", {0.01, 100});
+    r.field("min_facing_cells", g.min_facing_cells, "a horizontal direction is known when this many cells face it",
+            {0, 1e6});
+    r.field("max_sigma_m", g.max_sigma_m, "degenerate when a horizontal sigma exceeds this", {0.001, 100});
+    r.field("ambiguity_ratio", g.ambiguity_ratio,
+            "ambiguous when a far local minimum costs less than this times the best", {1, 100});
+  });
+}
+
+void describe(Schema& s, core::FixFusionOptions& o) {
+  s.field("drift_rate_mps", o.drift_rate_mps, "the raw estimate's horizontal random walk while degraded (m/sqrt s)",
+          {1e-6, 100});
+  s.field("drift_rate_down_mps", o.drift_rate_down_mps, "vertical", {1e-6, 100});
+  s.field("gate_sigma", o.gate_sigma, "refuse a fix further than this (Mahalanobis) from the prediction", {0.1, 1000});
+  s.field("release_s", o.release_s, "GPS back: the correction fades out with this time constant", {0.01, 3600});
+  s.field("max_fix_age_s", o.max_fix_age_s, "refuse a fix older than this", {0.01, 3600});
+  s.field("max_fix_sigma_m", o.max_fix_sigma_m, "directions of a fix less certain than this are not fused",
+          {0.001, 100});
+}
+
 core::LaserCalibration loadCalibration(const std::string& path, std::vector<std::string>* warnings) {
   core::LaserCalibration c;
   loadFile(

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <ctime>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -48,21 +49,49 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
   gs.tree = opt.tree;
   gs.conglomerate_every = 1;
   core::VehicleMapper mapper(ls, gs);
-  for (const auto& r : log.rows) {
-    core::StampedPose p;
-    p.stamp_ns = static_cast<int64_t>(std::llround(r.t * 1e9));
-    p.pose.position = core::Vec3(r.n, r.e, r.d);
-    p.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
-    if (r.quality == 2) {  // invalid: never integrated
-      ++sum.nav_invalid;
-      continue;
-    }
-    sum.nav_degraded += r.quality == 1;
-    if (mapper.pushPose(p, r.position_sigma_m, r.quality == 1))
-      ++sum.nav_rows;
-    else
-      ++sum.nav_rejected;
+  // Without fixes the whole log is known up front; with them a pose's correction depends on the fixes made
+  // from the samples before it, so the rows go in as the samples reach them (up to max_extrapolation past).
+  const bool fixing = opt.fix_reference != nullptr;
+  std::optional<core::PositionFixer> fixer;
+  std::optional<core::FixFusion> fusion;
+  core::PoseBuffer raw_poses(log.rows.size() + 1);
+  if (fixing) {
+    fixer.emplace(opt.fixer);
+    fixer->setReference(opt.fix_reference, 0);
+    opt.fusion.validate();
+    fusion.emplace(opt.fusion);
   }
+  size_t next_nav = 0;
+  const auto pushNav = [&](int64_t until_ns) {
+    for (; next_nav < log.rows.size(); ++next_nav) {
+      const auto& r = log.rows[next_nav];
+      core::StampedPose p;
+      p.stamp_ns = static_cast<int64_t>(std::llround(r.t * 1e9));
+      if (p.stamp_ns > until_ns) break;
+      p.pose.position = core::Vec3(r.n, r.e, r.d);
+      p.pose.orientation = core::Quat(core::rotationFromRpy(r.roll, r.pitch, r.yaw));
+      if (r.quality == 2) {  // invalid: never integrated
+        ++sum.nav_invalid;
+        continue;
+      }
+      sum.nav_degraded += r.quality == 1;
+      const core::Vec3 raw = p.pose.position;
+      double sigma = r.position_sigma_m;
+      if (fixing) {
+        raw_poses.push(p);
+        const auto c = fusion->correct(p.stamp_ns, raw, sigma, r.quality == 1);
+        p.pose.position = c.position;
+        sigma = c.sigma_m;
+      }
+      if (mapper.pushPose(p, sigma, r.quality == 1)) {
+        ++sum.nav_rows;
+        if (opt.on_pose) opt.on_pose(p.stamp_ns, p.pose.position, raw, r.quality == 1);
+      } else {
+        ++sum.nav_rejected;
+      }
+    }
+  };
+  if (!fixing) pushNav(INT64_MAX);
   laser.seekg(0, std::ios::end);
   const double total_bytes = std::max<double>(1, static_cast<double>(laser.tellg()));
   laser.seekg(0);
@@ -89,9 +118,37 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
     trace(row);
     row.max_batch_ms = 0;
   };
+  const int64_t extrap_ns = static_cast<int64_t>(opt.max_extrapolation_ms * 1e6);
+  const int64_t fix_period = static_cast<int64_t>(1e9 / opt.fix_rate_hz);
+  int64_t next_fix_ns = INT64_MIN;
+  // the batch's returns into the fixer's window (placed with the raw estimate), and a fix when one is due
+  auto fixStep = [&] {
+    const auto f0 = std::chrono::steady_clock::now();
+    for (const auto& s : batch) {
+      if (s.no_return) continue;
+      if (const auto body = raw_poses.at(s.stamp_ns, extrap_ns, static_cast<int64_t>(opt.max_pose_gap_ms * 1e6)))
+        fixer->addPoint(s.stamp_ns, core::sampleEndPoint(*body, mount, s.azimuth_rad, s.elevation_rad, s.range_m));
+    }
+    const int64_t last = batch.back().stamp_ns;
+    if (fusion->degraded() && last >= next_fix_ns) {
+      next_fix_ns = (next_fix_ns == INT64_MIN ? last : next_fix_ns) + fix_period;
+      if (next_fix_ns <= last) next_fix_ns = last + fix_period;
+      const auto fix = fixer->fix(fusion->correction());
+      const auto st = fix->result.status;
+      ++sum.fixes[std::string(core::toString(st))];
+      if (st == core::FixStatus::kOk || st == core::FixStatus::kDegenerate)
+        sum.fixes_fused +=
+            fusion->fuse(fix->stamp_ns, fix->result.offset, fix->result.covariance) == core::FuseResult::kFused;
+    }
+    sum.fix_cpu_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - f0).count();
+  };
   auto flushBatch = [&] {
     if (batch.empty()) return;
     const int64_t last_ns = batch.back().stamp_ns;
+    if (fixing) {
+      pushNav(last_ns + extrap_ns);
+      fixStep();
+    }
     const auto b0 = std::chrono::steady_clock::now();
     const auto c = mapper.integrate(batch, mount, lim);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - b0).count();
@@ -172,6 +229,7 @@ Summary run(const Options& opt, const std::string& nav_text, const std::string& 
   filter.finish(filtered);
   for (const auto& r : filtered) handle(r);
   flushBatch();
+  if (fixing) pushNav(INT64_MAX);
   // the window still in the local map goes to the global map
   mapper.finish();
   if (trace) {  // the last, partial second and the state after the final flush

@@ -6,6 +6,7 @@
 
 #include "helimap/config/core_options.hpp"
 #include "helimap/core/nav_log.hpp"
+#include "helimap/core/position_fix.hpp"
 #include "helimap/runtime/component.hpp"
 
 #include <string>
@@ -27,6 +28,10 @@ struct Options {
   double linger_s = 1.0;        // after the last pose: stay alive (late joiners), then exit
   bool exit_at_end = true;
   bool follow_route = false;  // sim: fly the vehicle's Route (helimap/route) from its start time on
+  // Position fixes from the map (helimap/position_fix, docs/position-fix.md): fused into the estimate
+  // while it is DEGRADED; the correction travels in NavState.fix_correction_ned_m.
+  bool fuse_fixes = false;
+  core::FixFusionOptions fusion;
 };
 
 void describe(config::Schema& s, Options& o);
@@ -56,6 +61,10 @@ class NavSource : public runtime::Component {
   uint64_t route_seq_ = 0;
   void onRoute();
   std::unique_ptr<dds::Subscription<helimap_msg_Route>> route_reader_;
+  // fuse_fixes
+  void onFix();
+  std::unique_ptr<dds::Subscription<helimap_msg_PositionFix>> fix_reader_;
+  std::unique_ptr<core::FixFusion> fusion_;
 };
 
 // The component's description for a process main or helimap-container: its

@@ -159,7 +159,7 @@ Vec3 sampleEndPoint(const Pose& body, const Pose& mount, double azimuth_rad, dou
 struct PositionFixerOptions {
   DistanceFieldOptions field;
   RegistrationOptions registration;
-  double window_s = 0.5;         // the end points of this last time are registered (one pass of the sweep)
+  double window_s = 1.0;         // the end points of this last time are registered (two passes of the sweep)
   double field_margin_m = 12.0;  // the field covers this much beyond what the window needs (fewer rebuilds)
   void validate() const;
 };

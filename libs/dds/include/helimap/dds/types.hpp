@@ -38,6 +38,7 @@ HELIMAP_DDS_TOPIC(MergerHeartbeat)
 HELIMAP_DDS_TOPIC(MergerLog)
 HELIMAP_DDS_TOPIC(MergerLogAck)
 HELIMAP_DDS_TOPIC(MergerState)
+HELIMAP_DDS_TOPIC(PositionFix)
 
 // Points a generated sequence at a vector's storage (no copy, not released).
 template <class Seq, class E>
@@ -77,6 +78,7 @@ inline constexpr const char* kMergerHeartbeat = "helimap/merger/heartbeat";
 inline constexpr const char* kMergerLog = "helimap/merger/log";
 inline constexpr const char* kMergerLogAck = "helimap/merger/log_ack";
 inline constexpr const char* kMergerState = "helimap/merger/state";
+inline constexpr const char* kPositionFix = "helimap/position_fix";
 }  // namespace topics
 
 // The QoS of each topic, defined once so that its writers and readers agree
@@ -119,6 +121,11 @@ inline Qos service() {
 // restarted nav source gets it at once).
 inline Qos route() {
   return Qos::state(1, std::chrono::milliseconds(5000));
+}
+// PositionFix: reliable keep-last 8, volatile (a fix is news only while fresh: the nav
+// source refuses an old one anyway).
+inline Qos positionFix() {
+  return Qos::reliableAll(std::chrono::milliseconds(100)).keepLast(8);
 }
 // MissionClock: transient-local depth 1 (a late reader gets the clock at once).
 inline Qos clock() {

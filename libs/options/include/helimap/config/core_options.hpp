@@ -8,6 +8,7 @@
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
 #include "helimap/core/pipeline.hpp"
+#include "helimap/core/position_fix.hpp"
 #include "helimap/core/protocol.hpp"
 #include "helimap/core/rangefinder.hpp"
 #include "helimap/core/world.hpp"
@@ -19,6 +20,8 @@ void describe(Schema& s, core::SensorLimits& o);
 void describe(Schema& s, core::KdTreeOptions& o);
 void describe(Schema& s, core::ScanFilterOptions& o);
 void describe(Schema& s, core::NavNoise& o);
+void describe(Schema& s, core::PositionFixerOptions& o);
+void describe(Schema& s, core::FixFusionOptions& o);
 // pose_uncertainty and max_position_sigma_m of a local stage
 void describePoseUncertainty(Schema& s, core::PoseUncertainty& rule,
                              double& max_sigma_m);  // without the dropout list (see loadFlightPlan)

@@ -7,6 +7,7 @@
 #include "helimap/core/kd_tree.hpp"
 #include "helimap/core/local_map.hpp"
 #include "helimap/core/pipeline.hpp"
+#include "helimap/core/position_fix.hpp"
 #include "helimap/core/protocol.hpp"
 
 #include <functional>
@@ -34,6 +35,16 @@ struct Options {
   core::PoseUncertainty pose_uncertainty = core::PoseUncertainty::kWeight;
   double max_position_sigma_m = 2.0;
   size_t batch = 25;  // samples per local update (thesis: 25 at 20 Hz)
+  // Position fixes from the map while the nav is DEGRADED (docs/position-fix.md): with a reference,
+  // the laser's end points are registered against it at fix_rate_hz and the fixes fused into the
+  // poses the map is made with, as helimap-position-fix and the nav source do in flight.
+  std::shared_ptr<const core::KdTree> fix_reference;
+  core::PositionFixerOptions fixer;
+  core::FixFusionOptions fusion;
+  double fix_rate_hz = 4;
+  // Each nav row as the mapper gets it: stamp, the position used (with the fixes' correction), the raw
+  // estimate's, and whether it was DEGRADED (position-fix figures; may be empty).
+  std::function<void(int64_t, const core::Vec3&, const core::Vec3&, bool)> on_pose;
 };
 
 struct Summary {
@@ -47,6 +58,10 @@ struct Summary {
   double max_batch_ms = 0;  // the longest batch: local map, global update and conglomeration together
   // binary captures: what the frame parser saw (docs/protocols.md)
   uint64_t frames = 0, blocks = 0, lost_slots = 0, out_of_order_frames = 0, sequence_restarts = 0, bad_crc = 0;
+  // position fixes (with a fix_reference): attempts by status, fused, their CPU
+  std::map<std::string, uint64_t> fixes;
+  uint64_t fixes_fused = 0;
+  double fix_cpu_s = 0;
 };
 
 // One row per second of mission time, for the scale figures (memory and CPU

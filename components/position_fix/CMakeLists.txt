@@ -1,0 +1,5 @@
+add_library(helimap_position_fix STATIC src/position_fix.cpp)
+target_include_directories(helimap_position_fix PUBLIC include)
+target_link_libraries(helimap_position_fix PUBLIC helimap_live helimap_runtime helimap_options helimap_io helimap_core)
+target_compile_options(helimap_position_fix PRIVATE ${HELIMAP_WARNINGS})
+helimap_layer(helimap_position_fix process)
