@@ -23,6 +23,7 @@ EXES = {
     "scanner_driver": "helimap-scanner-driver",
     "ground_station": "helimap-ground",
     "planner": "helimap-planner",
+    "position_fix": "helimap-position-fix",
 }
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 changed = 0

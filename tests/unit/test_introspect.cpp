@@ -156,7 +156,7 @@ struct Sample {
 TEST_CASE("introspect: every IDL struct is described, laid out as the compiler laid out the generated C",
           "[unit][introspect]") {
   const auto& all = is::allTypes();
-  CHECK(all.size() == 28);
+  CHECK(all.size() == 29);
   std::set<std::string> names;
   for (const auto* t : all) {
     names.insert(t->name);
@@ -203,7 +203,7 @@ TEST_CASE("introspect: every helimap topic has its type, descriptor and vehicle 
       CHECK(f->elem.kind == is::Kind::kU32);
     }
   }
-  CHECK(names.size() == 22);
+  CHECK(names.size() == 23);
   CHECK(is::findTopic("nav") == is::findTopic("helimap/nav"));
   CHECK(is::findTopic("helimap/nav")->type == &is::typeOf<helimap_msg_NavState>());
   CHECK(is::findTopic("nope") == nullptr);
@@ -312,7 +312,7 @@ TEST_CASE("introspect: numbers print exactly and read back bit for bit", "[unit]
   CHECK(json ==
         "{\"vehicle_id\":4294967295,\"stamp_ns\":-9223372036854775808,\"position_ned_m\":[0.1,-0,5e-324],"
         "\"rpy_rad\":[\"NaN\",\"Infinity\",\"-Infinity\"],\"velocity_ned_mps\":[0.1,0,0],"
-        "\"position_sigma_m\":3.4028235e+38,\"quality\":0}");
+        "\"position_sigma_m\":3.4028235e+38,\"quality\":0,\"fix_correction_ned_m\":[0,0,0]}");
   CHECK(is::toText(&n, t).find("rpy_rad: [.nan, .inf, -.inf]\n") != std::string::npos);
   helimap_msg_NavState back{};
   is::fromText(json, &back, t);

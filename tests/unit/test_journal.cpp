@@ -10,12 +10,15 @@
 #include "helimap/io/files.hpp"
 #include "helimap/io/journal_file.hpp"
 
+#include <sys/stat.h>
 #include <unistd.h>
 #include <catch2/catch.hpp>
 
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <random>
+#include <thread>
 
 using namespace helimap;
 using core::Box;
@@ -360,5 +363,32 @@ TEST_CASE(
     for (int i = 0; i < 2; ++i) w.write((dir / ("g" + std::to_string(i))).string(), std::vector<uint8_t>(100000, 1));
   }
   CHECK(fs::file_size(dir / "g1") == 100000);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a file written atomically over a FIFO or a device goes into it and leaves it what it was",
+          "[journal][files]") {
+  namespace fs = std::filesystem;
+  const std::string dir = "/tmp/helimap_atomic_" + std::to_string(::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // a FIFO stands for /dev/null or /dev/stdout (as root, renaming a temporary over /dev/null would replace it)
+  const std::string fifo = dir + "/pipe";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  std::string got;
+  std::thread reader([&] {
+    std::ifstream in(fifo);
+    std::getline(in, got);
+  });
+  io::atomicWriteFile(fifo, std::string("through the pipe\n"));
+  reader.join();
+  CHECK(got == "through the pipe");
+  CHECK(fs::is_fifo(fifo));
+  // a directory is refused by name; a regular file is replaced whole
+  CHECK_THROWS_WITH(io::atomicWriteFile(dir, std::string("x")), Catch::Contains(dir));
+  io::atomicWriteFile(dir + "/f", std::string("one"));
+  io::atomicWriteFile(dir + "/f", std::string("two"));
+  CHECK(fs::is_regular_file(dir + "/f"));
+  CHECK(fs::file_size(dir + "/f") == 3);
   fs::remove_all(dir);
 }

@@ -17,8 +17,37 @@ namespace {
 }
 }  // namespace
 
+namespace {
+// A path that names no file (a device such as /dev/null or /dev/stdout, a FIFO): written straight into.
+// Replacing it by a temporary file renamed over it would put a regular file in the device's place
+// (as root, /dev/null itself).
+void writeInto(const std::string& path, std::span<const uint8_t> bytes) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) fail("cannot open", path);
+  size_t off = 0;
+  while (off < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      ::close(fd);
+      fail("cannot write", path);
+    }
+    off += static_cast<size_t>(n);
+  }
+  ::close(fd);
+}
+}  // namespace
+
 void atomicWriteFile(const std::string& path, std::span<const uint8_t> bytes) {
   namespace fs = std::filesystem;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) {
+      errno = EISDIR;
+      fail("cannot write", path);
+    }
+    if (!S_ISREG(st.st_mode)) return writeInto(path, bytes);
+  }
   const fs::path p(path);
   const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   std::error_code ec;
