@@ -137,6 +137,7 @@ int main(int argc, char** argv) {
       Pub<helimap_msg_MapQueryRequest> query(p, dds::topics::kQueryRequest, dds::profiles::service());
       Pub<helimap_msg_MapSnapshotRequest> sreq(p, dds::topics::kSnapshotRequest, dds::profiles::service());
       Pub<helimap_msg_Diagnostics> diagw(p, dds::topics::kDiagnostics, dds::Qos::diagnostics());
+      Pub<helimap_msg_PositionFix> fixw(p, dds::topics::kPositionFix, dds::profiles::positionFix());
       std::this_thread::sleep_for(2s);  // matched (secured discovery takes a moment)
       std::puts("hostile ready");
       std::fflush(stdout);
@@ -174,6 +175,22 @@ int main(int argc, char** argv) {
         m.quality = variant == 2 ? 77 : 0;
         if (variant == 3) m.position_ned_m[2] = 1e30;
         navw.write(m);
+        // a pose that passes every check but its fix correction (NaN, then 1e30)
+        helimap_msg_NavState fc{};
+        fc.vehicle_id = v;
+        fc.stamp_ns = 1'000'000'000 + static_cast<int64_t>(k);
+        fc.fix_correction_ned_m[1] = k % 2 ? 1e30 : nan;
+        navw.write(fc);
+        // position fixes that claim to know: NaN offsets, a negative or NaN covariance, a 10 km offset
+        helimap_msg_PositionFix f{};
+        f.vehicle_id = v;
+        f.seq = k;
+        f.stamp_ns = variant == 0 ? INT64_MIN : 1'000'000'000;
+        f.status = variant == 3 ? 200 : helimap_msg_FIX_OK;
+        f.offset_ned_m[0] = variant == 1 ? nan : (variant == 2 ? 1e4 : 0.5);
+        for (float& c : f.covariance_m2) c = variant == 0 ? -1.f : (variant == 1 ? nanf : 0.f);
+        f.covariance_m2[0] = f.covariance_m2[3] = f.covariance_m2[5] = variant == 2 ? 0.01f : f.covariance_m2[0];
+        fixw.write(f);
         helimap_msg_LocalMapSnapshot ls{};
         ls.vehicle_id = v;
         ls.seq = k;

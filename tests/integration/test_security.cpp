@@ -242,7 +242,11 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
       "  - {name: global_mapper, exe: helimap-global-mapper, config: config/global_mapper.yaml, set: "
       "[\"state_dir={out}/state\"]}\n"
       "  - {name: local_mapper, exe: helimap-local-mapper, config: config/local_mapper.yaml, set: "
-      "[\"frames_dir={out}/frames\"]}\n");
+      "[\"frames_dir={out}/frames\"]}\n"
+      "  - {name: position_fix, exe: helimap-position-fix, set: [\"always=true\"]}\n"
+      // a nav source that fuses fixes, hovering on the ground (no laser: still no map)
+      "  - {name: nav_source, exe: helimap-nav-source, config: config/nav_source.yaml, set: "
+      "[\"flight_plan=tests/data/hover.yaml\", \"fuse_fixes=true\", \"exit_at_end=false\"]}\n");
   Child l({testing::binDir() + "/helimap-launch", mission, "--out", out});
   REQUIRE(l.waitFor("local_mapper.1: active", 30s));
   // the test watches the components' Diagnostics with an identity of the mission's PKI
@@ -296,6 +300,10 @@ TEST_CASE("security: a hostile peer with a vehicle's identity crashes nothing an
   CHECK(any("ground_station", "diagnostics_bad_counter"));          // counters without a name
   CHECK(any("ground_station", "diagnostics_too_many_components"));  // past 32 made-up components
   CHECK(any("map_merger", "snapshot_rate_limited"));                // 50 snapshot requests a second from one writer
+  CHECK(any("position_fix", "scan_"));
+  CHECK(any("position_fix", "nav_"));
+  CHECK(any("position_fix", "bad_fix_correction"));  // NaN or 1e30 in NavState.fix_correction_ned_m
+  CHECK(any("nav_source", "bad_fix"));               // NaN offsets, negative or NaN covariances
   // no map holds anything: the shared map and vehicle 1's map, leaf for leaf
   for (const std::string f : {"/state/shared.hmap", "/state/vehicle1.hmap"}) {
     INFO(f);
