@@ -337,13 +337,8 @@ bool LocalMapper::stampNear(int64_t first_ns, int64_t last_ns, int64_t written_r
 void LocalMapper::onScan() {
   scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t& info) {
     if (b.vehicle_id != ctx_.vehicle_id) return;
-    uint64_t max_slot_seen = 0;
-    for (const auto& s : dds::view<helimap_msg_ScanSample>(b.samples))
-      max_slot_seen = std::max<uint64_t>(max_slot_seen, s.slot);
-    if (const std::string why =
-            core::checkScanHeader(b.min_range_m, b.max_range_m, b.first_stamp_ns, b.sample_period_ns, b.samples._length,
-                                  max_slot_seen, b.mount.offset_body_m, b.mount.rpy_rad, core::ScanLimits{});
-        !why.empty()) {
+    uint32_t max_slot_seen = 0;
+    if (const std::string why = live::checkScanBatch(b, max_slot_seen); !why.empty()) {
       health_.reject(why.substr(0, why.find(':')), std::max<uint64_t>(1, b.samples._length));
       ctx_.log.throttled(runtime::LogLevel::kWarn, "scan_check", "a ScanBatch refused: " + why);
       return;

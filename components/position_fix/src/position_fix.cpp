@@ -123,11 +123,7 @@ void PositionFix::onScan() {
   scan_reader_->take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
     if (b.vehicle_id != ctx_.vehicle_id) return;
     uint32_t max_slot = 0;
-    for (const auto& s : dds::view<helimap_msg_ScanSample>(b.samples)) max_slot = std::max(max_slot, s.slot);
-    if (const std::string why =
-            core::checkScanHeader(b.min_range_m, b.max_range_m, b.first_stamp_ns, b.sample_period_ns, b.samples._length,
-                                  max_slot, b.mount.offset_body_m, b.mount.rpy_rad, core::ScanLimits{});
-        !why.empty()) {
+    if (const std::string why = live::checkScanBatch(b, max_slot); !why.empty()) {
       health_.reject(why.substr(0, why.find(':')), std::max<uint64_t>(1, b.samples._length));
       ctx_.log.throttled(runtime::LogLevel::kWarn, "scan_check", "a ScanBatch refused: " + why);
       return;

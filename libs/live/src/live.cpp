@@ -48,6 +48,13 @@ uint64_t newClientId() {
   return id ? id : 1;
 }
 
+std::string checkScanBatch(const helimap_msg_ScanBatch& b, uint32_t& max_slot) {
+  max_slot = 0;
+  for (const auto& s : dds::view<helimap_msg_ScanSample>(b.samples)) max_slot = std::max(max_slot, s.slot);
+  return core::checkScanHeader(b.min_range_m, b.max_range_m, b.first_stamp_ns, b.sample_period_ns, b.samples._length,
+                               max_slot, b.mount.offset_body_m, b.mount.rpy_rad, core::ScanLimits{});
+}
+
 std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r) {
   RouteIn out{r.vehicle_id, r.seq, r.start_stamp_ns, r.speed_mps, r.hover_s, {}};
   // bounded: a route is a planner's few dozen waypoints, flown from a mission time

@@ -193,6 +193,10 @@ struct RouteIn {
 };
 std::optional<RouteIn> routeFromWire(const helimap_msg_Route& r);
 
+// A ScanBatch's header checked (core::checkScanHeader, with its samples' largest slot): "" when it
+// passes, else "reason: what" (reason is the counter to reject under). max_slot: the largest slot.
+std::string checkScanBatch(const helimap_msg_ScanBatch& b, uint32_t& max_slot);
+
 // Conversions between the wire and the core (exposed for tests and tools).
 core::QueryRequest fromWire(const helimap_msg_MapQueryRequest& m);
 // A box with its value on the wire (float32 metres), and back: the one
