@@ -18,21 +18,31 @@ namespace {
 }  // namespace
 
 namespace {
+// Writes all of bytes to fd (retrying on EINTR); false with errno set on an error.
+bool writeAll(int fd, std::span<const uint8_t> bytes) {
+  size_t off = 0;
+  while (off < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    off += static_cast<size_t>(n);
+  }
+  return true;
+}
+
 // A path that names no file (a device such as /dev/null or /dev/stdout, a FIFO): written straight into.
 // Replacing it by a temporary file renamed over it would put a regular file in the device's place
 // (as root, /dev/null itself).
 void writeInto(const std::string& path, std::span<const uint8_t> bytes) {
   const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
   if (fd < 0) fail("cannot open", path);
-  size_t off = 0;
-  while (off < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      ::close(fd);
-      fail("cannot write", path);
-    }
-    off += static_cast<size_t>(n);
+  if (!writeAll(fd, bytes)) {
+    const int e = errno;
+    ::close(fd);
+    errno = e;
+    fail("cannot write", path);
   }
   ::close(fd);
 }
@@ -55,16 +65,12 @@ void atomicWriteFile(const std::string& path, std::span<const uint8_t> bytes) {
   const std::string tmp = (dir / ("." + p.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) fail("cannot create", tmp);
-  size_t off = 0;
-  while (off < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      fail("cannot write", tmp);
-    }
-    off += static_cast<size_t>(n);
+  if (!writeAll(fd, bytes)) {
+    const int e = errno;
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    errno = e;
+    fail("cannot write", tmp);
   }
   if (::fsync(fd) != 0) {
     ::close(fd);
