@@ -107,6 +107,7 @@ void PositionFix::onNav() {
     const bool degraded = m.quality == helimap_msg_NAV_QUALITY_DEGRADED;
     // the dropout begins: the shared map as it stands now is what the fixes are made against, until it ends
     if (degraded && !degraded_) {
+      if (!opt_.always) fixer_.clearPoints();  // a window left from an earlier dropout is not of this one
       freeze();
       ctx_.log.info("nav DEGRADED: position fixes from the map begin");
     }
