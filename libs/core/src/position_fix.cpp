@@ -544,8 +544,6 @@ FixResult registerPoints(const DistanceField& field, std::span<const Vec3> point
   // Another coarse offset far from this one (in the fit's own sigma, and beyond the coarse cell the fit
   // started from) that fits almost as well and is a local minimum of the coarse cost: two places in the
   // map look alike from here.
-  double best_coarse = std::numeric_limits<double>::infinity();
-  for (const auto& c : coarse) best_coarse = std::min(best_coarse, c.cost);
   const Eigen::Matrix2d ih = ch.inverse();
   const int sa = (2 * nh + 1) * (2 * nv + 1), sb = 2 * nv + 1;  // index strides of a and b in `coarse`
   for (int a = -nh; a <= nh; ++a)
@@ -555,7 +553,7 @@ FixResult registerPoints(const DistanceField& field, std::span<const Vec3> point
           return coarse[static_cast<size_t>((i + nh) * sa + (j + nh) * sb + (k + nv))];
         };
         const Coarse& x = at(a, b, c);
-        if (x.cost > o.ambiguity_ratio * best_coarse + 1e-9 * c2) continue;
+        if (x.cost > o.ambiguity_ratio * best.cost + 1e-9 * c2) continue;  // best: the coarse minimum
         const Eigen::Vector2d d = (x.t - t).head<2>();
         if (d.norm() < 1.5 * o.coarse_step_m || d.dot(ih * d) < 16.0) continue;
         bool minimum = true;
