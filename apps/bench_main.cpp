@@ -189,6 +189,7 @@ std::string num(double v) {
 
 // --octomap off: the helimap lines only (for profiling with perf); no ratio.
 bool g_octomap = true;
+std::string g_only;  // "exact/clamped" etc.: run only that local-map variant (profiling)
 
 void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3& dims05, double zoff, int repeat) {
   const size_t n = countRays(bs);
@@ -216,6 +217,8 @@ void caseLocal(const std::string& name, const std::vector<Batch>& bs, const Idx3
       for (const Rule& r : {Rule{UpdateRule::kClamped, ClampedMode::kVisit, "clamped"},
                             Rule{UpdateRule::kClamped, ClampedMode::kBatch, "clamped_batch"},
                             Rule{UpdateRule::kThesis, ClampedMode::kVisit, "thesis"}}) {
+        const std::string variant = std::string(t == Traversal::kExact ? "exact" : "bresenham") + "/" + r.name;
+        if (!g_only.empty() && g_only != variant) continue;
         LocalResult best{1e30, 0, 0};
         for (int k = 0; k < repeat; ++k) {
           const auto x = runLocal(bs, res, t, r.rule, dims, zoff, r.mode);
@@ -442,7 +445,8 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout
           << "usage: helimap-bench [--case all|scan|lidar|shift|global|merger|replay] [--mission-s S] [--repeat N] "
-             "[--source DIR] [--octomap on|off] [--walk-lanes 8|4|1|-1]\n\n"
+             "[--source DIR] [--octomap on|off] [--walk-lanes 8|4|1|-1]\n"
+             "                     [--only TRAVERSAL/RULE]\n\n"
              "Runs the mapping core and OctoMap (liboctomap) on the same generated rays, single-threaded,\n"
              "and prints one JSON line per case:\n"
              "  scan    the thesis' scanner (500 Hz, ±80°) on the three urban flights, S seconds of samples:\n"
@@ -459,7 +463,8 @@ int main(int argc, char** argv) {
              "Each timed figure is the best of N runs (default 3). --octomap off skips OctoMap in scan and\n"
              "lidar (helimap's lines only, for profiling; no ratio is printed). --walk-lanes steps the exact\n"
              "walk's rays 8 (AVX-512), 4 (AVX2) or 1 at a time, or -1: in one pass, one ray at a time (the\n"
-             "default is the most this processor has; the maps are the same).\n";
+             "default is the most this processor has; the maps are the same). --only runs one local-map\n"
+             "variant (exact or bresenham / clamped, clamped_batch or thesis), e.g. to profile it.\n";
       return 0;
     } else if (a == "--case" && i + 1 < argc) {
       which = argv[++i];
@@ -481,6 +486,14 @@ int main(int argc, char** argv) {
         return 2;
       }
       LocalMap::forceWalkLanes(std::stoi(v));
+    } else if (a == "--only" && i + 1 < argc) {
+      g_only = argv[++i];
+      const std::string v = g_only;
+      if (v != "exact/clamped" && v != "exact/clamped_batch" && v != "exact/thesis" && v != "bresenham/clamped" &&
+          v != "bresenham/clamped_batch" && v != "bresenham/thesis") {
+        std::cerr << "helimap-bench: --only takes exact|bresenham / clamped|clamped_batch|thesis, got '" << v << "'\n";
+        return 2;
+      }
     } else if (a == "--source" && i + 1 < argc) {
       src = argv[++i];
     } else {

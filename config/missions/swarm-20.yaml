@@ -2,10 +2,13 @@
 # host: each helicopter's four components (scanner driver with the simulated
 # laser, nav source, local mapper, global mapper) in one helimap-container
 # process (one DDS participant and executor per vehicle), plus the merger:
-# 21 processes. The laser runs at the thesis' 500 Hz; ScanBatches carry 10
-# samples (50 Hz), the simulated PIC writes every 20 ms and nav runs at 50 Hz, to keep the
-# per-vehicle CPU within a tenth of a core (docs/benchmarks.md, "Twenty
-# helicopters"). Flights: config/flights/swarm/ (scripts/gen_swarm_flights.py).
+# 21 processes. The laser runs at the thesis' 500 Hz; ScanBatches carry 5
+# samples (100 Hz), the simulated PIC writes every 10 ms straight into the
+# driver's parser (sim.transport: inline: no pty, no thread of its own) and nav
+# runs at 100 Hz; the nav source wakes at each pose's stamp and the
+# housekeeping clocks ride on those wake-ups, so a vehicle's executor wakes
+# about 100 times a second (docs/benchmarks.md, "Twenty helicopters").
+# Flights: config/flights/swarm/ (scripts/gen_swarm_flights.py).
 name: swarm-20
 vehicles: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
 dds: config/dds/loopback.xml
@@ -26,11 +29,11 @@ per_vehicle:
            "--config", "global_mapper=config/global_mapper.yaml", "--set", "global_mapper.state_dir={out}/state",
            "--set", "global_mapper.delta_period_s=0.3",
            "--config", "local_mapper=config/local_mapper.yaml", "--set", "local_mapper.update_rate=4",
-           "--config", "nav_source=config/nav_source.yaml", "--set", "nav_source.rate_hz=50",
+           "--config", "nav_source=config/nav_source.yaml", "--set", "nav_source.rate_hz=100",
            "--set", "nav_source.flight_plan=config/flights/swarm/heli{vehicle}.yaml",
            "--set", "nav_source.start_delay_s=3.0",
            "--config", "scanner_driver=config/scanner_driver.yaml",
            "--set", "scanner_driver.sim.flight_plan=config/flights/swarm/heli{vehicle}.yaml",
-           "--set", "scanner_driver.sim.start_delay_s=3.0", "--set", "scanner_driver.batch_rate_hz=50",
-           "--set", "scanner_driver.sim.write_period_ms=20"]
+           "--set", "scanner_driver.sim.start_delay_s=3.0", "--set", "scanner_driver.batch_rate_hz=100",
+           "--set", "scanner_driver.sim.write_period_ms=10", "--set", "scanner_driver.sim.transport=inline"]
     ends_mission: true

@@ -10,6 +10,8 @@
 
 #include <atomic>
 #include <filesystem>
+#include <iostream>
+#include <set>
 #include <thread>
 
 using namespace helimap;
@@ -149,4 +151,41 @@ TEST_CASE("executor: post() from another thread wakes the waitset and runs on th
   CHECK(ran.load() == 100);
   CHECK(ran_on == spinner);
   CHECK(std::chrono::steady_clock::now() - t0 < 30s);
+}
+
+TEST_CASE("executor: a timer with slack rides on another timer's wake-up, and reschedule() moves a timer's next call",
+          "[integration][container]") {
+  dds::Participant p(testing::testDomain());
+  dds::Executor exec(p);
+  std::set<uint64_t> pace_wakes;
+  std::vector<uint64_t> house_wakes, plain_wakes;
+  // a pacing clock (20 ms, no slack), a housekeeping clock (25 ms, 10 ms slack: any 20 ms window holds
+  // a pacing tick, so it never needs a wake-up of its own) and one without slack (its own wake-ups)
+  exec.every(20ms, [&] { pace_wakes.insert(exec.wakeups()); });
+  exec.every(
+      25ms, [&] { house_wakes.push_back(exec.wakeups()); }, 10ms);
+  const size_t plain = exec.every(25ms, [&] { plain_wakes.push_back(exec.wakeups()); });
+  exec.reschedule(plain, std::chrono::steady_clock::now() + 37ms);  // 12 ms after the housekeeping clock's ticks
+  // a clock of 10 s moved to 100 ms from now: it fires then, not after 10 s
+  std::chrono::steady_clock::time_point moved_at{};
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t slow = exec.every(10s, [&] {
+    if (moved_at == std::chrono::steady_clock::time_point{}) moved_at = std::chrono::steady_clock::now();
+  });
+  exec.reschedule(slow, t0 + 100ms);
+  exec.spinFor(1s);
+  auto shared = [&](const std::vector<uint64_t>& w) {
+    size_t n = 0;
+    for (const uint64_t x : w) n += pace_wakes.count(x);
+    return n;
+  };
+  std::cout << "pacing calls " << pace_wakes.size() << ", housekeeping " << house_wakes.size() << " ("
+            << shared(house_wakes) << " on a pacing wake-up), plain " << plain_wakes.size() << " ("
+            << shared(plain_wakes) << "), wake-ups " << exec.wakeups() << std::endl;
+  CHECK(house_wakes.size() >= 30);  // ~40 in 1 s: the period holds on average
+  CHECK(shared(house_wakes) >= house_wakes.size() * 9 / 10);
+  CHECK(shared(plain_wakes) <= plain_wakes.size() / 2);  // 25 ms against 20 ms: one in five coincide
+  REQUIRE(moved_at != std::chrono::steady_clock::time_point{});
+  CHECK(moved_at - t0 >= 100ms);
+  CHECK(moved_at - t0 < 900ms);
 }

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <iostream>
+#include <map>
 #include <regex>
 #include <set>
 
@@ -143,6 +144,80 @@ TEST_CASE("the simulated laser feeds a pty at the real rate, scanner_driver publ
   CHECK(min_az < -1.3);                  // the sweep reaches -80°
   CHECK(max_az > 1.3);                   // ... and +80°
   CHECK(d.stop() == 0);
+}
+
+TEST_CASE("the simulated laser inline (no pty, no thread) gives the samples the pty gives, at the same rate",
+          "[integration][driver]") {
+  // two drivers hovering in front of office_a with a noiseless laser (same seed): vehicle 4 through
+  // the pty, vehicle 6 inline. In the hover each angle count has one range, so the two streams'
+  // angle -> range tables must agree wherever both have the angle.
+  const std::vector<std::string> quiet{"sim.flight_plan=tests/data/hover.yaml",
+                                       "sim.range_sigma_m=0",
+                                       "sim.spurious_prob=0",
+                                       "sim.dropout_prob=0",
+                                       "batch_rate_hz=50",
+                                       "sim.write_period_ms=10"};
+  auto with = [&](std::vector<std::string> v, const std::string& kv) {
+    v.push_back(kv);
+    return v;
+  };
+  Child pty = scannerDriver("4", with(quiet, "sim.transport=pty"));
+  Child inl = scannerDriver("6", with(quiet, "sim.transport=inline"));
+  ScanTap tap;
+  REQUIRE(tap.r.waitForWriters(2, 10s));
+  struct Stream {
+    std::map<uint8_t, std::set<uint16_t>> ranges;  // angle count -> range counts seen (hover only)
+    size_t batches = 0, samples = 0, hits = 0;
+    int64_t first = 0, last = 0;
+  };
+  std::map<uint32_t, Stream> st;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < 6s) {
+    tap.r.take([&](const helimap_msg_ScanBatch& b, const dds_sample_info_t&) {
+      if (b.vehicle_id != 4 && b.vehicle_id != 6) return;
+      if (b.first_stamp_ns < 3'000'000'000) return;  // the takeoff (2.25 s) is over
+      Stream& x = st[b.vehicle_id];
+      if (x.batches == 0) x.first = b.first_stamp_ns;
+      CHECK(b.first_stamp_ns >= x.last);
+      x.last = b.first_stamp_ns;
+      ++x.batches;
+      for (uint32_t i = 0; i < b.samples._length; ++i) {
+        const auto& s = b.samples._buffer[i];
+        ++x.samples;
+        if (s.status != helimap_msg_SAMPLE_HIT) continue;
+        ++x.hits;
+        x.ranges[s.angle_count].insert(s.range_count);
+      }
+    });
+    std::this_thread::sleep_for(20ms);
+  }
+  REQUIRE(st.count(4) == 1);
+  REQUIRE(st.count(6) == 1);
+  size_t common = 0, differ = 0;
+  for (const auto& [angle, rs] : st[6].ranges) {
+    const auto it = st[4].ranges.find(angle);
+    if (it == st[4].ranges.end()) continue;
+    ++common;
+    if (rs != it->second) ++differ;
+  }
+  for (const uint32_t v : {4u, 6u}) {
+    const Stream& x = st[v];
+    const double span_s = (x.last - x.first) * 1e-9;
+    std::cout << "vehicle " << v << (v == 4 ? " (pty)" : " (inline)") << ": " << x.batches << " batches in " << span_s
+              << " s of stamps, " << x.samples << " samples, " << x.hits << " hits, " << x.ranges.size()
+              << " angles hit" << std::endl;
+    CHECK(span_s > 1.5);
+    CHECK(x.samples >= 0.95 * 500 * span_s);  // 500 Hz, none lost
+    CHECK(x.batches >= 0.9 * 50 * span_s);    // 50 Hz
+    CHECK(x.hits > 200);
+  }
+  std::cout << common << " angle counts in both streams, " << differ << " with different ranges" << std::endl;
+  CHECK(common > 50);
+  CHECK(differ == 0);
+  CHECK_THAT(inl.output(), Catch::Contains("sim.transport: inline"));
+  CHECK_THAT(pty.output(), Catch::Contains("simulated laser on /dev/pts/"));
+  CHECK(pty.stop() == 0);
+  CHECK(inl.stop() == 0);
 }
 
 TEST_CASE("a stalled nav source (SIGSTOP) stops scan integration within the deadline + 50 ms, SIGCONT resumes it",

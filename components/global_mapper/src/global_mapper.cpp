@@ -645,30 +645,38 @@ void GlobalMapper::configure(dds::Executor& exec) {
                              nullptr, nullptr});
   exec.add(*im.grant_reader, {[this] { impl_->onGrant(); }, nullptr, nullptr});
   exec.add(*im.ack_reader, {[this] { impl_->onAck(); }, nullptr, nullptr});
-  exec.every(runtime::toRealSeconds(im.opt.delta_period_s), [this] { impl_->offer(); });
-  exec.every(std::chrono::milliseconds(200), [this] {
-    auto& i = *impl_;
-    if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
-                       std::chrono::milliseconds(static_cast<int64_t>(i.opt.save_interval_s * 1000))) {
-      try {
-        i.save();
-      } catch (const std::exception& e) {
-        ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("save failed: ") + e.what());
-        health_.count("save_failures");
-      }
-    }
-  });
-  exec.every(std::chrono::seconds(1), [this] {
-    auto& i = *impl_;
-    helimap_msg_MapStats s{};
-    s.map_id = ctx_.vehicle_id;
-    s.version = i.version().packed();
-    s.stamp_ns = runtime::missionNowNs();
-    s.leaves = i.tree().leafCount();
-    s.nodes = i.tree().nodeCount();
-    s.memory_bytes = i.tree().memoryBytes();
-    runtime::writeOrDrop(i.ctx, i.health, *i.stats_writer, s, "map stats");
-  });
+  exec.every(
+      runtime::toRealSeconds(im.opt.delta_period_s), [this] { impl_->offer(); },
+      runtime::toRealSeconds(im.opt.delta_period_s / 5));
+  exec.every(
+      std::chrono::milliseconds(200),
+      [this] {
+        auto& i = *impl_;
+        if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
+                           std::chrono::milliseconds(static_cast<int64_t>(i.opt.save_interval_s * 1000))) {
+          try {
+            i.save();
+          } catch (const std::exception& e) {
+            ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("save failed: ") + e.what());
+            health_.count("save_failures");
+          }
+        }
+      },
+      std::chrono::milliseconds(100));
+  exec.every(
+      std::chrono::seconds(1),
+      [this] {
+        auto& i = *impl_;
+        helimap_msg_MapStats s{};
+        s.map_id = ctx_.vehicle_id;
+        s.version = i.version().packed();
+        s.stamp_ns = runtime::missionNowNs();
+        s.leaves = i.tree().leafCount();
+        s.nodes = i.tree().nodeCount();
+        s.memory_bytes = i.tree().memoryBytes();
+        runtime::writeOrDrop(i.ctx, i.health, *i.stats_writer, s, "map stats");
+      },
+      std::chrono::milliseconds(250));
 }
 
 void GlobalMapper::deactivate() {

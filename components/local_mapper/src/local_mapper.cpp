@@ -212,26 +212,30 @@ void LocalMapper::configure(dds::Executor& exec) {
       p, exec, ctx_.vehicle_id, [this](const core::QueryRequest& r) { return core::answer(pipeline_.map(), r); },
       [this] { return snap_seq_; }, live::QueryBudget{opt_.query_cpu_share});
   // percentiles sort their window: once a second (the Diagnostics period), not per batch
-  exec.every(std::chrono::seconds(1), [this] { reportLatency(); });
+  exec.every(
+      std::chrono::seconds(1), [this] { reportLatency(); }, std::chrono::milliseconds(250));
   if (!opt_.frames_dir.empty()) {
     frame_writer_ = std::make_unique<io::BackgroundWriter>(4);
     exec.every(runtime::toRealSeconds(opt_.frame_period_s), [this] { writeFrame(); });
   }
   // the nav deadline and batches waiting for a pose (a pose's arrival releases them at once; this
   // clock only bounds the deadline check and drops batches that waited pending_limit_s)
-  exec.every(std::chrono::milliseconds(25), [this] {
-    if (!pipeline_.poses().empty() && !nav_lost_ &&
-        std::chrono::steady_clock::now() - last_nav_ >
-            std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))
-      setNavLost(true,
-                 "nav deadline missed (no pose for " + std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
-    processPending();
-    // integration paused (no batches: the flight ended, nav lost, a stalled driver) with changes not yet
-    // handed on: they go now, not when integration resumes or at shutdown
-    if (oldest_unsnapped_ns_ > 0 &&
-        std::chrono::steady_clock::now() - last_integrated_ > std::chrono::milliseconds(100))
-      pipeline_.finish(window_sink_);
-  });
+  exec.every(
+      std::chrono::milliseconds(25),
+      [this] {
+        if (!pipeline_.poses().empty() && !nav_lost_ &&
+            std::chrono::steady_clock::now() - last_nav_ >
+                std::chrono::microseconds(static_cast<int64_t>(opt_.nav_deadline_ms * 1000)))
+          setNavLost(true, "nav deadline missed (no pose for " +
+                               std::to_string(static_cast<int>(opt_.nav_deadline_ms)) + " ms)");
+        processPending();
+        // integration paused (no batches: the flight ended, nav lost, a stalled driver) with changes not yet
+        // handed on: they go now, not when integration resumes or at shutdown
+        if (oldest_unsnapped_ns_ > 0 &&
+            std::chrono::steady_clock::now() - last_integrated_ > std::chrono::milliseconds(100))
+          pipeline_.finish(window_sink_);
+      },
+      std::chrono::milliseconds(10));  // a bound, not a pace: it rides on the nav's and the driver's wake-ups
 }
 
 int32_t LocalMapper::priorValue(const core::Box& b) const {

@@ -76,8 +76,11 @@ void NavSource::configure(dds::Executor& exec) {
   writer_ = std::make_unique<dds::Publication<helimap_msg_NavState>>(ctx_.participant, dds::topics::kNavState, qos, wq);
   // paced: a pose goes out within 5 ms of mission time after its stamp, at any mission speed (at 10x
   // a 5 ms real tick would hand the local mapper poses in 50 ms bursts: scans extrapolated 25 ms on average)
-  exec.every(opt_.paced ? runtime::toReal(std::chrono::milliseconds(5)) : std::chrono::milliseconds(1),
-             [this] { tick(); });
+  // (a poll bound only: after each tick the clock is set to the next pose's stamp, so a pose goes out
+  // at its stamp and the executor wakes once per pose)
+  exec_ = &exec;
+  timer_ = exec.every(opt_.paced ? runtime::toReal(std::chrono::milliseconds(5)) : std::chrono::milliseconds(1),
+                      [this] { tick(); });
   if (opt_.fuse_fixes) {
     try {
       opt_.fusion.validate();
@@ -117,6 +120,7 @@ void NavSource::onRoute() {
     for (const auto& s : est)
       if (s.stamp_ns > last) samples_.push_back(s);
     end_seen_ns_ = -1;
+    scheduleNext();
     health_.count("routes");
     ctx_.log.info("route " + std::to_string(r.seq) + ": " + std::to_string(wp.size()) +
                   " waypoints from t=" + std::to_string(r.start_stamp_ns * 1e-9));
@@ -213,6 +217,17 @@ void NavSource::tick() {
     }
     if (opt_.exit_at_end && now - end_seen_ns_ >= static_cast<int64_t>(opt_.linger_s * 1e9)) ctx_.request_exit(0);
   }
+  scheduleNext();
+}
+
+void NavSource::scheduleNext() {
+  // a mission clock that follows the launcher's steps has no fixed relation to the steady clock:
+  // poll on the period there; unpaced (as fast as possible) polls too
+  if (!exec_ || !opt_.paced || runtime::steppedTime() || next_ >= samples_.size()) return;
+  const int64_t ahead = samples_[next_].stamp_ns - runtime::missionNowTrueNs();
+  const auto when =
+      std::chrono::steady_clock::now() + runtime::toReal(std::chrono::nanoseconds(std::max<int64_t>(0, ahead)));
+  exec_->reschedule(timer_, when);
 }
 
 runtime::ComponentSpec spec() {

@@ -50,6 +50,11 @@ void describe(config::Schema& s, Options& o) {
     m.field("follow_route", o.sim_follow_route, "fly the vehicle's Route (helimap/route) from its start time on");
     m.field("write_period_ms", o.sim_write_period_ms,
             "the simulated laser writes the samples it has taken into the pty this often", {0.1, 100});
+    m.choice("transport", o.sim_transport,
+             "pty: the simulated PIC writes into a pseudo-terminal from a thread of its own, read as a serial "
+             "line; inline: the driver's clock hands the same bytes to the parser at the same write period "
+             "(no thread, no pty: for many vehicles on one host)",
+             {{"pty", Options::SimTransport::kPty}, {"inline", Options::SimTransport::kInline}});
   });
 }
 
@@ -301,6 +306,8 @@ struct ScannerDriver::Impl {
     const auto t0 = std::chrono::steady_clock::now();
     if (opt.source == Options::Source::kCapture)
       pollCapture();
+    else if (opt.source == Options::Source::kSim && opt.sim_transport == Options::SimTransport::kInline)
+      pollInline();
     else
       pollDevice();
     health.processingTime(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -478,6 +485,21 @@ struct ScannerDriver::Impl {
     const auto f = config::loadFlightPlan(opt.flight_plan);
     plan = f.plan;
     truth = std::make_shared<const std::vector<core::NavSample>>(core::simulateFlight(f.plan, 100.0));
+    core::RangefinderModel m;
+    m.cal = cal;
+    m.max_range_m = opt.sim_max_range_m;
+    m.range_sigma_m = opt.sim_range_sigma_m;
+    m.spurious_prob = opt.sim_spurious_prob;
+    m.dropout_prob = opt.sim_dropout_prob;
+    m.seed = opt.sim_seed + ctx.vehicle_id * 1000;
+    // the simulated laser is the hardware: it runs on the true mission clock, so that a clock fault
+    // a test injects into this process (runtime::ClockFault) moves the driver's stamps, not the laser
+    sim = std::make_unique<SimLaser>(
+        m, world, static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowTrueNs()) / period_ns));
+    if (opt.sim_transport == Options::SimTransport::kInline) {
+      ctx.log.info("simulated laser in the driver's own thread (sim.transport: inline, no pty)");
+      return;
+    }
     sim_master = posix_openpt(O_RDWR | O_NOCTTY);
     if (sim_master < 0 || grantpt(sim_master) != 0 || unlockpt(sim_master) != 0)
       throw std::runtime_error(std::string("cannot create a pseudo-terminal: ") + std::strerror(errno));
@@ -492,52 +514,12 @@ struct ScannerDriver::Impl {
     // open the slave first so no byte is lost
     setFd(openTty(opt.device, opt.baud));
     ctx.log.info("simulated laser on " + sim_slave);
-    core::RangefinderModel m;
-    m.cal = cal;
-    m.max_range_m = opt.sim_max_range_m;
-    m.range_sigma_m = opt.sim_range_sigma_m;
-    m.spurious_prob = opt.sim_spurious_prob;
-    m.dropout_prob = opt.sim_dropout_prob;
-    m.seed = opt.sim_seed + ctx.vehicle_id * 1000;
-    // the simulated laser is the hardware: it runs on the true mission clock, so that a clock fault
-    // a test injects into this process (runtime::ClockFault) moves the driver's stamps, not the laser
-    sim_thread = std::thread([this, m] {
-      core::RangefinderSim sim(m, world);
-      const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
-      uint64_t i = static_cast<uint64_t>(std::max<int64_t>(0, runtime::missionNowTrueNs()) / period_ns);
+    sim_thread = std::thread([this] {
       std::string out;
-      core::BlockWriter block;  // protocol block: the PIC sends eight samples per frame
-      int64_t t_end = 0;
-      while (!sim_stop) {
-        const auto tp = currentTruth();  // a route may have replaced it
-        const auto& truth = *tp;
-        t_end = t_start + truth.back().stamp_ns;
-        const int64_t now = runtime::missionNowTrueNs();
+      bool over = false;
+      while (!sim_stop && !over) {
         out.clear();
-        while (static_cast<int64_t>(i) * period_ns <= now) {
-          const int64_t t = static_cast<int64_t>(i) * period_ns - t_start;
-          if (static_cast<int64_t>(i) * period_ns > t_end) break;
-          core::Pose body = truth.front().pose;
-          if (t > 0) {
-            const double k = t * 1e-9 * 100.0;
-            const size_t a = std::min(truth.size() - 1, static_cast<size_t>(k));
-            const size_t b = std::min(truth.size() - 1, a + 1);
-            const auto p = core::interpolate({truth[a].stamp_ns, truth[a].pose}, {truth[b].stamp_ns, truth[b].pose},
-                                             std::clamp<int64_t>(t, truth[a].stamp_ns, truth[b].stamp_ns));
-            if (p) body = *p;
-          }
-          const auto s = sim.sample(i, body);
-          if (opt.protocol == Options::Protocol::kAscii) {
-            out += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
-          } else if (opt.protocol == Options::Protocol::kBlock) {
-            block.push(i, {s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk}, out);
-          } else {
-            const auto f = core::encodeFrame(static_cast<uint16_t>(i), s.angle_count, s.range_count,
-                                             s.no_return ? core::kFrameNoReturn : core::kFrameOk);
-            out.append(reinterpret_cast<const char*>(f.data()), f.size());
-          }
-          ++i;
-        }
+        over = simFill(runtime::missionNowTrueNs(), out);
         size_t off = 0;
         while (off < out.size() && !sim_stop) {
           const ssize_t n = ::write(sim_master, out.data() + off, out.size() - off);
@@ -546,16 +528,7 @@ struct ScannerDriver::Impl {
           else
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
-        if (static_cast<int64_t>(i) * period_ns > t_end) {
-          if (!sim_stop) {  // the PIC sends the last, partial block padded
-            out.clear();
-            block.flush(out);
-            if (!out.empty()) {
-              [[maybe_unused]] const ssize_t n = ::write(sim_master, out.data(), out.size());
-            }
-          }
-          break;
-        }
+        if (over) break;
         // the next write: at the next write period on the mission clock
         const int64_t wp = static_cast<int64_t>(opt.sim_write_period_ms * 1e6);
         const int64_t next = (runtime::missionNowTrueNs() / wp + 1) * wp;
@@ -568,6 +541,78 @@ struct ScannerDriver::Impl {
       ::close(sim_master);
       sim_master = -1;
     });
+  }
+
+  // The simulated PIC: the samples it has taken by `now` (true mission time), encoded in the wire
+  // protocol into `out`. True once the flight is over (the last, partial block flushed into `out`).
+  struct SimLaser {
+    core::RangefinderSim sim;
+    uint64_t i;               // the next sample's index
+    core::BlockWriter block;  // protocol block: the PIC sends eight samples per frame
+    SimLaser(const core::RangefinderModel& m, const core::World& w, uint64_t first) : sim(m, w), i(first) {}
+  };
+  std::unique_ptr<SimLaser> sim;
+  bool simFill(int64_t now, std::string& out) {
+    SimLaser& L = *sim;
+    const int64_t t_start = static_cast<int64_t>(opt.sim_start_delay_s * 1e9);
+    const auto tp = currentTruth();  // a route may have replaced it
+    const auto& truth = *tp;
+    const int64_t t_end = t_start + truth.back().stamp_ns;
+    while (static_cast<int64_t>(L.i) * period_ns <= now) {
+      const int64_t t = static_cast<int64_t>(L.i) * period_ns - t_start;
+      if (static_cast<int64_t>(L.i) * period_ns > t_end) break;
+      core::Pose body = truth.front().pose;
+      if (t > 0) {
+        const double k = t * 1e-9 * 100.0;
+        const size_t a = std::min(truth.size() - 1, static_cast<size_t>(k));
+        const size_t b = std::min(truth.size() - 1, a + 1);
+        const auto p = core::interpolate({truth[a].stamp_ns, truth[a].pose}, {truth[b].stamp_ns, truth[b].pose},
+                                         std::clamp<int64_t>(t, truth[a].stamp_ns, truth[b].stamp_ns));
+        if (p) body = *p;
+      }
+      const auto s = L.sim.sample(L.i, body);
+      if (opt.protocol == Options::Protocol::kAscii) {
+        out += core::encodeAscii(s.no_return, s.angle_count, s.range_count);
+      } else if (opt.protocol == Options::Protocol::kBlock) {
+        L.block.push(L.i, {s.angle_count, s.range_count, s.no_return ? core::kFrameNoReturn : core::kFrameOk}, out);
+      } else {
+        const auto f = core::encodeFrame(static_cast<uint16_t>(L.i), s.angle_count, s.range_count,
+                                         s.no_return ? core::kFrameNoReturn : core::kFrameOk);
+        out.append(reinterpret_cast<const char*>(f.data()), f.size());
+      }
+      ++L.i;
+    }
+    if (static_cast<int64_t>(L.i) * period_ns <= t_end) return false;
+    L.block.flush(out);  // the PIC sends the last, partial block padded
+    return true;
+  }
+
+  // sim.transport: inline: the executor's clock takes the PIC's writes straight into the parser
+  // (what the pty would have carried, at the same write period), with no thread and no pty
+  std::string sim_out;
+  void pollInline() {
+    if (stopped || source_done || !sim) return;
+    sim_out.clear();
+    const bool over = simFill(runtime::missionNowTrueNs(), sim_out);
+    if (!sim_out.empty())
+      process(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(sim_out.data()), sim_out.size()),
+              runtime::missionNowNs());
+    if (!over) return;
+    finishStream();
+    flushBatch();
+    source_done = true;
+    sim_done = true;
+    ctx.log.info("simulated flight over");
+    if (opt.exit_at_end) ctx.request_exit(0);
+  }
+  // the inline PIC's next write: at the next write period on the mission clock, as the pty thread's
+  size_t timer = 0;
+  void scheduleInline() {
+    if (!exec || stopped || source_done || runtime::steppedTime()) return;
+    const int64_t wp = std::max<int64_t>(100'000, static_cast<int64_t>(opt.sim_write_period_ms * 1e6));
+    const int64_t now = runtime::missionNowTrueNs();
+    const int64_t next = (now / wp + 1) * wp;
+    exec->reschedule(timer, std::chrono::steady_clock::now() + runtime::toReal(std::chrono::nanoseconds(next - now)));
   }
 };
 
@@ -610,23 +655,39 @@ void ScannerDriver::configure(dds::Executor& exec) {
   im.exec = &exec;
   // capture: paced on a 5 ms clock; a device: read when the watcher sees bytes,
   // the clock only (re)opens it
-  exec.every(im.opt.source == Options::Source::kCapture ? runtime::toReal(std::chrono::milliseconds(5))
-                                                        : std::chrono::milliseconds(50),
-             [this] {
-               auto& i = *impl_;
-               i.pollTimed();
-               if (i.opt.protocol != Options::Protocol::kAscii) {  // the frame parser's counters, on this clock
-                 health_.set("binary_lost_slots", i.binary.lostFrames());
-                 health_.set("binary_out_of_order_frames", i.binary.outOfOrder());
-                 health_.set("binary_bad_crc", i.binary.badCrc());
-                 health_.set("binary_sequence_restarts", i.binary.resyncs());
-               }
-             });
+  const bool inline_sim =
+      im.opt.source == Options::Source::kSim && im.opt.sim_transport == Options::SimTransport::kInline;
+  const auto period =
+      im.opt.source == Options::Source::kCapture ? runtime::toReal(std::chrono::milliseconds(5))
+      : inline_sim ? runtime::toReal(std::chrono::nanoseconds(static_cast<int64_t>(im.opt.sim_write_period_ms * 1e6)))
+                   : std::chrono::milliseconds(50);
+  // a device's clock only (re)opens it: it rides on the other components' wake-ups
+  const auto slack = im.opt.source == Options::Source::kCapture || inline_sim
+                         ? std::chrono::nanoseconds::zero()
+                         : std::chrono::nanoseconds(std::chrono::milliseconds(25));
+  im.timer = exec.every(
+      period,
+      [this] {
+        auto& i = *impl_;
+        i.pollTimed();
+        if (i.opt.source == Options::Source::kSim && i.opt.sim_transport == Options::SimTransport::kInline)
+          i.scheduleInline();
+        if (i.opt.protocol != Options::Protocol::kAscii) {  // the frame parser's counters, on this clock
+          health_.set("binary_lost_slots", i.binary.lostFrames());
+          health_.set("binary_out_of_order_frames", i.binary.outOfOrder());
+          health_.set("binary_bad_crc", i.binary.badCrc());
+          health_.set("binary_sequence_restarts", i.binary.resyncs());
+        }
+      },
+      slack);
 }
 
 void ScannerDriver::activate() {
   if (impl_->opt.source == Options::Source::kSim) impl_->startSim();
-  if (impl_->opt.source != Options::Source::kCapture) impl_->startWatcher();
+  if (impl_->opt.source == Options::Source::kSim && impl_->opt.sim_transport == Options::SimTransport::kInline)
+    impl_->scheduleInline();
+  else if (impl_->opt.source != Options::Source::kCapture)
+    impl_->startWatcher();
 }
 
 void ScannerDriver::deactivate() {

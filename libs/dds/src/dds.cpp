@@ -356,8 +356,14 @@ uint32_t Executor::statusChanges(dds_entity_t e) {
   return st;
 }
 
-void Executor::every(std::chrono::nanoseconds period, std::function<void()> f) {
-  timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f)});
+size_t Executor::every(std::chrono::nanoseconds period, std::function<void()> f, std::chrono::nanoseconds slack) {
+  timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f),
+                     std::max(slack, std::chrono::nanoseconds::zero())});
+  return timers_.size() - 1;
+}
+
+void Executor::reschedule(size_t timer, std::chrono::steady_clock::time_point when) {
+  if (timer < timers_.size()) timers_[timer].next = when;
 }
 
 void Executor::post(std::function<void()> f) {
@@ -391,7 +397,7 @@ bool Executor::stopRequested() const {
 void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
   using clock = std::chrono::steady_clock;
   auto next = limit;
-  for (const auto& t : timers_) next = std::min(next, t.next);
+  for (const auto& t : timers_) next = std::min(next, t.next + t.slack);
   const auto wait = std::max<clock::duration>(next - clock::now(), clock::duration::zero());
   dds_attach_t triggered[32];
   const dds_return_t n = check(
@@ -407,9 +413,12 @@ void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
     for (auto& [h, f] : handlers_)
       if (h == e) f();
   }
+  ++wakeups_;
+  // every timer due by now, or within its slack (0.2 ms at least) from now: one wake-up for all of them
+  constexpr auto kTogether = std::chrono::microseconds(200);
   const auto now = clock::now();
   for (auto& t : timers_) {
-    if (now >= t.next) {
+    if (now + std::max<clock::duration>(t.slack, kTogether) >= t.next) {
       t.next += t.period;
       if (t.next < now) t.next = now + t.period;  // do not burst after a stall
       t.f();

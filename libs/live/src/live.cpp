@@ -326,7 +326,8 @@ ReplicaClient::ReplicaClient(const dds::Participant& p, dds::Executor& exec, con
     : impl_(std::make_unique<Impl>(p)), opt_(o), participant_secure_(p.secure()), client_id_(newClientId()) {
   exec.add(impl_->deltas, {[this] { onDelta(); }, nullptr, nullptr});
   exec.add(impl_->chunks, {[this] { onChunk(); }, nullptr, nullptr});
-  exec.every(std::chrono::milliseconds(100), [this] { tick(); });
+  exec.every(
+      std::chrono::milliseconds(100), [this] { tick(); }, std::chrono::milliseconds(50));
 }
 ReplicaClient::~ReplicaClient() = default;
 

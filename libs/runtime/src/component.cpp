@@ -401,9 +401,12 @@ int runHosted(const std::vector<ComponentSpec>& specs, const HostOptions& ho) {
     for (auto& sl : slots)
       sl.diag = std::make_unique<dds::Publication<helimap_msg_Diagnostics>>(participant, dds::topics::kDiagnostics,
                                                                             dds::Qos::diagnostics());
-    exec.every(kDiagnosticsPeriod, [&] {
-      for (auto& sl : slots) publish_diag(sl);
-    });
+    exec.every(
+        kDiagnosticsPeriod,
+        [&] {
+          for (auto& sl : slots) publish_diag(sl);
+        },
+        kDiagnosticsPeriod / 4);  // rides on another clock's wake-up
     if (stop_early) return 0;
     for (auto& sl : slots) sl.comp->activate();
     host_log.info("active (domain " + std::to_string(participant.domain()) + ", " + std::to_string(slots.size()) +

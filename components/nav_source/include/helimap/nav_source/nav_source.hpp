@@ -47,7 +47,10 @@ class NavSource : public runtime::Component {
 
  private:
   void tick();
+  void scheduleNext();  // paced: the clock wakes at the next pose's stamp, not on a short poll
   Options opt_;
+  dds::Executor* exec_ = nullptr;
+  size_t timer_ = 0;
   std::vector<core::NavSample> samples_;  // the estimate to publish, in time order
   size_t next_ = 0;
   bool have_last_ = false;

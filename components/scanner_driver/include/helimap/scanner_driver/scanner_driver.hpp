@@ -44,6 +44,11 @@ struct Options {
   double sim_start_delay_s = 0.0;    // flight t=0 at mission time 0 + delay
   bool sim_follow_route = false;     // fly the vehicle's Route from its start time on
   double sim_write_period_ms = 1.0;  // the simulated PIC writes what it has taken this often
+  // pty: the simulated PIC writes into a pseudo-terminal from its own thread and the driver reads it
+  // as it reads a serial line; inline: the driver's clock hands the same bytes to the parser at the
+  // same write period, with no thread, no pty and no syscall (many vehicles on one host)
+  enum class SimTransport { kPty, kInline };
+  SimTransport sim_transport = SimTransport::kPty;
 };
 
 void describe(config::Schema& s, Options& o);

@@ -383,7 +383,19 @@ class Executor {
     });
   }
   // Calls f every period (first call one period from now), from spin().
-  void every(std::chrono::nanoseconds period, std::function<void()> f);
+  // slack: how late (and how early, when the executor is awake anyway) the
+  // call may be, so that the timers of the components sharing an executor
+  // ride on one wake-up instead of one each (a housekeeping clock takes a
+  // slack; a clock that paces data takes none). Timers due within 0.2 ms of
+  // each other always fire on the same wake-up. Returns the timer's id.
+  size_t every(std::chrono::nanoseconds period, std::function<void()> f,
+               std::chrono::nanoseconds slack = std::chrono::nanoseconds::zero());
+  // The timer's next call at `when` instead (from its own callback too: a
+  // source that knows when its next sample is due sleeps until then rather
+  // than polling on a short period); the period applies again after it.
+  void reschedule(size_t timer, std::chrono::steady_clock::time_point when);
+  // Wake-ups so far (waits that returned), for the diagnostics and benchmarks.
+  [[nodiscard]] uint64_t wakeups() const { return wakeups_; }
   // Runs f on the executor's thread as soon as it wakes; callable from any
   // thread (a device reader thread hands work to the executor this way, with
   // no polling: the post wakes the waitset).
@@ -407,7 +419,9 @@ class Executor {
     std::chrono::nanoseconds period;
     std::chrono::steady_clock::time_point next;
     std::function<void()> f;
+    std::chrono::nanoseconds slack;
   };
+  uint64_t wakeups_ = 0;
   void runPosted();
 
   dds_entity_t waitset_ = 0;
