@@ -7,6 +7,16 @@
 #   scripts/fuzz.sh TARGET --regress run TARGET once over its seeds and kept regression inputs
 #   scripts/fuzz.sh --list           the targets
 #   scripts/fuzz.sh --build          only build them (and the seeds)
+#   FUZZ_TIMEOUT=S                   an input's time limit (default 20 s; wall time)
+#
+# A campaign beside a latency measurement (a mission, the demo) spoils it, at
+# nice 19 and even under SCHED_IDLE (driver, nav and local mapper at 500
+# batches/s: stamp -> local p99 4 ms alone, 190-245 ms beside two campaigns;
+# the demo's 4 ms became ~1 s). Run campaigns as
+# `chrt -i 0 env FUZZ_TIMEOUT=600 scripts/fuzz.sh ...` and SIGSTOP them for a
+# measurement shorter than that (SIGCONT after): SCHED_IDLE keeps them out of
+# the builds' way, the long timeout keeps a stop or a starved stretch from
+# ending the campaign on a false "timeout".
 #
 # Installs clang and libFuzzer when missing, builds into build-fuzz/. The
 # corpus grows in build-fuzz/corpus/TARGET; a crash is written to
@@ -15,7 +25,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGETS=(ascii binary map_codec journal bt nav_log calibration config world_flight mission packed_leaves delta)
-usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+usage() { sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
 [ $# -ge 1 ] || usage
 if [ "$1" = "--list" ]; then printf '%s\n' "${TARGETS[@]}"; exit 0; fi
 if [ "$1" = "-h" ] || [ "$1" = "--help" ]; then usage; fi
@@ -77,14 +87,20 @@ if [ "$mode" = "--regress" ]; then
 fi
 dirs=("$corpus" "$seeds/$target")
 [ -d "$regress" ] && dirs+=("$regress")
-echo "fuzz.sh: $bin -max_total_time=$mode ${dirs[*]}"
+# libFuzzer's -timeout is wall time: a campaign that the scheduler starves (SCHED_IDLE beside a busy
+# machine, a SIGSTOP) reports a false "timeout". FUZZ_TIMEOUT raises it for such runs.
+timeout=${FUZZ_TIMEOUT:-20}
+# the suite's short runs log apart, so that a campaign running beside the suite keeps its log
+log=build-fuzz/$target.log
+[ "$mode" -ge 60 ] || log=build-fuzz/$target.smoke.log
+echo "fuzz.sh: $bin -max_total_time=$mode -timeout=$timeout ${dirs[*]}"
 set +e
-"$bin" -max_total_time="$mode" -runs="$runs" -max_len=8192 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
-  -artifact_prefix="$crashes/" "${dirs[@]}" 2>build-fuzz/$target.log
+"$bin" -max_total_time="$mode" -runs="$runs" -max_len=8192 -rss_limit_mb=2048 -timeout="$timeout" -print_final_stats=1 \
+  -artifact_prefix="$crashes/" "${dirs[@]}" 2>"$log"
 rc=$?
 set -e
-grep -a -E "^stat::|^#[0-9]+ +DONE|ERROR|SUMMARY" build-fuzz/$target.log | tail -12 || true
-execs=$(grep -a -E "^stat::number_of_executed_units" build-fuzz/$target.log | awk '{print $2}')
+grep -a -E "^stat::|^#[0-9]+ +DONE|ERROR|SUMMARY" "$log" | tail -12 || true
+execs=$(grep -a -E "^stat::number_of_executed_units" "$log" | awk '{print $2}')
 echo "fuzz.sh: $target: ${execs:-?} executions in $mode s, rc $rc, corpus $(ls "$corpus" | wc -l) inputs"
-[ $rc -eq 0 ] || { echo "fuzz.sh: $target: crash; input in $crashes/, log build-fuzz/$target.log" >&2; tail -40 build-fuzz/$target.log >&2; }
+[ $rc -eq 0 ] || { echo "fuzz.sh: $target: crash; input in $crashes/, log $log" >&2; tail -40 "$log" >&2; }
 exit $rc

@@ -3,11 +3,11 @@
 # laser, nav source, local mapper, global mapper) in one helimap-container
 # process (one DDS participant and executor per vehicle), plus the merger:
 # 21 processes. The laser runs at the thesis' 500 Hz; ScanBatches carry 5
-# samples (100 Hz), the simulated PIC writes every 10 ms straight into the
+# samples (100 Hz), the simulated PIC writes every 5 ms straight into the
 # driver's parser (sim.transport: inline: no pty, no thread of its own) and nav
 # runs at 100 Hz; the nav source wakes at each pose's stamp and the
 # housekeeping clocks ride on those wake-ups, so a vehicle's executor wakes
-# about 100 times a second (docs/benchmarks.md, "Twenty helicopters").
+# about 200 times a second (docs/benchmarks.md, "Twenty helicopters").
 # Flights: config/flights/swarm/ (scripts/gen_swarm_flights.py).
 name: swarm-20
 vehicles: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
@@ -35,5 +35,5 @@ per_vehicle:
            "--config", "scanner_driver=config/scanner_driver.yaml",
            "--set", "scanner_driver.sim.flight_plan=config/flights/swarm/heli{vehicle}.yaml",
            "--set", "scanner_driver.sim.start_delay_s=3.0", "--set", "scanner_driver.batch_rate_hz=100",
-           "--set", "scanner_driver.sim.write_period_ms=10", "--set", "scanner_driver.sim.transport=inline"]
+           "--set", "scanner_driver.sim.write_period_ms=5", "--set", "scanner_driver.sim.transport=inline"]
     ends_mission: true
