@@ -1047,9 +1047,14 @@ size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells* w, const uint32_
   // one pass of share m; false: an obstacle a ray without a return stops at (the obstacle counts
   // the miss, what lies behind it does not: the beam may have ended there on a surface that sent
   // nothing back)
+  // A cell already at the floor (most of the cells near the sensor, crossed by every sweep) does not
+  // change: it is neither written nor listed (it was observed and listed when it got there; cells
+  // enter the grid at 0, so with a floor below 0 a cell at the floor has been observed).
+  const bool skip_floor = lo < 0;
   auto pass = [&](uint32_t s, int32_t m) {
     if (m == 0) return true;
     const int32_t v = cells[s].value;
+    if (v == lo && skip_floor) return true;
     cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
     markListed(cells, list, listed, s, keep);
     return v <= 0;
