@@ -648,21 +648,7 @@ void GlobalMapper::configure(dds::Executor& exec) {
   exec.every(
       runtime::toRealSeconds(im.opt.delta_period_s), [this] { impl_->offer(); },
       runtime::toRealSeconds(im.opt.delta_period_s / 5));
-  exec.every(
-      std::chrono::milliseconds(200),
-      [this] {
-        auto& i = *impl_;
-        if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
-                           std::chrono::milliseconds(static_cast<int64_t>(i.opt.save_interval_s * 1000))) {
-          try {
-            i.save();
-          } catch (const std::exception& e) {
-            ctx_.log.throttled(runtime::LogLevel::kError, "save", std::string("save failed: ") + e.what());
-            health_.count("save_failures");
-          }
-        }
-      },
-      std::chrono::milliseconds(100));
+  runtime::everySave(exec, ctx_, health_, im.dirty, im.last_save, im.opt.save_interval_s, [this] { impl_->save(); });
   exec.every(
       std::chrono::seconds(1),
       [this] {

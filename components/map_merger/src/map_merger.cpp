@@ -1326,19 +1326,7 @@ void MapMerger::configure(dds::Executor& exec) {
   exec.every(runtime::toRealSeconds(im.opt.publish_period_s), [this] { impl_->publish(); });
   if (im.opt.history_period_s > 0)
     exec.every(runtime::toRealSeconds(im.opt.history_period_s), [this] { impl_->writeHistory(); });
-  exec.every(std::chrono::milliseconds(200), [this] {
-    auto& i = *impl_;
-    if (i.dirty && std::chrono::steady_clock::now() - i.last_save >
-                       std::chrono::milliseconds(static_cast<int64_t>(i.opt.save_interval_s * 1000))) {
-      try {
-        i.save();
-      } catch (const std::exception& e) {
-        health_.count("save_failures");
-        ctx_.log.throttled(runtime::LogLevel::kError, "save",
-                           std::string("save failed (mapping goes on in memory, retried): ") + e.what());
-      }
-    }
-  });
+  runtime::everySave(exec, ctx_, health_, im.dirty, im.last_save, im.opt.save_interval_s, [this] { impl_->save(); });
 }
 
 void MapMerger::deactivate() {

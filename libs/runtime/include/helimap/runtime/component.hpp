@@ -193,6 +193,30 @@ bool writeOrDrop(Context& ctx, Health& h, W& w, const T& sample, const char* wha
   }
 }
 
+// A state file's save clock (the global mapper's map, the merger's shared map): every 200 ms (riding
+// on the executor's other wake-ups), when `dirty` and `interval_s` have passed since `last_save`,
+// save(). A save that throws is counted (save_failures) and logged: mapping goes on in memory and the
+// next tick retries (docs/reliability.md, "Disk faults").
+inline void everySave(dds::Executor& exec, Context& ctx, Health& h, const bool& dirty,
+                      const std::chrono::steady_clock::time_point& last_save, const double& interval_s,
+                      std::function<void()> save) {
+  exec.every(
+      std::chrono::milliseconds(200),
+      [&ctx, &h, &dirty, &last_save, &interval_s, save = std::move(save)] {
+        if (!dirty || std::chrono::steady_clock::now() - last_save <
+                          std::chrono::milliseconds(static_cast<int64_t>(interval_s * 1000)))
+          return;
+        try {
+          save();
+        } catch (const std::exception& e) {
+          h.count("save_failures");
+          ctx.log.throttled(LogLevel::kError, "save",
+                            std::string("save failed (mapping goes on in memory, retried): ") + e.what());
+        }
+      },
+      std::chrono::milliseconds(100));
+}
+
 class Component {
  public:
   explicit Component(Context ctx) : ctx_(std::move(ctx)) {}
