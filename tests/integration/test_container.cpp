@@ -186,6 +186,6 @@ TEST_CASE("executor: a timer with slack rides on another timer's wake-up, and re
   CHECK(shared(house_wakes) >= house_wakes.size() * 9 / 10);
   CHECK(shared(plain_wakes) <= plain_wakes.size() / 2);  // 25 ms against 20 ms: one in five coincide
   REQUIRE(moved_at != std::chrono::steady_clock::time_point{});
-  CHECK(moved_at - t0 >= 100ms);
+  CHECK(moved_at - t0 >= 99ms);  // (a timer may fire 0.2 ms early, with another one due then)
   CHECK(moved_at - t0 < 900ms);
 }

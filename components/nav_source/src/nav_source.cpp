@@ -224,9 +224,10 @@ void NavSource::scheduleNext() {
   // a mission clock that follows the launcher's steps has no fixed relation to the steady clock:
   // poll on the period there; unpaced (as fast as possible) polls too
   if (!exec_ || !opt_.paced || runtime::steppedTime() || next_ >= samples_.size()) return;
-  const int64_t ahead = samples_[next_].stamp_ns - runtime::missionNowTrueNs();
-  const auto when =
-      std::chrono::steady_clock::now() + runtime::toReal(std::chrono::nanoseconds(std::max<int64_t>(0, ahead)));
+  // at most 1 s ahead: mission time follows the wall clock, so a long wait (a start delay) is looked
+  // at again each second in case the clock was stepped meanwhile
+  const int64_t ahead = std::clamp<int64_t>(samples_[next_].stamp_ns - runtime::missionNowTrueNs(), 0, 1'000'000'000);
+  const auto when = std::chrono::steady_clock::now() + runtime::toReal(std::chrono::nanoseconds(ahead));
   exec_->reschedule(timer_, when);
 }
 

@@ -608,7 +608,11 @@ struct ScannerDriver::Impl {
   // the inline PIC's next write: at the next write period on the mission clock, as the pty thread's
   size_t timer = 0;
   void scheduleInline() {
-    if (!exec || stopped || source_done || runtime::steppedTime()) return;
+    if (!exec || runtime::steppedTime()) return;
+    if (stopped || source_done) {  // nothing more to simulate: the clock idles
+      exec->reschedule(timer, std::chrono::steady_clock::now() + std::chrono::seconds(1));
+      return;
+    }
     const int64_t wp = std::max<int64_t>(100'000, static_cast<int64_t>(opt.sim_write_period_ms * 1e6));
     const int64_t now = runtime::missionNowTrueNs();
     const int64_t next = (now / wp + 1) * wp;

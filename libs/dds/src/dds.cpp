@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <mutex>
+#include <stdexcept>
 #include <string_view>
 #include <thread>
 
@@ -357,6 +358,8 @@ uint32_t Executor::statusChanges(dds_entity_t e) {
 }
 
 size_t Executor::every(std::chrono::nanoseconds period, std::function<void()> f, std::chrono::nanoseconds slack) {
+  // a timer added while the timers are dispatched would move the one that is running
+  if (dispatching_timers_) throw std::logic_error("dds::Executor::every() called from a timer callback");
   timers_.push_back({period, std::chrono::steady_clock::now() + period, std::move(f),
                      std::max(slack, std::chrono::nanoseconds::zero())});
   return timers_.size() - 1;
@@ -417,6 +420,11 @@ void Executor::runOnce(std::chrono::steady_clock::time_point limit) {
   // every timer due by now, or within its slack (0.2 ms at least) from now: one wake-up for all of them
   constexpr auto kTogether = std::chrono::microseconds(200);
   const auto now = clock::now();
+  dispatching_timers_ = true;
+  struct Done {
+    bool& flag;
+    ~Done() { flag = false; }
+  } done{dispatching_timers_};
   for (auto& t : timers_) {
     if (now + std::max<clock::duration>(t.slack, kTogether) >= t.next) {
       t.next += t.period;

@@ -387,7 +387,8 @@ class Executor {
   // call may be, so that the timers of the components sharing an executor
   // ride on one wake-up instead of one each (a housekeeping clock takes a
   // slack; a clock that paces data takes none). Timers due within 0.2 ms of
-  // each other always fire on the same wake-up. Returns the timer's id.
+  // each other always fire on the same wake-up. Returns the timer's id. Not
+  // from a timer's callback (it throws std::logic_error there).
   size_t every(std::chrono::nanoseconds period, std::function<void()> f,
                std::chrono::nanoseconds slack = std::chrono::nanoseconds::zero());
   // The timer's next call at `when` instead (from its own callback too: a
@@ -422,6 +423,7 @@ class Executor {
     std::chrono::nanoseconds slack;
   };
   uint64_t wakeups_ = 0;
+  bool dispatching_timers_ = false;  // every() refuses to add a timer while they run
   void runPosted();
 
   dds_entity_t waitset_ = 0;
