@@ -108,6 +108,7 @@ void PositionFix::onNav() {
     // the dropout begins: the shared map as it stands now is what the fixes are made against, until it ends
     if (degraded && !degraded_) {
       if (!opt_.always) fixer_.clearPoints();  // a window left from an earlier dropout is not of this one
+      dropout_start_ns_ = m.stamp_ns;
       freeze();
       ctx_.log.info("nav DEGRADED: position fixes from the map begin");
     }
@@ -166,6 +167,13 @@ void PositionFix::processPending() {
         continue;
       }
       const int64_t t = p.first_stamp_ns + static_cast<int64_t>(s.slot) * p.period_ns;
+      // a sample taken before the dropout (a batch still on its way when the nav turned DEGRADED)
+      // is not of this dropout's window: its pose was good, and a fix made of it would be stamped
+      // before the dropout began
+      if (!opt_.always && t < dropout_start_ns_) {
+        health_.count("samples_before_dropout");
+        continue;
+      }
       const auto body = raw_poses_.at(t, extrap, 250'000'000);
       if (!body) {
         health_.reject("no_pose");

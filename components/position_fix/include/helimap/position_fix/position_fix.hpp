@@ -14,6 +14,7 @@
 #include "helimap/live/live.hpp"
 #include "helimap/runtime/component.hpp"
 
+#include <cstdint>
 #include <deque>
 #include <memory>
 #include <string>
@@ -57,7 +58,8 @@ class PositionFix : public runtime::Component {
   core::PoseBuffer raw_poses_{2048};  // the raw estimate (published position less the fix correction)
   core::Vec3 correction_ = core::Vec3::Zero();
   bool have_nav_ = false, degraded_ = false;
-  int64_t frozen_at_ns_ = -1;  // when the reference was last taken from the replica
+  int64_t dropout_start_ns_ = INT64_MIN;  // the stamp of this dropout's first DEGRADED pose
+  int64_t frozen_at_ns_ = -1;             // when the reference was last taken from the replica
   struct Pending {
     int64_t first_stamp_ns, period_ns, last_stamp_ns, received_ns;
     core::Pose mount;
