@@ -566,37 +566,6 @@ TEST_CASE(
   CHECK(ev.empty());
 }
 
-TEST_CASE("prior verification: a prior that arrives after the cell was seen through to the floor is still checked",
-          "[unit][local_map]") {
-  // A pass of a cell at the clamped floor changes nothing and lists nothing; a prior set later (the
-  // shared map's readback) must list the observed cell, so that the vanished obstacle is reported.
-  LocalMapOptions o = smallOptions();
-  LocalMap m(o);
-  m.follow(Vec3(5.5, 5.5, 1.5));
-  const Box through = m.cellBox({9, 3, 1});
-  for (int i = 0; i < 12; ++i) {  // to the floor and beyond: the later passes list nothing
-    m.beginBatch();
-    m.insertSegment(through.center() - Vec3(6, 0, 0), through.center() + Vec3(2, 0, 0), false);
-    m.endBatch();
-  }
-  REQUIRE(m.at({9, 3, 1}) == o.clamped.min);
-  m.clearChanged();
-  m.beginBatch();
-  m.insertSegment(through.center() - Vec3(6, 0, 0), through.center() + Vec3(2, 0, 0), false);
-  m.endBatch();
-  size_t listed = 0;
-  m.forEachChanged([&](const Idx3&) { ++listed; });
-  CHECK(listed == 0);  // every cell of that ray is at the floor
-  PriorVerifier v;
-  std::vector<ChangeEvent> ev;
-  CHECK(m.setPrior(through, 2000) == 1);  // the shared map says: an obstacle there
-  v.check(m, ev);
-  REQUIRE(ev.size() == 1);
-  CHECK(ev[0].kind == ChangeKind::kVanished);
-  CHECK(ev[0].prior == 2000);
-  CHECK(m.fused({9, 3, 1}) == o.clamped.min);
-}
-
 TEST_CASE("exact traversal, fixed-point stepping: every cell a densely sampled segment passes through, no more",
           "[unit][local_map][traversal]") {
   // Oracle: 20 000 points along the segment; the cells they fall in must all be

@@ -171,12 +171,7 @@ size_t LocalMap::setPrior(const Box& world, int32_t value) {
   for (int x = lo[0]; x < hi[0]; ++x)
     for (int y = lo[1]; y < hi[1]; ++y)
       for (int z = lo[2]; z < hi[2]; ++z) {
-        const size_t s = storageIndex({x, y, z});
-        // an observed cell whose prior changes is listed as changed: what the vehicle saw there is
-        // compared with the new prior (the prior verification), even when it is not passed again
-        // (a cell at the floor is not re-listed by its passes)
-        if (prior_[s] != value && (cell_[s].flags & kObserved)) markChanged(s);
-        prior_[s] = value;
+        prior_[storageIndex({x, y, z})] = value;
         ++n;
       }
   return n;
@@ -1052,14 +1047,9 @@ size_t LocalMap::applyVisit(const ExactRay& r, const WalkCells* w, const uint32_
   // one pass of share m; false: an obstacle a ray without a return stops at (the obstacle counts
   // the miss, what lies behind it does not: the beam may have ended there on a surface that sent
   // nothing back)
-  // A cell already at the floor (most of the cells near the sensor, crossed by every sweep) does not
-  // change: it is neither written nor listed (it was observed and listed when it got there; cells
-  // enter the grid at 0, so with a floor below 0 a cell at the floor has been observed).
-  const bool skip_floor = lo < 0;  // (a cell whose prior changes is listed by setPrior)
   auto pass = [&](uint32_t s, int32_t m) {
     if (m == 0) return true;
     const int32_t v = cells[s].value;
-    if (v == lo && skip_floor) return true;
     cells[s].value = static_cast<int16_t>(std::max(lo, v + m));
     markListed(cells, list, listed, s, keep);
     return v <= 0;
