@@ -426,9 +426,7 @@ struct ScannerDriver::Impl {
       finishStream();
       flushBatch();
       if (opt.source == Options::Source::kSim && sim_done) {
-        source_done = true;
-        ctx.log.info("simulated flight over");
-        if (opt.exit_at_end) ctx.request_exit(0);
+        simulationOver();
       } else {
         ctx.log.warn(opt.device + " closed; reopening");
         health.count("reopens");
@@ -517,7 +515,7 @@ struct ScannerDriver::Impl {
     sim_thread = std::thread([this] {
       std::string out;
       bool over = false;
-      while (!sim_stop && !over) {
+      while (!sim_stop) {
         out.clear();
         over = simFill(runtime::missionNowTrueNs(), out);
         size_t off = 0;
@@ -600,8 +598,12 @@ struct ScannerDriver::Impl {
     if (!over) return;
     finishStream();
     flushBatch();
-    source_done = true;
     sim_done = true;
+    simulationOver();
+  }
+  // the simulated flight is over and its last batch out (both transports)
+  void simulationOver() {
+    source_done = true;
     ctx.log.info("simulated flight over");
     if (opt.exit_at_end) ctx.request_exit(0);
   }
